@@ -1,0 +1,3 @@
+from aerocomm_cli.cli import main
+
+main()

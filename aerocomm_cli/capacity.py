@@ -1,0 +1,120 @@
+"""Feasibility limits: the most data a node can offload within the horizon.
+
+At the limit a node transmits at full power all the time, so the question is
+only how to spend the horizon along the path. In the position domain (cells of
+equal length ``dq``, slowness per cell) the data is ``sum_k tau_k R_k`` with
+``R_k`` the full-power rate in cell k and ``tau_k`` the time spent there:
+a linear program in the cell times with one coupling constraint
+``sum_k tau_k = T`` and bounds ``dq/v_max <= tau_k <= dq/v_min``. Its exact
+solution is greedy (a fractional knapsack): fly everywhere at ``v_max``, then
+spend the time left slowing down in the cells with the best channel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.problem import NodeSpec, Problem
+from aerocomm_cli.units import format_data, format_duration, format_speed
+
+
+@dataclass(frozen=True)
+class NodeCapacity:
+    """A node's feasibility limits.
+
+    Attributes
+    ----------
+    node_id : str
+    variable_speed_bits : float
+        Most data [bit] with the scenario's speed range.
+    fixed_speed_bits : float
+        Most data [bit] at the one constant speed that flies the path in the
+        horizon (the initial speed, for the default symmetric path).
+    variable_speed_transmit_J, fixed_speed_transmit_J : float
+        Transmit energy each limit uses [J].
+    fixed_speed_mps : float
+        That constant speed [m/s].
+    """
+
+    node_id: str
+    variable_speed_bits: float
+    fixed_speed_bits: float
+    variable_speed_transmit_J: float
+    fixed_speed_transmit_J: float
+    fixed_speed_mps: float
+
+    @property
+    def gain_percent(self) -> float:
+        """How much more data a free speed profile allows [%]."""
+        return 100.0 * (self.variable_speed_bits / self.fixed_speed_bits - 1.0)
+
+
+def cell_midpoints_m(node: NodeSpec, cells: int) -> np.ndarray:
+    """Along-track midpoints of ``cells`` equal cells of the node's path [m]."""
+    fractions = (np.arange(cells) + 0.5) / cells
+    return node.path_start_m + (node.path_end_m - node.path_start_m) * fractions
+
+
+def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> tuple[float, np.ndarray]:
+    """The most data [bit] ``node`` can offload within the horizon, alone on the AP's band.
+
+    Parameters
+    ----------
+    problem, node
+        Radio, horizon and the node's path and power.
+    speed_min_mps, speed_max_mps
+        Speed range to plan with [m/s]; equal values mean a fixed speed.
+
+    Returns
+    -------
+    bits, cell_times_s
+        The limit [bit], and the optimal time spent in each of the problem's
+        ``intervals`` cells [s].
+    """
+    cells = problem.intervals
+    cell_length_m = node.path_length_m / cells
+    full_power_bps = problem.rate_to_access_point_bps(node, cell_midpoints_m(node, cells), node.max_power_W)
+    shortest_s = cell_length_m / speed_max_mps
+    longest_s = cell_length_m / speed_min_mps
+    times_s = np.full(cells, shortest_s)
+    spare_s = problem.horizon_s - cells * shortest_s
+    best_first = np.argsort(-full_power_bps, kind="stable")
+    room_s = np.full(cells, longest_s - shortest_s)
+    taken_before_s = np.concatenate(([0.0], np.cumsum(room_s)[:-1]))
+    times_s[best_first] += np.clip(spare_s - taken_before_s, 0.0, room_s)
+    return float(np.sum(times_s * full_power_bps)), times_s
+
+
+def node_capacity(problem: Problem, node: NodeSpec) -> NodeCapacity:
+    """Both limits of one node (variable speed and fixed cruise speed)."""
+    variable_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+    cruise_mps = node.path_length_m / problem.horizon_s
+    fixed_bits, _ = max_data_bits(problem, node, cruise_mps, cruise_mps)
+    full_power_J = node.max_power_W * problem.horizon_s
+    return NodeCapacity(node.id, variable_bits, fixed_bits, full_power_J, full_power_J, cruise_mps)
+
+
+def check_demand(problem: Problem) -> None:
+    """Raise :class:`InfeasibleError` if a node must offload more than it can, alone.
+
+    The message gives the demand and the limit for the node's actual speed range.
+    Without relaying each node's solo limit bounds what it can offload in any
+    network; with relaying another node may carry its data, so nothing is checked.
+    """
+    if problem.relaying:
+        return
+    for node in problem.nodes:
+        limit_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+        if node.data_bits > limit_bits * (1 + 1e-12):
+            if node.fixed_speed:
+                how = f"at a fixed {format_speed(node.speed_min_mps)}"
+            else:
+                how = f"with speeds {format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}"
+            raise InfeasibleError(
+                f"{node.id} must offload {format_data(node.data_bits)} but {how} at most "
+                f"{format_data(limit_bits)} can be offloaded in {format_duration(problem.horizon_s)} "
+                f"(short by {format_data(node.data_bits - limit_bits)})"
+            )

@@ -1,0 +1,155 @@
+"""The ``aerocomm`` command line: the only module that knows typer and rich."""
+
+from __future__ import annotations
+
+import json
+import re
+from collections.abc import Callable
+from functools import wraps
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+import yaml
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from aerocomm_cli import __version__, methods
+from aerocomm_cli.errors import AerocommError
+from aerocomm_cli.files import write_json
+from aerocomm_cli.hdf5 import write_solution
+from aerocomm_cli.problem import Problem, build_problem
+from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
+from aerocomm_cli.solution import Solution, summary
+
+app = typer.Typer(
+    help="Plan energy-optimal data offloading for networks of UAVs.",
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+)
+stdout = Console(soft_wrap=True)
+
+SetOption = Annotated[
+    list[str],
+    typer.Option("--set", help='Override a scenario key: --set nodes.U1.data="60 MB" (repeatable).'),
+]
+
+
+def _reports_errors(command: Callable[..., Any]) -> Callable[..., Any]:
+    """Turn an :class:`AerocommError` into a one-line message on stderr and its exit code."""
+
+    @wraps(command)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        try:
+            return command(*args, **kwargs)
+        except AerocommError as error:
+            typer.echo(f"error: {error}", err=True)
+            raise typer.Exit(error.exit_code) from None
+
+    return wrapper
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"aerocomm {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True, help="Print the version.")] = False,
+) -> None:
+    """Plan energy-optimal data offloading for networks of UAVs."""
+
+
+@app.command()
+@_reports_errors
+def validate(
+    files: Annotated[list[Path], typer.Argument(help="Scenario files.", show_default=False)],
+    set_: SetOption = [],
+) -> None:
+    """Check scenario files and print each normalized, in SI units."""
+    for path in files:
+        scenario, _ = load_scenario(path, set_)
+        problem = build_problem(scenario)
+        stdout.print(f"# {path}: valid; SI units (m, s, m/s, bit, kg, W, Hz, N)", markup=False, highlight=False)
+        stdout.print(yaml.safe_dump(_normalized(scenario, problem), sort_keys=False).rstrip(), markup=False, highlight=False)
+
+
+def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
+    """The scenario with every default resolved, as plain SI numbers."""
+    data = scenario.model_dump(mode="json")
+    for node_data, spec in zip(data["nodes"], problem.nodes, strict=True):
+        node_data["initial_speed"] = spec.initial_speed_mps
+        node_data["path"] = {"start": spec.path_start_m, "end": spec.path_end_m}
+        node_data["drag"] = {"parasitic": spec.parasitic_drag, "induced": spec.induced_drag}
+    return data
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON Schema of scenario files."""
+    typer.echo(json.dumps(scenario_json_schema(), indent=2))
+
+
+@app.command()
+@_reports_errors
+def solve(
+    file: Annotated[Path, typer.Argument(help="Scenario file.", show_default=False)],
+    set_: SetOption = [],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON, nothing else.")] = False,
+) -> None:
+    """Solve a scenario: print a summary, write solution.h5 and summary.json."""
+    scenario, scenario_yaml = load_scenario(file, set_)
+    solution = methods.solve(build_problem(scenario))
+    folder = output / _folder_name(scenario.name)
+    write_solution(folder / "solution.h5", solution, scenario_yaml)
+    summary_data = summary(solution)
+    write_json(folder / "summary.json", summary_data)
+    if as_json:
+        typer.echo(json.dumps(summary_data, indent=2))
+        return
+    stdout.print(_summary_table(solution))
+    stdout.print(f"wrote {folder / 'solution.h5'} and {folder / 'summary.json'}", markup=False, highlight=False)
+
+
+def _folder_name(name: str) -> str:
+    """A scenario name as a safe folder name."""
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "scenario"
+
+
+def _summary_table(solution: Solution) -> Table:
+    optimum = "certified global optimum" if solution.certified_global else "local optimum"
+    stats = solution.stats
+    table = Table(
+        title=f"{solution.scenario}: {solution.status}",
+        caption=(
+            f"method {solution.method} ({optimum}); {stats.solver} {stats.return_status}, "
+            f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals"
+        ),
+    )
+    for header in ("node", "data\n[MB]", "delivered\n[MB]", "transmit\n[kJ]", "propulsion\n[kJ]",
+                   "extra prop.\n[kJ]", "total\n[kJ]"):
+        table.add_column(escape(header), justify="left" if header == "node" else "right")
+    for node in solution.nodes:
+        table.add_row(
+            node.id, f"{node.data_bits / 8e6:.3f}", f"{node.delivered_bits / 8e6:.3f}", f"{node.transmit_J / 1e3:.3f}",
+            f"{node.propulsion_J / 1e3:.3f}", f"{node.extra_propulsion_J / 1e3:.3f}", f"{node.total_J / 1e3:.3f}",
+        )
+    if len(solution.nodes) > 1:
+        table.add_section()
+        table.add_row(
+            "all", f"{sum(n.data_bits for n in solution.nodes) / 8e6:.3f}",
+            f"{sum(n.delivered_bits for n in solution.nodes) / 8e6:.3f}", f"{solution.transmit_J / 1e3:.3f}",
+            f"{solution.propulsion_J / 1e3:.3f}", f"{sum(n.extra_propulsion_J for n in solution.nodes) / 1e3:.3f}",
+            f"{solution.total_J / 1e3:.3f}",
+        )
+    return table
+
+
+def main() -> None:
+    """Console-script entry point."""
+    app()

@@ -1,0 +1,50 @@
+"""The exceptions aerocomm raises on purpose.
+
+The command line catches :class:`AerocommError` only; each subclass carries the
+exit code of its class of failure, so a user's mistake never shows a traceback.
+"""
+
+
+class AerocommError(Exception):
+    """Root of every error aerocomm raises deliberately."""
+
+    exit_code = 1
+
+
+class ScenarioError(AerocommError):
+    """Bad input: a scenario, sweep or override that is malformed or unphysical.
+
+    Parameters
+    ----------
+    key_path
+        Dotted path of the offending key (``nodes.U1.speed.min``), or ``""``
+        when the error concerns the whole file.
+    message
+        What was expected, in one line.
+    source
+        The file (or ``--set``) the input came from, for the message prefix.
+    """
+
+    exit_code = 1
+
+    def __init__(self, key_path: str, message: str, source: str | None = None):
+        self.key_path = key_path
+        self.message = message
+        self.source = source
+        where = ": ".join(part for part in (source, key_path) if part)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class InfeasibleError(AerocommError):
+    """The scenario is valid but no trajectory satisfies it.
+
+    The message says how far off it is (demand against capacity).
+    """
+
+    exit_code = 2
+
+
+class SolverError(AerocommError):
+    """A numerical method failed; its result must not be used."""
+
+    exit_code = 3

@@ -1,0 +1,99 @@
+"""Solutions as self-describing HDF5 files, written atomically.
+
+Layout::
+
+    /                 attrs: aerocomm_version, scenario, status, method, certified_global,
+                             total_J, transmit_J, propulsion_J, node_ids (in order)
+    /scenario_yaml    the effective scenario (after overrides), as text
+    /time             K+1 grid points, attrs units="s"
+    /nodes/<id>/      position, speed, buffer (K+1), power, rate, thrust (K);
+                      each with attrs units and grid ("nodes" or "intervals");
+                      group attrs: data_bits, delivered_bits, transmit_J,
+                      propulsion_J, extra_propulsion_J
+    /solver           attrs: solver, return_status, iterations, build_time_s,
+                             solve_time_s, intervals
+    /check            attrs: the independent re-check of the constraints
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from aerocomm_cli import __version__
+from aerocomm_cli.files import atomic_path
+from aerocomm_cli.solution import NodeTrajectory, Solution, SolverStats
+
+_ARRAYS = {
+    "position": "position_m",
+    "speed": "speed_mps",
+    "buffer": "buffer_bits",
+    "power": "power_W",
+    "rate": "rate_bps",
+    "thrust": "thrust_N",
+}
+"""Dataset name in a node's group -> :class:`NodeTrajectory` attribute."""
+_NODE_SCALARS = ("data_bits", "delivered_bits", "transmit_J", "propulsion_J", "extra_propulsion_J")
+
+
+def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -> None:
+    """Write ``solution`` and the scenario text that produced it to ``target``, atomically."""
+    with atomic_path(target) as temporary, h5py.File(temporary, "w") as file:
+        file.attrs.update(
+            aerocomm_version=__version__,
+            scenario=solution.scenario,
+            status=solution.status,
+            method=solution.method,
+            certified_global=solution.certified_global,
+            total_J=solution.total_J,
+            transmit_J=solution.transmit_J,
+            propulsion_J=solution.propulsion_J,
+            node_ids=[node.id for node in solution.nodes],
+        )
+        file.create_dataset("scenario_yaml", data=scenario_yaml, dtype=h5py.string_dtype())
+        file.create_dataset("time", data=solution.time_s).attrs["units"] = "s"
+        for node in solution.nodes:
+            group = file.create_group(f"nodes/{node.id}")
+            group.attrs.update({name: getattr(node, name) for name in _NODE_SCALARS})
+            for dataset, attribute in _ARRAYS.items():
+                units, grid = NodeTrajectory.ARRAY_UNITS[attribute]
+                created = group.create_dataset(dataset, data=getattr(node, attribute))
+                created.attrs.update(units=units, grid=grid)
+        file.create_group("solver").attrs.update({f.name: getattr(solution.stats, f.name) for f in fields(SolverStats)})
+        file.create_group("check").attrs.update(solution.check)
+
+
+def read_solution(source: str | Path) -> tuple[Solution, str]:
+    """Read a file written by :func:`write_solution`: the solution and its scenario text."""
+    with h5py.File(source, "r") as file:
+        nodes = []
+        for node_id in file.attrs["node_ids"]:
+            node_id = str(node_id)
+            group = file["nodes"][node_id]
+            arrays = {attribute: np.asarray(group[dataset]) for dataset, attribute in _ARRAYS.items()}
+            scalars = {name: float(group.attrs[name]) for name in _NODE_SCALARS}
+            nodes.append(NodeTrajectory(id=node_id, **arrays, **scalars))
+        solver = file["solver"].attrs
+        stats = SolverStats(
+            solver=str(solver["solver"]),
+            return_status=str(solver["return_status"]),
+            iterations=int(solver["iterations"]),
+            build_time_s=float(solver["build_time_s"]),
+            solve_time_s=float(solver["solve_time_s"]),
+            intervals=int(solver["intervals"]),
+        )
+        solution = Solution(
+            scenario=str(file.attrs["scenario"]),
+            status=str(file.attrs["status"]),
+            method=str(file.attrs["method"]),
+            certified_global=bool(file.attrs["certified_global"]),
+            time_s=np.asarray(file["time"]),
+            nodes=tuple(nodes),
+            stats=stats,
+            check={key: float(value) for key, value in file["check"].attrs.items()},
+        )
+        scenario_yaml = file["scenario_yaml"][()].decode("utf-8")
+    return solution, scenario_yaml

@@ -1,0 +1,67 @@
+"""Solution methods behind one small interface, and the automatic choice.
+
+Each method is a module with ``NAME``, ``unsuitable(problem) -> str | None``
+(why it cannot solve a problem) and ``solve(problem) -> Solution``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from types import ModuleType
+
+from aerocomm_cli import capacity, solution
+from aerocomm_cli.errors import ScenarioError, SolverError
+from aerocomm_cli.methods import position, transcription, waterfill
+from aerocomm_cli.problem import Problem
+
+METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, position, transcription)}
+"""Every method, by name, in the order ``auto`` prefers them."""
+
+CHECK_TOLERANCE = 1e-6
+"""Largest relative constraint violation a solution may show in :func:`solution.check`."""
+
+
+def choose(problem: Problem) -> ModuleType:
+    """The method the scenario asks for, or with ``auto`` the first that applies.
+
+    ``waterfill`` (exact) for one node at a fixed speed, ``position`` (convex) for one
+    node with a speed range, ``transcription`` for everything else.
+
+    Raises
+    ------
+    ScenarioError
+        If the requested method cannot solve this problem.
+    """
+    if problem.method != "auto":
+        method = METHODS[problem.method]
+        reason = method.unsuitable(problem)
+        if reason is not None:
+            raise ScenarioError("solver.method", f"{problem.method!r} cannot solve this scenario: {reason}")
+        return method
+    reasons = []
+    for method in METHODS.values():
+        reason = method.unsuitable(problem)
+        if reason is None:
+            return method
+        reasons.append(f"{method.NAME}: {reason}")
+    raise ScenarioError("solver.method", "no method can solve this scenario (" + "; ".join(reasons) + ")")
+
+
+def solve(problem: Problem) -> solution.Solution:
+    """Check feasibility, solve with the chosen method, and re-check the result.
+
+    Raises
+    ------
+    InfeasibleError
+        If some node's data exceeds what it can offload (with the limit in the message).
+    SolverError
+        If the method fails, or its result violates a constraint when re-checked.
+    """
+    method = choose(problem)
+    capacity.check_demand(problem)
+    result = method.solve(problem)
+    residuals = solution.check(problem, result)
+    worst = max(value for key, value in residuals.items() if key.endswith("_rel"))
+    if worst > CHECK_TOLERANCE:
+        raise SolverError(f"{method.NAME}: the returned solution violates its constraints when re-checked: {residuals}")
+    return replace(result, check=residuals)

@@ -1,0 +1,170 @@
+"""The physical model of the paper, as pure functions.
+
+Every function works on floats, numpy arrays and CasADi expressions alike, so
+the same code builds the optimization problems and re-checks their answers.
+Units are SI throughout and stated in each docstring.
+"""
+
+from __future__ import annotations
+
+import math
+from types import ModuleType
+from typing import Any
+
+import casadi
+import numpy
+
+STANDARD_GRAVITY_MPS2 = 9.80665
+"""g [m/s^2], for the lift that induced drag supports."""
+
+_CASADI_TYPES = (casadi.MX, casadi.SX, casadi.DM)
+
+
+def _backend(*values: Any) -> ModuleType:
+    """``casadi`` if any value is symbolic, else ``numpy``."""
+    return casadi if any(isinstance(value, _CASADI_TYPES) for value in values) else numpy
+
+
+def squared_distance_m2(along_m: Any, lateral_m: Any, altitude_m: Any) -> Any:
+    """Squared 3-D distance between two points from their coordinate differences.
+
+    Parameters
+    ----------
+    along_m, lateral_m, altitude_m
+        Differences in along-track position, lateral offset and altitude [m].
+
+    Returns
+    -------
+    Squared distance [m^2].
+    """
+    return along_m**2 + lateral_m**2 + altitude_m**2
+
+
+def channel_gain(squared_distance: Any, antenna_gain: float, path_loss_exponent: float) -> Any:
+    """Channel power gain ``eta = G / d^(2 alpha)`` of a line-of-sight link (paper eq. 1).
+
+    Parameters
+    ----------
+    squared_distance
+        ``d^2`` [m^2].
+    antenna_gain
+        Combined transmit and receive antenna gain ``G`` [-].
+    path_loss_exponent
+        ``alpha >= 1`` [-].
+
+    Returns
+    -------
+    Gain ``eta`` [-] (received power per transmitted power).
+    """
+    return antenna_gain * squared_distance ** (-path_loss_exponent)
+
+
+def shannon_rate_bps(power_W: Any, gain: Any, noise_power_W: float, bandwidth_Hz: float) -> Any:
+    """Single-user AWGN capacity ``B log2(1 + eta p / sigma^2)``.
+
+    Parameters
+    ----------
+    power_W
+        Transmit power ``p`` [W], or the sum ``sum eta_n p_n / eta`` over a subset
+        of a MAC's transmitters when ``gain`` is 1 and ``power_W`` holds received power.
+    gain
+        Channel gain ``eta`` [-].
+    noise_power_W
+        Receiver noise power ``sigma^2`` [W].
+    bandwidth_Hz
+        Receiver band ``B`` [Hz].
+
+    Returns
+    -------
+    Rate [bit/s].
+    """
+    return bandwidth_Hz / math.log(2) * _backend(power_W, gain).log1p(gain * power_W / noise_power_W)
+
+
+def bits_in_interval(duration_s: Any, energy_J: Any, gain: Any, noise_power_W: float, bandwidth_Hz: float) -> Any:
+    """Bits sent in an interval at constant power, as a perspective function.
+
+    ``duration * B log2(1 + eta * energy / (duration * sigma^2))``: jointly concave
+    in (duration, energy), which makes the position-domain problem convex.
+
+    Parameters
+    ----------
+    duration_s
+        Length of the interval [s], strictly positive.
+    energy_J
+        Transmit energy spent in it [J].
+    gain, noise_power_W, bandwidth_Hz
+        As in :func:`shannon_rate_bps`.
+
+    Returns
+    -------
+    Data [bit].
+    """
+    return duration_s * shannon_rate_bps(energy_J / duration_s, gain, noise_power_W, bandwidth_Hz)
+
+
+def power_for_rate_W(rate_bps: Any, gain: Any, noise_power_W: float, bandwidth_Hz: float) -> Any:
+    """The power that achieves ``rate_bps`` on a single link: the inverse of :func:`shannon_rate_bps`.
+
+    Returns
+    -------
+    Power [W].
+    """
+    return noise_power_W / gain * _backend(rate_bps, gain).expm1(rate_bps * math.log(2) / bandwidth_Hz)
+
+
+def drag_force_N(speed_mps: Any, parasitic: float, induced: float) -> Any:
+    """Resistive force ``Omega(v) = C1 v^2 + C2 / v^2`` (paper, Section V).
+
+    Parameters
+    ----------
+    speed_mps
+        Air speed ``v`` > 0 [m/s].
+    parasitic
+        ``C1`` [kg/m].
+    induced
+        ``C2`` [kg m^3/s^4] (= N m^2/s^2).
+
+    Returns
+    -------
+    Force [N].
+    """
+    return parasitic * speed_mps**2 + induced / speed_mps**2
+
+
+def drag_power_W(speed_mps: Any, parasitic: float, induced: float) -> Any:
+    """Power to overcome drag in level flight, ``v Omega(v)`` [W]; convex in ``v > 0``."""
+    return speed_mps * drag_force_N(speed_mps, parasitic, induced)
+
+
+def drag_energy_per_metre_J(slowness_spm: Any, parasitic: float, induced: float) -> Any:
+    """Drag work per metre flown, ``Omega(1/u) = C1/u^2 + C2 u^2``, in terms of slowness.
+
+    Parameters
+    ----------
+    slowness_spm
+        ``u = 1/v`` [s/m].
+
+    Returns
+    -------
+    Energy per metre [J/m]; convex in ``u > 0``.
+    """
+    return parasitic / slowness_spm**2 + induced * slowness_spm**2
+
+
+def kinetic_energy_J(mass_kg: float, speed_mps: Any) -> Any:
+    """``m v^2 / 2`` [J]."""
+    return 0.5 * mass_kg * speed_mps**2
+
+
+def parasitic_drag_coefficient(air_density_kgpm3: float, zero_lift_drag: float, wing_area_m2: float) -> float:
+    """``C1 = rho C_D0 S / 2`` [kg/m] (Zeng and Zhang's fixed-wing model)."""
+    return air_density_kgpm3 * zero_lift_drag * wing_area_m2 / 2
+
+
+def induced_drag_coefficient(
+    mass_kg: float, air_density_kgpm3: float, wing_area_m2: float, oswald_efficiency: float, aspect_ratio: float
+) -> float:
+    """``C2 = 2 (m g)^2 / (pi e0 AR rho S)`` [kg m^3/s^4]: lift equals weight in level flight."""
+    weight_N = mass_kg * STANDARD_GRAVITY_MPS2
+    return 2 * weight_N**2 / (math.pi * oswald_efficiency * aspect_ratio * air_density_kgpm3 * wing_area_m2)

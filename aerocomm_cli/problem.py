@@ -1,0 +1,209 @@
+"""Scenario -> Problem: the optimal control problem in SI numbers.
+
+A :class:`Problem` says *what* is to be solved (geometry, bounds, radio, loads);
+the methods in :mod:`aerocomm_cli.methods` say *how*.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from aerocomm_cli import physics
+from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.scenario import DragPhysical, Node, Scenario
+
+_PATH_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One UAV in SI units.
+
+    Attributes
+    ----------
+    id : str
+    altitude_m, lateral_m : float
+        Fixed altitude ``a_n`` and lateral offset ``delta_n`` [m].
+    path_start_m, path_end_m : float
+        Along-track positions at t = 0 and t = T [m].
+    speed_min_mps, speed_max_mps, initial_speed_mps : float
+        Speed bounds and the fixed initial speed ``v(0)`` [m/s].
+    data_bits, buffer_bits : float
+        Initial load ``D_n`` and buffer capacity ``M`` [bit].
+    mass_kg : float
+    max_power_W : float
+    parasitic_drag : float
+        ``C1`` [kg/m].
+    induced_drag : float
+        ``C2`` [kg m^3/s^4].
+    """
+
+    id: str
+    altitude_m: float
+    lateral_m: float
+    path_start_m: float
+    path_end_m: float
+    speed_min_mps: float
+    speed_max_mps: float
+    initial_speed_mps: float
+    data_bits: float
+    buffer_bits: float
+    mass_kg: float
+    max_power_W: float
+    parasitic_drag: float
+    induced_drag: float
+
+    @property
+    def fixed_speed(self) -> bool:
+        return self.speed_min_mps == self.speed_max_mps
+
+    @property
+    def path_length_m(self) -> float:
+        return abs(self.path_end_m - self.path_start_m)
+
+    @property
+    def direction(self) -> float:
+        """``zeta``: +1 if the node flies towards increasing along-track position, else -1."""
+        return 1.0 if self.path_end_m >= self.path_start_m else -1.0
+
+    def drag_power_W(self, speed_mps: Any) -> Any:
+        return physics.drag_power_W(speed_mps, self.parasitic_drag, self.induced_drag)
+
+    def cruise_propulsion_J(self, horizon_s: float) -> float:
+        """Propulsion energy of flying the whole path at the one constant speed that fits the horizon [J]."""
+        return horizon_s * float(self.drag_power_W(self.path_length_m / horizon_s))
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The paper's optimal control problem, every number in SI.
+
+    Attributes
+    ----------
+    name : str
+    horizon_s : float
+        ``T`` [s].
+    noise_power_W, bandwidth_Hz, antenna_gain, path_loss_exponent : float
+        Radio: ``sigma^2`` [W], ``B`` [Hz], ``G`` [-], ``alpha`` [-].
+    access_point_m : tuple[float, float, float]
+        AP position (along-track, lateral, altitude) [m].
+    nodes : tuple[NodeSpec, ...]
+    relaying : bool
+    method : str
+        Requested method (``auto`` lets :func:`aerocomm_cli.methods.choose` decide).
+    intervals : int
+    max_iterations : int
+    tolerance : float
+    """
+
+    name: str
+    horizon_s: float
+    noise_power_W: float
+    bandwidth_Hz: float
+    antenna_gain: float
+    path_loss_exponent: float
+    access_point_m: tuple[float, float, float]
+    nodes: tuple[NodeSpec, ...]
+    relaying: bool
+    method: str
+    intervals: int
+    max_iterations: int
+    tolerance: float
+
+    def gain_to_access_point(self, node: NodeSpec, along_m: Any) -> Any:
+        """Channel gain from ``node`` at along-track position ``along_m`` [m] to the AP [-]."""
+        ap_along, ap_lateral, ap_altitude = self.access_point_m
+        squared = physics.squared_distance_m2(along_m - ap_along, node.lateral_m - ap_lateral, node.altitude_m - ap_altitude)
+        return physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
+
+    def rate_to_access_point_bps(self, node: NodeSpec, along_m: Any, power_W: Any) -> Any:
+        """Single-link capacity from ``node`` at ``along_m`` [m] with ``power_W`` [W] [bit/s]."""
+        gain = self.gain_to_access_point(node, along_m)
+        return physics.shannon_rate_bps(power_W, gain, self.noise_power_W, self.bandwidth_Hz)
+
+
+def build_problem(scenario: Scenario) -> Problem:
+    """Resolve defaults and derived quantities, and check that every path can be flown.
+
+    Raises
+    ------
+    InfeasibleError
+        If a node's path cannot be flown in the horizon within its speed limits.
+    """
+    nodes = tuple(_node_spec(node, scenario.horizon) for node in scenario.nodes)
+    for node in nodes:
+        _check_path(node, scenario.horizon)
+    return Problem(
+        name=scenario.name,
+        horizon_s=scenario.horizon,
+        noise_power_W=scenario.radio.noise_power,
+        bandwidth_Hz=scenario.radio.bandwidth,
+        antenna_gain=scenario.radio.antenna_gain,
+        path_loss_exponent=scenario.radio.path_loss_exponent,
+        access_point_m=tuple(scenario.access_point.position),
+        nodes=nodes,
+        relaying=scenario.relaying,
+        method=scenario.solver.method,
+        intervals=scenario.solver.intervals,
+        max_iterations=scenario.solver.max_iterations,
+        tolerance=scenario.solver.tolerance,
+    )
+
+
+def _node_spec(node: Node, horizon_s: float) -> NodeSpec:
+    initial_speed = node.start_speed
+    if node.path is None:
+        half_length = 0.5 * horizon_s * initial_speed
+        start, end = -half_length, half_length
+    else:
+        start, end = node.path.start, node.path.end
+    if isinstance(node.drag, DragPhysical):
+        drag = node.drag
+        parasitic = physics.parasitic_drag_coefficient(drag.air_density, drag.zero_lift_drag, drag.wing_area)
+        induced = physics.induced_drag_coefficient(
+            node.mass, drag.air_density, drag.wing_area, drag.oswald_efficiency, drag.aspect_ratio
+        )
+    else:
+        parasitic, induced = node.drag.parasitic, node.drag.induced
+    return NodeSpec(
+        id=node.id,
+        altitude_m=node.altitude,
+        lateral_m=node.lateral,
+        path_start_m=start,
+        path_end_m=end,
+        speed_min_mps=node.speed.min,
+        speed_max_mps=node.speed.max,
+        initial_speed_mps=initial_speed,
+        data_bits=node.data,
+        buffer_bits=node.buffer,
+        mass_kg=node.mass,
+        max_power_W=node.max_power,
+        parasitic_drag=parasitic,
+        induced_drag=induced,
+    )
+
+
+def _check_path(node: NodeSpec, horizon_s: float) -> None:
+    length_km = node.path_length_m / 1e3
+    minutes = horizon_s / 60
+    shortest_s = node.path_length_m / node.speed_max_mps
+    longest_s = node.path_length_m / node.speed_min_mps
+    if node.fixed_speed and not np.isclose(shortest_s, horizon_s, rtol=1e-6, atol=0):
+        raise InfeasibleError(
+            f"{node.id}: the path is {length_km:.3f} km but at a fixed {node.speed_min_mps * 3.6:g} km/h "
+            f"the node flies {node.speed_min_mps * horizon_s / 1e3:.3f} km in {minutes:g} min"
+        )
+    if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
+        raise InfeasibleError(
+            f"{node.id}: the {length_km:.3f} km path takes at least {shortest_s / 60:.2f} min at "
+            f"{node.speed_max_mps * 3.6:g} km/h, longer than the {minutes:g} min horizon"
+        )
+    if longest_s < horizon_s * (1 - _PATH_TOLERANCE):
+        raise InfeasibleError(
+            f"{node.id}: the {length_km:.3f} km path takes at most {longest_s / 60:.2f} min at "
+            f"{node.speed_min_mps * 3.6:g} km/h, shorter than the {minutes:g} min horizon "
+            "(fixed-wing nodes cannot hover)"
+        )

@@ -1,0 +1,118 @@
+"""Physical quantities in scenario files: parsing with pint, checking dimensions.
+
+A quantity is a number in SI base units, or a string with units such as
+``"30 km/h"``, ``"75 MB"`` or ``"-70 dBm"``. MB and GB are decimal bytes
+(1 MB = 8e6 bit), as in the paper.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import pint
+
+ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+
+_NUMBER_THEN_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """A kind of quantity a scenario field accepts.
+
+    Attributes
+    ----------
+    name
+        What a user calls it ("speed"), for error messages.
+    si_unit
+        The SI unit numbers are taken in, and the unit values are stored in.
+    example
+        A string the user could have written, for error messages.
+    """
+
+    name: str
+    si_unit: str
+    example: str
+
+    def parse(self, value: object) -> float:
+        """Return ``value`` in :attr:`si_unit` as a finite float.
+
+        Raises
+        ------
+        ValueError
+            With a one-line message saying what was expected.
+        """
+        expected = f"expected a {self.name} (a number in {self.si_unit} or a string like '{self.example}')"
+        if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+            raise ValueError(f"{expected}, got {value!r}")
+        if isinstance(value, str):
+            magnitude = _parse_string(value, self, expected)
+        else:
+            magnitude = float(value)
+        if not math.isfinite(magnitude) or abs(magnitude) > 1e300:
+            raise ValueError(f"expected a finite {self.name}, got {value!r}")
+        return magnitude
+
+
+def _parse_string(text: str, dimension: Dimension, expected: str) -> float:
+    match = _NUMBER_THEN_UNIT.match(text)
+    if match is None:
+        if text.strip().lower() in {"nan", "inf", "+inf", "-inf", ".nan", ".inf", "-.inf"}:
+            raise ValueError(f"expected a finite {dimension.name}, got {text!r}")
+        raise ValueError(f"{expected}, got {text!r}")
+    number, unit = float(match.group(1)), match.group(2)
+    if not unit:
+        return number
+    try:
+        quantity = ureg.Quantity(number, unit)
+        converted = quantity.to(dimension.si_unit)
+    except pint.errors.DimensionalityError:
+        raise ValueError(f"{expected}, got {text!r} (a {_describe(quantity)})") from None
+    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError,
+            TypeError, ValueError, AssertionError):
+        raise ValueError(f"{expected}, got {text!r} (unknown unit {unit!r})") from None
+    if dimension.si_unit == "bit" and not _is_information(quantity):
+        raise ValueError(f"{expected}, got {text!r}")
+    return float(converted.magnitude)
+
+
+def _is_information(quantity: pint.Quantity) -> bool:
+    """pint treats bits as dimensionless; accept only units built on bit/byte."""
+    return "bit" in str(quantity.to_base_units().units)
+
+
+def _describe(quantity: pint.Quantity) -> str:
+    dims = str(quantity.dimensionality)
+    return "dimensionless number" if dims == "dimensionless" else f"quantity of {dims}"
+
+
+LENGTH = Dimension("length", "m", "10.83 km")
+TIME = Dimension("duration", "s", "20 min")
+SPEED = Dimension("speed", "m/s", "65 km/h")
+DATA = Dimension("data amount", "bit", "75 MB")
+MASS = Dimension("mass", "kg", "3 kg")
+POWER = Dimension("power", "W", "100 W")
+FORCE = Dimension("force", "N", "20 N")
+FREQUENCY = Dimension("bandwidth", "Hz", "100 kHz")
+DENSITY = Dimension("density", "kg/m^3", "1.225 kg/m^3")
+AREA = Dimension("area", "m^2", "0.5 m^2")
+PARASITIC_DRAG = Dimension("parasitic drag coefficient C1", "kg/m", "9.26e-4 kg/m")
+INDUCED_DRAG = Dimension("induced drag coefficient C2", "kg*m^3/s^4", "2250 kg*m^3/s^4")
+DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5")
+
+
+def format_data(bits: float) -> str:
+    """``6e8`` -> ``"75.00 MB"`` (decimal megabytes, as in the paper)."""
+    return f"{bits / 8e6:.2f} MB"
+
+
+def format_speed(speed_mps: float) -> str:
+    """``18.0556`` -> ``"65 km/h"``."""
+    return f"{speed_mps * 3.6:.4g} km/h"
+
+
+def format_duration(seconds: float) -> str:
+    """``1200`` -> ``"20 min"``."""
+    return f"{seconds / 60:.4g} min"
