@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test clean
+.PHONY: run test check-limits clean
 
 # (Re)install when the package metadata changes.
 $(STAMP): pyproject.toml
@@ -17,9 +17,13 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(BIN)/aerocomm solve scenarios/paper_single_node.yaml
 
-## test: the whole test suite
-test: $(STAMP)
+## test: the paper's feasibility limits, then the whole test suite
+test: check-limits
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+
+## check-limits: recompute the paper's 78 MB / 56 MB / 120 kJ limits; fail outside tolerance
+check-limits: $(STAMP)
+	$(BIN)/python tests/check_limits.py
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

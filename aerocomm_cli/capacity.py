@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.errors import InfeasibleError, ScenarioError
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.units import format_data, format_duration, format_speed
 
@@ -95,6 +95,38 @@ def node_capacity(problem: Problem, node: NodeSpec) -> NodeCapacity:
     fixed_bits, _ = max_data_bits(problem, node, cruise_mps, cruise_mps)
     full_power_J = node.max_power_W * problem.horizon_s
     return NodeCapacity(node.id, variable_bits, fixed_bits, full_power_J, full_power_J, cruise_mps)
+
+
+def single_node_capacity(problem: Problem) -> NodeCapacity:
+    """The limits of a one-node scenario.
+
+    Raises
+    ------
+    ScenarioError
+        For networks: their limit is a scale factor of all loads, not a node's own.
+    """
+    if len(problem.nodes) != 1:
+        raise ScenarioError(
+            "nodes", f"capacity is computed for one-node scenarios; this one has {len(problem.nodes)} nodes"
+        )
+    return node_capacity(problem, problem.nodes[0])
+
+
+def capacity_summary(limits: NodeCapacity) -> dict[str, object]:
+    """The ``capacity --json`` mapping (DESIGN section 4)."""
+    return {
+        "nodes": {
+            limits.node_id: {
+                "variable_speed_bits": limits.variable_speed_bits,
+                "fixed_speed_bits": limits.fixed_speed_bits,
+                "variable_speed_transmit_J": limits.variable_speed_transmit_J,
+                "fixed_speed_transmit_J": limits.fixed_speed_transmit_J,
+                "fixed_speed_mps": limits.fixed_speed_mps,
+                "gain_percent": limits.gain_percent,
+                "certified_global": True,
+            }
+        }
+    }
 
 
 def check_demand(problem: Problem) -> None:

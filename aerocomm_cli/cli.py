@@ -16,6 +16,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from aerocomm_cli import __version__, methods
+from aerocomm_cli.capacity import capacity_summary, single_node_capacity
 from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.files import write_json
 from aerocomm_cli.hdf5 import write_solution
@@ -114,6 +115,43 @@ def solve(
         return
     stdout.print(_summary_table(solution))
     stdout.print(f"wrote {folder / 'solution.h5'} and {folder / 'summary.json'}", markup=False, highlight=False)
+
+
+@app.command()
+@_reports_errors
+def capacity(
+    file: Annotated[Path, typer.Argument(help="One-node scenario file.", show_default=False)],
+    set_: SetOption = [],
+    as_json: Annotated[bool, typer.Option("--json", help="Print the limits as JSON, nothing else.")] = False,
+) -> None:
+    """The most data a node can offload in the horizon: with its speed range, and at a fixed speed."""
+    scenario, _ = load_scenario(file, set_)
+    limits = single_node_capacity(build_problem(scenario))
+    if as_json:
+        typer.echo(json.dumps(capacity_summary(limits), indent=2))
+        return
+    table = Table(
+        title=f"{scenario.name}: feasibility limits in {scenario.horizon / 60:g} min",
+        caption="both limits are exact (certified global): full power all the way, time spent where the channel is best",
+    )
+    for header in ("node", "speed", "max data [MB]", "transmit energy [kJ]"):
+        table.add_column(escape(header), justify="left" if header in ("node", "speed") else "right")
+    node = scenario.nodes[0]
+    speeds = f"fixed {node.speed.min * 3.6:g}" if node.speed.fixed else f"{node.speed.min * 3.6:g}..{node.speed.max * 3.6:g}"
+    table.add_row(
+        limits.node_id, f"{speeds} km/h",
+        f"{limits.variable_speed_bits / 8e6:.2f}", f"{limits.variable_speed_transmit_J / 1e3:.2f}",
+    )
+    table.add_row(
+        "", f"fixed {limits.fixed_speed_mps * 3.6:g} km/h",
+        f"{limits.fixed_speed_bits / 8e6:.2f}", f"{limits.fixed_speed_transmit_J / 1e3:.2f}",
+    )
+    stdout.print(table)
+    stdout.print(
+        f"a free speed profile offloads {limits.gain_percent:.1f}% more than the fixed speed; "
+        f"{limits.node_id} is asked for {node.data / 8e6:.2f} MB",
+        markup=False, highlight=False,
+    )
 
 
 def _folder_name(name: str) -> str:

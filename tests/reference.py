@@ -15,3 +15,6 @@ EXTRA_RTOL = 0.03
 # Fixed 65 km/h: the most data, and the transmit energy that limit uses.
 FIXED_SPEED_CAPACITY_BITS = 55.97 * MB
 FIXED_SPEED_CAPACITY_TRANSMIT_J = 120.00 * KJ
+
+# Most data that can be offloaded in 20 min (paper: "up to 78 MB"; "approximately 56 MB").
+VARIABLE_SPEED_CAPACITY_BITS = 78.1 * MB

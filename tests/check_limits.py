@@ -1,0 +1,46 @@
+"""Recompute the paper's feasibility limits and fail if they leave their tolerance.
+
+Run by ``make check-limits`` (and so by ``make test`` and CI). Prints the paper's
+numbers next to ours.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import reference as ref
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "paper_single_node.yaml"
+
+# (what, paper, json key, scale to the paper's unit, relative tolerance)
+CHECKS = [
+    ("max data, 30..100 km/h [MB]", ref.VARIABLE_SPEED_CAPACITY_BITS / ref.MB, "variable_speed_bits", ref.MB, 0.005),
+    ("max data, fixed 65 km/h [MB]", ref.FIXED_SPEED_CAPACITY_BITS / ref.MB, "fixed_speed_bits", ref.MB, 0.002),
+    ("transmit energy at that limit [kJ]", ref.FIXED_SPEED_CAPACITY_TRANSMIT_J / ref.KJ, "fixed_speed_transmit_J",
+     ref.KJ, 0.001),
+]
+
+
+def main() -> int:
+    command = [sys.executable, "-m", "aerocomm_cli", "capacity", str(SCENARIO), "--json"]
+    limits = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)["nodes"]["U1"]
+    failures = 0
+    print(f"{'limit':38} {'paper':>9} {'ours':>9} {'rel. diff':>10} {'tolerance':>10}")
+    for what, paper, key, scale, tolerance in CHECKS:
+        ours = limits[key] / scale
+        difference = ours / paper - 1
+        ok = abs(difference) <= tolerance
+        failures += not ok
+        print(f"{what:38} {paper:9.2f} {ours:9.2f} {difference:+10.2%} {tolerance:10.1%} {'ok' if ok else 'FAIL'}")
+    gain = limits["gain_percent"]
+    failures += gain < 30
+    print(f"{'gain of a free speed profile [%]':38} {'>= 30':>9} {gain:9.1f} {'':10} {'':10} {'ok' if gain >= 30 else 'FAIL'}")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

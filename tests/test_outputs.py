@@ -1,0 +1,151 @@
+"""`aerocomm solve` end to end through the CLI: table, summary.json, HDF5, --json."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import h5py
+import numpy as np
+import pytest
+import yaml
+
+import reference as ref
+from aerocomm_cli import __version__
+from aerocomm_cli.cli import app
+from aerocomm_cli.files import atomic_path
+from aerocomm_cli.hdf5 import read_solution
+from conftest import PAPER_SINGLE, ROOT
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    from typer.testing import CliRunner
+
+    out = tmp_path_factory.mktemp("out")
+    result = CliRunner().invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(out)])
+    return result, out / "paper-single-node"
+
+
+def test_solve_prints_a_summary_table(solved):
+    result, _ = solved
+    assert result.exit_code == 0, result.output
+    assert "paper-single-node: optimal" in result.output
+    assert "certified global optimum" in result.output
+    assert "position" in result.output
+    total_kJ = float(next(line for line in result.output.splitlines() if line.startswith("│ U1")).split("│")[-2])
+    assert total_kJ * ref.KJ == pytest.approx(ref.PAPER_TOTAL_J, rel=ref.TOTAL_RTOL)
+
+
+def test_summary_json_has_the_documented_shape(solved):
+    _, folder = solved
+    summary = json.loads((folder / "summary.json").read_text())
+    assert summary["scenario"] == "paper-single-node"
+    assert summary["status"] == "optimal"
+    assert summary["method"] == "position"
+    assert summary["certified_global"] is True
+    energy = summary["energy_J"]
+    assert energy["total"] == pytest.approx(energy["transmit"] + energy["propulsion"], rel=1e-12)
+    assert energy["total"] == pytest.approx(ref.PAPER_TOTAL_J, rel=ref.TOTAL_RTOL)
+    node = summary["nodes"]["U1"]
+    assert set(node) >= {"transmit_J", "propulsion_J", "data_bits", "delivered_bits"}
+    assert node["data_bits"] == 75 * ref.MB
+    assert summary["solver"]["intervals"] == 400
+    assert summary["solver"]["iterations"] > 0
+    assert summary["solver"]["solve_time_s"] > 0
+    assert summary["check"]["rate_excess_rel"] < 1e-6
+
+
+def test_hdf5_is_self_describing(solved):
+    _, folder = solved
+    with h5py.File(folder / "solution.h5") as file:
+        assert file.attrs["aerocomm_version"] == __version__
+        assert file.attrs["status"] == "optimal"
+        assert bool(file.attrs["certified_global"]) is True
+        assert file["time"].attrs["units"] == "s"
+        assert file["time"].shape == (401,)
+        group = file["nodes/U1"]
+        expected = {"position": ("m", 401), "speed": ("m/s", 401), "buffer": ("bit", 401),
+                    "power": ("W", 400), "rate": ("bit/s", 400), "thrust": ("N", 400)}
+        for name, (units, length) in expected.items():
+            assert group[name].attrs["units"] == units
+            assert group[name].shape == (length,)
+        assert file["solver"].attrs["solver"] == "ipopt"
+        scenario = yaml.safe_load(file["scenario_yaml"][()].decode())
+    assert scenario["nodes"][0]["data"] == "75 MB"
+
+
+def test_hdf5_round_trip_is_exact(solved):
+    from aerocomm_cli import methods
+    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.scenario import load_scenario
+
+    _, folder = solved
+    read, _ = read_solution(folder / "solution.h5")
+    fresh = methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
+    assert read.method == fresh.method and read.status == fresh.status
+    np.testing.assert_allclose(read.time_s, fresh.time_s, rtol=1e-9)
+    for name in ("position_m", "speed_mps", "buffer_bits", "power_W", "rate_bps", "thrust_N"):
+        np.testing.assert_allclose(getattr(read.node("U1"), name), getattr(fresh.node("U1"), name), rtol=1e-6, atol=1e-6)
+    assert read.total_J == pytest.approx(fresh.total_J, rel=1e-9)
+
+
+def test_json_flag_prints_only_the_summary(runner, tmp_path):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--json", "--output", str(tmp_path),
+                                 "--set", "nodes.U1.data=60 MB"])
+    assert result.exit_code == 0
+    printed = json.loads(result.stdout)
+    assert printed == json.loads((tmp_path / "paper-single-node" / "summary.json").read_text())
+    assert printed["nodes"]["U1"]["data_bits"] == 60 * ref.MB
+    with h5py.File(tmp_path / "paper-single-node" / "solution.h5") as file:
+        assert "60 MB" in file["scenario_yaml"][()].decode()
+
+
+def test_overrides_reach_the_solver(runner, tmp_path):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--json", "--output", str(tmp_path),
+                                 "--set", "solver.method=transcription", "--set", "solver.intervals=200"])
+    assert result.exit_code == 0
+    summary = json.loads(result.stdout)
+    assert summary["method"] == "transcription"
+    assert summary["certified_global"] is False
+    assert summary["solver"]["intervals"] == 200
+
+
+def test_validate_prints_the_normalized_scenario_in_si(runner):
+    result = runner.invoke(app, ["validate", str(PAPER_SINGLE)])
+    assert result.exit_code == 0
+    normalized = yaml.safe_load(result.stdout.split("\n", 1)[1])
+    node = normalized["nodes"][0]
+    assert normalized["horizon"] == 1200.0
+    assert node["data"] == 6e8
+    assert node["speed"] == {"min": pytest.approx(30 / 3.6), "max": pytest.approx(100 / 3.6)}
+    assert node["initial_speed"] == pytest.approx(65 / 3.6)
+    assert node["path"]["end"] == pytest.approx(600 * 65 / 3.6)
+    assert node["mass"] == 3.0  # merged from node_defaults
+
+
+def test_schema_describes_scenario_files(runner):
+    result = runner.invoke(app, ["schema"])
+    assert result.exit_code == 0
+    schema = json.loads(result.stdout)
+    assert {"horizon", "radio", "nodes", "node_defaults", "solver"} <= set(schema["properties"])
+    assert "name" not in schema["required"]
+    assert schema["additionalProperties"] is False
+
+
+def test_python_dash_m_runs_the_cli():
+    result = subprocess.run([sys.executable, "-m", "aerocomm_cli", "--version"], capture_output=True, text=True,
+                            cwd=ROOT, check=False)
+    assert result.returncode == 0
+    assert result.stdout.strip() == f"aerocomm {__version__}"
+
+
+def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
+    target = tmp_path / "result.txt"
+    target.write_text("old")
+    with pytest.raises(RuntimeError), atomic_path(target) as temporary:
+        temporary.write_text("half a new fi")
+        raise RuntimeError("killed")
+    assert target.read_text() == "old"
+    assert list(tmp_path.iterdir()) == [target]
