@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerocomm_cli.errors import InfeasibleError, ScenarioError
+from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError, SolverError
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.units import format_data, format_duration, format_speed
 
@@ -52,12 +52,6 @@ class NodeCapacity:
         return 100.0 * (self.variable_speed_bits / self.fixed_speed_bits - 1.0)
 
 
-def cell_midpoints_m(node: NodeSpec, cells: int) -> np.ndarray:
-    """Along-track midpoints of ``cells`` equal cells of the node's path [m]."""
-    fractions = (np.arange(cells) + 0.5) / cells
-    return node.path_start_m + (node.path_end_m - node.path_start_m) * fractions
-
-
 def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> tuple[float, np.ndarray]:
     """The most data [bit] ``node`` can offload within the horizon, alone on the AP's band.
 
@@ -76,7 +70,7 @@ def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_
     """
     cells = problem.intervals
     cell_length_m = node.path_length_m / cells
-    full_power_bps = problem.rate_to_access_point_bps(node, cell_midpoints_m(node, cells), node.max_power_W)
+    full_power_bps = problem.rate_to_access_point_bps(node, node.cell_midpoints_m(cells), node.max_power_W)
     shortest_s = cell_length_m / speed_max_mps
     longest_s = cell_length_m / speed_min_mps
     times_s = np.full(cells, shortest_s)
@@ -127,6 +121,75 @@ def capacity_summary(limits: NodeCapacity) -> dict[str, object]:
             }
         }
     }
+
+
+@dataclass(frozen=True)
+class NetworkCapacity:
+    """A network's feasibility limit: the largest factor by which every data load can be scaled.
+
+    Attributes
+    ----------
+    variable_speed_scale : float
+        With the scenario's speed ranges (a local optimum if any speed is free).
+    fixed_speed_scale : float
+        With every node at its cruise speed (convex: certified global).
+    variable_speed_certified_global : bool
+    """
+
+    variable_speed_scale: float
+    fixed_speed_scale: float
+    variable_speed_certified_global: bool
+
+
+def network_capacity(problem: Problem) -> NetworkCapacity:
+    """The largest common scale of all data loads that stays feasible, by transcription.
+
+    Raises
+    ------
+    ScenarioError
+        If no node has data to scale.
+    SolverError
+        If Ipopt fails on the maximization.
+    """
+    from aerocomm_cli.methods import transcription
+
+    if not any(node.data_bits > 0 for node in problem.nodes):
+        raise ScenarioError("nodes", "no node has data, so there is no load to scale")
+    fixed = transcription.optimize(
+        problem, free_speed=False, guess=transcription.cruise_guess(problem), maximize_load_scale=True
+    )
+    _require_optimal(fixed, "fixed-speed")
+    fixed_scale = fixed.decisions.load_scale
+    if all(node.fixed_speed for node in problem.nodes):
+        return NetworkCapacity(fixed_scale, fixed_scale, True)
+    free = transcription.optimize(problem, free_speed=True, guess=fixed.decisions, maximize_load_scale=True)
+    _require_optimal(free, "variable-speed")
+    return NetworkCapacity(max(free.decisions.load_scale, fixed_scale), fixed_scale, False)
+
+
+def _require_optimal(outcome, what: str) -> None:
+    if outcome.result.status != "optimal":
+        raise SolverError(
+            f"{what} network capacity: Ipopt stopped with {outcome.result.return_status} "
+            f"after {outcome.result.iterations} iterations"
+        )
+
+
+def network_infeasibility(problem: Problem, error: AerocommError) -> AerocommError:
+    """Explain a locally infeasible network solve: demand against the network's capacity."""
+    limits = network_capacity(problem)
+    free = any(not node.fixed_speed for node in problem.nodes)
+    scale = limits.variable_speed_scale if free else limits.fixed_speed_scale
+    if scale >= 1.0:
+        return SolverError(f"{error} although the loads are within the network's capacity ({scale:.4g} times them)")
+    loads = ", ".join(
+        f"{node.id} {format_data(node.data_bits)} -> {format_data(scale * node.data_bits)}" for node in problem.nodes
+    )
+    how = "with the scenario's speed ranges" if free else "at the scenario's fixed speeds"
+    return InfeasibleError(
+        f"the network must offload more than it can: {how} at most {scale:.4g} times the given loads can be "
+        f"offloaded in {format_duration(problem.horizon_s)} ({loads})"
+    )
 
 
 def check_demand(problem: Problem) -> None:

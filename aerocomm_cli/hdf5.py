@@ -25,7 +25,7 @@ import numpy as np
 
 from aerocomm_cli import __version__
 from aerocomm_cli.files import atomic_path
-from aerocomm_cli.solution import NodeTrajectory, Solution, SolverStats
+from aerocomm_cli.solution import DecodingOrder, LinkTrajectory, NodeTrajectory, Solution, SolverStats
 
 _ARRAYS = {
     "position": "position_m",
@@ -36,7 +36,11 @@ _ARRAYS = {
     "thrust": "thrust_N",
 }
 """Dataset name in a node's group -> :class:`NodeTrajectory` attribute."""
-_NODE_SCALARS = ("data_bits", "delivered_bits", "transmit_J", "propulsion_J", "extra_propulsion_J")
+_NODE_SCALARS = ("data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J", "extra_propulsion_J")
+
+
+_STATS = {f.name: {"str": str, "int": int, "float": float}[f.type] for f in fields(SolverStats)}
+"""SolverStats field -> the type to read its HDF5 attribute back as."""
 
 
 def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -> None:
@@ -62,6 +66,23 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
                 units, grid = NodeTrajectory.ARRAY_UNITS[attribute]
                 created = group.create_dataset(dataset, data=getattr(node, attribute))
                 created.attrs.update(units=units, grid=grid)
+        for link in solution.links:
+            group = file.create_group(f"links/{link.name}")
+            group.attrs.update(source=link.source, receiver=link.receiver)
+            group.create_dataset("power", data=link.power_W).attrs.update(units="W", grid="intervals")
+            group.create_dataset("rate", data=link.rate_bps).attrs.update(units="bit/s", grid="intervals")
+        file.attrs["link_names"] = [link.name for link in solution.links]
+        for order in solution.decoding:
+            group = file.create_group(f"decoding/{order.receiver}")
+            group.attrs["transmitters"] = list(order.transmitters)
+            group.create_dataset("rank", data=order.rank).attrs["meaning"] = (
+                "per interval and transmitter: 0 = decoded first (most interference); NaN = not sending"
+            )
+            if order.rho is not None:
+                group.create_dataset("rho", data=order.rho).attrs["meaning"] = (
+                    "SIC priority: operating point = rho R(1) + (1 - rho) R(2); 1 = first transmitter decoded last"
+                )
+        file.attrs["decoding_receivers"] = [order.receiver for order in solution.decoding]
         file.create_group("solver").attrs.update({f.name: getattr(solution.stats, f.name) for f in fields(SolverStats)})
         file.create_group("check").attrs.update(solution.check)
 
@@ -76,15 +97,18 @@ def read_solution(source: str | Path) -> tuple[Solution, str]:
             arrays = {attribute: np.asarray(group[dataset]) for dataset, attribute in _ARRAYS.items()}
             scalars = {name: float(group.attrs[name]) for name in _NODE_SCALARS}
             nodes.append(NodeTrajectory(id=node_id, **arrays, **scalars))
-        solver = file["solver"].attrs
-        stats = SolverStats(
-            solver=str(solver["solver"]),
-            return_status=str(solver["return_status"]),
-            iterations=int(solver["iterations"]),
-            build_time_s=float(solver["build_time_s"]),
-            solve_time_s=float(solver["solve_time_s"]),
-            intervals=int(solver["intervals"]),
+        links = tuple(
+            LinkTrajectory(str(group.attrs["source"]), str(group.attrs["receiver"]),
+                           np.asarray(group["power"]), np.asarray(group["rate"]))
+            for group in (file["links"][str(name)] for name in file.attrs["link_names"])
         )
+        decoding = tuple(
+            DecodingOrder(str(name), tuple(str(t) for t in group.attrs["transmitters"]), np.asarray(group["rank"]),
+                          np.asarray(group["rho"]) if "rho" in group else None)
+            for name, group in ((str(n), file["decoding"][str(n)]) for n in file.attrs["decoding_receivers"])
+        )
+        solver = file["solver"].attrs
+        stats = SolverStats(**{name: cast(solver[name]) for name, cast in _STATS.items()})
         solution = Solution(
             scenario=str(file.attrs["scenario"]),
             status=str(file.attrs["status"]),
@@ -92,8 +116,10 @@ def read_solution(source: str | Path) -> tuple[Solution, str]:
             certified_global=bool(file.attrs["certified_global"]),
             time_s=np.asarray(file["time"]),
             nodes=tuple(nodes),
+            links=links,
             stats=stats,
             check={key: float(value) for key, value in file["check"].attrs.items()},
+            decoding=decoding,
         )
         scenario_yaml = file["scenario_yaml"][()].decode("utf-8")
     return solution, scenario_yaml

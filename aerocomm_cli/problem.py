@@ -13,7 +13,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.scenario import DragPhysical, Node, Scenario
+from aerocomm_cli.scenario import ACCESS_POINT, DragPhysical, Node, Scenario
 
 _PATH_TOLERANCE = 1e-9
 
@@ -39,6 +39,8 @@ class NodeSpec:
         ``C1`` [kg/m].
     induced_drag : float
         ``C2`` [kg m^3/s^4].
+    thrust_min_N, thrust_max_N : float
+        Bounds on the propulsion force [N]; infinite when the scenario sets none.
     """
 
     id: str
@@ -55,6 +57,12 @@ class NodeSpec:
     max_power_W: float
     parasitic_drag: float
     induced_drag: float
+    thrust_min_N: float = -np.inf
+    thrust_max_N: float = np.inf
+
+    @property
+    def thrust_bounded(self) -> bool:
+        return bool(np.isfinite(self.thrust_min_N) or np.isfinite(self.thrust_max_N))
 
     @property
     def fixed_speed(self) -> bool:
@@ -68,6 +76,11 @@ class NodeSpec:
     def direction(self) -> float:
         """``zeta``: +1 if the node flies towards increasing along-track position, else -1."""
         return 1.0 if self.path_end_m >= self.path_start_m else -1.0
+
+    def cell_midpoints_m(self, cells: int) -> np.ndarray:
+        """Along-track midpoints of ``cells`` equal cells of the path [m]."""
+        fractions = (np.arange(cells) + 0.5) / cells
+        return self.path_start_m + (self.path_end_m - self.path_start_m) * fractions
 
     def drag_power_W(self, speed_mps: Any) -> Any:
         return physics.drag_power_W(speed_mps, self.parasitic_drag, self.induced_drag)
@@ -97,6 +110,9 @@ class Problem:
     intervals : int
     max_iterations : int
     tolerance : float
+    multistart : int
+    subset_constraints : str
+        ``all``, ``lazy`` or ``auto``.
     """
 
     name: str
@@ -112,6 +128,36 @@ class Problem:
     intervals: int
     max_iterations: int
     tolerance: float
+    multistart: int = 1
+    subset_constraints: str = "auto"
+
+    @property
+    def receivers(self) -> tuple[str, ...]:
+        """Receiver ids: the access point (``AP``), then every node if relaying is allowed."""
+        return (ACCESS_POINT,) + (tuple(node.id for node in self.nodes) if self.relaying else ())
+
+    @property
+    def links(self) -> tuple[tuple[str, str], ...]:
+        """Every (source id, receiver id) pair that may carry data."""
+        return tuple(
+            (node.id, receiver) for node in self.nodes for receiver in self.receivers if receiver != node.id
+        )
+
+    def node(self, node_id: str) -> NodeSpec:
+        return next(node for node in self.nodes if node.id == node_id)
+
+    def link_gain(self, source: NodeSpec, receiver: str, source_along_m: Any, receiver_along_m: Any = 0.0) -> Any:
+        """Channel gain of link ``source -> receiver`` [-] at the given along-track positions [m].
+
+        ``receiver`` is :data:`ACCESS_POINT` (then ``receiver_along_m`` is ignored) or a node id.
+        """
+        if receiver == ACCESS_POINT:
+            return self.gain_to_access_point(source, source_along_m)
+        other = self.node(receiver)
+        squared = physics.squared_distance_m2(
+            source_along_m - receiver_along_m, source.lateral_m - other.lateral_m, source.altitude_m - other.altitude_m
+        )
+        return physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
 
     def gain_to_access_point(self, node: NodeSpec, along_m: Any) -> Any:
         """Channel gain from ``node`` at along-track position ``along_m`` [m] to the AP [-]."""
@@ -136,6 +182,7 @@ def build_problem(scenario: Scenario) -> Problem:
     nodes = tuple(_node_spec(node, scenario.horizon) for node in scenario.nodes)
     for node in nodes:
         _check_path(node, scenario.horizon)
+        _check_thrust(node)
     return Problem(
         name=scenario.name,
         horizon_s=scenario.horizon,
@@ -150,6 +197,8 @@ def build_problem(scenario: Scenario) -> Problem:
         intervals=scenario.solver.intervals,
         max_iterations=scenario.solver.max_iterations,
         tolerance=scenario.solver.tolerance,
+        multistart=scenario.solver.multistart,
+        subset_constraints=scenario.solver.subset_constraints,
     )
 
 
@@ -183,7 +232,21 @@ def _node_spec(node: Node, horizon_s: float) -> NodeSpec:
         max_power_W=node.max_power,
         parasitic_drag=parasitic,
         induced_drag=induced,
+        thrust_min_N=node.thrust.min if node.thrust else -np.inf,
+        thrust_max_N=node.thrust.max if node.thrust else np.inf,
     )
+
+
+def _check_thrust(node: NodeSpec) -> None:
+    """At a fixed speed the thrust is the drag, so it must lie within the bounds."""
+    if not (node.fixed_speed and node.thrust_bounded):
+        return
+    drag_N = float(physics.drag_force_N(node.speed_min_mps, node.parasitic_drag, node.induced_drag))
+    if not node.thrust_min_N <= drag_N <= node.thrust_max_N:
+        raise InfeasibleError(
+            f"{node.id}: at a fixed {node.speed_min_mps * 3.6:g} km/h the drag is {drag_N:.3f} N, "
+            f"outside thrust {node.thrust_min_N:g}..{node.thrust_max_N:g} N"
+        )
 
 
 def _check_path(node: NodeSpec, horizon_s: float) -> None:

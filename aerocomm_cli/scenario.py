@@ -30,8 +30,12 @@ from pydantic import (
 from aerocomm_cli import units
 from aerocomm_cli.errors import ScenarioError
 
-MAX_NODES = 64
-"""Largest number of nodes a scenario may have (the capacity region has 2^N - 1 faces)."""
+MAX_NODES = 16
+"""Largest number of nodes a scenario may have: a receiver's capacity region has 2^n - 1
+faces for n transmitters, and every one is re-checked at every instant."""
+
+ACCESS_POINT = "AP"
+"""Receiver id of the access point; no node may take it."""
 
 MAX_INTERVALS = 200_000
 """Largest number of discretization intervals a scenario may ask for."""
@@ -68,6 +72,7 @@ PositiveDensity = _quantity(units.DENSITY, positive=True)
 PositiveArea = _quantity(units.AREA, positive=True)
 NonNegativeParasitic = _quantity(units.PARASITIC_DRAG, non_negative=True)
 NonNegativeInduced = _quantity(units.INDUCED_DRAG, non_negative=True)
+Force = _quantity(units.FORCE)
 PositiveNumber = _quantity(units.DIMENSIONLESS, positive=True)
 Number = _quantity(units.DIMENSIONLESS)
 
@@ -157,6 +162,19 @@ Drag = Annotated[
 ]
 
 
+class ThrustRange(_Model):
+    """Bounds on the propulsion force F = m dv/dt + Omega(v) [N]; bounded thrust is non-convex."""
+
+    min: Force
+    max: Force
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ThrustRange:
+        if self.min >= self.max:
+            raise ValueError(f"expected thrust.min < thrust.max, got {self.min:g} N >= {self.max:g} N")
+        return self
+
+
 class PathSpec(_Model):
     """The straight path, as along-track positions [m]."""
 
@@ -180,6 +198,7 @@ class Node(_Model):
     max_power: PositivePower = Field(description="P_max, summed over the node's links [W]")
     buffer: PositiveData = Field(description="M, buffer capacity [bit]")
     drag: Drag = Field(description="coefficients {parasitic, induced} or airframe parameters")
+    thrust: ThrustRange | None = Field(None, description="optional bounds on the propulsion force [N]")
 
     @field_validator("id", mode="before")
     @classmethod
@@ -218,8 +237,16 @@ class SolverOptions(_Model):
     intervals: int = Field(400, ge=2, le=MAX_INTERVALS, description="number of discretization intervals")
     max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
     tolerance: float = Field(1e-9, gt=0, lt=1, description="Ipopt convergence tolerance (scaled units)")
+    multistart: int = Field(
+        1, ge=1, le=100, description="variable-speed networks: number of initial speed profiles, keep the best"
+    )
+    subset_constraints: Literal["auto", "all", "lazy"] = Field(
+        "auto",
+        description="capacity-region faces: all of them, or lazily only those violated (re-checked at the end); "
+        "auto: lazy when a receiver has more than 4 transmitters",
+    )
 
-    @field_validator("intervals", "max_iterations", mode="before")
+    @field_validator("intervals", "max_iterations", "multistart", mode="before")
     @classmethod
     def _whole_number(cls, value: object) -> object:
         if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
@@ -245,6 +272,8 @@ class Scenario(_Model):
         for node in self.nodes:
             if node.id in seen:
                 raise ValueError(f"duplicate node id {node.id!r}")
+            if node.id == ACCESS_POINT:
+                raise ValueError(f"node id {ACCESS_POINT!r} is reserved for the access point")
             seen.add(node.id)
         ap_lateral, ap_altitude = self.access_point.position[1], self.access_point.position[2]
         for node in self.nodes:
@@ -253,6 +282,16 @@ class Scenario(_Model):
                     f"node {node.id!r} flies through the access point (same lateral offset and altitude): "
                     "the channel gain would be infinite"
                 )
+        if self.relaying:
+            lines = {}
+            for node in self.nodes:
+                line = (node.lateral, node.altitude)
+                if line in lines:
+                    raise ValueError(
+                        f"nodes {lines[line]!r} and {node.id!r} fly on the same line (lateral offset and altitude); "
+                        "with relaying their link gain would be infinite where they meet"
+                    )
+                lines[line] = node.id
         return self
 
     def node(self, node_id: str) -> Node:

@@ -1,18 +1,20 @@
-"""Solutions: trajectories per node, energies, status and solver statistics.
+"""Solutions: trajectories per node and link, energies, status and solver statistics.
 
-Every method returns its decisions (speeds, powers, rates on a time grid); the
-positions, buffers, thrust and energies are derived here, from those arrays and
-the physics, never from the solver's internal variables. :func:`check` re-checks
-the constraints the same way.
+Every method returns its decisions (speeds, and powers and rates per link, on a
+time grid); positions, buffers, thrust and energies are derived here from those
+arrays and the physics, never from the solver's internal variables, and
+:func:`check` re-checks every constraint the same way.
 
 Grid convention
 ---------------
 ``time_s`` has K+1 points. Node arrays (``position_m``, ``speed_mps``,
 ``buffer_bits``) hold K+1 values; ``speed_mps[0]`` is the given initial speed
-v(0) and interval k is flown at the constant speed ``speed_mps[k + 1]`` (without
-thrust bounds a speed change costs only its kinetic energy, so the profile is
-piecewise constant and positions integrate exactly). Interval arrays
-(``power_W``, ``rate_bps``, ``thrust_N``) hold K values, constant on each interval.
+v(0) and interval k is flown at the constant speed ``speed_mps[k + 1]``.
+Interval arrays (``power_W``, ``rate_bps``, ``thrust_N``) hold K values, constant
+on each interval. ``thrust_N`` is the force whose work over the interval equals
+its propulsion energy, ``Omega(v_{k+1}) + m (v_{k+1}^2 - v_k^2) / (2 v_{k+1} dt_k)``:
+the force balance ``F = m dv/dt + Omega(v)`` discretized so that the energy
+``sum F v dt`` is exactly the thrust-eliminated form.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.problem import NodeSpec, Problem
+from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
 
 STATUSES = ("optimal", "infeasible", "failed")
 
@@ -37,12 +39,21 @@ class SolverStats:
     solver : str
         The numerical engine (``ipopt``, ``bisection``).
     return_status : str
-        The engine's own return code, verbatim.
+        The engine's own return code, verbatim (of the best start).
     iterations : int
+        Iterations of the engine, summed over rounds and starts.
     build_time_s, solve_time_s : float
         Wall time to build the problem and to solve it [s].
     intervals : int
         Number of discretization intervals K.
+    starts : int
+        Initial guesses tried (``solver.multistart``).
+    objective_spread_J : float
+        Largest minus smallest objective over the starts that converged [J].
+    rounds : int
+        Solves of a growing set of capacity-region faces (1 unless lazy).
+    subset_constraints : int
+        Capacity-region faces in the final NLP, per interval.
     """
 
     solver: str
@@ -51,11 +62,34 @@ class SolverStats:
     build_time_s: float
     solve_time_s: float
     intervals: int
+    starts: int = 1
+    objective_spread_J: float = 0.0
+    rounds: int = 1
+    subset_constraints: int = 1
+
+
+@dataclass(frozen=True)
+class LinkTrajectory:
+    """Power and rate on one link ``source -> receiver`` (K values each)."""
+
+    source: str
+    receiver: str
+    power_W: np.ndarray
+    rate_bps: np.ndarray
+
+    @property
+    def name(self) -> str:
+        return f"{self.source}->{self.receiver}"
 
 
 @dataclass(frozen=True)
 class NodeTrajectory:
-    """One node's optimal trajectory and energies (see the module's grid convention)."""
+    """One node's trajectory and energies (see the module's grid convention).
+
+    ``power_W`` and ``rate_bps`` are summed over the node's outgoing links;
+    ``delivered_bits`` is what it sent to the AP (own and relayed data),
+    ``relayed_bits`` what it received from other nodes.
+    """
 
     id: str
     position_m: np.ndarray
@@ -66,6 +100,7 @@ class NodeTrajectory:
     thrust_N: np.ndarray
     data_bits: float
     delivered_bits: float
+    relayed_bits: float
     transmit_J: float
     propulsion_J: float
     extra_propulsion_J: float
@@ -86,26 +121,50 @@ class NodeTrajectory:
 
 
 @dataclass(frozen=True)
+class DecodingOrder:
+    """The successive-interference-cancellation order implied by the optimum at one receiver.
+
+    Attributes
+    ----------
+    receiver : str
+    transmitters : tuple[str, ...]
+    rank : numpy.ndarray
+        K x n: 0 for the transmitter decoded first (against the most interference),
+        n-1 for the one decoded last (interference-free); NaN where it sends nothing.
+    rho : numpy.ndarray or None
+        For two transmitters, the paper's priority rho(t) in [0, 1] (K values): the
+        operating point is ``rho R(1) + (1 - rho) R(2)``, rho = 1 when the first
+        transmitter is decoded last; NaN where not both transmit.
+    """
+
+    receiver: str
+    transmitters: tuple[str, ...]
+    rank: np.ndarray
+    rho: np.ndarray | None
+
+
+@dataclass(frozen=True)
 class Solution:
     """The result of one solve.
 
     Attributes
     ----------
     scenario : str
-        Scenario name.
     status : str
         One of :data:`STATUSES`.
     method : str
-        ``waterfill``, ``position`` or ``transcription``.
     certified_global : bool
-        True when the method solved a convex formulation (or an exact one), so the
-        optimum is global; False for a local optimum of a non-convex problem.
+        True when the method solved a convex (or exact) formulation, so the optimum
+        is global; False for a local optimum of a non-convex problem.
     time_s : numpy.ndarray
         K+1 grid points [s].
     nodes : tuple[NodeTrajectory, ...]
+    links : tuple[LinkTrajectory, ...]
     stats : SolverStats
     check : dict
         Independent re-check of the constraints (see :func:`check`).
+    decoding : tuple[DecodingOrder, ...]
+        For every receiver with two or more transmitters.
     """
 
     scenario: str
@@ -114,8 +173,10 @@ class Solution:
     certified_global: bool
     time_s: np.ndarray
     nodes: tuple[NodeTrajectory, ...]
+    links: tuple[LinkTrajectory, ...]
     stats: SolverStats
     check: dict[str, float] = field(default_factory=dict)
+    decoding: tuple[DecodingOrder, ...] = ()
 
     @property
     def transmit_J(self) -> float:
@@ -132,100 +193,215 @@ class Solution:
     def node(self, node_id: str) -> NodeTrajectory:
         return next(node for node in self.nodes if node.id == node_id)
 
+    def link(self, source: str, receiver: str) -> LinkTrajectory:
+        return next(link for link in self.links if (link.source, link.receiver) == (source, receiver))
 
-def build_trajectory(
-    problem: Problem, node: NodeSpec, time_s: np.ndarray, speed_mps: np.ndarray, power_W: np.ndarray, rate_bps: np.ndarray
-) -> NodeTrajectory:
-    """Derive a node's positions, buffer, thrust and energies from its decisions.
+
+def build_solution(
+    problem: Problem,
+    *,
+    method: str,
+    certified_global: bool,
+    time_s: np.ndarray,
+    speeds_mps: dict[str, np.ndarray],
+    link_power_W: dict[tuple[str, str], np.ndarray],
+    link_rate_bps: dict[tuple[str, str], np.ndarray],
+    stats: SolverStats,
+) -> Solution:
+    """Assemble a :class:`Solution` from a method's decisions.
 
     Parameters
     ----------
-    problem, node
-        What was solved.
-    time_s
-        K+1 grid points [s].
-    speed_mps
-        K+1 speeds: v(0), then the speed of each interval [m/s].
-    power_W, rate_bps
-        K transmit powers [W] and rates to the AP [bit/s].
+    speeds_mps
+        Per node, K+1 speeds: v(0), then the speed of each interval [m/s].
+    link_power_W, link_rate_bps
+        Per link of ``problem.links``, K powers [W] and rates [bit/s].
     """
+    links = tuple(
+        LinkTrajectory(source, receiver, np.asarray(link_power_W[source, receiver], dtype=float),
+                       np.asarray(link_rate_bps[source, receiver], dtype=float))
+        for source, receiver in problem.links
+    )
+    nodes = tuple(_node_trajectory(problem, node, time_s, speeds_mps[node.id], links) for node in problem.nodes)
+    return Solution(problem.name, "optimal", method, certified_global, np.asarray(time_s, dtype=float), nodes, links, stats)
+
+
+def _node_trajectory(
+    problem: Problem, node: NodeSpec, time_s: np.ndarray, speed_mps: np.ndarray, links: tuple[LinkTrajectory, ...]
+) -> NodeTrajectory:
     durations_s = np.diff(time_s)
+    speed_mps = np.asarray(speed_mps, dtype=float)
     flown_mps = speed_mps[1:]
+    outgoing = [link for link in links if link.source == node.id]
+    incoming = [link for link in links if link.receiver == node.id]
+    power_W = np.sum([link.power_W for link in outgoing], axis=0)
+    out_bps = np.sum([link.rate_bps for link in outgoing], axis=0)
+    in_bps = np.sum([link.rate_bps for link in incoming], axis=0) if incoming else np.zeros_like(out_bps)
+    to_ap_bps = next(link.rate_bps for link in outgoing if link.receiver == ACCESS_POINT)
     position_m = node.path_start_m + node.direction * np.concatenate(([0.0], np.cumsum(flown_mps * durations_s)))
-    buffer_bits = node.data_bits - np.concatenate(([0.0], np.cumsum(rate_bps * durations_s)))
-    kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(node.mass_kg, speed_mps[:-1])
-    # Interval-average thrust whose work equals the interval's propulsion energy.
-    thrust_N = node.drag_power_W(flown_mps) / flown_mps + kinetic_step_J / (flown_mps * durations_s)
-    propulsion_J = float(np.sum(node.drag_power_W(flown_mps) * durations_s) + np.sum(kinetic_step_J))
+    buffer_bits = node.data_bits + np.concatenate(([0.0], np.cumsum((in_bps - out_bps) * durations_s)))
+    kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(
+        node.mass_kg, speed_mps[:-1]
+    )
+    drag_W = node.drag_power_W(flown_mps)
+    propulsion_J = float(np.sum(drag_W * durations_s) + np.sum(kinetic_step_J))
     return NodeTrajectory(
         id=node.id,
         position_m=position_m,
-        speed_mps=np.asarray(speed_mps, dtype=float),
+        speed_mps=speed_mps,
         buffer_bits=buffer_bits,
-        power_W=np.asarray(power_W, dtype=float),
-        rate_bps=np.asarray(rate_bps, dtype=float),
-        thrust_N=thrust_N,
+        power_W=power_W,
+        rate_bps=out_bps,
+        thrust_N=drag_W / flown_mps + kinetic_step_J / (flown_mps * durations_s),
         data_bits=node.data_bits,
-        delivered_bits=float(np.sum(rate_bps * durations_s)),
+        delivered_bits=float(np.sum(to_ap_bps * durations_s)),
+        relayed_bits=float(np.sum(in_bps * durations_s)),
         transmit_J=float(np.sum(power_W * durations_s)),
         propulsion_J=propulsion_J,
         extra_propulsion_J=propulsion_J - node.cruise_propulsion_J(problem.horizon_s),
     )
 
 
-def check(problem: Problem, solution: Solution) -> dict[str, float]:
-    """Re-check a solution against the constraints, independently of the solver.
+def midpoints_m(solution: Solution) -> dict[str, np.ndarray]:
+    """Each node's along-track position at the middle of each interval [m]."""
+    return {node.id: 0.5 * (node.position_m[1:] + node.position_m[:-1]) for node in solution.nodes}
 
-    Rates are compared with the link capacity at each interval's midpoint position,
-    integrated from the speeds.
+
+def received_snr(problem: Problem, solution: Solution, receiver: str) -> tuple[list[LinkTrajectory], np.ndarray]:
+    """The links into ``receiver`` and their received SNR ``eta p / sigma^2`` (n x K)."""
+    along = midpoints_m(solution)
+    incoming = [link for link in solution.links if link.receiver == receiver]
+    snr = np.array([
+        problem.link_gain(problem.node(link.source), receiver, along[link.source], along.get(receiver, 0.0))
+        * link.power_W / problem.noise_power_W
+        for link in incoming
+    ])
+    return incoming, snr
+
+
+def subset_masks(count: int) -> np.ndarray:
+    """Every non-empty subset of ``count`` items as rows of a boolean matrix ((2^count - 1) x count)."""
+    codes = np.arange(1, 2**count)
+    return ((codes[:, None] >> np.arange(count)) & 1).astype(bool)
+
+
+def check(problem: Problem, solution: Solution) -> dict[str, float]:
+    """Re-check a solution against every constraint, independently of the solver.
+
+    Positions are integrated from the speeds, gains computed from them, and every
+    face of every receiver's capacity region is evaluated at every interval.
 
     Returns
     -------
     dict
-        ``rate_excess_rel``: largest rate above capacity, relative to the largest capacity;
-        ``data_shortfall_rel``: largest (demand - delivered) / demand;
-        ``bound_violation_rel``: largest relative violation of a power, speed or buffer bound;
+        ``rate_excess_bps`` and ``rate_excess_rel``: the largest sum rate above its
+        capacity-region bound, in bit/s and relative to the band B;
+        ``data_shortfall_rel``: (data - delivered to the AP) / data, over all nodes;
+        ``buffer_end_rel``: largest data left in a buffer at T, relative to all data;
+        ``bound_violation_rel``: largest relative violation of a power, speed,
+        buffer or thrust bound;
         ``path_end_error_rel``: largest distance between a node's final and required
-        position, relative to the path length;
+        position, relative to its path length;
         ``horizon_error_rel``: |end of the time grid - T| / T.
     """
-    durations_s = np.diff(solution.time_s)
-    rate_excess = shortfall = bound = path_error = 0.0
+    excess_bps = 0.0
+    for receiver in problem.receivers:
+        incoming, snr = received_snr(problem, solution, receiver)
+        if not incoming:
+            continue
+        masks = subset_masks(len(incoming)).astype(float)
+        rates = np.array([link.rate_bps for link in incoming])
+        bound_bps = physics.shannon_rate_bps(masks @ snr, 1.0, 1.0, problem.bandwidth_Hz)
+        excess_bps = max(excess_bps, float(np.max(masks @ rates - bound_bps, initial=0.0)))
+    total_data = sum(node.data_bits for node in problem.nodes)
+    delivered = sum(node.delivered_bits for node in solution.nodes)
+    bound = path_error = buffer_end = 0.0
     for spec in problem.nodes:
         trajectory = solution.node(spec.id)
-        midpoint_m = trajectory.position_m[:-1] + 0.5 * (trajectory.position_m[1:] - trajectory.position_m[:-1])
-        capacity_bps = problem.rate_to_access_point_bps(spec, midpoint_m, trajectory.power_W)
-        full_power_bps = float(np.max(problem.rate_to_access_point_bps(spec, midpoint_m, spec.max_power_W)))
-        rate_excess = max(rate_excess, float(np.max(trajectory.rate_bps - capacity_bps, initial=0.0)) / full_power_bps)
-        if spec.data_bits > 0:
-            shortfall = max(shortfall, (spec.data_bits - trajectory.delivered_bits) / spec.data_bits)
+        outgoing_power = np.array([link.power_W for link in solution.links if link.source == spec.id])
         bound = max(
             bound,
-            _excess_rel(-trajectory.power_W, 0.0, spec.max_power_W),
+            _excess_rel(-outgoing_power, 0.0, spec.max_power_W),
             _excess_rel(trajectory.power_W, spec.max_power_W, spec.max_power_W),
-            _excess_rel(-trajectory.rate_bps, 0.0, full_power_bps),
+            _excess_rel(-np.array([link.rate_bps for link in solution.links]), 0.0, problem.bandwidth_Hz),
             _excess_rel(-trajectory.speed_mps, -spec.speed_min_mps, spec.speed_min_mps),
             _excess_rel(trajectory.speed_mps, spec.speed_max_mps, spec.speed_max_mps),
             _excess_rel(-trajectory.buffer_bits, 0.0, spec.buffer_bits),
             _excess_rel(trajectory.buffer_bits, spec.buffer_bits, spec.buffer_bits),
+            _excess_rel(trajectory.thrust_N, spec.thrust_max_N, max(abs(spec.thrust_max_N), 1.0)),
+            _excess_rel(-trajectory.thrust_N, -spec.thrust_min_N, max(abs(spec.thrust_min_N), 1.0)),
         )
         path_error = max(path_error, float(abs(trajectory.position_m[-1] - spec.path_end_m)) / spec.path_length_m)
+        buffer_end = max(buffer_end, abs(float(trajectory.buffer_bits[-1])) / max(total_data, 1.0))
     return {
-        "rate_excess_rel": rate_excess,
-        "data_shortfall_rel": shortfall,
+        "rate_excess_bps": excess_bps,
+        "rate_excess_rel": excess_bps / problem.bandwidth_Hz,
+        "data_shortfall_rel": (total_data - delivered) / total_data if total_data > 0 else 0.0,
+        "buffer_end_rel": buffer_end,
         "bound_violation_rel": bound,
         "path_end_error_rel": path_error,
         "horizon_error_rel": abs(float(solution.time_s[-1]) - problem.horizon_s) / problem.horizon_s,
-        "min_interval_s": float(np.min(durations_s)),
+        "min_interval_s": float(np.min(np.diff(solution.time_s))),
     }
 
 
 def _excess_rel(values: np.ndarray, limit: float, scale: float) -> float:
-    return float(np.max(values - limit, initial=0.0)) / scale
+    if not np.isfinite(limit):
+        return 0.0
+    return float(np.max(np.asarray(values) - limit, initial=0.0)) / scale
+
+
+def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder, ...]:
+    """The SIC decoding order implied by the optimal rates at every multi-transmitter receiver.
+
+    At each interval the tight faces of the capacity region form a chain
+    S_1 ⊂ S_2 ⊂ ...; a transmitter in a smaller tight set is decoded later (it
+    sees less interference). The chain is found greedily: grow S by the
+    transmitter whose face S ∪ {n} has the least slack.
+    """
+    orders = []
+    for receiver in problem.receivers:
+        incoming, snr = received_snr(problem, solution, receiver)
+        if len(incoming) < 2:
+            continue
+        rates = np.array([link.rate_bps for link in incoming])
+        count, intervals = rates.shape
+        sending = rates > 1e-6 * problem.bandwidth_Hz
+        chosen = np.zeros((count, intervals), dtype=bool)
+        rank = np.full((count, intervals), np.nan)
+        columns = np.arange(intervals)
+        for step in range(count):
+            slack = np.full((count, intervals), np.inf)
+            for n in range(count):
+                members = chosen.copy()
+                members[n] = True
+                bound = physics.shannon_rate_bps(np.sum(snr * members, axis=0), 1.0, 1.0, problem.bandwidth_Hz)
+                candidate = sending[n] & ~chosen[n]
+                slack[n, candidate] = (bound - np.sum(rates * members, axis=0))[candidate]
+            pick = np.argmin(slack, axis=0)
+            valid = np.isfinite(slack[pick, columns])
+            chosen[pick[valid], columns[valid]] = True
+            rank[pick[valid], columns[valid]] = step  # picked first = decoded last
+        senders = sending.sum(axis=0)
+        rank = (senders - 1) - rank  # 0 = decoded first
+        rho = _two_user_priority(snr, rates, sending, problem.bandwidth_Hz) if count == 2 else None
+        orders.append(DecodingOrder(receiver, tuple(link.source for link in incoming), rank.T, rho))
+    return tuple(orders)
+
+
+def _two_user_priority(snr: np.ndarray, rates: np.ndarray, sending: np.ndarray, bandwidth_Hz: float) -> np.ndarray:
+    """rho with ``r_1 = rho r_1^(1) + (1 - rho) r_1^(2)`` (paper, Section V-B)."""
+    first_last = physics.shannon_rate_bps(snr[0], 1.0, 1.0, bandwidth_Hz)  # R(1): user 1 decoded last
+    first_first = physics.shannon_rate_bps(snr[0] / (1 + snr[1]), 1.0, 1.0, bandwidth_Hz)  # R(2)
+    both = sending[0] & sending[1]
+    rho = np.full(rates.shape[1], np.nan)
+    spread = first_last - first_first
+    rho[both] = np.clip((rates[0, both] - first_first[both]) / spread[both], 0.0, 1.0)
+    return rho
 
 
 def summary(solution: Solution) -> dict[str, Any]:
-    """The ``summary.json`` mapping (DESIGN section 4), plus the re-check and extra propulsion."""
+    """The ``summary.json`` mapping (DESIGN section 4), plus the re-check and the SIC order."""
     from aerocomm_cli import __version__
 
     return {
@@ -241,10 +417,33 @@ def summary(solution: Solution) -> dict[str, Any]:
                 "extra_propulsion_J": node.extra_propulsion_J,
                 "data_bits": node.data_bits,
                 "delivered_bits": node.delivered_bits,
+                "relayed_bits": node.relayed_bits,
             }
             for node in solution.nodes
         },
+        "decoding": {order.receiver: _decoding_summary(order) for order in solution.decoding},
         "solver": {f.name: getattr(solution.stats, f.name) for f in fields(solution.stats)},
         "check": dict(solution.check),
         "aerocomm_version": __version__,
     }
+
+
+def _decoding_summary(order: DecodingOrder) -> dict[str, Any]:
+    """Per transmitter, the share of the time it is decoded last among those sending."""
+    rank = order.rank
+    active = np.isfinite(rank)
+    several = np.sum(active, axis=1) >= 2
+    result: dict[str, Any] = {
+        "transmitters": list(order.transmitters),
+        "intervals_with_several_senders": int(np.sum(several)),
+        "decoded_last_share": {
+            source: float(np.mean(rank[several, i] == np.nanmax(rank[several], axis=1))) if several.any() else None
+            for i, source in enumerate(order.transmitters)
+        },
+    }
+    if order.rho is not None:
+        rho = order.rho[np.isfinite(order.rho)]
+        result["rho"] = {"min": float(rho.min()), "max": float(rho.max()), "mean": float(rho.mean())} if rho.size else None
+    return result
+
+

@@ -10,7 +10,7 @@ import pytest
 
 import reference as ref
 from aerocomm_cli import methods, physics
-from aerocomm_cli.capacity import cell_midpoints_m, single_node_capacity
+from aerocomm_cli.capacity import single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.problem import build_problem
@@ -57,7 +57,7 @@ def test_variable_speed_limit_agrees_with_an_ipopt_maximization(paper_limits):
     node = problem.nodes[0]
     cells = problem.intervals
     cell_m = node.path_length_m / cells
-    gain = problem.gain_to_access_point(node, cell_midpoints_m(node, cells))
+    gain = problem.gain_to_access_point(node, node.cell_midpoints_m(cells))
     scale = problem.horizon_s / cells
     x = casadi.MX.sym("x", 2 * cells)
     tau, energy = x[:cells] * scale, x[cells:] * scale * node.max_power_W

@@ -59,9 +59,16 @@ def solve(problem: Problem) -> solution.Solution:
     """
     method = choose(problem)
     capacity.check_demand(problem)
-    result = method.solve(problem)
+    try:
+        result = method.solve(problem)
+    except transcription.Infeasible as error:
+        raise capacity.network_infeasibility(problem, error) from None
     residuals = solution.check(problem, result)
-    worst = max(value for key, value in residuals.items() if key.endswith("_rel"))
-    if worst > CHECK_TOLERANCE:
-        raise SolverError(f"{method.NAME}: the returned solution violates its constraints when re-checked: {residuals}")
-    return replace(result, check=residuals)
+    failed = {key: value for key, value in residuals.items() if key.endswith("_rel") and value > CHECK_TOLERANCE}
+    if failed:
+        worst = max(failed, key=failed.get)
+        raise SolverError(
+            f"{method.NAME}: the returned solution fails the independent re-check: {worst} = {failed[worst]:.3g} "
+            f"(tolerance {CHECK_TOLERANCE:g})"
+        )
+    return replace(result, check=residuals, decoding=solution.decoding_orders(problem, result))

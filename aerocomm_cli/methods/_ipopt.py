@@ -37,9 +37,12 @@ class NlpResult:
         Ipopt's own code.
     iterations : int
     solve_time_s : float
+    objective : float
+        Objective value at ``x`` (scaled units).
     """
 
     x: np.ndarray
+    objective: float
     status: str
     return_status: str
     iterations: int
@@ -88,4 +91,68 @@ def solve_nlp(
     x_opt = np.asarray(result["x"], dtype=float).ravel()
     if status == "optimal" and not np.all(np.isfinite(x_opt)):
         status = "failed"
-    return NlpResult(x_opt, status, return_status, int(stats.get("iter_count", -1)), elapsed)
+    objective_value = float(result["f"])
+    return NlpResult(x_opt, objective_value, status, return_status, int(stats.get("iter_count", -1)), elapsed)
+
+
+class ScaledNlp:
+    """Collects scaled variables and constraints of one NLP, then solves it with Ipopt.
+
+    Variables are declared in physical units with a scale; the NLP sees
+    ``value / scale`` so that unknowns are near 1. Constraints are likewise
+    divided by their scale.
+    """
+
+    def __init__(self) -> None:
+        self._symbols: list[casadi.MX] = []
+        self._blocks: dict[str, tuple[slice, float]] = {}
+        self._lower: list[np.ndarray] = []
+        self._upper: list[np.ndarray] = []
+        self._guess: list[np.ndarray] = []
+        self._size = 0
+        self._constraints: list[casadi.MX] = []
+        self._constraint_lower: list[np.ndarray] = []
+        self._constraint_upper: list[np.ndarray] = []
+
+    def variable(self, name: str, size: int, *, scale: float, lower, upper, guess) -> casadi.MX:
+        """Declare ``size`` unknowns [physical units]; returns their expression in physical units."""
+        symbol = casadi.MX.sym(name, size)
+        self._symbols.append(symbol)
+        self._blocks[name] = (slice(self._size, self._size + size), scale)
+        self._size += size
+        self._lower.append(np.broadcast_to(np.asarray(lower, dtype=float) / scale, (size,)))
+        self._upper.append(np.broadcast_to(np.asarray(upper, dtype=float) / scale, (size,)))
+        self._guess.append(np.broadcast_to(np.asarray(guess, dtype=float) / scale, (size,)))
+        return symbol * scale
+
+    def constrain(self, expression, lower, upper, *, scale: float) -> None:
+        """Require ``lower <= expression <= upper`` (all in physical units)."""
+        expression = casadi.MX(expression) if not isinstance(expression, casadi.MX) else expression
+        size = expression.numel()
+        self._constraints.append(expression / scale)
+        self._constraint_lower.append(np.broadcast_to(np.asarray(lower, dtype=float) / scale, (size,)))
+        self._constraint_upper.append(np.broadcast_to(np.asarray(upper, dtype=float) / scale, (size,)))
+
+    @property
+    def x(self) -> casadi.MX:
+        """All unknowns, scaled, as one vector."""
+        return casadi.vertcat(*self._symbols)
+
+    def value(self, result: NlpResult, name: str) -> np.ndarray:
+        """Variable ``name`` of a solution, in physical units."""
+        block, scale = self._blocks[name]
+        return result.x[block] * scale
+
+    def solve(self, objective, *, max_iterations: int, tolerance: float) -> NlpResult:
+        return solve_nlp(
+            self.x,
+            objective,
+            casadi.vertcat(*self._constraints) if self._constraints else casadi.MX(0, 1),
+            x0=np.concatenate(self._guess),
+            lbx=np.concatenate(self._lower),
+            ubx=np.concatenate(self._upper),
+            lbg=np.concatenate(self._constraint_lower) if self._constraints else np.zeros(0),
+            ubg=np.concatenate(self._constraint_upper) if self._constraints else np.zeros(0),
+            max_iterations=max_iterations,
+            tolerance=tolerance,
+        )

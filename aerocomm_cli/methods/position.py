@@ -22,12 +22,11 @@ import casadi
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.capacity import cell_midpoints_m
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods._ipopt import solve_nlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_trajectory
+from aerocomm_cli.problem import ACCESS_POINT, Problem
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
@@ -37,6 +36,8 @@ def unsuitable(problem: Problem) -> str | None:
     """Why this method cannot solve ``problem``, or None if it can."""
     if len(problem.nodes) != 1:
         return f"it solves one node, the scenario has {len(problem.nodes)}"
+    if problem.nodes[0].thrust_bounded:
+        return f"{problem.nodes[0].id} has thrust bounds (non-convex; use transcription)"
     return None
 
 
@@ -46,7 +47,7 @@ def solve(problem: Problem) -> Solution:
     node = problem.nodes[0]
     cells = problem.intervals
     cell_m = node.path_length_m / cells
-    midpoint_m = cell_midpoints_m(node, cells)
+    midpoint_m = node.cell_midpoints_m(cells)
     gain = problem.gain_to_access_point(node, midpoint_m)
     time_scale_s = problem.horizon_s / cells
     energy_scale_J = node.max_power_W * time_scale_s
@@ -88,6 +89,8 @@ def solve(problem: Problem) -> Solution:
     rate_bps = problem.rate_to_access_point_bps(node, midpoint_m, power_W)
     time_s = np.concatenate(([0.0], np.cumsum(tau_opt_s)))
     speed_mps = np.concatenate(([node.initial_speed_mps], cell_m / tau_opt_s))
-    trajectory = build_trajectory(problem, node, time_s, speed_mps, power_W, rate_bps)
-    stats = SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s, cells)
-    return Solution(problem.name, "optimal", NAME, True, time_s, (trajectory,), stats)
+    return build_solution(
+        problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
+        link_power_W={(node.id, ACCESS_POINT): power_W}, link_rate_bps={(node.id, ACCESS_POINT): rate_bps},
+        stats=SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s, cells),
+    )

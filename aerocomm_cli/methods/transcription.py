@@ -1,112 +1,383 @@
-"""``transcription``: direct transcription of the paper's problem in the time domain.
+"""``transcription``: direct transcription of the paper's general problem, any number of nodes.
 
-K intervals of ``dt = T/K``. Unknowns per interval k: speed ``v_{k+1}`` (the
-interval is flown at it; ``v_0`` is the scenario's initial speed), transmit
-power ``p_k``, rate ``r_k`` and the position ``q_{k+1}`` at its end. Constraints:
+K intervals of ``dt = T/K`` on one time grid. Unknowns per interval k:
 
-* ``q_{k+1} = q_k + zeta dt v_{k+1}`` with ``q_0``, ``q_K`` the path's ends;
-* ``r_k <= B log2(1 + eta(q_k + zeta dt v_{k+1}/2) p_k / sigma^2)`` at the midpoint;
-* ``sum_k r_k dt = D`` (the buffer empties; with one node ``0 <= s <= M`` follows);
-* ``v_min <= v <= v_max``, ``0 <= p <= P_max``, ``r >= 0`` as variable bounds.
+* per node with a free speed: the speed ``v_{k+1}`` the interval is flown at
+  (``v_0`` is the scenario's initial speed), the position ``q_{k+1}`` at its end,
+  and with thrust bounds the thrust ``F_k``;
+* per link n->m (to the AP, and with relaying to every other node): power ``p_nm``
+  and rate ``r_nm``;
+* per node: the buffer ``s_{k+1}``.
 
-Objective: ``sum_k (p_k + v_{k+1} Omega(v_{k+1})) dt + m/2 (v_K^2 - v_0^2)`` (the
-thrust-eliminated form of the paper). The rate constraint is not convex in the
-position, so with variable speed the optimum is local; with a fixed speed the
-positions are data and the problem is convex.
+Constraints:
 
-Scaling: ``v / v(0)``, ``p / P_max``, ``r / B``, ``q / |path|``; objective in kJ.
+* ``q_{k+1} = q_k + zeta dt v_{k+1}``, ``q_0`` and ``q_K`` the path's ends;
+* thrust: ``F_k = Omega(v_{k+1}) + m (v_{k+1}^2 - v_k^2) / (2 v_{k+1} dt)``, the force
+  balance discretized so that ``sum F v dt`` equals the thrust-eliminated energy;
+* ``sum_m p_nm <= P_max`` per node;
+* per receiver m and every non-empty subset S of its transmitters (the faces of
+  the capacity region), at the interval's midpoint positions:
+  ``sum_{n in S} r_nm <= B log2(1 + sum_{n in S} eta_nm p_nm / sigma^2)``;
+* ``s_{k+1} = s_k + dt (received - sent)``, ``0 <= s <= M``, ``s_0 = D``, ``s_K = 0``:
+  decode-and-forward, a node forwards only what it holds.
+
+Objective: ``sum (p + v Omega(v)) dt + m/2 (v_K^2 - v_0^2)`` summed over nodes, or
+``sum F v dt`` for thrust-bounded nodes. With every speed fixed the positions are
+data and the problem is convex (certified global). A free speed makes the rate
+constraints non-convex in the positions: the solve starts from the fixed-speed
+optimum, optionally from further speed profiles (``solver.multistart``), and the
+best optimum is reported as local.
+
+Faces: a receiver with n transmitters has 2^n - 1. With ``subset_constraints``
+``lazy`` the NLP starts with the singletons and the full set, and faces violated
+at the solution (all are checked) are added until none is.
+
+Scaling: speeds by v(0), positions by the path length, powers by P_max, rates by
+B, buffers by the largest load; objective in kJ.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass, replace
 
 import casadi
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.capacity import cell_midpoints_m
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods._ipopt import solve_nlp
+from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_trajectory
+from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3
+_LAZY_ABOVE_TRANSMITTERS = 4
+_MAX_ROUNDS = 30
+_FACE_TOLERANCE_REL = 1e-7
+"""A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
+
+
+class Infeasible(SolverError):
+    """Ipopt reported the NLP locally infeasible (not a proof for non-convex problems)."""
 
 
 def unsuitable(problem: Problem) -> str | None:
     """Why this method cannot solve ``problem``, or None if it can."""
-    if len(problem.nodes) != 1:
-        return f"networks of {len(problem.nodes)} nodes are not supported yet (one node only)"
     return None
 
 
+@dataclass
+class Decisions:
+    """One point of the NLP in physical units: the initial guess or a solution.
+
+    Attributes
+    ----------
+    speeds_mps : dict
+        Per node, K interval speeds [m/s].
+    power_W, rate_bps : dict
+        Per link (source, receiver), K values [W], [bit/s].
+    load_scale : float
+        Factor applied to every data load (1 unless maximizing it).
+    """
+
+    speeds_mps: dict[str, np.ndarray]
+    power_W: dict[tuple[str, str], np.ndarray]
+    rate_bps: dict[tuple[str, str], np.ndarray]
+    load_scale: float = 1.0
+
+
+@dataclass
+class Outcome:
+    """A finished solve: decisions, Ipopt's verdict, and the work it took."""
+
+    decisions: Decisions
+    result: NlpResult
+    objective: float
+    iterations: int
+    rounds: int
+    faces: int
+    build_time_s: float
+    solve_time_s: float
+
+
 def solve(problem: Problem) -> Solution:
-    """Minimum total energy by direct transcription (local optimum if speeds vary)."""
+    """Minimum total energy of the network (global at fixed speeds, local otherwise)."""
     started = time.perf_counter()
-    node = problem.nodes[0]
+    free = any(not node.fixed_speed for node in problem.nodes)
+    outcome = optimize(problem, free_speed=False, guess=cruise_guess(problem))
+    outcomes = []
+    if free:
+        starts = [outcome.decisions if outcome.result.status == "optimal" else cruise_guess(problem)]
+        starts += [perturbed_guess(problem, starts[0], seed) for seed in range(1, problem.multistart)]
+        outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
+        converged = [o for o in outcomes if o.result.status == "optimal"]
+        work = sum(o.iterations for o in outcomes) + outcome.iterations
+        if not converged:
+            _raise_failure(outcomes[0])
+        best = min(converged, key=lambda o: o.objective)
+        spread_J = (max(o.objective for o in converged) - best.objective) * _ENERGY_SCALE_J
+        outcome, iterations = best, work
+    else:
+        if outcome.result.status != "optimal":
+            _raise_failure(outcome)
+        spread_J, iterations = 0.0, outcome.iterations
+    stats = SolverStats(
+        "ipopt", outcome.result.return_status, iterations, outcome.build_time_s,
+        time.perf_counter() - started - outcome.build_time_s, problem.intervals,
+        starts=max(len(outcomes), 1), objective_spread_J=spread_J, rounds=outcome.rounds,
+        subset_constraints=outcome.faces,
+    )
+    return to_solution(problem, outcome.decisions, certified_global=not free, stats=stats)
+
+
+def _raise_failure(outcome: Outcome) -> None:
+    result = outcome.result
+    error = Infeasible if result.status == "infeasible" else SolverError
+    raise error(f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations")
+
+
+def to_solution(problem: Problem, decisions: Decisions, *, certified_global: bool, stats: SolverStats) -> Solution:
+    """Turn NLP decisions into a :class:`Solution` (positions etc. re-derived there)."""
+    K = problem.intervals
+    speeds = {
+        node.id: np.concatenate(([node.initial_speed_mps], decisions.speeds_mps[node.id])) for node in problem.nodes
+    }
+    return build_solution(
+        problem, method=NAME, certified_global=certified_global,
+        time_s=np.linspace(0.0, problem.horizon_s, K + 1), speeds_mps=speeds,
+        link_power_W=decisions.power_W, link_rate_bps=decisions.rate_bps, stats=stats,
+    )
+
+
+# --------------------------------------------------------------------------- guesses
+
+
+def cruise_speed_mps(problem: Problem, node: NodeSpec) -> float:
+    """The constant speed that flies the node's path in the horizon [m/s]."""
+    return node.path_length_m / problem.horizon_s
+
+
+def cruise_guess(problem: Problem) -> Decisions:
+    """Constant cruise speeds; each node water-fills its own data to the AP, alone."""
     K = problem.intervals
     dt_s = problem.horizon_s / K
-    zeta = node.direction
-    speed_scale = node.initial_speed_mps
-    power_scale = node.max_power_W
-    rate_scale = problem.bandwidth_Hz
-    length_scale = max(node.path_length_m, 1.0)
-    data_scale = max(node.data_bits, 1.0)
-
-    x = casadi.MX.sym("x", 4 * K)
-    speed = x[:K] * speed_scale
-    power = x[K : 2 * K] * power_scale
-    rate = x[2 * K : 3 * K] * rate_scale
-    position_end = x[3 * K :] * length_scale
-    position_start = casadi.vertcat(node.path_start_m, position_end[: K - 1])
-    midpoint = position_start + zeta * dt_s * speed / 2
-    capacity = problem.rate_to_access_point_bps(node, midpoint, power)
-    kinetic_J = physics.kinetic_energy_J(node.mass_kg, speed[K - 1]) - physics.kinetic_energy_J(
-        node.mass_kg, node.initial_speed_mps
-    )
-    objective = (dt_s * casadi.sum1(power + node.drag_power_W(speed)) + kinetic_J) / _ENERGY_SCALE_J
-    constraints = casadi.vertcat(
-        (position_end - position_start - zeta * dt_s * speed) / (speed_scale * dt_s),
-        dt_s * casadi.sum1(rate) / data_scale,
-        (capacity - rate) / rate_scale,
-    )
-    lbg = np.concatenate((np.zeros(K), [node.data_bits / data_scale], np.zeros(K)))
-    ubg = np.concatenate((np.zeros(K), [node.data_bits / data_scale], np.full(K, np.inf)))
-    inf = np.full(K, np.inf)
-    position_lower, position_upper = -inf.copy(), inf.copy()
-    position_lower[-1] = position_upper[-1] = node.path_end_m / length_scale
-    lbx = np.concatenate((np.full(K, node.speed_min_mps / speed_scale), np.zeros(2 * K), position_lower))
-    ubx = np.concatenate((np.full(K, node.speed_max_mps / speed_scale), np.ones(K), inf, position_upper))
-
-    # Start from constant cruise speed and the water-filling powers of that trajectory.
-    cruise_mps = node.path_length_m / problem.horizon_s
-    cruise_midpoint_m = cell_midpoints_m(node, K)
-    gain = problem.gain_to_access_point(node, cruise_midpoint_m)
-    power0_W, _ = optimal_powers_W(problem, node, gain, dt_s)
-    rate0_bps = physics.shannon_rate_bps(power0_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
-    position0_m = node.path_start_m + zeta * cruise_mps * dt_s * np.arange(1, K + 1)
-    x0 = np.concatenate(
-        (np.full(K, cruise_mps / speed_scale), power0_W / power_scale, rate0_bps / rate_scale, position0_m / length_scale)
-    )
-    build_time_s = time.perf_counter() - started
-
-    result = solve_nlp(
-        x, objective, constraints, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
-        max_iterations=problem.max_iterations, tolerance=problem.tolerance,
-    )
-    if result.status != "optimal":
-        raise SolverError(
-            f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations"
+    speeds, power, rate = {}, {}, {}
+    for node in problem.nodes:
+        speeds[node.id] = np.full(K, cruise_speed_mps(problem, node))
+        gain = problem.gain_to_access_point(node, node.cell_midpoints_m(K))
+        for link in problem.links:
+            if link[0] == node.id:
+                power[link] = np.zeros(K)
+                rate[link] = np.zeros(K)
+        power[node.id, ACCESS_POINT], _ = optimal_powers_W(problem, node, gain, dt_s)
+        rate[node.id, ACCESS_POINT] = physics.shannon_rate_bps(
+            power[node.id, ACCESS_POINT], gain, problem.noise_power_W, problem.bandwidth_Hz
         )
-    speed_mps = np.clip(result.x[:K] * speed_scale, node.speed_min_mps, node.speed_max_mps)
-    power_W = np.clip(result.x[K : 2 * K] * power_scale, 0.0, node.max_power_W)
-    rate_bps = np.maximum(result.x[2 * K : 3 * K] * rate_scale, 0.0)
-    time_s = np.linspace(0.0, problem.horizon_s, K + 1)
-    trajectory = build_trajectory(
-        problem, node, time_s, np.concatenate(([node.initial_speed_mps], speed_mps)), power_W, rate_bps
+    return Decisions(speeds, power, rate)
+
+
+def perturbed_guess(problem: Problem, base: Decisions, seed: int) -> Decisions:
+    """``base`` with a smooth random speed profile per free node (deterministic in ``seed``)."""
+    rng = np.random.default_rng(seed)
+    phase = np.linspace(0.0, 1.0, problem.intervals)
+    speeds = dict(base.speeds_mps)
+    for node in problem.nodes:
+        if node.fixed_speed:
+            continue
+        profile = 1.0 + sum(rng.uniform(-0.4, 0.4) * np.cos(np.pi * (h + 1) * phase) for h in range(3))
+        cruise = cruise_speed_mps(problem, node)
+        speeds[node.id] = np.clip(cruise * profile / profile.mean(), node.speed_min_mps, node.speed_max_mps)
+    return replace(base, speeds_mps=speeds)
+
+
+# --------------------------------------------------------------------------- the NLP
+
+
+def initial_faces(problem: Problem) -> dict[str, list[tuple[int, ...]]]:
+    """Faces of each receiver's capacity region to start with (indices into its incoming links)."""
+    faces = {}
+    for receiver in problem.receivers:
+        count = sum(1 for link in problem.links if link[1] == receiver)
+        lazy = problem.subset_constraints == "lazy" or (
+            problem.subset_constraints == "auto" and count > _LAZY_ABOVE_TRANSMITTERS
+        )
+        if lazy:
+            faces[receiver] = sorted({(i,) for i in range(count)} | {tuple(range(count))})
+        else:
+            faces[receiver] = [tuple(np.flatnonzero(mask)) for mask in subset_masks(count)]
+    return faces
+
+
+def optimize(
+    problem: Problem,
+    *,
+    free_speed: bool,
+    guess: Decisions,
+    maximize_load_scale: bool = False,
+) -> Outcome:
+    """Solve the transcription, adding violated capacity-region faces until none is.
+
+    Parameters
+    ----------
+    free_speed
+        Let nodes with a speed range vary their speed; if False every node flies
+        its cruise speed (the problem is then convex).
+    guess
+        Initial point.
+    maximize_load_scale
+        Maximize the factor by which every data load is scaled instead of
+        minimizing energy (the network's feasibility limit).
+    """
+    faces = initial_faces(problem)
+    iterations = 0
+    build_time_s = solve_time_s = 0.0
+    for rounds in range(1, _MAX_ROUNDS + 1):
+        started = time.perf_counter()
+        nlp, objective, extract = _build(problem, faces, free_speed, guess, maximize_load_scale)
+        build_time_s += time.perf_counter() - started
+        result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.tolerance)
+        solve_time_s += result.solve_time_s
+        iterations += max(result.iterations, 0)
+        decisions = extract(result)
+        outcome = Outcome(
+            decisions, result, result.objective, iterations, rounds, sum(len(f) for f in faces.values()), build_time_s, solve_time_s,
+        )
+        if result.status != "optimal":
+            return outcome
+        violated = _violated_faces(problem, decisions, faces)
+        if not violated:
+            return outcome
+        for receiver, new in violated.items():
+            faces[receiver] = sorted(set(faces[receiver]) | new)
+        guess = decisions
+    return outcome
+
+
+def _violated_faces(problem: Problem, decisions: Decisions, faces) -> dict[str, set[tuple[int, ...]]]:
+    """Faces not yet in the NLP that the solution violates at some interval."""
+    stats = SolverStats("ipopt", "", 0, 0.0, 0.0, problem.intervals)
+    solution = to_solution(problem, decisions, certified_global=False, stats=stats)
+    violated: dict[str, set[tuple[int, ...]]] = {}
+    for receiver in problem.receivers:
+        incoming, snr = received_snr(problem, solution, receiver)
+        if len(incoming) < 2 or len(faces[receiver]) == 2 ** len(incoming) - 1:
+            continue
+        masks = subset_masks(len(incoming))
+        rates = np.array([link.rate_bps for link in incoming])
+        weights = masks.astype(float)
+        excess = weights @ rates - physics.shannon_rate_bps(weights @ snr, 1.0, 1.0, problem.bandwidth_Hz)
+        bad = np.flatnonzero(np.max(excess, axis=1) > _FACE_TOLERANCE_REL * problem.bandwidth_Hz)
+        new = {tuple(np.flatnonzero(masks[i])) for i in bad} - set(faces[receiver])
+        if new:
+            violated[receiver] = new
+    return violated
+
+
+def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize_load_scale: bool):
+    """Assemble the NLP; returns it, its objective, and a function extracting :class:`Decisions`."""
+    K = problem.intervals
+    dt_s = problem.horizon_s / K
+    nlp = ScaledNlp()
+    midpoint: dict[str, object] = {}
+    propulsion_J = []
+    speed_vars: dict[str, bool] = {}
+    for node in problem.nodes:
+        free = free_speed and not node.fixed_speed
+        speed_vars[node.id] = free
+        if not free:
+            cruise = cruise_speed_mps(problem, node)
+            midpoint[node.id] = node.cell_midpoints_m(K)
+            kinetic = physics.kinetic_energy_J(node.mass_kg, cruise) - physics.kinetic_energy_J(
+                node.mass_kg, node.initial_speed_mps
+            )
+            propulsion_J.append(problem.horizon_s * float(node.drag_power_W(cruise)) + kinetic)
+            continue
+        v0 = node.initial_speed_mps
+        guess_speed = guess.speeds_mps[node.id]
+        speed = nlp.variable(f"speed:{node.id}", K, scale=v0, lower=node.speed_min_mps, upper=node.speed_max_mps,
+                             guess=guess_speed)
+        position_lower = np.full(K, -np.inf)
+        position_upper = np.full(K, np.inf)
+        position_lower[-1] = position_upper[-1] = node.path_end_m
+        guess_position = node.path_start_m + node.direction * dt_s * np.cumsum(guess_speed)
+        position_end = nlp.variable(f"position:{node.id}", K, scale=max(node.path_length_m, 1.0),
+                                    lower=position_lower, upper=position_upper, guess=guess_position)
+        position_start = casadi.vertcat(node.path_start_m, position_end[: K - 1])
+        nlp.constrain(position_end - position_start - node.direction * dt_s * speed, 0.0, 0.0, scale=v0 * dt_s)
+        midpoint[node.id] = position_start + node.direction * dt_s * speed / 2
+        kinetic = physics.kinetic_energy_J(node.mass_kg, speed[K - 1]) - physics.kinetic_energy_J(node.mass_kg, v0)
+        if node.thrust_bounded:
+            previous = casadi.vertcat(v0, speed[: K - 1])
+            balance_N = physics.drag_force_N(speed, node.parasitic_drag, node.induced_drag) + node.mass_kg * (
+                speed**2 - previous**2
+            ) / (2 * speed * dt_s)
+            guess_previous = np.concatenate(([v0], guess_speed[:-1]))
+            guess_thrust = physics.drag_force_N(guess_speed, node.parasitic_drag, node.induced_drag) + node.mass_kg * (
+                guess_speed**2 - guess_previous**2
+            ) / (2 * guess_speed * dt_s)
+            thrust_scale = float(physics.drag_force_N(v0, node.parasitic_drag, node.induced_drag))
+            thrust = nlp.variable(f"thrust:{node.id}", K, scale=thrust_scale, lower=node.thrust_min_N,
+                                  upper=node.thrust_max_N, guess=np.clip(guess_thrust, node.thrust_min_N,
+                                                                         node.thrust_max_N))
+            nlp.constrain(thrust - balance_N, 0.0, 0.0, scale=thrust_scale)
+            propulsion_J.append(dt_s * casadi.sum1(thrust * speed))
+        else:
+            propulsion_J.append(dt_s * casadi.sum1(node.drag_power_W(speed)) + kinetic)
+
+    load_scale = (
+        nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=np.inf, guess=guess.load_scale)
+        if maximize_load_scale else 1.0
     )
-    stats = SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s, K)
-    return Solution(problem.name, "optimal", NAME, node.fixed_speed, time_s, (trajectory,), stats)
+    power, rate, snr = {}, {}, {}
+    for link in problem.links:
+        source = problem.node(link[0])
+        power[link] = nlp.variable(f"power:{link}", K, scale=source.max_power_W, lower=0.0,
+                                   upper=source.max_power_W, guess=guess.power_W[link])
+        rate[link] = nlp.variable(f"rate:{link}", K, scale=problem.bandwidth_Hz, lower=0.0, upper=np.inf,
+                                  guess=guess.rate_bps[link])
+        gain = problem.link_gain(source, link[1], midpoint[link[0]], midpoint.get(link[1], 0.0))
+        snr[link] = gain * power[link] / problem.noise_power_W
+    for node in problem.nodes:
+        outgoing = [link for link in problem.links if link[0] == node.id]
+        if len(outgoing) > 1:
+            nlp.constrain(sum(power[link] for link in outgoing), -np.inf, node.max_power_W, scale=node.max_power_W)
+    for receiver in problem.receivers:
+        incoming = [link for link in problem.links if link[1] == receiver]
+        for face in faces[receiver]:
+            members = [incoming[i] for i in face]
+            bound = physics.shannon_rate_bps(sum(snr[link] for link in members), 1.0, 1.0, problem.bandwidth_Hz)
+            nlp.constrain(bound - sum(rate[link] for link in members), 0.0, np.inf, scale=problem.bandwidth_Hz)
+    data_scale = max(max(node.data_bits for node in problem.nodes), 1.0)
+    for node in problem.nodes:
+        sent = sum(rate[link] for link in problem.links if link[0] == node.id)
+        received = sum(rate[link] for link in problem.links if link[1] == node.id)
+        upper = np.full(K, node.buffer_bits)
+        upper[-1] = 0.0
+        guess_sent = sum(guess.rate_bps[link] for link in problem.links if link[0] == node.id)
+        guess_buffer = np.clip(node.data_bits - dt_s * np.cumsum(guess_sent), 0.0, node.buffer_bits)
+        buffer = nlp.variable(f"buffer:{node.id}", K, scale=data_scale, lower=0.0, upper=upper, guess=guess_buffer)
+        previous = casadi.vertcat(node.data_bits * load_scale, buffer[: K - 1])
+        nlp.constrain(buffer - previous - dt_s * (received - sent), 0.0, 0.0, scale=data_scale)
+
+    if maximize_load_scale:
+        objective = -load_scale
+    else:
+        transmit_J = dt_s * sum(casadi.sum1(power[link]) for link in problem.links)
+        objective = (transmit_J + sum(propulsion_J)) / _ENERGY_SCALE_J
+
+    def extract(result: NlpResult) -> Decisions:
+        speeds = {}
+        for node in problem.nodes:
+            if speed_vars[node.id]:
+                speeds[node.id] = np.clip(nlp.value(result, f"speed:{node.id}"), node.speed_min_mps, node.speed_max_mps)
+            else:
+                speeds[node.id] = np.full(K, cruise_speed_mps(problem, node))
+        powers = {link: np.clip(nlp.value(result, f"power:{link}"), 0.0, problem.node(link[0]).max_power_W)
+                  for link in problem.links}
+        rates = {link: np.maximum(nlp.value(result, f"rate:{link}"), 0.0) for link in problem.links}
+        scale = float(nlp.value(result, "load_scale")[0]) if maximize_load_scale else 1.0
+        return Decisions(speeds, powers, rates, scale)
+
+    return nlp, objective, extract

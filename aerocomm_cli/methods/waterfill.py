@@ -14,9 +14,8 @@ import time
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.capacity import cell_midpoints_m
-from aerocomm_cli.problem import NodeSpec, Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_trajectory
+from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
 
 NAME = "waterfill"
 _RELATIVE_TOLERANCE = 1e-12
@@ -79,13 +78,15 @@ def solve(problem: Problem) -> Solution:
     node = problem.nodes[0]
     intervals = problem.intervals
     dt_s = problem.horizon_s / intervals
-    midpoint_m = cell_midpoints_m(node, intervals)
+    midpoint_m = node.cell_midpoints_m(intervals)
     gain = problem.gain_to_access_point(node, midpoint_m)
     power_W, bisections = optimal_powers_W(problem, node, gain, dt_s)
     rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
     time_s = np.linspace(0.0, problem.horizon_s, intervals + 1)
     speed_mps = np.full(intervals + 1, node.speed_min_mps)
-    trajectory = build_trajectory(problem, node, time_s, speed_mps, power_W, rate_bps)
     elapsed = time.perf_counter() - started
-    stats = SolverStats("bisection", "converged", bisections, 0.0, elapsed, intervals)
-    return Solution(problem.name, "optimal", NAME, True, time_s, (trajectory,), stats)
+    return build_solution(
+        problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
+        link_power_W={(node.id, ACCESS_POINT): power_W}, link_rate_bps={(node.id, ACCESS_POINT): rate_bps},
+        stats=SolverStats("bisection", "converged", bisections, 0.0, elapsed, intervals),
+    )
