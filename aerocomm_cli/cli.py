@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from functools import wraps
 from pathlib import Path
 from typing import Annotated, Any
@@ -17,7 +18,7 @@ from rich.table import Table
 
 from aerocomm_cli import __version__, methods
 from aerocomm_cli.capacity import capacity_summary, single_node_capacity
-from aerocomm_cli.errors import AerocommError
+from aerocomm_cli.errors import AerocommError, ScenarioError
 from aerocomm_cli.files import write_json
 from aerocomm_cli.hdf5 import write_solution
 from aerocomm_cli.problem import Problem, build_problem
@@ -50,6 +51,15 @@ def _reports_errors(command: Callable[..., Any]) -> Callable[..., Any]:
             raise typer.Exit(error.exit_code) from None
 
     return wrapper
+
+
+@contextmanager
+def _about(file: Path) -> Iterator[None]:
+    """Attribute scenario errors raised past loading (method choice, capacity) to ``file``."""
+    try:
+        yield
+    except ScenarioError as error:
+        raise error.in_source(str(file)) from None
 
 
 def _version(value: bool) -> None:
@@ -105,7 +115,8 @@ def solve(
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5 and summary.json."""
     scenario, scenario_yaml = load_scenario(file, set_)
-    solution = methods.solve(build_problem(scenario))
+    with _about(file):
+        solution = methods.solve(build_problem(scenario))
     folder = output / _folder_name(scenario.name)
     write_solution(folder / "solution.h5", solution, scenario_yaml)
     summary_data = summary(solution)
@@ -126,7 +137,8 @@ def capacity(
 ) -> None:
     """The most data a node can offload in the horizon: with its speed range, and at a fixed speed."""
     scenario, _ = load_scenario(file, set_)
-    limits = single_node_capacity(build_problem(scenario))
+    with _about(file):
+        limits = single_node_capacity(build_problem(scenario))
     if as_json:
         typer.echo(json.dumps(capacity_summary(limits), indent=2))
         return

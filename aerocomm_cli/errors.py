@@ -4,6 +4,8 @@ The command line catches :class:`AerocommError` only; each subclass carries the
 exit code of its class of failure, so a user's mistake never shows a traceback.
 """
 
+from __future__ import annotations
+
 
 class AerocommError(Exception):
     """Root of every error aerocomm raises deliberately."""
@@ -33,6 +35,10 @@ class ScenarioError(AerocommError):
         self.source = source
         where = ": ".join(part for part in (source, key_path) if part)
         super().__init__(f"{where}: {message}" if where else message)
+
+    def in_source(self, source: str) -> ScenarioError:
+        """This error, attributed to ``source`` unless it already names one."""
+        return self if self.source else ScenarioError(self.key_path, self.message, source)
 
 
 class InfeasibleError(AerocommError):

@@ -146,6 +146,8 @@ def _speed_range(value: object) -> object:
     if isinstance(value, dict):
         return value
     fixed = units.SPEED.parse(value)
+    if not fixed > 0:
+        raise ValueError(f"expected a positive speed, got {value!r}")
     return {"min": fixed, "max": fixed}
 
 
@@ -266,34 +268,6 @@ class Scenario(_Model):
     relaying: bool = Field(False, description="may nodes relay each other's data (decode-and-forward)")
     solver: SolverOptions = SolverOptions()
 
-    @model_validator(mode="after")
-    def _unique_ids(self) -> Scenario:
-        seen: set[str] = set()
-        for node in self.nodes:
-            if node.id in seen:
-                raise ValueError(f"duplicate node id {node.id!r}")
-            if node.id == ACCESS_POINT:
-                raise ValueError(f"node id {ACCESS_POINT!r} is reserved for the access point")
-            seen.add(node.id)
-        ap_lateral, ap_altitude = self.access_point.position[1], self.access_point.position[2]
-        for node in self.nodes:
-            if node.lateral == ap_lateral and node.altitude == ap_altitude:
-                raise ValueError(
-                    f"node {node.id!r} flies through the access point (same lateral offset and altitude): "
-                    "the channel gain would be infinite"
-                )
-        if self.relaying:
-            lines = {}
-            for node in self.nodes:
-                line = (node.lateral, node.altitude)
-                if line in lines:
-                    raise ValueError(
-                        f"nodes {lines[line]!r} and {node.id!r} fly on the same line (lateral offset and altitude); "
-                        "with relaying their link gain would be infinite where they meet"
-                    )
-                lines[line] = node.id
-        return self
-
     def node(self, node_id: str) -> Node:
         return next(node for node in self.nodes if node.id == node_id)
 
@@ -334,20 +308,44 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
     return parse_yaml_mapping(text, source)
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last)."""
+
+    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", key_node.start_mark
+                )
+            seen.add(key)
+        return super().construct_mapping(node, deep=deep)
+
+
 def parse_yaml_mapping(text: str, source: str) -> dict[str, Any]:
     """Parse YAML text that must hold a mapping."""
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as error:
-        mark = getattr(error, "problem_mark", None)
-        problem = getattr(error, "problem", None) or str(error).splitlines()[0]
-        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
-        raise ScenarioError("", f"{where}YAML syntax error: {problem}", source) from None
+        raise ScenarioError("", _yaml_message(error), source) from None
     if data is None:
         raise ScenarioError("", "the file is empty, expected a mapping of scenario keys", source)
     if not isinstance(data, dict):
         raise ScenarioError("", f"expected a mapping of scenario keys, got a {_yaml_kind(data)}", source)
     return data
+
+
+def _yaml_message(error: yaml.YAMLError) -> str:
+    """One line: where the parser failed and, for an unclosed construct, where it began."""
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark is not None else ""
+    message = f"{where}YAML syntax error: {problem}"
+    context, context_mark = getattr(error, "context", None), getattr(error, "context_mark", None)
+    if context and context_mark is not None and (mark is None or context_mark.line != mark.line):
+        message += f" ({context} at line {context_mark.line + 1}, column {context_mark.column + 1})"
+    return message
 
 
 def _yaml_kind(value: object) -> str:
@@ -406,9 +404,43 @@ def scenario_from_dict(raw: dict[str, Any], source: str = "<scenario>", default_
     merged = _merge_node_defaults(raw, source)
     merged.setdefault("name", default_name)
     try:
-        return Scenario.model_validate(merged)
+        scenario = Scenario.model_validate(merged)
     except ValidationError as error:
         raise _scenario_error(error, merged, source) from None
+    _check_nodes(scenario, source)
+    return scenario
+
+
+def _check_nodes(scenario: Scenario, source: str) -> None:
+    """Checks across nodes: unique ids, no path through the AP or (with relaying) another node."""
+    seen: set[str] = set()
+    for index, node in enumerate(scenario.nodes):
+        if node.id in seen:
+            raise ScenarioError(f"nodes[{index}].id", f"duplicate node id {node.id!r}", source)
+        if node.id == ACCESS_POINT:
+            raise ScenarioError(f"nodes[{index}].id", f"node id {ACCESS_POINT!r} is reserved for the access point", source)
+        seen.add(node.id)
+    _, ap_lateral, ap_altitude = scenario.access_point.position
+    for node in scenario.nodes:
+        if node.lateral == ap_lateral and node.altitude == ap_altitude:
+            raise ScenarioError(
+                f"nodes.{node.id}",
+                f"node {node.id!r} flies through the access point (same lateral offset and altitude): "
+                "the channel gain would be infinite",
+                source,
+            )
+    if scenario.relaying:
+        lines: dict[tuple[float, float], str] = {}
+        for node in scenario.nodes:
+            line = (node.lateral, node.altitude)
+            if line in lines:
+                raise ScenarioError(
+                    f"nodes.{node.id}",
+                    f"nodes {lines[line]!r} and {node.id!r} fly on the same line (lateral offset and altitude); "
+                    "with relaying their link gain would be infinite where they meet",
+                    source,
+                )
+            lines[line] = node.id
 
 
 def _merge_node_defaults(raw: dict[str, Any], source: str) -> dict[str, Any]:
@@ -458,9 +490,14 @@ def _scenario_error(error: ValidationError, raw: dict[str, Any], source: str) ->
     return ScenarioError(key_path, message, source)
 
 
+_ERROR_PRIORITY = {"extra_forbidden": 0, "missing": 2, "none_required": 3}
+
+
 def _most_relevant(errors: list[dict[str, Any]]) -> dict[str, Any]:
-    """Of an optional field's alternatives pydantic reports each; the ``None`` branch is noise."""
-    return min(errors, key=lambda err: err["type"] == "none_required")
+    """The error to report: an unknown key first (a misspelt required key is also
+    reported missing under its right name), then wrong values, then missing keys;
+    the ``None`` branch of an optional field is noise."""
+    return min(errors, key=lambda err: _ERROR_PRIORITY.get(err["type"], 1))
 
 
 _LOCATION_TAGS = {"coefficients", "physical", "float", "none"}

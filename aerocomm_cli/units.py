@@ -30,11 +30,15 @@ class Dimension:
         The SI unit numbers are taken in, and the unit values are stored in.
     example
         A string the user could have written, for error messages.
+    largest
+        Largest magnitude accepted [si_unit]: far beyond any UAV mission, small
+        enough that the physics cannot overflow.
     """
 
     name: str
     si_unit: str
     example: str
+    largest: float
 
     def parse(self, value: object) -> float:
         """Return ``value`` in :attr:`si_unit` as a finite float.
@@ -51,8 +55,10 @@ class Dimension:
             magnitude = _parse_string(value, self, expected)
         else:
             magnitude = float(value)
-        if not math.isfinite(magnitude) or abs(magnitude) > 1e300:
+        if not math.isfinite(magnitude):
             raise ValueError(f"expected a finite {self.name}, got {value!r}")
+        if abs(magnitude) > self.largest:
+            raise ValueError(f"expected a {self.name} of at most {self.largest:g} {self.si_unit} in magnitude, got {value!r}")
         return magnitude
 
 
@@ -88,19 +94,19 @@ def _describe(quantity: pint.Quantity) -> str:
     return "dimensionless number" if dims == "dimensionless" else f"quantity of {dims}"
 
 
-LENGTH = Dimension("length", "m", "10.83 km")
-TIME = Dimension("duration", "s", "20 min")
-SPEED = Dimension("speed", "m/s", "65 km/h")
-DATA = Dimension("data amount", "bit", "75 MB")
-MASS = Dimension("mass", "kg", "3 kg")
-POWER = Dimension("power", "W", "100 W")
-FORCE = Dimension("force", "N", "20 N")
-FREQUENCY = Dimension("bandwidth", "Hz", "100 kHz")
-DENSITY = Dimension("density", "kg/m^3", "1.225 kg/m^3")
-AREA = Dimension("area", "m^2", "0.5 m^2")
-PARASITIC_DRAG = Dimension("parasitic drag coefficient C1", "kg/m", "9.26e-4 kg/m")
-INDUCED_DRAG = Dimension("induced drag coefficient C2", "kg*m^3/s^4", "2250 kg*m^3/s^4")
-DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5")
+LENGTH = Dimension("length", "m", "10.83 km", 1e8)
+TIME = Dimension("duration", "s", "20 min", 1e8)
+SPEED = Dimension("speed", "m/s", "65 km/h", 1e4)
+DATA = Dimension("data amount", "bit", "75 MB", 1e18)
+MASS = Dimension("mass", "kg", "3 kg", 1e6)
+POWER = Dimension("power", "W", "100 W", 1e9)
+FORCE = Dimension("force", "N", "20 N", 1e9)
+FREQUENCY = Dimension("bandwidth", "Hz", "100 kHz", 1e12)
+DENSITY = Dimension("density", "kg/m^3", "1.225 kg/m^3", 1e4)
+AREA = Dimension("area", "m^2", "0.5 m^2", 1e6)
+PARASITIC_DRAG = Dimension("parasitic drag coefficient C1", "kg/m", "9.26e-4 kg/m", 1e6)
+INDUCED_DRAG = Dimension("induced drag coefficient C2", "kg*m^3/s^4", "2250 kg*m^3/s^4", 1e12)
+DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5", 1e6)
 
 
 def format_data(bits: float) -> str:

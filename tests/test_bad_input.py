@@ -4,9 +4,6 @@ The contract (README, "Exit codes"): bad input exits 1 with exactly one line on
 stderr, ``error: <file>: <key.path>: <what was expected>``, no traceback, and
 nothing written; an infeasible scenario exits 2 with demand and capacity in its
 one line, and nothing written either.
-
-Tests marked ``xfail(strict=True, reason="BUG: ...")`` assert the correct
-behaviour for a defect the product has today.
 """
 
 from __future__ import annotations
@@ -126,12 +123,6 @@ def test_malformed_yaml_gives_the_line_number(tmp_path, old, new, needle):
     assert f"line {line_of(text, needle)}, column " in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: for an unclosed quote/bracket the message gives only the line where PyYAML gave up "
-    "(the next key, or the end of the file), never the line where the unclosed construct starts "
-    "(the YAML error's context_mark is dropped)",
-)
 @pytest.mark.parametrize(
     ("old", "new", "needle"),
     [
@@ -192,25 +183,16 @@ def test_a_directory_instead_of_a_file(tmp_path):
 
 # --------------------------------------------------------------------------- keys
 
-_REQUIRED_TYPO = "BUG: a misspelt *required* key is reported as '<right key>: required key is missing'; " \
-    "the message never names the misspelt key nor suggests the right one (pydantic's 'missing' error " \
-    "is reported before the 'extra_forbidden' one)"
-
-
 @pytest.mark.parametrize(
     ("old", "new", "key_paths", "suggestion"),
     [
         pytest.param("horizon:", "horizn:", ("horizn",), "horizon", id="top-level"),
         pytest.param("lateral: 0 m", "laterl: 0 m", ("nodes.U1.laterl",), "lateral", id="node-optional-key"),
-        pytest.param("altitude: 1000 m", "altitud: 1000 m", ("nodes.U1.altitud",), "altitude", id="node-required-key",
-                     marks=pytest.mark.xfail(strict=True, reason=_REQUIRED_TYPO)),
-        pytest.param("{min: 30 km/h", "{mn: 30 km/h", ("nodes.U1.speed.mn",), "min", id="node-speed",
-                     marks=pytest.mark.xfail(strict=True, reason=_REQUIRED_TYPO)),
+        pytest.param("altitude: 1000 m", "altitud: 1000 m", ("nodes.U1.altitud",), "altitude", id="node-required-key"),
+        pytest.param("{min: 30 km/h", "{mn: 30 km/h", ("nodes.U1.speed.mn",), "min", id="node-speed"),
         pytest.param("antenna_gain:", "antena_gain:", ("radio.antena_gain",), "antenna_gain", id="radio-optional-key"),
-        pytest.param("bandwidth:", "bandwith:", ("radio.bandwith",), "bandwidth", id="radio-required-key",
-                     marks=pytest.mark.xfail(strict=True, reason=_REQUIRED_TYPO)),
-        pytest.param("induced:", "inducd:", ("node_defaults.drag.inducd", "nodes.U1.drag.inducd"), "induced", id="drag",
-                     marks=pytest.mark.xfail(strict=True, reason=_REQUIRED_TYPO)),
+        pytest.param("bandwidth:", "bandwith:", ("radio.bandwith",), "bandwidth", id="radio-required-key"),
+        pytest.param("induced:", "inducd:", ("node_defaults.drag.inducd", "nodes.U1.drag.inducd"), "induced", id="drag"),
         pytest.param("position:", "positon:", ("access_point.positon",), "position", id="access-point"),
         pytest.param("intervals:", "interval:", ("solver.interval",), "intervals", id="solver-intervals"),
         pytest.param("method:", "methd:", ("solver.methd",), "method", id="solver-method"),
@@ -341,7 +323,6 @@ def test_not_a_number(tmp_path, override, key_path, expected):
         pytest.param("altitude: 1000 m", "altitude: 1.0e+400", "nodes.U1.altitude", "inf", id="yaml-float-1e400"),
         pytest.param("altitude: 1000 m", "altitude: 1e400 m", "nodes.U1.altitude", "'1e400 m'", id="1e400-metres"),
         pytest.param("data: 75 MB", "data: 1e400 MB", "nodes.U1.data", "'1e400 MB'", id="1e400-megabytes"),
-        pytest.param("horizon: 20 min", "horizon: 1e299 min", "horizon", "'1e299 min'", id="overflows-in-SI"),
     ],
 )
 def test_nan_inf_and_overflowing_numbers(tmp_path, old, new, key_path, shown):
@@ -351,12 +332,12 @@ def test_nan_inf_and_overflowing_numbers(tmp_path, old, new, key_path, shown):
     assert line.endswith(f"got {shown}")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: a huge but finite (<= 1e300) altitude or lateral offset passes validation, and solve "
-    "then crashes with an OverflowError traceback in physics.squared_distance_m2 (exit 1 but no "
-    "'error:' line); validate even reports the file valid",
-)
+def test_a_number_that_overflows_only_in_si_is_bounded(tmp_path):
+    line, _ = bad_file(tmp_path, mutate("horizon: 20 min", "horizon: 1e299 min"))
+    assert names_key(line, "horizon"), line
+    assert line.endswith("expected a duration of at most 1e+08 s in magnitude, got '1e299 min'")
+
+
 @pytest.mark.parametrize("override", ["nodes.U1.altitude=1e200", "nodes.U1.lateral=1e200 m", "nodes.U1.altitude=1e300"])
 def test_a_huge_finite_distance_is_bad_input_not_a_traceback(tmp_path, override):
     line = bad_override(tmp_path, override)
@@ -408,12 +389,6 @@ def test_a_negative_fixed_speed(tmp_path):
     assert "expected a positive speed" in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: a single-value (fixed) speed is converted to SI before it is checked, so "
-    "'speed: -65 km/h' is reported as 'nodes.U1.speed.min: ... got -18.055555555555557': "
-    "a key the user did not write and a number they did not write",
-)
 def test_a_negative_fixed_speed_is_reported_as_written(tmp_path):
     line = bad_override(tmp_path, "nodes.U1.speed=-65 km/h", scenario=PAPER_FIXED)
     assert names_key(line, "nodes.U1.speed"), line
@@ -455,11 +430,6 @@ def test_duplicate_node_ids(tmp_path):
     assert "duplicate node id 'U1'" in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: the duplicate-id message has no key path ('error: FILE: duplicate node id 'U1''); "
-    "it should name the offending node, e.g. nodes[1].id or nodes.U1",
-)
 def test_duplicate_node_ids_names_the_key_path(tmp_path):
     line, path = bad_file(tmp_path, DUPLICATE)
     assert re.match(rf"error: {re.escape(str(path))}: nodes(\.U1|\[1\])(\.id)?: ", line), line
@@ -478,11 +448,6 @@ def test_a_path_through_the_access_point(tmp_path, overrides):
     assert "'U1' flies through the access point" in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: the through-the-access-point message has no key path ('error: FILE: node 'U1' flies "
-    "through the access point ...'); it should name nodes.U1 (or nodes.U1.altitude)",
-)
 @pytest.mark.parametrize("overrides", THROUGH_AP)
 def test_a_path_through_the_access_point_names_the_key_path(tmp_path, overrides):
     line = bad_override(tmp_path, *overrides)
@@ -519,11 +484,6 @@ def test_a_method_that_cannot_solve_the_scenario(tmp_path):
     assert "fixed speed" in line
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="BUG: methods.choose raises ScenarioError('solver.method', ...) without a source, so the "
-    "message is 'error: solver.method: ...' and does not name the scenario file",
-)
 def test_a_method_that_cannot_solve_the_scenario_names_the_file(tmp_path):
     line = solve_fails(tmp_path, PAPER_SINGLE, "solver.method=waterfill")
     assert line.startswith(f"error: {PAPER_SINGLE}: solver.method: "), line

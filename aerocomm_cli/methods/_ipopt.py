@@ -70,6 +70,7 @@ def solve_nlp(
     options = {
         "print_time": False,
         "error_on_fail": False,
+        "show_eval_warnings": False,
         "ipopt": {
             "print_level": 0,
             "sb": "yes",
