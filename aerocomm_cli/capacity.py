@@ -167,6 +167,18 @@ def network_capacity(problem: Problem) -> NetworkCapacity:
     return NetworkCapacity(max(free.decisions.load_scale, fixed_scale), fixed_scale, False)
 
 
+def network_capacity_summary(limits: NetworkCapacity) -> dict[str, object]:
+    """The ``capacity --json`` mapping of a network (DESIGN section 4)."""
+    return {
+        "network": {
+            "variable_speed_scale": limits.variable_speed_scale,
+            "fixed_speed_scale": limits.fixed_speed_scale,
+            "variable_speed_certified_global": limits.variable_speed_certified_global,
+            "fixed_speed_certified_global": True,
+        }
+    }
+
+
 def _require_optimal(outcome, what: str) -> None:
     if outcome.result.status != "optimal":
         raise SolverError(
@@ -182,10 +194,18 @@ def network_infeasibility(problem: Problem, error: AerocommError) -> AerocommErr
     scale = limits.variable_speed_scale if free else limits.fixed_speed_scale
     if scale >= 1.0:
         return SolverError(f"{error} although the loads are within the network's capacity ({scale:.4g} times them)")
+    how = "with the scenario's speed ranges" if free else "at the scenario's fixed speeds"
+    if any(node.thrust_bounded for node in problem.nodes):
+        how += " and thrust bounds"
+    if len(problem.nodes) == 1:
+        node = problem.nodes[0]
+        return InfeasibleError(
+            f"{node.id} must offload {format_data(node.data_bits)} but {how} at most "
+            f"{format_data(scale * node.data_bits)} can be offloaded in {format_duration(problem.horizon_s)}"
+        )
     loads = ", ".join(
         f"{node.id} {format_data(node.data_bits)} -> {format_data(scale * node.data_bits)}" for node in problem.nodes
     )
-    how = "with the scenario's speed ranges" if free else "at the scenario's fixed speeds"
     return InfeasibleError(
         f"the network must offload more than it can: {how} at most {scale:.4g} times the given loads can be "
         f"offloaded in {format_duration(problem.horizon_s)} ({loads})"

@@ -17,7 +17,13 @@ from rich.markup import escape
 from rich.table import Table
 
 from aerocomm_cli import __version__, methods
-from aerocomm_cli.capacity import capacity_summary, single_node_capacity
+from aerocomm_cli.capacity import (
+    NetworkCapacity,
+    capacity_summary,
+    network_capacity,
+    network_capacity_summary,
+    single_node_capacity,
+)
 from aerocomm_cli.errors import AerocommError, ScenarioError
 from aerocomm_cli.files import write_json
 from aerocomm_cli.hdf5 import write_solution
@@ -138,7 +144,11 @@ def capacity(
     """The most data a node can offload in the horizon: with its speed range, and at a fixed speed."""
     scenario, _ = load_scenario(file, set_)
     with _about(file):
-        limits = single_node_capacity(build_problem(scenario))
+        problem = build_problem(scenario)
+        if len(problem.nodes) > 1:
+            _network_capacity(scenario, network_capacity(problem), as_json)
+            return
+        limits = single_node_capacity(problem)
     if as_json:
         typer.echo(json.dumps(capacity_summary(limits), indent=2))
         return
@@ -166,6 +176,33 @@ def capacity(
     )
 
 
+def _network_capacity(scenario: Scenario, limits: NetworkCapacity, as_json: bool) -> None:
+    if as_json:
+        typer.echo(json.dumps(network_capacity_summary(limits), indent=2))
+        return
+    table = Table(
+        title=f"{scenario.name}: largest feasible scale of all data loads in {scenario.horizon / 60:g} min",
+        caption="at fixed (cruise) speeds the problem is convex: certified global",
+    )
+    for header in ("speeds", "scale", "optimum"):
+        table.add_column(header, justify="right" if header == "scale" else "left")
+    table.add_row("scenario's ranges", f"{limits.variable_speed_scale:.4f}",
+                  "certified global" if limits.variable_speed_certified_global else "local")
+    table.add_row("fixed cruise speeds", f"{limits.fixed_speed_scale:.4f}", "certified global")
+    for node in scenario.nodes:
+        table.add_row(f"  {node.id}: {node.data / 8e6:.2f} MB", f"{node.data * limits.variable_speed_scale / 8e6:.2f} MB", "")
+    stdout.print(table)
+
+
+def _kJ(energy_J: float) -> str:
+    """Energy in kJ for tables; round-off below a microjoule shows as 0."""
+    return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / 1e3:.3f}"
+
+
+def _MB(bits: float) -> str:
+    return f"{bits / 8e6:.3f}"
+
+
 def _folder_name(name: str) -> str:
     """A scenario name as a safe folder name."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "scenario"
@@ -181,22 +218,34 @@ def _summary_table(solution: Solution) -> Table:
             f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals"
         ),
     )
-    for header in ("node", "data\n[MB]", "delivered\n[MB]", "transmit\n[kJ]", "propulsion\n[kJ]",
-                   "extra prop.\n[kJ]", "total\n[kJ]"):
+    relaying = len(solution.links) > len(solution.nodes)
+    columns = {
+        "node": lambda n: n.id,
+        "data\n[MB]": lambda n: _MB(n.data_bits),
+        "relayed\n[MB]": lambda n: _MB(n.relayed_bits),
+        "to AP\n[MB]" if relaying else "delivered\n[MB]": lambda n: _MB(n.delivered_bits),
+        "transmit\n[kJ]": lambda n: _kJ(n.transmit_J),
+        "propulsion\n[kJ]": lambda n: _kJ(n.propulsion_J),
+        "extra\nprop.\n[kJ]": lambda n: _kJ(n.extra_propulsion_J),
+        "total\n[kJ]": lambda n: _kJ(n.total_J),
+    }
+    if not relaying:
+        del columns["relayed\n[MB]"]
+    for header in columns:
         table.add_column(escape(header), justify="left" if header == "node" else "right")
     for node in solution.nodes:
-        table.add_row(
-            node.id, f"{node.data_bits / 8e6:.3f}", f"{node.delivered_bits / 8e6:.3f}", f"{node.transmit_J / 1e3:.3f}",
-            f"{node.propulsion_J / 1e3:.3f}", f"{node.extra_propulsion_J / 1e3:.3f}", f"{node.total_J / 1e3:.3f}",
-        )
+        table.add_row(*(cell(node) for cell in columns.values()))
     if len(solution.nodes) > 1:
         table.add_section()
-        table.add_row(
-            "all", f"{sum(n.data_bits for n in solution.nodes) / 8e6:.3f}",
-            f"{sum(n.delivered_bits for n in solution.nodes) / 8e6:.3f}", f"{solution.transmit_J / 1e3:.3f}",
-            f"{solution.propulsion_J / 1e3:.3f}", f"{sum(n.extra_propulsion_J for n in solution.nodes) / 1e3:.3f}",
-            f"{solution.total_J / 1e3:.3f}",
-        )
+        totals = {
+            "node": "all",
+            "data\n[MB]": _MB(sum(n.data_bits for n in solution.nodes)),
+            "transmit\n[kJ]": _kJ(solution.transmit_J),
+            "propulsion\n[kJ]": _kJ(solution.propulsion_J),
+            "extra\nprop.\n[kJ]": _kJ(sum(n.extra_propulsion_J for n in solution.nodes)),
+            "total\n[kJ]": _kJ(solution.total_J),
+        }
+        table.add_row(*(totals.get(header, "") for header in columns))
     return table
 
 

@@ -29,6 +29,10 @@ from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
 
 STATUSES = ("optimal", "infeasible", "failed")
 
+SENDING_THRESHOLD_REL = 1e-4
+"""A link counts as sending, for the SIC order, above this fraction of the band B in bit/s:
+interior-point solutions leave rates of a few bit/s where the exact optimum has zero."""
+
 
 @dataclass(frozen=True)
 class SolverStats:
@@ -53,7 +57,7 @@ class SolverStats:
     rounds : int
         Solves of a growing set of capacity-region faces (1 unless lazy).
     subset_constraints : int
-        Capacity-region faces in the final NLP, per interval.
+        Capacity-region face constraints in the final NLP, over all intervals.
     """
 
     solver: str
@@ -366,7 +370,7 @@ def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder
             continue
         rates = np.array([link.rate_bps for link in incoming])
         count, intervals = rates.shape
-        sending = rates > 1e-6 * problem.bandwidth_Hz
+        sending = rates > SENDING_THRESHOLD_REL * problem.bandwidth_Hz
         chosen = np.zeros((count, intervals), dtype=bool)
         rank = np.full((count, intervals), np.nan)
         columns = np.arange(intervals)

@@ -18,3 +18,9 @@ FIXED_SPEED_CAPACITY_TRANSMIT_J = 120.00 * KJ
 
 # Most data that can be offloaded in 20 min (paper: "up to 78 MB"; "approximately 56 MB").
 VARIABLE_SPEED_CAPACITY_BITS = 78.1 * MB
+
+# Two nodes at a fixed 65 km/h, lateral 0 and 1000 m, 25 MB each, no relaying: transmit energy.
+PAPER_MAC_U1_TRANSMIT_J = 52.707 * KJ
+PAPER_MAC_U2_TRANSMIT_J = 26.77 * KJ
+MAC_RTOL = 0.005
+PAPER_MAC_IPOPT_ITERATIONS = 42

@@ -117,15 +117,3 @@ def test_capacity_cli_table(runner):
     assert result.exit_code == 0, result.output
     assert "78.14" in result.stdout and "55.97" in result.stdout and "120.00" in result.stdout
     assert "39.6% more" in result.stdout
-
-
-def test_capacity_rejects_networks(runner, tmp_path):
-    text = PAPER_SINGLE.read_text().replace(
-        "    data: 75 MB                            # the path is symmetric: +-(T/2)*65 km/h\n",
-        "    data: 25 MB\n  - {id: U2, altitude: 1000 m, lateral: 1000 m, speed: 65 km/h, data: 25 MB}\n",
-    )
-    network = tmp_path / "two.yaml"
-    network.write_text(text)
-    result = runner.invoke(app, ["capacity", str(network)])
-    assert result.exit_code == 1
-    assert "nodes: capacity is computed for one-node scenarios; this one has 2 nodes" in result.stderr

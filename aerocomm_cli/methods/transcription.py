@@ -29,8 +29,9 @@ optimum, optionally from further speed profiles (``solver.multistart``), and the
 best optimum is reported as local.
 
 Faces: a receiver with n transmitters has 2^n - 1. With ``subset_constraints``
-``lazy`` the NLP starts with the singletons and the full set, and faces violated
-at the solution (all are checked) are added until none is.
+``lazy`` the NLP starts with the singletons and the full set at every interval;
+then every face is checked at every interval of the solution, and each violated
+one is added at the intervals where it is violated, until none is.
 
 Scaling: speeds by v(0), positions by the path length, powers by P_max, rates by
 B, buffers by the largest load; objective in kJ.
@@ -195,19 +196,32 @@ def perturbed_guess(problem: Problem, base: Decisions, seed: int) -> Decisions:
 # --------------------------------------------------------------------------- the NLP
 
 
-def initial_faces(problem: Problem) -> dict[str, list[tuple[int, ...]]]:
-    """Faces of each receiver's capacity region to start with (indices into its incoming links)."""
-    faces = {}
+Faces = dict[str, dict[tuple[int, ...], np.ndarray]]
+"""Per receiver: capacity-region face (indices into its incoming links) -> intervals where it is imposed."""
+
+
+def initial_faces(problem: Problem) -> Faces:
+    """Faces of each receiver's capacity region to start with, each at every interval.
+
+    Lazy: the singletons and the full set; otherwise all 2^n - 1 faces.
+    """
+    everywhere = np.ones(problem.intervals, dtype=bool)
+    faces: Faces = {}
     for receiver in problem.receivers:
         count = sum(1 for link in problem.links if link[1] == receiver)
         lazy = problem.subset_constraints == "lazy" or (
             problem.subset_constraints == "auto" and count > _LAZY_ABOVE_TRANSMITTERS
         )
         if lazy:
-            faces[receiver] = sorted({(i,) for i in range(count)} | {tuple(range(count))})
+            chosen = {(i,) for i in range(count)} | ({tuple(range(count))} if count else set())
         else:
-            faces[receiver] = [tuple(np.flatnonzero(mask)) for mask in subset_masks(count)]
+            chosen = {tuple(int(i) for i in np.flatnonzero(mask)) for mask in subset_masks(count)}
+        faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
     return faces
+
+
+def _face_constraints(faces: Faces) -> int:
+    return int(sum(mask.sum() for receiver in faces.values() for mask in receiver.values()))
 
 
 def optimize(
@@ -242,7 +256,8 @@ def optimize(
         iterations += max(result.iterations, 0)
         decisions = extract(result)
         outcome = Outcome(
-            decisions, result, result.objective, iterations, rounds, sum(len(f) for f in faces.values()), build_time_s, solve_time_s,
+            decisions, result, result.objective, iterations, rounds, _face_constraints(faces), build_time_s,
+            solve_time_s,
         )
         if result.status != "optimal":
             return outcome
@@ -250,26 +265,34 @@ def optimize(
         if not violated:
             return outcome
         for receiver, new in violated.items():
-            faces[receiver] = sorted(set(faces[receiver]) | new)
+            for face, mask in new.items():
+                faces[receiver][face] = faces[receiver].get(face, np.zeros_like(mask)) | mask
         guess = decisions
     return outcome
 
 
-def _violated_faces(problem: Problem, decisions: Decisions, faces) -> dict[str, set[tuple[int, ...]]]:
-    """Faces not yet in the NLP that the solution violates at some interval."""
+def _violated_faces(problem: Problem, decisions: Decisions, faces: Faces) -> Faces:
+    """Faces the solution violates at intervals where the NLP does not impose them yet."""
     stats = SolverStats("ipopt", "", 0, 0.0, 0.0, problem.intervals)
     solution = to_solution(problem, decisions, certified_global=False, stats=stats)
-    violated: dict[str, set[tuple[int, ...]]] = {}
+    violated: Faces = {}
     for receiver in problem.receivers:
         incoming, snr = received_snr(problem, solution, receiver)
-        if len(incoming) < 2 or len(faces[receiver]) == 2 ** len(incoming) - 1:
+        if len(incoming) < 2:
             continue
         masks = subset_masks(len(incoming))
         rates = np.array([link.rate_bps for link in incoming])
         weights = masks.astype(float)
         excess = weights @ rates - physics.shannon_rate_bps(weights @ snr, 1.0, 1.0, problem.bandwidth_Hz)
-        bad = np.flatnonzero(np.max(excess, axis=1) > _FACE_TOLERANCE_REL * problem.bandwidth_Hz)
-        new = {tuple(np.flatnonzero(masks[i])) for i in bad} - set(faces[receiver])
+        new = {}
+        for row in np.flatnonzero(np.max(excess, axis=1) > _FACE_TOLERANCE_REL * problem.bandwidth_Hz):
+            face = tuple(int(i) for i in np.flatnonzero(masks[row]))
+            where = excess[row] > _FACE_TOLERANCE_REL * problem.bandwidth_Hz
+            imposed = faces[receiver].get(face)
+            if imposed is not None:
+                where &= ~imposed
+            if where.any():
+                new[face] = where
         if new:
             violated[receiver] = new
     return violated
@@ -345,10 +368,13 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             nlp.constrain(sum(power[link] for link in outgoing), -np.inf, node.max_power_W, scale=node.max_power_W)
     for receiver in problem.receivers:
         incoming = [link for link in problem.links if link[1] == receiver]
-        for face in faces[receiver]:
+        for face, where in faces[receiver].items():
             members = [incoming[i] for i in face]
             bound = physics.shannon_rate_bps(sum(snr[link] for link in members), 1.0, 1.0, problem.bandwidth_Hz)
-            nlp.constrain(bound - sum(rate[link] for link in members), 0.0, np.inf, scale=problem.bandwidth_Hz)
+            slack = bound - sum(rate[link] for link in members)
+            if not where.all():
+                slack = slack[np.flatnonzero(where).tolist()]
+            nlp.constrain(slack, 0.0, np.inf, scale=problem.bandwidth_Hz)
     data_scale = max(max(node.data_bits for node in problem.nodes), 1.0)
     for node in problem.nodes:
         sent = sum(rate[link] for link in problem.links if link[0] == node.id)
