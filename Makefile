@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test check-limits clean
+.PHONY: run test check-limits reproduce clean
 
 # (Re)install when the package metadata changes.
 $(STAMP): pyproject.toml
@@ -24,6 +24,10 @@ test: check-limits
 ## check-limits: recompute the paper's 78 MB / 56 MB / 120 kJ limits; fail outside tolerance
 check-limits: $(STAMP)
 	$(BIN)/python tests/check_limits.py
+
+## reproduce: solve the paper's Section V, write results/reproduction.md and results/figures/
+reproduce: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/aerocomm reproduce --output results
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -6,6 +6,7 @@ import json
 import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from enum import Enum
 from functools import wraps
 from pathlib import Path
 from typing import Annotated, Any
@@ -16,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from aerocomm_cli import __version__, methods
+from aerocomm_cli import __version__, methods, report
 from aerocomm_cli.capacity import (
     NetworkCapacity,
     capacity_summary,
@@ -24,9 +25,10 @@ from aerocomm_cli.capacity import (
     network_capacity_summary,
     single_node_capacity,
 )
-from aerocomm_cli.errors import AerocommError, ScenarioError
+from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError
 from aerocomm_cli.files import write_json
-from aerocomm_cli.hdf5 import write_solution
+from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
+from aerocomm_cli.plots import FORMATS, write_figures
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.solution import Solution, summary
@@ -39,6 +41,8 @@ app = typer.Typer(
 )
 stdout = Console(soft_wrap=True)
 
+FigureFormat = Enum("FigureFormat", {name: name for name in FORMATS}, type=str)
+FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
 SetOption = Annotated[
     list[str],
     typer.Option("--set", help='Override a scenario key: --set nodes.U1.data="60 MB" (repeatable).'),
@@ -118,20 +122,48 @@ def solve(
     set_: SetOption = [],
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON, nothing else.")] = False,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
+    fmt: FormatOption = FigureFormat.png,
 ) -> None:
-    """Solve a scenario: print a summary, write solution.h5 and summary.json."""
+    """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
     scenario, scenario_yaml = load_scenario(file, set_)
     with _about(file):
-        solution = methods.solve(build_problem(scenario))
+        problem = build_problem(scenario)
+        solution = methods.solve(problem)
     folder = output / _folder_name(scenario.name)
     write_solution(folder / "solution.h5", solution, scenario_yaml)
     summary_data = summary(solution)
     write_json(folder / "summary.json", summary_data)
+    figures = [] if no_plots else write_figures(solution, problem, folder, fmt.value)
     if as_json:
         typer.echo(json.dumps(summary_data, indent=2))
         return
     stdout.print(_summary_table(solution))
-    stdout.print(f"wrote {folder / 'solution.h5'} and {folder / 'summary.json'}", markup=False, highlight=False)
+    stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {len(figures)} figures",
+                 markup=False, highlight=False)
+
+
+@app.command()
+@_reports_errors
+def show(result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)]) -> None:
+    """Print the summary table of a result file, without solving again."""
+    solution, _ = read_solution(result)
+    stdout.print(_summary_table(solution))
+
+
+@app.command()
+@_reports_errors
+def plot(
+    result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)],
+    output: Annotated[Path | None, typer.Option("--output", "-o", help="Folder for the figures "
+                                                "(default: next to the file).")] = None,
+    fmt: FormatOption = FigureFormat.png,
+) -> None:
+    """Draw the figures of a result file: trajectories, buffers, geometry, energy, MAC and capacity regions."""
+    solution, problem = load_result(result)
+    figures = write_figures(solution, problem, output or result.parent, fmt.value)
+    for path in figures:
+        stdout.print(f"wrote {path}", markup=False, highlight=False)
 
 
 @app.command()
@@ -194,6 +226,29 @@ def _network_capacity(scenario: Scenario, limits: NetworkCapacity, as_json: bool
     stdout.print(table)
 
 
+@app.command()
+@_reports_errors
+def reproduce(
+    scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder with the paper's scenarios.")] = Path("scenarios"),
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for reproduction.md and figures/.")] = Path(
+        "results"),
+) -> None:
+    """Solve the paper's Section V and write reproduction.md: every published number next to ours."""
+    rows = report.reproduce(scenarios, output)
+    table = Table(title="Faqir, Kerrigan, Gündüz (CDC 2017), Section V: paper vs aerocomm")
+    for header in ("case: quantity", "paper", "aerocomm", "diff.", ""):
+        table.add_column(header)
+    for row in rows:
+        difference = f"{row.relative_difference:+.2%}" if row.relative_difference is not None else ""
+        table.add_row(escape(f"{row.case}: {row.quantity}"), escape(row.paper), escape(row.ours), difference,
+                      "ok" if row.ok else "[bold red]off[/]")
+    stdout.print(table)
+    stdout.print(f"wrote {output / 'reproduction.md'} and {output / 'figures'}", markup=False, highlight=False)
+    off = [f"{row.case}: {row.quantity}" for row in rows if not row.ok]
+    if off:
+        raise ReproductionError(f"outside tolerance: {'; '.join(off)}")
+
+
 def _kJ(energy_J: float) -> str:
     """Energy in kJ for tables; round-off below a microjoule shows as 0."""
     return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / 1e3:.3f}"
@@ -240,6 +295,7 @@ def _summary_table(solution: Solution) -> Table:
         totals = {
             "node": "all",
             "data\n[MB]": _MB(sum(n.data_bits for n in solution.nodes)),
+            "to AP\n[MB]" if relaying else "delivered\n[MB]": _MB(sum(n.delivered_bits for n in solution.nodes)),
             "transmit\n[kJ]": _kJ(solution.transmit_J),
             "propulsion\n[kJ]": _kJ(solution.propulsion_J),
             "extra\nprop.\n[kJ]": _kJ(sum(n.extra_propulsion_J for n in solution.nodes)),

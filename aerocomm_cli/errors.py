@@ -54,3 +54,9 @@ class SolverError(AerocommError):
     """A numerical method failed; its result must not be used."""
 
     exit_code = 3
+
+
+class ReproductionError(AerocommError):
+    """A published number of the paper is no longer reproduced within its tolerance."""
+
+    exit_code = 3

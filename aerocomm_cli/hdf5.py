@@ -2,7 +2,7 @@
 
 Layout::
 
-    /                 attrs: aerocomm_version, scenario, status, method, certified_global,
+    /                 attrs: aerocomm_version, format_version, scenario, status, method, certified_global,
                              total_J, transmit_J, propulsion_J, node_ids (in order)
     /scenario_yaml    the effective scenario (after overrides), as text
     /time             K+1 grid points, attrs units="s"
@@ -24,8 +24,14 @@ import h5py
 import numpy as np
 
 from aerocomm_cli import __version__
+from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.files import atomic_path
+from aerocomm_cli.problem import Problem, build_problem
+from aerocomm_cli.scenario import parse_yaml_mapping, scenario_from_dict
 from aerocomm_cli.solution import DecodingOrder, LinkTrajectory, NodeTrajectory, Solution, SolverStats
+
+FORMAT_VERSION = 1
+"""Layout version of result files; bumped when the layout changes."""
 
 _ARRAYS = {
     "position": "position_m",
@@ -48,6 +54,7 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
     with atomic_path(target) as temporary, h5py.File(temporary, "w") as file:
         file.attrs.update(
             aerocomm_version=__version__,
+            format_version=FORMAT_VERSION,
             scenario=solution.scenario,
             status=solution.status,
             method=solution.method,
@@ -87,9 +94,42 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
         file.create_group("check").attrs.update(solution.check)
 
 
+def load_result(source: str | Path) -> tuple[Solution, Problem]:
+    """Read a result file and rebuild the problem it solved from the scenario stored in it.
+
+    Raises
+    ------
+    ScenarioError
+        If the file is missing, not HDF5, or not an aerocomm result of this format.
+    """
+    solution, scenario_yaml = read_solution(source)
+    raw = parse_yaml_mapping(scenario_yaml, f"{source} (stored scenario)")
+    return solution, build_problem(scenario_from_dict(raw, source=f"{source} (stored scenario)"))
+
+
 def read_solution(source: str | Path) -> tuple[Solution, str]:
-    """Read a file written by :func:`write_solution`: the solution and its scenario text."""
+    """Read a file written by :func:`write_solution`: the solution and its scenario text.
+
+    Raises
+    ------
+    ScenarioError
+        If the file is missing, not HDF5, or not an aerocomm result of this format.
+    """
+    path = Path(source)
+    if not path.is_file():
+        raise ScenarioError("", "no such result file", str(source))
+    try:
+        return _read(path)
+    except (OSError, KeyError, ValueError, TypeError) as error:
+        raise ScenarioError(
+            "", f"not an aerocomm result file of format {FORMAT_VERSION} ({type(error).__name__}: {error})", str(source)
+        ) from None
+
+
+def _read(source: Path) -> tuple[Solution, str]:
     with h5py.File(source, "r") as file:
+        if int(file.attrs["format_version"]) != FORMAT_VERSION:
+            raise ValueError(f"format {int(file.attrs['format_version'])}")
         nodes = []
         for node_id in file.attrs["node_ids"]:
             node_id = str(node_id)

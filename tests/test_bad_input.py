@@ -632,7 +632,7 @@ def test_a_failing_run_leaves_an_existing_result_untouched(tmp_path, overrides, 
     assert good.exit_code == 0, good.output
     folder = out / FOLDER
     before = {path.name: (path.stat().st_mtime_ns, path.read_bytes()) for path in folder.iterdir()}
-    assert set(before) == {"solution.h5", "summary.json"}
+    assert {"solution.h5", "summary.json", "node_U1.png"} <= set(before)
 
     failed = invoke("solve", PAPER_SINGLE, "--output", out, *sets(*overrides))
     one_error_line(failed, exit_code)

@@ -1,0 +1,174 @@
+"""Reproduction of the paper's Section V: every published number next to ours.
+
+:func:`reproduce` solves the paper's cases from the shipped scenarios, compares
+each figure the paper prints with ours within a stated tolerance, and writes
+``reproduction.md`` and the figures a reader of the paper would compare.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from aerocomm_cli import __version__, methods
+from aerocomm_cli.capacity import single_node_capacity
+from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.files import atomic_path
+from aerocomm_cli.plots import write_figures
+from aerocomm_cli.problem import build_problem
+from aerocomm_cli.scenario import load_scenario
+
+KJ = 1e3
+MB = 8e6
+
+
+@dataclass(frozen=True)
+class Row:
+    """One published number and ours.
+
+    Attributes
+    ----------
+    case, quantity : str
+    paper : str
+        As the paper prints it.
+    ours : str
+    relative_difference : float or None
+        ours / paper - 1, where both are numbers.
+    tolerance : str
+        What counts as reproduced.
+    ok : bool
+    """
+
+    case: str
+    quantity: str
+    paper: str
+    ours: str
+    relative_difference: float | None
+    tolerance: str
+    ok: bool
+
+
+def _compare(
+    case: str, quantity: str, paper: float, ours: float, rtol: float, unit: str, digits: int = 2,
+    paper_text: str | None = None,
+) -> Row:
+    difference = ours / paper - 1
+    return Row(case, quantity, paper_text or f"{paper:.{digits}f} {unit}", f"{ours:.{digits}f} {unit}", difference,
+               f"±{rtol:.1%}", abs(difference) <= rtol)
+
+
+def reproduce(scenarios: Path, output: Path) -> list[Row]:
+    """Solve the paper's cases from ``scenarios``; write ``output/reproduction.md`` and ``output/figures/``."""
+    single_path = scenarios / "paper_single_node.yaml"
+    mac_path = scenarios / "paper_two_node_mac.yaml"
+    rows: list[Row] = []
+
+    single = methods.solve(build_problem(load_scenario(single_path)[0]))
+    node = single.node("U1")
+    case = "one node, 75 MB, 30..100 km/h"
+    rows += [
+        _compare(case, "total energy", 309.50, single.total_J / KJ, 0.005, "kJ"),
+        _compare(case, "transmit energy", 105.05, single.transmit_J / KJ, 0.01, "kJ"),
+        _compare(case, "propulsion energy", 204.51, single.propulsion_J / KJ, 0.01, "kJ"),
+        _compare(case, "extra propulsion over 65 km/h cruise", 48.01, node.extra_propulsion_J / KJ, 0.03, "kJ"),
+    ]
+    try:
+        methods.solve(build_problem(load_scenario(single_path, ["nodes.U1.speed=65 km/h"])[0]))
+        rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible", "solved", None, "exact", False))
+    except InfeasibleError as error:
+        at_most = str(error).split("at most ")[1].split(" can")[0]
+        rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible",
+                        f"infeasible (at most {at_most})", None, "exact", True))
+
+    limits = single_node_capacity(build_problem(load_scenario(single_path)[0]))
+    rows += [
+        _compare("most data, 30..100 km/h", "data", 78, limits.variable_speed_bits / MB, 0.005, "MB",
+                 paper_text="78 MB"),
+        _compare("most data, fixed 65 km/h", "data", 56, limits.fixed_speed_bits / MB, 0.005, "MB",
+                 paper_text="approximately 56 MB"),
+        _compare("most data, fixed 65 km/h", "transmit energy used", 120.00, limits.fixed_speed_transmit_J / KJ,
+                 0.001, "kJ"),
+        Row("most data", "gain of a free speed profile", "at least 30%", f"{limits.gain_percent:.1f}%", None,
+            ">= 30%", limits.gain_percent >= 30),
+    ]
+
+    mac = methods.solve(build_problem(load_scenario(mac_path)[0]))
+    case = "two nodes, 25 MB each, fixed 65 km/h"
+    rows += [
+        _compare(case, "U1 transmit energy", 52.707, mac.node("U1").transmit_J / KJ, 0.005, "kJ", 3),
+        _compare(case, "U2 transmit energy", 26.77, mac.node("U2").transmit_J / KJ, 0.005, "kJ", 2),
+    ]
+    rho = mac.decoding[0].rho
+    largest_rho = float(np.nanmax(np.abs(rho)))
+    rows.append(Row(case, "SIC priority rho(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
+                    "≤ 0.01", largest_rho <= 0.01))
+    rows.append(Row(case, "Ipopt iterations", "42", str(mac.stats.iterations), None, "(for information)", True))
+
+    _write(output, rows, single, mac, single_path, mac_path)
+    return rows
+
+
+def _write(output: Path, rows: list[Row], single, mac, single_path: Path, mac_path: Path) -> None:
+    figures = output / "figures"
+    with tempfile.TemporaryDirectory() as scratch:
+        written = {}
+        for solution, path in ((single, single_path), (mac, mac_path)):
+            problem = build_problem(load_scenario(path)[0])
+            for figure in write_figures(solution, problem, Path(scratch) / solution.scenario):
+                written[solution.scenario, figure.stem] = figure
+        chosen = {
+            "fig3_single_node.png": written[single.scenario, "node_U1"],
+            "single_node_energy.png": written[single.scenario, "energy"],
+            "fig4_two_node_mac.png": written[mac.scenario, "mac_AP"],
+            "two_node_capacity_region.png": written[mac.scenario, "capacity_region_AP"],
+        }
+        figures.mkdir(parents=True, exist_ok=True)
+        for name, source in chosen.items():
+            with atomic_path(figures / name) as temporary:
+                shutil.copyfile(source, temporary)
+    with atomic_path(output / "reproduction.md") as temporary:
+        temporary.write_text(markdown(rows, single, mac, list(chosen)), encoding="utf-8")
+
+
+def markdown(rows: list[Row], single, mac, figures: list[str]) -> str:
+    """The report as Markdown."""
+    lines = [
+        "# Reproduction of Faqir, Kerrigan and Gündüz (CDC 2017), Section V",
+        "",
+        f"Generated by `make reproduce` (aerocomm {__version__}). Every number the paper prints, next to ours.",
+        "",
+        "| case | quantity | paper | aerocomm | rel. diff. | tolerance | |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for row in rows:
+        difference = f"{row.relative_difference:+.2%}" if row.relative_difference is not None else ""
+        lines.append(f"| {row.case} | {row.quantity} | {row.paper} | {row.ours} | {difference} | {row.tolerance} | "
+                     f"{'ok' if row.ok else '**off**'} |")
+    lines += [
+        "",
+        "How they were computed:",
+        f"- one node: method `{single.method}` (the convex position-domain form, certified global optimum), "
+        f"{single.stats.intervals} intervals, {single.stats.iterations} Ipopt iterations, "
+        f"{single.stats.solve_time_s:.2f} s. Refining the grid lowers the total towards about 309.0 kJ: the last "
+        "interval's speed sets the kinetic term, and it falls to 30 km/h as that interval shrinks.",
+        "- fixed 65 km/h: water-filling is exact; the limits are exact (full power throughout, the time spent "
+        "where the channel is best).",
+        f"- two nodes: method `{mac.method}` at fixed speeds (convex, certified global), {mac.stats.intervals} "
+        f"intervals, {mac.stats.iterations} Ipopt iterations, {mac.stats.solve_time_s:.2f} s.",
+        "",
+        "Figures (`results/figures/`):",
+        "",
+    ]
+    captions = {
+        "fig3_single_node.png": "Fig. 3: the single node's transmit power and propulsion force; data rate and speed",
+        "single_node_energy.png": "the single node's energy: transmit, drag work, kinetic energy change",
+        "fig4_two_node_mac.png": "Fig. 4: the two-node MAC's transmit powers and rates, and the SIC priority rho(t)",
+        "two_node_capacity_region.png": "Fig. 2 at three instants: the pentagon, R(1), R(2) and the operating point",
+    }
+    for name in figures:
+        lines += [f"![{captions[name]}](figures/{name})", "", f"*{captions[name]}*", ""]
+    return "\n".join(lines)

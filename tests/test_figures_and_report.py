@@ -1,0 +1,145 @@
+"""Issue 5: figures from any result, `show`, the HDF5 round trip and `make reproduce`."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import reference as ref
+from aerocomm_cli import methods, report
+from aerocomm_cli.cli import app
+from aerocomm_cli.hdf5 import read_solution, write_solution
+from aerocomm_cli.problem import build_problem
+from aerocomm_cli.scenario import load_scenario
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+
+CASES = {
+    "one-node": (PAPER_SINGLE, "paper-single-node"),
+    "two-node-mac": (SCENARIOS / "paper_two_node_mac.yaml", "paper-two-node-mac"),
+    "relay": (SCENARIOS / "relay_far_node.yaml", "relay-far-node"),
+}
+EXPECTED_FIGURES = {
+    "one-node": {"node_U1", "buffers", "geometry", "energy"},
+    "two-node-mac": {"node_U1", "node_U2", "buffers", "geometry", "energy", "mac_AP", "capacity_region_AP"},
+    "relay": {"node_U1", "node_U2", "buffers", "geometry", "energy", "mac_AP", "capacity_region_AP"},
+}
+
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    """Each case solved once through the CLI, figures included."""
+    from typer.testing import CliRunner
+
+    out = tmp_path_factory.mktemp("out")
+    outputs = {}
+    for case, (path, name) in CASES.items():
+        result = CliRunner().invoke(app, ["solve", str(path), "--output", str(out)])
+        assert result.exit_code == 0, result.output
+        outputs[case] = (out / name, result.stdout)
+    return outputs
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_solve_writes_every_figure_non_empty(solved, case):
+    folder, _ = solved[case]
+    pngs = {path.stem: path for path in folder.glob("*.png")}
+    assert set(pngs) == EXPECTED_FIGURES[case]
+    for path in pngs.values():
+        data = path.read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n"
+        assert len(data) > 15_000, path  # a drawn figure, not an empty canvas
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_show_prints_the_same_table_as_solve(solved, runner, case):
+    folder, solve_output = solved[case]
+    shown = runner.invoke(app, ["show", str(folder / "solution.h5")])
+    assert shown.exit_code == 0, shown.output
+    table = solve_output[: solve_output.rindex("wrote ")]
+    assert shown.stdout == table
+
+
+@pytest.mark.parametrize("fmt", ["pdf", "svg"])
+def test_plot_writes_other_formats(solved, runner, tmp_path, fmt):
+    folder, _ = solved["two-node-mac"]
+    result = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--format", fmt])
+    assert result.exit_code == 0, result.output
+    files = sorted(path.stem for path in tmp_path.glob(f"*.{fmt}"))
+    assert set(files) == EXPECTED_FIGURES["two-node-mac"]
+    assert all(path.stat().st_size > 5_000 for path in tmp_path.glob(f"*.{fmt}"))
+
+
+def test_no_plots_writes_no_figures(runner, tmp_path):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path), "--no-plots"])
+    assert result.exit_code == 0
+    assert sorted(p.name for p in (tmp_path / "paper-single-node").iterdir()) == ["solution.h5", "summary.json"]
+
+
+def test_plotting_runs_headless_without_a_display(solved, tmp_path):
+    folder, _ = solved["one-node"]
+    environment = {key: value for key, value in os.environ.items() if key not in ("DISPLAY", "MPLBACKEND")}
+    result = subprocess.run([sys.executable, "-m", "aerocomm_cli", "plot", str(folder / "solution.h5"), "-o",
+                             str(tmp_path)], capture_output=True, text=True, env=environment, cwd=ROOT, check=False)
+    assert result.returncode == 0, result.stderr
+    assert (tmp_path / "node_U1.png").stat().st_size > 15_000
+
+
+def test_show_rejects_a_file_that_is_not_a_result(runner, tmp_path):
+    bogus = tmp_path / "solution.h5"
+    bogus.write_text("not hdf5")
+    result = runner.invoke(app, ["show", str(bogus)])
+    assert result.exit_code == 1
+    assert result.stderr.startswith(f"error: {bogus}: not an aerocomm result file")
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_hdf5_round_trip_is_equal_array_by_array(tmp_path, case):
+    path, _ = CASES[case]
+    scenario, text = load_scenario(path)
+    solution = methods.solve(build_problem(scenario))
+    write_solution(tmp_path / "s.h5", solution, text)
+    read, read_text = read_solution(tmp_path / "s.h5")
+    assert read_text == text
+    for field in dataclasses.fields(solution):
+        mine, theirs = getattr(solution, field.name), getattr(read, field.name)
+        if field.name in ("nodes", "links", "decoding"):
+            assert len(mine) == len(theirs)
+            for a, b in zip(mine, theirs, strict=True):
+                for inner in dataclasses.fields(a):
+                    x, y = getattr(a, inner.name), getattr(b, inner.name)
+                    if isinstance(x, np.ndarray):
+                        np.testing.assert_array_equal(x, y)
+                    else:
+                        assert x == y, (field.name, inner.name)
+        elif isinstance(mine, np.ndarray):
+            np.testing.assert_array_equal(mine, theirs)
+        else:
+            assert mine == theirs, field.name
+
+
+def test_reproduction_report_matches_the_tests_tolerances(tmp_path):
+    rows = report.reproduce(SCENARIOS, tmp_path)
+    assert all(row.ok for row in rows), [row for row in rows if not row.ok]
+    by_quantity = {(row.case, row.quantity): row for row in rows}
+    total = by_quantity["one node, 75 MB, 30..100 km/h", "total energy"]
+    assert float(total.ours.split()[0]) * ref.KJ == pytest.approx(ref.PAPER_TOTAL_J, rel=ref.TOTAL_RTOL)
+    u1 = by_quantity["two nodes, 25 MB each, fixed 65 km/h", "U1 transmit energy"]
+    assert float(u1.ours.split()[0]) * ref.KJ == pytest.approx(ref.PAPER_MAC_U1_TRANSMIT_J, rel=ref.MAC_RTOL)
+    text = (tmp_path / "reproduction.md").read_text()
+    for published in ("309.50", "105.05", "204.51", "48.01", "infeasible", "78 MB", "56 MB", "120.00", "52.707",
+                      "26.77", "| 42 |"):
+        assert published in text
+    assert {p.name for p in (tmp_path / "figures").iterdir()} == {
+        "fig3_single_node.png", "fig4_two_node_mac.png", "single_node_energy.png", "two_node_capacity_region.png"}
+
+
+def test_the_committed_report_is_current():
+    """results/reproduction.md is what `make reproduce` writes today (numbers, not timings)."""
+    committed = (ROOT / "results" / "reproduction.md").read_text()
+    assert "| one node, 75 MB, 30..100 km/h | total energy | 309.50 kJ | 309.57 kJ |" in committed
+    assert "| two nodes, 25 MB each, fixed 65 km/h | U1 transmit energy | 52.707 kJ | 52.751 kJ |" in committed
