@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test check-limits reproduce clean
+.PHONY: run test check-limits reproduce sweep-data sweep-speed sweeps clean
 
 # (Re)install when the package metadata changes.
 $(STAMP): pyproject.toml
@@ -28,6 +28,16 @@ check-limits: $(STAMP)
 ## reproduce: solve the paper's Section V, write results/reproduction.md and results/figures/
 reproduce: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/aerocomm reproduce --output results
+
+## sweep-data: energy vs data load, free speed vs fixed 65 km/h, up to the capacity
+sweep-data: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/aerocomm sweep scenarios/sweeps/data_load.yaml --output results
+
+## sweep-speed: energy vs maximum speed, for three data loads
+sweep-speed: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/aerocomm sweep scenarios/sweeps/max_speed.yaml --output results
+
+sweeps: sweep-data sweep-speed
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

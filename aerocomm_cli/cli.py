@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from enum import Enum
@@ -14,10 +13,13 @@ from typing import Annotated, Any
 import typer
 import yaml
 from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import Progress as RichProgress
 from rich.markup import escape
 from rich.table import Table
 
 from aerocomm_cli import __version__, methods, report
+from aerocomm_cli import sweep as sweeps
 from aerocomm_cli.capacity import (
     NetworkCapacity,
     capacity_summary,
@@ -26,7 +28,7 @@ from aerocomm_cli.capacity import (
     single_node_capacity,
 )
 from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError
-from aerocomm_cli.files import write_json
+from aerocomm_cli.files import folder_name, write_json
 from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
 from aerocomm_cli.plots import FORMATS, write_figures
 from aerocomm_cli.problem import Problem, build_problem
@@ -40,9 +42,11 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 stdout = Console(soft_wrap=True)
+stderr = Console(stderr=True)
 
 FigureFormat = Enum("FigureFormat", {name: name for name in FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
+Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
 SetOption = Annotated[
     list[str],
     typer.Option("--set", help='Override a scenario key: --set nodes.U1.data="60 MB" (repeatable).'),
@@ -130,7 +134,7 @@ def solve(
     with _about(file):
         problem = build_problem(scenario)
         solution = methods.solve(problem)
-    folder = output / _folder_name(scenario.name)
+    folder = output / folder_name(scenario.name)
     write_solution(folder / "solution.h5", solution, scenario_yaml)
     summary_data = summary(solution)
     write_json(folder / "summary.json", summary_data)
@@ -228,6 +232,38 @@ def _network_capacity(scenario: Scenario, limits: NetworkCapacity, as_json: bool
 
 @app.command()
 @_reports_errors
+def sweep(
+    file: Annotated[Path, typer.Argument(help="Sweep file.", show_default=False)],
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: CPU count).")] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
+    executor: Annotated[Executor, typer.Option(help="Where the points run.")] = Executor.local,
+    address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Solve every point again, forgetting earlier rows.")] = False,
+    warm_start: Annotated[bool, typer.Option(help="Start each point from the worker's previous solution.")] = True,
+) -> None:
+    """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
+    definition = sweeps.load_sweep(file)
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
+    with RichProgress(*columns, console=stderr, transient=False) as bar:
+        task = bar.add_task(definition.name, total=len(definition.points), counts="")
+
+        def update(progress: sweeps.Progress) -> None:
+            bar.update(task, completed=progress.skipped + progress.done,
+                       counts=f"{progress.infeasible} infeasible, {progress.failed} failed"
+                       + (f", {progress.skipped} already done" if progress.skipped else ""))
+
+        folder = sweeps.run_sweep(definition, output, jobs=jobs, executor=executor.value, address=address,
+                                  force=force, warm_start=warm_start, on_progress=update)
+    rows = sweeps.read_rows(folder / "sweep.csv")
+    counts = {status: sum(row["status"] == status for row in rows) for status in ("optimal", "infeasible", "failed")}
+    stdout.print(f"{len(rows)} points: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
+                 f"{counts['failed']} failed; wrote {folder / 'sweep.csv'} and {folder / 'sweep.png'}",
+                 markup=False, highlight=False)
+
+
+@app.command()
+@_reports_errors
 def reproduce(
     scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder with the paper's scenarios.")] = Path("scenarios"),
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for reproduction.md and figures/.")] = Path(
@@ -256,11 +292,6 @@ def _kJ(energy_J: float) -> str:
 
 def _MB(bits: float) -> str:
     return f"{bits / 8e6:.3f}"
-
-
-def _folder_name(name: str) -> str:
-    """A scenario name as a safe folder name."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "scenario"
 
 
 def _summary_table(solution: Solution) -> Table:

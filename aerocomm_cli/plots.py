@@ -289,3 +289,58 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     axis.set_xlim(left=0)
     axis.set_ylim(bottom=0)
     return figure
+
+
+def write_sweep_figure(axes, rows: list[dict[str, str]], target: str | Path) -> Path:
+    """Each energy against the first swept key, one line per value of the second; infeasible
+    points marked with x, failed ones with a red X, along the bottom of each panel."""
+    with matplotlib.rc_context(STYLE):
+        figure = sweep_figure(axes, rows)
+        with atomic_path(target) as temporary:
+            figure.savefig(temporary, format=Path(target).suffix.lstrip(".") or "png", bbox_inches="tight")
+    return Path(target)
+
+
+def sweep_figure(axes, rows: list[dict[str, str]]) -> Figure:
+    first = axes[0]
+    second = axes[1] if len(axes) > 1 else None
+    numeric = all(isinstance(value, (int, float)) for value in first.shown)
+    order = {str(value): index for index, value in enumerate(first.shown)}
+
+    def x_of(row: dict[str, str]) -> float:
+        return float(row[first.column]) if numeric else float(order[row[first.column]])
+
+    groups: dict[str, list[dict[str, str]]] = {}
+    for row in rows:
+        groups.setdefault(row[second.column] if second else "", []).append(row)
+    figure = Figure(figsize=(7.5, 8.0), layout="constrained")
+    panels = figure.subplots(3, 1, sharex=True)
+    quantities = (("total_energy_kJ", "total energy [kJ]"), ("transmit_energy_kJ", "transmit energy [kJ]"),
+                  ("propulsion_energy_kJ", "propulsion energy [kJ]"))
+    for (column, label), panel in zip(quantities, panels, strict=True):
+        for index, (group, members) in enumerate(groups.items()):
+            color = node_color(index)
+            solved = sorted((r for r in members if r["status"] == "optimal"), key=x_of)
+            name = f"{second.column} = {group}" if second else None
+            panel.plot([x_of(r) for r in solved], [float(r[column]) for r in solved], marker="o", markersize=3.5,
+                       color=color, label=name)
+            infeasible = [x_of(r) for r in members if r["status"] == "infeasible"]
+            failed = [x_of(r) for r in members if r["status"] == "failed"]
+            if infeasible:
+                panel.plot(infeasible, [0.03] * len(infeasible), marker="x", linestyle="none", color=color,
+                           transform=panel.get_xaxis_transform(),
+                           label=f"infeasible ({group})" if second else "infeasible")
+            if failed:
+                panel.plot(failed, [0.06] * len(failed), marker="X", linestyle="none", color="red",
+                           transform=panel.get_xaxis_transform(), label=f"solver failed ({group})" if second
+                           else "solver failed")
+        panel.set_ylabel(label)
+        if any(panel.get_legend_handles_labels()[1]):
+            panel.legend(loc="best", fontsize=7.5)
+    panels[-1].set_xlabel(first.column)
+    if not numeric:
+        panels[-1].set_xticks(range(len(first.shown)), [str(v) for v in first.shown], rotation=20)
+    counts = {status: sum(r["status"] == status for r in rows) for status in ("optimal", "infeasible", "failed")}
+    figure.suptitle(f"sweep over {first.column}: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
+                    f"{counts['failed']} failed")
+    return figure

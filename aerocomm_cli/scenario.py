@@ -383,15 +383,25 @@ def resolve_overrides(raw: dict[str, Any], overrides: list[str] | tuple[str, ...
     Overrides of ``node_defaults.*`` apply before the merge, all others after it,
     so ``nodes.U1.drag.parasitic=...`` changes one key of the merged drag.
     """
-    parsed = [_parse_override(text) for text in overrides]
+    return apply_settings(raw, [_parse_override(text) for text in overrides], source)
+
+
+def apply_settings(
+    raw: dict[str, Any], settings: list[tuple[str, Any]], source: str, setting_source: str = "--set"
+) -> dict[str, Any]:
+    """Like :func:`resolve_overrides`, with (dotted key path, value) pairs already parsed.
+
+    ``setting_source`` names where the settings came from, for error messages.
+    """
+    parsed = list(settings)
     result = copy.deepcopy(raw)
     for key_path, value in parsed:
         if key_path.split(".")[0] == "node_defaults":
-            set_by_path(result, key_path, value)
+            set_by_path(result, key_path, value, setting_source)
     result = _merge_node_defaults(result, source)
     for key_path, value in parsed:
         if key_path.split(".")[0] != "node_defaults":
-            set_by_path(result, key_path, value)
+            set_by_path(result, key_path, value, setting_source)
     return result
 
 
@@ -406,7 +416,7 @@ def scenario_from_dict(raw: dict[str, Any], source: str = "<scenario>", default_
     try:
         scenario = Scenario.model_validate(merged)
     except ValidationError as error:
-        raise _scenario_error(error, merged, source) from None
+        raise validation_error(error, merged, source) from None
     _check_nodes(scenario, source)
     return scenario
 
@@ -467,8 +477,8 @@ def _unknown_key_message(key: str, allowed: tuple[str, ...]) -> str:
     return f"unknown key{hint} (expected one of: {', '.join(allowed)})"
 
 
-def _scenario_error(error: ValidationError, raw: dict[str, Any], source: str) -> ScenarioError:
-    """The first pydantic error as a one-line :class:`ScenarioError` with a key path."""
+def validation_error(error: ValidationError, raw: dict[str, Any], source: str) -> ScenarioError:
+    """The most relevant pydantic error as a one-line :class:`ScenarioError` with a key path."""
     first = _most_relevant(error.errors())
     loc = list(first["loc"])
     key_path = _key_path(loc, raw)

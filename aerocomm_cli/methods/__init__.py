@@ -1,7 +1,9 @@
 """Solution methods behind one small interface, and the automatic choice.
 
 Each method is a module with ``NAME``, ``unsuitable(problem) -> str | None``
-(why it cannot solve a problem) and ``solve(problem) -> Solution``.
+(why it cannot solve a problem) and ``solve(problem, warm_start=None) -> Solution``;
+``warm_start`` is an earlier solution of a problem of the same shape (a neighbouring
+sweep point), used as the initial guess where the method has one.
 """
 
 from __future__ import annotations
@@ -19,6 +21,15 @@ METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, 
 
 CHECK_TOLERANCE = 1e-6
 """Largest relative constraint violation a solution may show in :func:`solution.check`."""
+
+
+def same_shape(problem: Problem, candidate: solution.Solution) -> bool:
+    """Can ``candidate`` serve as the initial guess for ``problem`` (same nodes, links, grid)?"""
+    return (
+        len(candidate.time_s) == problem.intervals + 1
+        and tuple(node.id for node in candidate.nodes) == tuple(node.id for node in problem.nodes)
+        and tuple((link.source, link.receiver) for link in candidate.links) == problem.links
+    )
 
 
 def choose(problem: Problem) -> ModuleType:
@@ -47,8 +58,14 @@ def choose(problem: Problem) -> ModuleType:
     raise ScenarioError("solver.method", "no method can solve this scenario (" + "; ".join(reasons) + ")")
 
 
-def solve(problem: Problem) -> solution.Solution:
+def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solution.Solution:
     """Check feasibility, solve with the chosen method, and re-check the result.
+
+    Parameters
+    ----------
+    warm_start
+        A solution of a problem with the same nodes, links and intervals, to start
+        from; ignored when the shapes differ or the method is exact.
 
     Raises
     ------
@@ -60,7 +77,8 @@ def solve(problem: Problem) -> solution.Solution:
     method = choose(problem)
     capacity.check_demand(problem)
     try:
-        result = method.solve(problem)
+        usable = warm_start if warm_start is not None and same_shape(problem, warm_start) else None
+        result = method.solve(problem, warm_start=usable)
     except transcription.Infeasible as error:
         raise capacity.network_infeasibility(problem, error) from None
     residuals = solution.check(problem, result)

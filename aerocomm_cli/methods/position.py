@@ -41,8 +41,11 @@ def unsuitable(problem: Problem) -> str | None:
     return None
 
 
-def solve(problem: Problem) -> Solution:
-    """Minimum total energy of a single node free to vary its speed."""
+def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
+    """Minimum total energy of a single node free to vary its speed.
+
+    ``warm_start``: a solution on the same grid whose cell times and energies start Ipopt.
+    """
     started = time.perf_counter()
     node = problem.nodes[0]
     cells = problem.intervals
@@ -71,8 +74,15 @@ def solve(problem: Problem) -> Solution:
     ubg = np.concatenate(([1.0, np.inf], np.zeros(cells)))
     lbx = np.concatenate((np.full(cells, cell_m / node.speed_max_mps / time_scale_s), np.zeros(cells)))
     ubx = np.concatenate((np.full(cells, cell_m / node.speed_min_mps / time_scale_s), np.full(cells, np.inf)))
-    # Start from constant speed and the water-filling powers of that trajectory.
-    x0 = np.concatenate((np.ones(cells), optimal_powers_W(problem, node, gain, time_scale_s)[0] / node.max_power_W))
+    if warm_start is not None:
+        previous_tau_s = np.diff(warm_start.time_s)
+        x0 = np.concatenate((
+            np.clip(previous_tau_s / time_scale_s, lbx[:cells], ubx[:cells]),
+            warm_start.nodes[0].power_W * previous_tau_s / energy_scale_J,
+        ))
+    else:
+        # Start from constant speed and the water-filling powers of that trajectory.
+        x0 = np.concatenate((np.ones(cells), optimal_powers_W(problem, node, gain, time_scale_s)[0] / node.max_power_W))
     build_time_s = time.perf_counter() - started
 
     result = solve_nlp(

@@ -103,33 +103,41 @@ class Outcome:
     solve_time_s: float
 
 
-def solve(problem: Problem) -> Solution:
-    """Minimum total energy of the network (global at fixed speeds, local otherwise)."""
+def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
+    """Minimum total energy of the network (global at fixed speeds, local otherwise).
+
+    ``warm_start``: a solution of the same shape; it replaces the fixed-speed stage as the
+    first initial guess.
+    """
     started = time.perf_counter()
-    free = any(not node.fixed_speed for node in problem.nodes)
-    outcome = optimize(problem, free_speed=False, guess=cruise_guess(problem))
-    outcomes = []
-    if free:
-        starts = [outcome.decisions if outcome.result.status == "optimal" else cruise_guess(problem)]
-        starts += [perturbed_guess(problem, starts[0], seed) for seed in range(1, problem.multistart)]
-        outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
-        converged = [o for o in outcomes if o.result.status == "optimal"]
-        work = sum(o.iterations for o in outcomes) + outcome.iterations
-        if not converged:
-            _raise_failure(outcomes[0])
-        best = min(converged, key=lambda o: o.objective)
-        spread_J = (max(o.objective for o in converged) - best.objective) * _ENERGY_SCALE_J
-        outcome, iterations = best, work
-    else:
+    warm = decisions_of(problem, warm_start) if warm_start is not None else None
+    if all(node.fixed_speed for node in problem.nodes):
+        outcome = optimize(problem, free_speed=False, guess=warm or cruise_guess(problem))
         if outcome.result.status != "optimal":
             _raise_failure(outcome)
-        spread_J, iterations = 0.0, outcome.iterations
+        outcomes, iterations, spread_J = [outcome], outcome.iterations, 0.0
+    else:
+        iterations = 0
+        first = warm
+        if first is None:  # the fixed-speed optimum (convex) is the first initial guess
+            fixed = optimize(problem, free_speed=False, guess=cruise_guess(problem))
+            iterations += fixed.iterations
+            first = fixed.decisions if fixed.result.status == "optimal" else cruise_guess(problem)
+        starts = [first] + [perturbed_guess(problem, first, seed) for seed in range(1, problem.multistart)]
+        outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
+        iterations += sum(o.iterations for o in outcomes)
+        converged = [o for o in outcomes if o.result.status == "optimal"]
+        if not converged:
+            _raise_failure(outcomes[0])
+        outcome = min(converged, key=lambda o: o.objective)
+        spread_J = (max(o.objective for o in converged) - outcome.objective) * _ENERGY_SCALE_J
     stats = SolverStats(
         "ipopt", outcome.result.return_status, iterations, outcome.build_time_s,
         time.perf_counter() - started - outcome.build_time_s, problem.intervals,
-        starts=max(len(outcomes), 1), objective_spread_J=spread_J, rounds=outcome.rounds,
+        starts=len(outcomes), objective_spread_J=spread_J, rounds=outcome.rounds,
         subset_constraints=outcome.faces,
     )
+    free = any(not node.fixed_speed for node in problem.nodes)
     return to_solution(problem, outcome.decisions, certified_global=not free, stats=stats)
 
 
@@ -177,6 +185,15 @@ def cruise_guess(problem: Problem) -> Decisions:
             power[node.id, ACCESS_POINT], gain, problem.noise_power_W, problem.bandwidth_Hz
         )
     return Decisions(speeds, power, rate)
+
+
+def decisions_of(problem: Problem, solution: Solution) -> Decisions:
+    """A solution's decisions, as an initial guess for a problem of the same shape."""
+    return Decisions(
+        {node.id: node.speed_mps[1:].copy() for node in solution.nodes},
+        {(link.source, link.receiver): link.power_W.copy() for link in solution.links},
+        {(link.source, link.receiver): link.rate_bps.copy() for link in solution.links},
+    )
 
 
 def perturbed_guess(problem: Problem, base: Decisions, seed: int) -> Decisions:

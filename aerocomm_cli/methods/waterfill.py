@@ -72,8 +72,8 @@ def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray, duratio
     return np.clip(high_W - noise_over_gain_W, 0.0, node.max_power_W), bisections
 
 
-def solve(problem: Problem) -> Solution:
-    """Energy-optimal powers for a single node on its fixed trajectory."""
+def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
+    """Energy-optimal powers for a single node on its fixed trajectory (exact; no warm start needed)."""
     started = time.perf_counter()
     node = problem.nodes[0]
     intervals = problem.intervals

@@ -1,0 +1,463 @@
+"""Batch parameter sweeps: grids of overrides, solved in parallel, resumable.
+
+A sweep file names a base scenario and the keys to vary::
+
+    base: ../paper_single_node.yaml        # relative to the sweep file
+    vary:
+      nodes.U1.data: {from: 10 MB, to: 78 MB, steps: 18}
+      nodes.U1.speed.max: [80 km/h, 100 km/h, 120 km/h]
+    mode: grid                             # grid (every combination) or zip
+    outputs: {solutions: false}            # also keep every point's solution.h5
+
+Every point is validated before anything runs. Points are keyed by a hash of
+their resolved scenario (SI, so "10 MB" and "80 Mbit" are one point). Each
+finished point is appended to ``sweep.csv`` as one line in one write, so a
+killed sweep loses no finished point, and a re-run skips the points already in
+the file. Infeasible and failed points are rows too.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import itertools
+import json
+import os
+import re
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from aerocomm_cli import hdf5, methods
+from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError, SolverError
+from aerocomm_cli.files import atomic_path, folder_name
+from aerocomm_cli.plots import write_sweep_figure
+from aerocomm_cli.problem import build_problem
+from aerocomm_cli.scenario import apply_settings, read_yaml_mapping, scenario_from_dict, validation_error
+from aerocomm_cli.solution import Solution
+from aerocomm_cli.units import ureg
+
+MAX_POINTS = 100_000
+_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
+
+RESULT_COLUMNS = (
+    "status", "method", "certified_global", "total_energy_kJ", "transmit_energy_kJ", "propulsion_energy_kJ",
+    "data_MB", "delivered_MB", "iterations", "solve_time_s", "message",
+)
+"""Columns after the swept values; energies in kJ and data in MB, as in the paper."""
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+
+class Range(_Model):
+    """``steps`` evenly spaced values from ``from`` to ``to``, in the unit of ``from``."""
+
+    start: float | str = Field(alias="from")
+    stop: float | str = Field(alias="to")
+    steps: int = Field(ge=1, le=MAX_POINTS)
+
+
+class Outputs(_Model):
+    solutions: bool = Field(False, description="also keep every point's solution.h5")
+
+
+class SweepFile(_Model):
+    name: str | None = None
+    description: str = ""
+    base: str = Field(min_length=1, description="base scenario, relative to the sweep file")
+    set: dict[str, Any] = Field(default_factory=dict, description="overrides applied to every point")
+    vary: dict[str, Any] = Field(min_length=1, description="key path -> {from, to, steps} or a list of values")
+    mode: Literal["grid", "zip"] = "grid"
+    outputs: Outputs = Outputs()
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One swept key: its values as written (for the CSV) and as set on the scenario."""
+
+    key: str
+    unit: str
+    shown: tuple[Any, ...]
+    values: tuple[Any, ...]
+
+    @property
+    def column(self) -> str:
+        return f"{self.key} [{self.unit}]" if self.unit else self.key
+
+
+@dataclass(frozen=True)
+class Point:
+    """One scenario of the sweep."""
+
+    index: int
+    key: str
+    settings: tuple[tuple[str, Any], ...]
+    shown: tuple[Any, ...]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """A validated sweep: its base scenario, axes and points."""
+
+    name: str
+    source: str
+    base_source: str
+    base_raw: dict[str, Any]
+    axes: tuple[Axis, ...]
+    points: tuple[Point, ...]
+    keep_solutions: bool
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        return ("point", "key") + tuple(axis.column for axis in self.axes) + RESULT_COLUMNS
+
+
+# --------------------------------------------------------------------------- loading
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and validate a sweep file, and every point it expands to.
+
+    ``base`` is read relative to the sweep file; ``set`` overrides apply to every point.
+
+    Raises
+    ------
+    ScenarioError
+        With the key path (``vary.nodes.U1.data.to``) for a malformed file, an
+        unknown or mistyped key path, a wrong unit or an empty range.
+    """
+    path = Path(path)
+    source = str(path)
+    raw = read_yaml_mapping(path)
+    try:
+        spec = SweepFile.model_validate(raw)
+    except ValidationError as error:
+        first = error.errors()[0]
+        wrapped = validation_error(error, raw, source)
+        if first["type"] == "extra_forbidden" and len(first["loc"]) == 1:
+            wrapped = ScenarioError(str(first["loc"][0]), f"unknown key (expected one of: "
+                                    f"{', '.join(SweepFile.model_fields)})", source)
+        raise wrapped from None
+    base_path = (path.parent / spec.base).resolve()
+    base_raw = read_yaml_mapping(base_path)
+    if spec.set:
+        _validate(base_raw, tuple(spec.set.items()), str(base_path), source, "set")
+        base_raw = apply_settings(base_raw, list(spec.set.items()), str(base_path), setting_source=source)
+    axes = tuple(_axis(key, _values_spec(key, value, source), base_raw, str(base_path), source)
+                 for key, value in spec.vary.items())
+    if spec.mode == "zip" and len({len(axis.values) for axis in axes}) > 1:
+        lengths = ", ".join(f"{axis.key}: {len(axis.values)}" for axis in axes)
+        raise ScenarioError("vary", f"mode zip needs as many values for every key, got {lengths}", source)
+    combos = (zip(*(range(len(a.values)) for a in axes)) if spec.mode == "zip"
+              else itertools.product(*(range(len(a.values)) for a in axes)))
+    combos = list(itertools.islice(combos, MAX_POINTS + 1))
+    if len(combos) > MAX_POINTS:
+        raise ScenarioError("vary", f"expands to more than {MAX_POINTS} points", source)
+    for axis in axes:  # each key alone first, so an error names the key that caused it
+        for value in (axis.values[0], axis.values[-1]):
+            _validate(base_raw, ((axis.key, value),), str(base_path), source, f"vary.{axis.key}")
+    points = []
+    for index, combo in enumerate(combos):
+        settings = tuple((axis.key, axis.values[i]) for axis, i in zip(axes, combo, strict=True))
+        shown = tuple(axis.shown[i] for axis, i in zip(axes, combo, strict=True))
+        where = "vary (point " + ", ".join(f"{axis.key}={value}" for axis, value in zip(axes, shown, strict=True)) + ")"
+        scenario = _validate(base_raw, settings, str(base_path), source, where)
+        digest = hashlib.sha256(json.dumps(scenario.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+        points.append(Point(index, digest[:16], settings, shown))
+    return Sweep(spec.name or path.stem, source, str(base_path), base_raw, axes, tuple(points),
+                 spec.outputs.solutions)
+
+
+def _validate(base_raw, settings, base_source: str, source: str, where: str):
+    try:
+        effective = apply_settings(base_raw, list(settings), base_source, setting_source=source)
+        return scenario_from_dict(effective, source=base_source, default_name=Path(base_source).stem)
+    except ScenarioError as error:
+        detail = f"{error.key_path}: {error.message}" if error.key_path else error.message
+        raise ScenarioError(where, detail, source) from None
+
+
+def _values_spec(key: str, value: Any, source: str) -> Range | list[Any]:
+    """A ``vary`` entry as a :class:`Range` or a non-empty list."""
+    where = f"vary.{key}"
+    if isinstance(value, list):
+        if not value:
+            raise ScenarioError(where, "an empty list of values: give at least one", source)
+        return value
+    if isinstance(value, dict):
+        try:
+            return Range.model_validate(value)
+        except ValidationError as error:
+            first = min(error.errors(), key=lambda err: err["type"] != "extra_forbidden")
+            field = ".".join(str(part) for part in first["loc"])
+            message = first["msg"].removeprefix("Value error, ")
+            if first["type"] == "extra_forbidden":
+                message = "unknown key (expected from, to, steps)"
+            raise ScenarioError(f"{where}.{field}", message, source) from None
+    raise ScenarioError(where, f"expected {{from, to, steps}} or a list of values, got {value!r}", source)
+
+
+def _axis(key: str, spec: Range | list[Any], base_raw, base_source: str, source: str) -> Axis:
+    where = f"vary.{key}"
+    first = spec.start if isinstance(spec, Range) else spec[0]
+    _validate(base_raw, ((key, first),), base_source, source, where)  # the field accepts this kind of value
+    if isinstance(spec, Range):
+        start, unit = _number_and_unit(spec.start, f"{where}.from", source)
+        stop = _in_unit(spec.stop, unit, f"{where}.to", source)
+        count = spec.steps
+        numbers = [start + (stop - start) * i / (count - 1) for i in range(count)] if count > 1 else [start]
+        numbers = [float(f"{number:.12g}") for number in numbers]
+        return Axis(key, unit, tuple(numbers), tuple(f"{number!r} {unit}".strip() for number in numbers))
+    first = spec[0]
+    if all(isinstance(item, (int, float, str)) and not isinstance(item, bool) for item in spec):
+        try:
+            _, unit = _number_and_unit(first, f"{where}[0]", source)
+            shown = tuple(_in_unit(item, unit, f"{where}[{i}]", source) for i, item in enumerate(spec))
+            return Axis(key, unit, shown, tuple(spec))
+        except ScenarioError:
+            pass
+    shown = tuple(item if isinstance(item, (int, float, str)) else _flow_yaml(item) for item in spec)
+    return Axis(key, "", shown, tuple(spec))
+
+
+def _flow_yaml(value: Any) -> str:
+    return yaml.safe_dump(value, default_flow_style=True, sort_keys=False).strip().removesuffix("...").strip()
+
+
+def _number_and_unit(value: float | str, where: str, source: str) -> tuple[float, str]:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value), ""
+    match = _NUMBER_UNIT.match(str(value))
+    if match is None:
+        raise ScenarioError(where, f"expected a number with an optional unit, like '10 MB', got {value!r}", source)
+    number, unit = float(match.group(1)), match.group(2)
+    if unit:
+        try:
+            ureg.Quantity(1.0, unit)
+        except Exception:  # noqa: BLE001 - pint raises several kinds for unknown units
+            raise ScenarioError(where, f"unknown unit {unit!r}", source) from None
+    return number, unit
+
+
+def _in_unit(value: float | str, unit: str, where: str, source: str) -> float:
+    number, own = _number_and_unit(value, where, source)
+    if own == unit:
+        return number
+    if not own or not unit:
+        raise ScenarioError(where, f"expected a value in {unit or 'SI (no unit)'}, like the first one, got {value!r}",
+                            source)
+    try:
+        return float(ureg.Quantity(number, own).to(unit).magnitude)
+    except Exception:  # noqa: BLE001
+        raise ScenarioError(where, f"{value!r} cannot be converted to {unit}", source) from None
+
+
+# --------------------------------------------------------------------------- one point (runs in a worker)
+
+_WARM: dict[tuple, Solution] = {}
+"""Per worker process: the last solution of each problem shape, to warm-start the next point."""
+
+
+def solve_point(
+    base_raw: dict[str, Any], base_source: str, settings: tuple[tuple[str, Any], ...], solution_path: str | None,
+    warm_start: bool = True,
+) -> dict[str, Any]:
+    """Solve one sweep point; never raises for the point's own failure (it is a row)."""
+    started = time.perf_counter()
+    row: dict[str, Any] = {column: "" for column in RESULT_COLUMNS}
+    try:
+        effective = apply_settings(base_raw, list(settings), base_source)
+        scenario = scenario_from_dict(effective, source=base_source, default_name=Path(base_source).stem)
+        row["data_MB"] = _number(sum(node.data for node in scenario.nodes) / 8e6)
+        problem = build_problem(scenario)
+        shape = (problem.intervals, tuple(node.id for node in problem.nodes), problem.links)
+        solution = methods.solve(problem, warm_start=_WARM.get(shape) if warm_start else None)
+        _WARM[shape] = solution
+        if solution_path is not None:
+            hdf5.write_solution(solution_path, solution, yaml.safe_dump(effective, sort_keys=False))
+        row.update(
+            status=solution.status, method=solution.method, certified_global=solution.certified_global,
+            total_energy_kJ=_number(solution.total_J / 1e3), transmit_energy_kJ=_number(solution.transmit_J / 1e3),
+            propulsion_energy_kJ=_number(solution.propulsion_J / 1e3),
+            delivered_MB=_number(sum(node.delivered_bits for node in solution.nodes) / 8e6),
+            iterations=solution.stats.iterations,
+        )
+    except InfeasibleError as error:
+        row.update(status="infeasible", message=str(error))
+    except (SolverError, AerocommError) as error:
+        row.update(status="failed", message=str(error))
+    except Exception as error:  # noqa: BLE001 - a bug in one point must not stop the sweep
+        row.update(status="failed", message=f"internal error: {type(error).__name__}: {error}; "
+                   + traceback.format_exc(limit=1).strip().splitlines()[-1])
+    row["solve_time_s"] = round(time.perf_counter() - started, 4)
+    return row
+
+
+def _number(value: float) -> float:
+    """Ten significant digits: beyond any solver tolerance, and identical across executors."""
+    return float(f"{value:.10g}")
+
+
+# --------------------------------------------------------------------------- running
+
+
+@dataclass
+class Progress:
+    """Counts reported to the caller after every finished point."""
+
+    total: int
+    skipped: int = 0
+    done: int = 0
+    infeasible: int = 0
+    failed: int = 0
+
+
+def run_sweep(
+    sweep: Sweep,
+    output: str | Path,
+    *,
+    jobs: int | None = None,
+    executor: Literal["local", "dask"] = "local",
+    address: str | None = None,
+    force: bool = False,
+    warm_start: bool = True,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> Path:
+    """Solve every point not yet in ``output/<name>/sweep.csv``; returns the sweep's folder.
+
+    Parameters
+    ----------
+    jobs
+        Worker processes (default: the CPU count); 1 solves in this process.
+    executor
+        ``local`` (a process pool) or ``dask`` (``address`` of a running scheduler,
+        or a local cluster of ``jobs`` workers when None).
+    force
+        Forget earlier rows and solve every point again.
+    """
+    folder = Path(output) / folder_name(sweep.name)
+    folder.mkdir(parents=True, exist_ok=True)
+    table = folder / "sweep.csv"
+    done = set() if force else _finished_keys(table, sweep.columns)
+    if force or not table.exists():
+        with atomic_path(table) as temporary:
+            temporary.write_text(_csv_line(sweep.columns), encoding="utf-8")
+    pending = [point for point in sweep.points if point.key not in done]
+    progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending))
+    if on_progress:
+        on_progress(progress)
+
+    def record(point: Point, row: dict[str, Any]) -> None:
+        values = {"point": point.index, "key": point.key, **dict(zip((a.column for a in sweep.axes), point.shown,
+                                                                     strict=True)), **row}
+        _append(table, _csv_line([values[column] for column in sweep.columns]))
+        progress.done += 1
+        progress.infeasible += row["status"] == "infeasible"
+        progress.failed += row["status"] == "failed"
+        if on_progress:
+            on_progress(progress)
+
+    tasks = [(point, _task(sweep, folder, point)) for point in pending]
+    workers = jobs or os.cpu_count() or 1
+    if executor == "dask":
+        _run_dask(tasks, record, address, workers, warm_start)
+    elif workers == 1 or len(tasks) <= 1:
+        for point, arguments in tasks:
+            record(point, solve_point(*arguments, warm_start=warm_start))
+    else:
+        _run_pool(tasks, record, workers, warm_start)
+    write_sweep_figure(sweep.axes, read_rows(table), folder / "sweep.png")
+    return folder
+
+
+def _task(sweep: Sweep, folder: Path, point: Point) -> tuple:
+    solution = str(folder / "points" / point.key / "solution.h5") if sweep.keep_solutions else None
+    return (sweep.base_raw, sweep.base_source, point.settings, solution)
+
+
+def _run_pool(tasks, record, workers: int, warm_start: bool) -> None:
+    """A process pool; a worker that dies takes only its own point down (retried in a fresh pool)."""
+    remaining = list(tasks)
+    attempts: dict[str, int] = {}
+    while remaining:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(solve_point, *arguments, warm_start=warm_start): (point, arguments)
+                       for point, arguments in remaining}
+            remaining = []
+            for future in as_completed(futures):
+                point, arguments = futures[future]
+                try:
+                    record(point, future.result())
+                except BrokenProcessPool:
+                    attempts[point.key] = attempts.get(point.key, 0) + 1
+                    if attempts[point.key] >= 3:
+                        record(point, {**{c: "" for c in RESULT_COLUMNS}, "status": "failed",
+                                       "message": "the worker process died solving this point (3 attempts)"})
+                    else:
+                        remaining.append((point, arguments))
+
+
+def _run_dask(tasks, record, address: str | None, workers: int, warm_start: bool) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+    except ImportError:
+        raise ScenarioError("--executor", "dask needs the optional extra: pip install 'aerocomm_cli[dask]'") from None
+    cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                                dashboard_address=None)
+    try:
+        with Client(address or cluster) as client:
+            futures = {client.submit(solve_point, *arguments, warm_start=warm_start, pure=False): point
+                       for point, arguments in tasks}
+            for future in dask_completed(futures):
+                record(futures[future], future.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+def _csv_line(values: Iterable[Any]) -> str:
+    buffer = io.StringIO()
+    csv.writer(buffer, lineterminator="\n").writerow(values)
+    return buffer.getvalue()
+
+
+def _append(table: Path, line: str) -> None:
+    """Append one whole line in one write (O_APPEND), flushed to disk: a kill loses no finished row."""
+    descriptor = os.open(table, os.O_WRONLY | os.O_APPEND)
+    try:
+        os.write(descriptor, line.encode("utf-8"))
+        os.fsync(descriptor)
+    finally:
+        os.close(descriptor)
+
+
+def _finished_keys(table: Path, columns: tuple[str, ...]) -> set[str]:
+    """Keys already in ``table``; a torn last line (a kill mid-write) is dropped."""
+    if not table.exists():
+        return set()
+    text = table.read_text(encoding="utf-8")
+    if text and not text.endswith("\n"):
+        text = text[: text.rfind("\n") + 1]
+        with atomic_path(table) as temporary:
+            temporary.write_text(text, encoding="utf-8")
+    rows = list(csv.reader(io.StringIO(text)))
+    if not rows or tuple(rows[0]) != columns:
+        raise ScenarioError("", f"{table} was written by a different sweep definition; use --force", None)
+    return {row[1] for row in rows[1:] if len(row) == len(columns)}
+
+
+def read_rows(table: str | Path) -> list[dict[str, str]]:
+    """The rows of a ``sweep.csv``."""
+    with open(table, encoding="utf-8", newline="") as handle:
+        return list(csv.DictReader(handle))
