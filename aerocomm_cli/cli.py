@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from enum import Enum
 from functools import wraps
 from pathlib import Path
@@ -18,7 +19,7 @@ from rich.progress import Progress as RichProgress
 from rich.markup import escape
 from rich.table import Table
 
-from aerocomm_cli import __version__, methods, report
+from aerocomm_cli import __version__, methods, report, verify
 from aerocomm_cli import sweep as sweeps
 from aerocomm_cli.capacity import (
     NetworkCapacity,
@@ -27,7 +28,7 @@ from aerocomm_cli.capacity import (
     network_capacity_summary,
     single_node_capacity,
 )
-from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError
+from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError, VerificationError
 from aerocomm_cli.files import folder_name, write_json
 from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
 from aerocomm_cli.plots import FORMATS, write_figures
@@ -141,10 +142,37 @@ def solve(
     figures = [] if no_plots else write_figures(solution, problem, folder, fmt.value)
     if as_json:
         typer.echo(json.dumps(summary_data, indent=2))
-        return
-    stdout.print(_summary_table(solution))
-    stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {len(figures)} figures",
-                 markup=False, highlight=False)
+    else:
+        stdout.print(_summary_table(solution))
+        stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {len(figures)} figures",
+                     markup=False, highlight=False)
+    _fail_unless_verified(solution, folder / "solution.h5")
+
+
+def _fail_unless_verified(solution: Solution, where: Path) -> None:
+    """Exit 3, naming the failed checks, if the solution did not verify (its files say so too)."""
+    if solution.failures:
+        raise VerificationError(f"{where}: the result does not verify: " + "; ".join(solution.failures))
+
+
+@app.command("verify")
+@_reports_errors
+def verify_command(
+    result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)],
+    tolerance: Annotated[float | None, typer.Option(help="Discretization tolerance (default: the scenario's).")] = None,
+    refinement: Annotated[int, typer.Option(min=10, help="Sub-intervals per interval of the fine grid.")] = 10,
+) -> None:
+    """Re-check a result independently of the solver, on a grid 10 times finer."""
+    solution, problem = load_result(result)
+    verification = verify.verify(problem, solution, refinement=refinement,
+                                 tolerance=tolerance if tolerance is not None else problem.tolerance)
+    table = Table(title=f"{result}: {'verified' if verification.passed else 'FAILS verification'}")
+    table.add_column("check")
+    table.add_column("value", justify="right")
+    for key, value in verification.metrics.items():
+        table.add_row(key, f"{value:.3g}")
+    stdout.print(table)
+    _fail_unless_verified(replace(solution, failures=verification.failures), result)
 
 
 @app.command()

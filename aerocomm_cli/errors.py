@@ -56,6 +56,12 @@ class SolverError(AerocommError):
     exit_code = 3
 
 
+class VerificationError(AerocommError):
+    """A result failed its independent verification; its files are marked so."""
+
+    exit_code = 3
+
+
 class ReproductionError(AerocommError):
     """A published number of the paper is no longer reproduced within its tolerance."""
 

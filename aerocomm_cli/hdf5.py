@@ -12,7 +12,8 @@ Layout::
                       propulsion_J, extra_propulsion_J
     /solver           attrs: solver, return_status, iterations, build_time_s,
                              solve_time_s, intervals
-    /check            attrs: the independent re-check of the constraints
+    /check            attrs: what the independent verification measured
+                      (root attr failures: the checks it failed, empty if verified)
 """
 
 from __future__ import annotations
@@ -45,7 +46,10 @@ _ARRAYS = {
 _NODE_SCALARS = ("data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J", "extra_propulsion_J")
 
 
-_STATS = {f.name: {"str": str, "int": int, "float": float}[f.type] for f in fields(SolverStats)}
+_STATS = {
+    f.name: {"str": str, "int": int, "float": float, "tuple[int, ...]": lambda v: tuple(int(x) for x in v)}[f.type]
+    for f in fields(SolverStats)
+}
 """SolverStats field -> the type to read its HDF5 attribute back as."""
 
 
@@ -92,6 +96,7 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
         file.attrs["decoding_receivers"] = [order.receiver for order in solution.decoding]
         file.create_group("solver").attrs.update({f.name: getattr(solution.stats, f.name) for f in fields(SolverStats)})
         file.create_group("check").attrs.update(solution.check)
+        file.attrs["failures"] = list(solution.failures)
 
 
 def load_result(source: str | Path) -> tuple[Solution, Problem]:
@@ -159,6 +164,7 @@ def _read(source: Path) -> tuple[Solution, str]:
             links=links,
             stats=stats,
             check={key: float(value) for key, value in file["check"].attrs.items()},
+            failures=tuple(str(line) for line in file.attrs["failures"]),
             decoding=decoding,
         )
         scenario_yaml = file["scenario_yaml"][()].decode("utf-8")

@@ -110,6 +110,10 @@ class Problem:
     intervals : int
     max_iterations : int
     tolerance : float
+        Largest verified discretization error (relative) a result may have.
+    refine : bool
+        Double ``intervals`` until the verified discretization error is below ``tolerance``.
+    ipopt_tolerance : float
     multistart : int
     subset_constraints : str
         ``all``, ``lazy`` or ``auto``.
@@ -128,6 +132,8 @@ class Problem:
     intervals: int
     max_iterations: int
     tolerance: float
+    refine: bool = False
+    ipopt_tolerance: float = 1e-9
     multistart: int = 1
     subset_constraints: str = "auto"
 
@@ -197,6 +203,8 @@ def build_problem(scenario: Scenario) -> Problem:
         intervals=scenario.solver.intervals,
         max_iterations=scenario.solver.max_iterations,
         tolerance=scenario.solver.tolerance,
+        refine=scenario.solver.refine,
+        ipopt_tolerance=scenario.solver.ipopt_tolerance,
         multistart=scenario.solver.multistart,
         subset_constraints=scenario.solver.subset_constraints,
     )

@@ -238,7 +238,13 @@ class SolverOptions(_Model):
     method: Literal["auto", "waterfill", "position", "transcription"] = "auto"
     intervals: int = Field(400, ge=2, le=MAX_INTERVALS, description="number of discretization intervals")
     max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
-    tolerance: float = Field(1e-9, gt=0, lt=1, description="Ipopt convergence tolerance (scaled units)")
+    tolerance: float = Field(
+        1e-3, gt=0, lt=1,
+        description="largest verified discretization error (energy and data, relative) a result may have",
+    )
+    refine: bool = Field(False, description="double the intervals until the verified discretization error is "
+                         "below tolerance")
+    ipopt_tolerance: float = Field(1e-9, gt=0, lt=1, description="Ipopt convergence tolerance (scaled units)")
     multistart: int = Field(
         1, ge=1, le=100, description="variable-speed networks: number of initial speed profiles, keep the best"
     )
@@ -492,12 +498,23 @@ def validation_error(error: ValidationError, raw: dict[str, Any], source: str) -
     message = first["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
+    if kind == "too_long" and key_path == "nodes":
+        return ScenarioError(key_path, f"at most {MAX_NODES} nodes are supported (a receiver's capacity region "
+                             f"has 2^n - 1 faces for n transmitters), got {len(first['input'])}", source)
+    if kind in {"too_short", "too_long"}:
+        return ScenarioError(key_path, f"{message[0].lower()}{message[1:]}", source)
     if kind in {"literal_error", "int_parsing", "int_from_float", "bool_parsing", "string_type",
-                "too_short", "too_long", "greater_than_equal", "less_than_equal", "greater_than",
+                "greater_than_equal", "less_than_equal", "greater_than",
                 "less_than", "float_parsing", "float_type", "list_type", "tuple_type", "model_type",
                 "dict_type", "int_type", "bool_type", "finite_number"}:
-        message = f"{message[0].lower()}{message[1:]}, got {first.get('input')!r}"
+        message = f"{message[0].lower()}{message[1:]}, got {_short(first.get('input'))}"
     return ScenarioError(key_path, message, source)
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to ``limit`` characters so a message stays one readable line."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 _ERROR_PRIORITY = {"extra_forbidden": 0, "missing": 2, "none_required": 3}

@@ -2,8 +2,8 @@
 
 Every method returns its decisions (speeds, and powers and rates per link, on a
 time grid); positions, buffers, thrust and energies are derived here from those
-arrays and the physics, never from the solver's internal variables, and
-:func:`check` re-checks every constraint the same way.
+arrays and the physics, never from the solver's internal variables.
+:mod:`aerocomm_cli.verify` re-checks every constraint independently.
 
 Grid convention
 ---------------
@@ -58,6 +58,8 @@ class SolverStats:
         Solves of a growing set of capacity-region faces (1 unless lazy).
     subset_constraints : int
         Capacity-region face constraints in the final NLP, over all intervals.
+    grids : tuple[int, ...]
+        Interval counts solved, coarsest first (more than one with ``solver.refine``).
     """
 
     solver: str
@@ -70,6 +72,7 @@ class SolverStats:
     objective_spread_J: float = 0.0
     rounds: int = 1
     subset_constraints: int = 1
+    grids: tuple[int, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -166,7 +169,9 @@ class Solution:
     links : tuple[LinkTrajectory, ...]
     stats : SolverStats
     check : dict
-        Independent re-check of the constraints (see :func:`check`).
+        What the independent verification measured (:func:`aerocomm_cli.verify.verify`).
+    failures : tuple[str, ...]
+        The checks it failed; empty for a verified result.
     decoding : tuple[DecodingOrder, ...]
         For every receiver with two or more transmitters.
     """
@@ -180,6 +185,7 @@ class Solution:
     links: tuple[LinkTrajectory, ...]
     stats: SolverStats
     check: dict[str, float] = field(default_factory=dict)
+    failures: tuple[str, ...] = ()
     decoding: tuple[DecodingOrder, ...] = ()
 
     @property
@@ -289,72 +295,6 @@ def subset_masks(count: int) -> np.ndarray:
     return ((codes[:, None] >> np.arange(count)) & 1).astype(bool)
 
 
-def check(problem: Problem, solution: Solution) -> dict[str, float]:
-    """Re-check a solution against every constraint, independently of the solver.
-
-    Positions are integrated from the speeds, gains computed from them, and every
-    face of every receiver's capacity region is evaluated at every interval.
-
-    Returns
-    -------
-    dict
-        ``rate_excess_bps`` and ``rate_excess_rel``: the largest sum rate above its
-        capacity-region bound, in bit/s and relative to the band B;
-        ``data_shortfall_rel``: (data - delivered to the AP) / data, over all nodes;
-        ``buffer_end_rel``: largest data left in a buffer at T, relative to all data;
-        ``bound_violation_rel``: largest relative violation of a power, speed,
-        buffer or thrust bound;
-        ``path_end_error_rel``: largest distance between a node's final and required
-        position, relative to its path length;
-        ``horizon_error_rel``: |end of the time grid - T| / T.
-    """
-    excess_bps = 0.0
-    for receiver in problem.receivers:
-        incoming, snr = received_snr(problem, solution, receiver)
-        if not incoming:
-            continue
-        masks = subset_masks(len(incoming)).astype(float)
-        rates = np.array([link.rate_bps for link in incoming])
-        bound_bps = physics.shannon_rate_bps(masks @ snr, 1.0, 1.0, problem.bandwidth_Hz)
-        excess_bps = max(excess_bps, float(np.max(masks @ rates - bound_bps, initial=0.0)))
-    total_data = sum(node.data_bits for node in problem.nodes)
-    delivered = sum(node.delivered_bits for node in solution.nodes)
-    bound = path_error = buffer_end = 0.0
-    for spec in problem.nodes:
-        trajectory = solution.node(spec.id)
-        outgoing_power = np.array([link.power_W for link in solution.links if link.source == spec.id])
-        bound = max(
-            bound,
-            _excess_rel(-outgoing_power, 0.0, spec.max_power_W),
-            _excess_rel(trajectory.power_W, spec.max_power_W, spec.max_power_W),
-            _excess_rel(-np.array([link.rate_bps for link in solution.links]), 0.0, problem.bandwidth_Hz),
-            _excess_rel(-trajectory.speed_mps, -spec.speed_min_mps, spec.speed_min_mps),
-            _excess_rel(trajectory.speed_mps, spec.speed_max_mps, spec.speed_max_mps),
-            _excess_rel(-trajectory.buffer_bits, 0.0, spec.buffer_bits),
-            _excess_rel(trajectory.buffer_bits, spec.buffer_bits, spec.buffer_bits),
-            _excess_rel(trajectory.thrust_N, spec.thrust_max_N, max(abs(spec.thrust_max_N), 1.0)),
-            _excess_rel(-trajectory.thrust_N, -spec.thrust_min_N, max(abs(spec.thrust_min_N), 1.0)),
-        )
-        path_error = max(path_error, float(abs(trajectory.position_m[-1] - spec.path_end_m)) / spec.path_length_m)
-        buffer_end = max(buffer_end, abs(float(trajectory.buffer_bits[-1])) / max(total_data, 1.0))
-    return {
-        "rate_excess_bps": excess_bps,
-        "rate_excess_rel": excess_bps / problem.bandwidth_Hz,
-        "data_shortfall_rel": (total_data - delivered) / total_data if total_data > 0 else 0.0,
-        "buffer_end_rel": buffer_end,
-        "bound_violation_rel": bound,
-        "path_end_error_rel": path_error,
-        "horizon_error_rel": abs(float(solution.time_s[-1]) - problem.horizon_s) / problem.horizon_s,
-        "min_interval_s": float(np.min(np.diff(solution.time_s))),
-    }
-
-
-def _excess_rel(values: np.ndarray, limit: float, scale: float) -> float:
-    if not np.isfinite(limit):
-        return 0.0
-    return float(np.max(np.asarray(values) - limit, initial=0.0)) / scale
-
-
 def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder, ...]:
     """The SIC decoding order implied by the optimal rates at every multi-transmitter receiver.
 
@@ -426,10 +366,14 @@ def summary(solution: Solution) -> dict[str, Any]:
             for node in solution.nodes
         },
         "decoding": {order.receiver: _decoding_summary(order) for order in solution.decoding},
-        "solver": {f.name: getattr(solution.stats, f.name) for f in fields(solution.stats)},
-        "check": dict(solution.check),
+        "solver": {f.name: _plain(getattr(solution.stats, f.name)) for f in fields(solution.stats)},
+        "verification": {"passed": not solution.failures, "failures": list(solution.failures), **solution.check},
         "aerocomm_version": __version__,
     }
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
 
 
 def _decoding_summary(order: DecodingOrder) -> dict[str, Any]:

@@ -287,7 +287,7 @@ def solve_point(
         if solution_path is not None:
             hdf5.write_solution(solution_path, solution, yaml.safe_dump(effective, sort_keys=False))
         row.update(
-            status=solution.status, method=solution.method, certified_global=solution.certified_global,
+            status=solution.status, message="; ".join(solution.failures), method=solution.method, certified_global=solution.certified_global,
             total_energy_kJ=_number(solution.total_J / 1e3), transmit_energy_kJ=_number(solution.transmit_J / 1e3),
             propulsion_energy_kJ=_number(solution.propulsion_J / 1e3),
             delivered_MB=_number(sum(node.delivered_bits for node in solution.nodes) / 8e6),
@@ -387,25 +387,26 @@ def _task(sweep: Sweep, folder: Path, point: Point) -> tuple:
 
 
 def _run_pool(tasks, record, workers: int, warm_start: bool) -> None:
-    """A process pool; a worker that dies takes only its own point down (retried in a fresh pool)."""
-    remaining = list(tasks)
-    attempts: dict[str, int] = {}
-    while remaining:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(solve_point, *arguments, warm_start=warm_start): (point, arguments)
-                       for point, arguments in remaining}
-            remaining = []
-            for future in as_completed(futures):
-                point, arguments = futures[future]
-                try:
-                    record(point, future.result())
-                except BrokenProcessPool:
-                    attempts[point.key] = attempts.get(point.key, 0) + 1
-                    if attempts[point.key] >= 3:
-                        record(point, {**{c: "" for c in RESULT_COLUMNS}, "status": "failed",
-                                       "message": "the worker process died solving this point (3 attempts)"})
-                    else:
-                        remaining.append((point, arguments))
+    """A process pool. A worker that dies breaks the pool for every point in flight, so
+    those points are re-run one at a time, each in a fresh process: only a point that
+    kills its process again is recorded as failed, and the others are unaffected."""
+    broken = []
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(solve_point, *arguments, warm_start=warm_start): (point, arguments)
+                   for point, arguments in tasks}
+        for future in as_completed(futures):
+            point, arguments = futures[future]
+            try:
+                record(point, future.result())
+            except BrokenProcessPool:
+                broken.append((point, arguments))
+    for point, arguments in broken:
+        with ProcessPoolExecutor(max_workers=1) as alone:
+            try:
+                record(point, alone.submit(solve_point, *arguments, warm_start=False).result())
+            except BrokenProcessPool:
+                record(point, {**{column: "" for column in RESULT_COLUMNS}, "status": "failed",
+                               "message": "the worker process died solving this point"})
 
 
 def _run_dask(tasks, record, address: str | None, workers: int, warm_start: bool) -> None:

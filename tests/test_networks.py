@@ -164,7 +164,7 @@ def test_a_node_flying_the_other_way_gives_the_mirrored_answer(mac):
 def test_opposite_directions_change_relaying_geometry():
     same = solve(RELAY)
     opposite = solve(RELAY, "nodes.U2.path={start: 10833.333333333334, end: -10833.333333333334}")
-    assert opposite.check["rate_excess_rel"] < 1e-6
+    assert opposite.check["face_violation_rel"] < 1e-6
     # Meeting only once mid-flight, U2 relays less and spends more than flying alongside U1.
     assert opposite.node("U1").relayed_bits < same.node("U1").relayed_bits
     assert opposite.transmit_J > same.transmit_J
@@ -220,7 +220,7 @@ def test_lazy_faces_give_the_same_optimum_as_all_faces():
     lazy = methods.solve(network(5, subset_constraints="lazy"))
     assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-6)
     assert lazy.stats.subset_constraints < everything.stats.subset_constraints
-    assert lazy.check["rate_excess_rel"] < 1e-6
+    assert lazy.check["face_violation_rel"] < 1e-6
 
 
 def test_six_relaying_nodes_at_200_intervals():
@@ -228,8 +228,8 @@ def test_six_relaying_nodes_at_200_intervals():
     solution = methods.solve(problem)
     assert solution.certified_global
     assert solution.stats.subset_constraints < 200 * (63 + 6 * 31)  # auto chose lazy faces
-    assert solution.check["rate_excess_rel"] < 1e-6
-    assert solution.check["buffer_end_rel"] < 1e-6
+    assert solution.check["face_violation_rel"] < 1e-6
+    assert not solution.failures
     assert sum(node.relayed_bits for node in solution.nodes) > 4 * 8e6  # the outer nodes relay inwards
     direct = methods.solve(network(6, intervals=200, relaying=False))
     assert solution.total_J < direct.total_J

@@ -54,7 +54,7 @@ def test_summary_json_has_the_documented_shape(solved):
     assert summary["solver"]["intervals"] == 400
     assert summary["solver"]["iterations"] > 0
     assert summary["solver"]["solve_time_s"] > 0
-    assert summary["check"]["rate_excess_rel"] < 1e-6
+    assert summary["verification"]["passed"] is True
 
 
 def test_hdf5_is_self_describing(solved):

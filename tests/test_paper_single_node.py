@@ -127,7 +127,7 @@ def test_rates_are_at_the_link_capacity_rechecked_independently(paper):
     gain = (1000.0**2 + midpoint**2) ** -1.5
     capacity = 1e5 * np.log2(1 + gain * node.power_W / 1e-10)
     assert np.max(np.abs(node.rate_bps - capacity)) < 1e-6 * capacity.max()
-    assert paper.check["rate_excess_rel"] < 1e-9
+    assert paper.check["face_violation_rel"] < 1e-9
 
 
 def test_energies_are_recomputed_from_the_trajectory(paper):

@@ -11,16 +11,16 @@ from __future__ import annotations
 from dataclasses import replace
 from types import ModuleType
 
-from aerocomm_cli import capacity, solution
-from aerocomm_cli.errors import ScenarioError, SolverError
+from aerocomm_cli import capacity, solution, verify
+from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.methods import position, transcription, waterfill
 from aerocomm_cli.problem import Problem
 
 METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, position, transcription)}
 """Every method, by name, in the order ``auto`` prefers them."""
 
-CHECK_TOLERANCE = 1e-6
-"""Largest relative constraint violation a solution may show in :func:`solution.check`."""
+MAX_REFINED_INTERVALS = 25_600
+"""``solver.refine`` stops doubling the grid beyond this many intervals."""
 
 
 def same_shape(problem: Problem, candidate: solution.Solution) -> bool:
@@ -59,7 +59,11 @@ def choose(problem: Problem) -> ModuleType:
 
 
 def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solution.Solution:
-    """Check feasibility, solve with the chosen method, and re-check the result.
+    """Check feasibility, solve with the chosen method, and verify the result independently.
+
+    The returned solution carries the verification (``check``, ``failures``); its status
+    is ``failed`` when verification fails. With ``solver.refine`` the grid is doubled
+    until the verified discretization errors are below ``solver.tolerance``.
 
     Parameters
     ----------
@@ -70,23 +74,26 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
     Raises
     ------
     InfeasibleError
-        If some node's data exceeds what it can offload (with the limit in the message).
+        If the data exceeds what can be offloaded (with the limit in the message).
     SolverError
-        If the method fails, or its result violates a constraint when re-checked.
+        If the method fails.
     """
     method = choose(problem)
     capacity.check_demand(problem)
-    try:
+    grids: list[int] = []
+    while True:
+        grids.append(problem.intervals)
         usable = warm_start if warm_start is not None and same_shape(problem, warm_start) else None
-        result = method.solve(problem, warm_start=usable)
-    except transcription.Infeasible as error:
-        raise capacity.network_infeasibility(problem, error) from None
-    residuals = solution.check(problem, result)
-    failed = {key: value for key, value in residuals.items() if key.endswith("_rel") and value > CHECK_TOLERANCE}
-    if failed:
-        worst = max(failed, key=failed.get)
-        raise SolverError(
-            f"{method.NAME}: the returned solution fails the independent re-check: {worst} = {failed[worst]:.3g} "
-            f"(tolerance {CHECK_TOLERANCE:g})"
-        )
-    return replace(result, check=residuals, decoding=solution.decoding_orders(problem, result))
+        try:
+            result = method.solve(problem, warm_start=usable)
+        except transcription.Infeasible as error:
+            raise capacity.network_infeasibility(problem, error) from None
+        verification = verify.verify(problem, result, tolerance=problem.tolerance)
+        errors = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"])
+        finer = problem.intervals * 2
+        if not problem.refine or errors <= problem.tolerance or finer > MAX_REFINED_INTERVALS:
+            break
+        problem = replace(problem, intervals=finer)
+    result = replace(result, stats=replace(result.stats, grids=tuple(grids)),
+                     decoding=solution.decoding_orders(problem, result))
+    return verify.verified(result, verification)

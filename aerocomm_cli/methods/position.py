@@ -87,7 +87,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
     result = solve_nlp(
         x, objective, constraints, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
-        max_iterations=problem.max_iterations, tolerance=problem.tolerance,
+        max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
     )
     if result.status != "optimal":
         raise SolverError(

@@ -268,7 +268,7 @@ def optimize(
         started = time.perf_counter()
         nlp, objective, extract = _build(problem, faces, free_speed, guess, maximize_load_scale)
         build_time_s += time.perf_counter() - started
-        result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.tolerance)
+        result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance)
         solve_time_s += result.solve_time_s
         iterations += max(result.iterations, 0)
         decisions = extract(result)
