@@ -151,8 +151,9 @@ def markdown(rows: list[Row], single, mac, figures: list[str]) -> str:
     lines += [
         "",
         "How they were computed:",
-        f"- one node: method `{single.method}` (the convex position-domain form, certified global optimum), "
-        f"{single.stats.intervals} intervals, {single.stats.iterations} Ipopt iterations, "
+        f"- one node: method `{single.method}` (the convex position-domain form solved exactly by its two "
+        f"multipliers, certified global optimum), {single.stats.intervals} intervals, "
+        f"{single.stats.iterations} Newton iterations, "
         f"{single.stats.solve_time_s:.2f} s. Refining the grid lowers the total towards about 309.0 kJ: the last "
         "interval's speed sets the kinetic term, and it falls to 30 km/h as that interval shrinks.",
         "- fixed 65 km/h: water-filling is exact; the limits are exact (full power throughout, the time spent "

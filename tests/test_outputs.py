@@ -33,7 +33,7 @@ def test_solve_prints_a_summary_table(solved):
     assert result.exit_code == 0, result.output
     assert "paper-single-node: optimal" in result.output
     assert "certified global optimum" in result.output
-    assert "position" in result.output
+    assert "method dual" in result.output
     total_kJ = float(next(line for line in result.output.splitlines() if line.startswith("│ U1")).split("│")[-2])
     assert total_kJ * ref.KJ == pytest.approx(ref.PAPER_TOTAL_J, rel=ref.TOTAL_RTOL)
 
@@ -43,7 +43,7 @@ def test_summary_json_has_the_documented_shape(solved):
     summary = json.loads((folder / "summary.json").read_text())
     assert summary["scenario"] == "paper-single-node"
     assert summary["status"] == "optimal"
-    assert summary["method"] == "position"
+    assert summary["method"] == "dual"
     assert summary["certified_global"] is True
     energy = summary["energy_J"]
     assert energy["total"] == pytest.approx(energy["transmit"] + energy["propulsion"], rel=1e-12)
@@ -71,7 +71,7 @@ def test_hdf5_is_self_describing(solved):
         for name, (units, length) in expected.items():
             assert group[name].attrs["units"] == units
             assert group[name].shape == (length,)
-        assert file["solver"].attrs["solver"] == "ipopt"
+        assert file["solver"].attrs["solver"] == "newton-multipliers"
         scenario = yaml.safe_load(file["scenario_yaml"][()].decode())
     assert scenario["nodes"][0]["data"] == "75 MB"
 

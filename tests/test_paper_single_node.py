@@ -25,8 +25,8 @@ def paper():
     return solve(PAPER_SINGLE)
 
 
-def test_auto_uses_the_convex_position_method_and_certifies_it(paper):
-    assert paper.method == "position"
+def test_auto_uses_the_exact_dual_method_and_certifies_it(paper):
+    assert paper.method == "dual"
     assert paper.certified_global
     assert paper.status == "optimal"
 
@@ -65,6 +65,28 @@ def test_speed_stays_in_range_and_slows_near_the_access_point(paper):
     nearest = np.argmin(np.abs(node.position_m[1:]))
     assert node.speed_mps[1 + nearest] == pytest.approx(30 / 3.6, rel=1e-3)
     assert node.speed_mps[1] == pytest.approx(100 / 3.6, rel=1e-3)
+
+
+def test_the_dual_method_agrees_with_ipopt_on_the_position_form(paper):
+    ipopt = solve(PAPER_SINGLE, "solver.method=position")
+    assert ipopt.method == "position" and ipopt.certified_global
+    assert paper.total_J == pytest.approx(ipopt.total_J, rel=5e-4)
+    assert paper.transmit_J == pytest.approx(ipopt.transmit_J, rel=5e-4)
+    np.testing.assert_allclose(paper.node("U1").speed_mps, ipopt.node("U1").speed_mps, rtol=1e-3)
+
+
+@pytest.mark.parametrize("overrides", [
+    ("nodes.U1.data=10 MB",), ("nodes.U1.data=78 MB",), ("nodes.U1.data=0",),
+    ("nodes.U1.altitude=300 m", "nodes.U1.data=40 MB"),
+    ("nodes.U1.speed.max=150 km/h", "nodes.U1.initial_speed=65 km/h"),
+    ("nodes.U1.max_power=20 W", "nodes.U1.data=30 MB"), ("solver.intervals=2000",),
+])
+def test_the_dual_method_agrees_with_ipopt_across_scenarios(overrides):
+    exact = solve(PAPER_SINGLE, *overrides)
+    ipopt = solve(PAPER_SINGLE, *overrides, "solver.method=position")
+    assert exact.method == "dual"
+    assert exact.total_J == pytest.approx(ipopt.total_J, rel=5e-4)
+    assert exact.node("U1").delivered_bits == pytest.approx(ipopt.node("U1").delivered_bits, rel=1e-6, abs=1e3)
 
 
 def test_transcription_agrees_with_position(paper):

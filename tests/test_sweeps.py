@@ -110,7 +110,7 @@ def test_dask_and_the_process_pool_give_identical_rows(tmp_path):
 
 def test_warm_starts_save_iterations_and_keep_the_answer(tmp_path):
     text = SMALL.replace('[{{min: 30 km/h, max: 100 km/h}}, 65 km/h]', '[{{min: 30 km/h, max: 100 km/h}}]').replace(
-        "steps: 3", "steps: 8")
+        "steps: 3", "steps: 8").replace("solver.intervals: 100", "solver.intervals: 100, solver.method: position")
     sweep = load_sweep(write(tmp_path, text))
     cold = read_rows(run_sweep(sweep, tmp_path / "cold", jobs=1, warm_start=False) / "sweep.csv")
     warm = read_rows(run_sweep(sweep, tmp_path / "warm", jobs=1, warm_start=True) / "sweep.csv")
@@ -120,13 +120,23 @@ def test_warm_starts_save_iterations_and_keep_the_answer(tmp_path):
 
 
 def test_failed_points_are_rows_not_crashes(tmp_path):
-    text = SMALL.replace("set: {{solver.intervals: 100}}", "set: {{solver.intervals: 100, solver.max_iterations: 2}}")
-    rows = read_rows(run_sweep(load_sweep(write(tmp_path, text)), tmp_path / "out", jobs=2) / "sweep.csv")
-    statuses = {row["status"] for row in rows}
-    assert "failed" in statuses and len(rows) == 6
-    failed = next(row for row in rows if row["status"] == "failed")
-    assert "Maximum_Iterations_Exceeded" in failed["message"]
-    assert any(row["status"] == "optimal" for row in rows)  # water-filling needs no iterations
+    text = f"""\
+base: {PAPER_SINGLE}
+set: {{solver.intervals: 100, solver.max_iterations: 2}}
+vary:
+  nodes.U1.data: {{from: 20 MB, to: 60 MB, steps: 3}}
+  solver.method: [position, dual]
+"""
+    path = tmp_path / "sweep.yaml"
+    path.write_text(text)
+    rows = read_rows(run_sweep(load_sweep(path), tmp_path / "out", jobs=2) / "sweep.csv")
+    assert len(rows) == 6
+    for row in rows:
+        if row["solver.method"] == "position":  # two Ipopt iterations are not enough
+            assert row["status"] == "failed"
+            assert "Maximum_Iterations_Exceeded" in row["message"]
+        else:  # the exact method needs no Ipopt
+            assert row["status"] == "optimal"
 
 
 @pytest.mark.parametrize(

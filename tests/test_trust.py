@@ -104,7 +104,7 @@ def test_an_unreachable_tolerance_is_a_marked_failure_with_exit_3(runner, tmp_pa
 
 def test_the_iteration_limit_is_a_solver_failure(runner, tmp_path):
     result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path),
-                                 "--set", "solver.max_iterations=3"])
+                                 "--set", "solver.max_iterations=3", "--set", "solver.method=position"])
     assert result.exit_code == 3
     assert "Maximum_Iterations_Exceeded after 3 iterations" in result.stderr
     assert not any(tmp_path.iterdir())
@@ -113,7 +113,7 @@ def test_the_iteration_limit_is_a_solver_failure(runner, tmp_path):
 def test_nan_from_a_bad_model_is_a_solver_failure(monkeypatch):
     monkeypatch.setattr(physics, "drag_energy_per_metre_J", lambda u, c1, c2: u * np.nan)
     with pytest.raises(SolverError, match="Ipopt stopped with"):
-        methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
+        methods.solve(build_problem(load_scenario(PAPER_SINGLE, ["solver.method=position"])[0]))
 
 
 def test_a_crashing_sweep_worker_fails_only_its_own_point(tmp_path, monkeypatch):

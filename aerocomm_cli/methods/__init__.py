@@ -13,10 +13,10 @@ from types import ModuleType
 
 from aerocomm_cli import capacity, solution, verify
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.methods import position, transcription, waterfill
+from aerocomm_cli.methods import dual, position, transcription, waterfill
 from aerocomm_cli.problem import Problem
 
-METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, position, transcription)}
+METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, position, transcription)}
 """Every method, by name, in the order ``auto`` prefers them."""
 
 MAX_REFINED_INTERVALS = 25_600
@@ -35,8 +35,9 @@ def same_shape(problem: Problem, candidate: solution.Solution) -> bool:
 def choose(problem: Problem) -> ModuleType:
     """The method the scenario asks for, or with ``auto`` the first that applies.
 
-    ``waterfill`` (exact) for one node at a fixed speed, ``position`` (convex) for one
-    node with a speed range, ``transcription`` for everything else.
+    ``waterfill`` (exact) for one node at a fixed speed, ``dual`` (exact, by its two
+    multipliers) for one node with a speed range, ``position`` (convex, Ipopt) is its
+    general-purpose twin, ``transcription`` for everything else.
 
     Raises
     ------

@@ -1,0 +1,201 @@
+"""``dual``: the single-node variable-speed problem solved exactly by its two multipliers.
+
+In the position domain (see :mod:`aerocomm_cli.methods.position`) only two
+constraints couple the K cells: the total time ``sum u_k dq = T`` and the total
+data ``sum u_k r_k dq = D``. With their multipliers lambda [W] (the price of
+time) and mu [J/bit] (the price of data) the Lagrangian separates; per metre of
+cell k it is::
+
+    u p + C1/u^2 + C2 u^2 + lambda u - mu u r(p),   r(p) = B log2(1 + c_k p)
+
+* the power is water-filling, independent of u:
+  ``p_k = clip(mu B / ln 2 - 1/c_k, 0, P_max)``;
+* the slowness solves a one-dimensional convex problem,
+  ``min C1/u^2 + C2 u^2 + g_k u`` over ``[1/v_max, 1/v_min]`` with
+  ``g_k = p_k + lambda - mu r_k``: the root of ``2 C2 u^4 + g u^3 - 2 C1``,
+  found for all cells at once by safeguarded Newton steps;
+* the kinetic term ``m/2 v_K^2`` adds ``m / (2 dq)`` to the last cell's C1.
+
+An outer Newton iteration (2 x 2, with backtracking) finds lambda and mu that
+meet both coupling constraints. The problem is convex, so the point that meets
+its KKT conditions is the global optimum: certified. It agrees with the Ipopt
+``position`` method on the same cells.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from aerocomm_cli.errors import SolverError
+from aerocomm_cli.methods.waterfill import optimal_powers_W
+from aerocomm_cli.problem import ACCESS_POINT, Problem
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
+
+NAME = "dual"
+_TOLERANCE = 1e-11
+_MAX_NEWTON = 100
+_SLOWNESS_STEPS = 60
+
+
+def unsuitable(problem: Problem) -> str | None:
+    """Why this method cannot solve ``problem``, or None if it can."""
+    if len(problem.nodes) != 1:
+        return f"it solves one node, the scenario has {len(problem.nodes)}"
+    node = problem.nodes[0]
+    if node.fixed_speed:
+        return f"{node.id} flies at a fixed speed (water-filling is exact there)"
+    if node.thrust_bounded:
+        return f"{node.id} has thrust bounds (non-convex; use transcription)"
+    return None
+
+
+def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
+    """Exact minimum total energy of a single node free to vary its speed (no NLP)."""
+    started = time.perf_counter()
+    node = problem.nodes[0]
+    cells = problem.intervals
+    cell_m = node.path_length_m / cells
+    midpoint_m = node.cell_midpoints_m(cells)
+    gain = problem.gain_to_access_point(node, midpoint_m)
+    snr_per_W = gain / problem.noise_power_W
+    bits_per_s = problem.bandwidth_Hz / math.log(2)
+    parasitic = np.full(cells, node.parasitic_drag)
+    parasitic[-1] += node.mass_kg / (2 * cell_m)  # m/2 v_K^2 = dq * (m / (2 dq)) / u_K^2
+    induced = node.induced_drag
+    slow_min, slow_max = 1 / node.speed_max_mps, 1 / node.speed_min_mps
+    horizon, demand = problem.horizon_s, node.data_bits
+
+    def powers(mu: float) -> np.ndarray:
+        return np.clip(mu * bits_per_s - 1 / snr_per_W, 0.0, node.max_power_W)
+
+    def slowness(g: np.ndarray, start: np.ndarray) -> np.ndarray:
+        """Root of phi'(u) = -2 C1/u^3 + 2 C2 u + g on [u_min, u_max], clamped (phi' increases)."""
+        low = np.full(cells, slow_min)
+        high = np.full(cells, slow_max)
+        u = np.clip(start, slow_min, slow_max)
+        for _ in range(_SLOWNESS_STEPS):
+            slope = -2 * parasitic / u**3 + 2 * induced * u + g
+            low = np.where(slope < 0, u, low)
+            high = np.where(slope > 0, u, high)
+            step = u - slope / (6 * parasitic / u**4 + 2 * induced)
+            outside = (step <= low) | (step >= high)
+            nxt = np.where(outside, 0.5 * (low + high), step)
+            if np.max(np.abs(nxt - u)) <= 1e-13 * slow_min:
+                u = nxt
+                break
+            u = nxt
+        at_min = -2 * parasitic / slow_min**3 + 2 * induced * slow_min + g >= 0
+        at_max = -2 * parasitic / slow_max**3 + 2 * induced * slow_max + g <= 0
+        return np.where(at_min, slow_min, np.where(at_max, slow_max, u))
+
+    def evaluate(lam: float, mu: float, start: np.ndarray):
+        p = powers(mu)
+        r = bits_per_s * np.log1p(snr_per_W * p)
+        u = slowness(p + lam - mu * r, start)
+        residual = np.array([(np.sum(u) * cell_m - horizon) / horizon,
+                             (np.sum(u * r) * cell_m - demand) / max(demand, 1.0)])
+        return p, r, u, residual
+
+    def time_price(mu: float, start: np.ndarray) -> tuple[float, np.ndarray]:
+        """lambda(mu) meeting the time constraint: time falls as lambda rises (bisection + secant)."""
+        p = powers(mu)
+        r = bits_per_s * np.log1p(snr_per_W * p)
+        base = p - mu * r
+        drag_slope_min = -2 * parasitic / slow_min**3 + 2 * induced * slow_min
+        drag_slope_max = -2 * parasitic / slow_max**3 + 2 * induced * slow_max
+        low = float(np.min(-drag_slope_max - base)) - 1.0  # every cell at u_max: the most time
+        high = float(np.max(-drag_slope_min - base)) + 1.0  # every cell at u_min: the least time
+        u = start
+        lam = float(np.clip(np.median(-base - (-2 * parasitic / start**3 + 2 * induced * start)), low, high))
+        for _ in range(200):
+            u = slowness(base + lam, u)
+            excess = np.sum(u) * cell_m - horizon
+            if abs(excess) <= _TOLERANCE * horizon or high - low <= 1e-15 * max(abs(lam), 1.0):
+                break
+            low, high = (lam, high) if excess > 0 else (low, lam)
+            free = (u > slow_min) & (u < slow_max)
+            slope = np.sum(np.where(free, -1 / (6 * parasitic / u**4 + 2 * induced), 0.0)) * cell_m
+            newton = lam - excess / slope if slope < 0 else np.nan
+            lam = newton if low < newton < high else 0.5 * (low + high)
+        return lam, u
+
+    def data_residual(mu: float, start: np.ndarray):
+        lam, u = time_price(mu, start)
+        p = powers(mu)
+        r = bits_per_s * np.log1p(snr_per_W * p)
+        return lam, p, r, u, (np.sum(u * r) * cell_m - demand) / max(demand, 1.0)
+
+    # Start: the cruise trajectory's water level, with the time price that fits the horizon.
+    cruise_u = horizon / node.path_length_m
+    cruise_p, _ = optimal_powers_W(problem, node, gain, horizon / cells)
+    interior = (cruise_p > 0) & (cruise_p < node.max_power_W)
+    level_W = float(np.max(cruise_p[interior] + 1 / snr_per_W[interior])) if interior.any() else (
+        node.max_power_W + float(np.min(1 / snr_per_W)))
+    mu = level_W / bits_per_s if demand > 0 else 0.0
+    lam, u = time_price(mu, np.full(cells, cruise_u))
+    p, r, u, residual = evaluate(lam, mu, u)
+    iterations = 0
+    converged = False
+    for iterations in range(1, _MAX_NEWTON + 1):
+        if np.max(np.abs(residual)) <= _TOLERANCE:
+            converged = True
+            break
+        free_u = (u > slow_min) & (u < slow_max)
+        du_dg = np.where(free_u, -1 / (6 * parasitic / u**4 + 2 * induced), 0.0)
+        free_p = (p > 0) & (p < node.max_power_W)
+        dr_dmu = np.where(free_p, bits_per_s * snr_per_W / (1 + snr_per_W * p) * bits_per_s, 0.0)
+        jacobian = np.array([
+            [np.sum(du_dg) * cell_m / horizon, np.sum(-r * du_dg) * cell_m / horizon],
+            [np.sum(r * du_dg) * cell_m / max(demand, 1.0),
+             np.sum(-r * r * du_dg + u * dr_dmu) * cell_m / max(demand, 1.0)],
+        ])
+        if demand <= 0:  # no data: only the time price matters
+            jacobian[1] = [0.0, 1.0]
+            residual[1] = 0.0
+        try:
+            step = np.linalg.solve(jacobian, -residual)
+        except np.linalg.LinAlgError:
+            break
+        merit = np.linalg.norm(residual)
+        scale, accepted = 1.0, None
+        for _ in range(30):
+            trial = evaluate(lam + scale * step[0], max(mu + scale * step[1], 0.0), u)
+            if np.linalg.norm(trial[3]) < merit * (1 - 1e-4 * scale):
+                accepted = trial
+                break
+            scale /= 2
+        if accepted is None:
+            break
+        lam, mu = lam + scale * step[0], max(mu + scale * step[1], 0.0)
+        p, r, u, residual = accepted
+    if not converged and demand > 0:
+        # Safeguarded fallback: bisection on mu (data grows with it), lambda re-solved inside.
+        low, high = 0.0, max(mu, 1e-30)
+        while data_residual(high, u)[4] < 0:
+            high *= 2
+            if high > 1e30:
+                raise SolverError(f"{NAME}: no data price delivers {demand / 8e6:.6g} MB")
+        for bisections in range(200):
+            mu = 0.5 * (low + high)
+            lam, p, r, u, gap = data_residual(mu, u)
+            if abs(gap) <= _TOLERANCE or high - low <= 1e-15 * high:
+                break
+            low, high = (mu, high) if gap < 0 else (low, mu)
+        iterations += bisections + 1
+        p, r, u, residual = evaluate(lam, mu, u)
+    if np.max(np.abs(residual)) > 1e-8:
+        raise SolverError(f"{NAME}: the multiplier search did not converge "
+                          f"(residuals {residual[0]:.2e} in time, {residual[1]:.2e} in data)")
+
+    tau_s = u * cell_m
+    time_s = np.concatenate(([0.0], np.cumsum(tau_s)))
+    speed_mps = np.concatenate(([node.initial_speed_mps], 1 / u))
+    elapsed = time.perf_counter() - started
+    return build_solution(
+        problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
+        link_power_W={(node.id, ACCESS_POINT): p}, link_rate_bps={(node.id, ACCESS_POINT): r},
+        stats=SolverStats("newton-multipliers", "converged", iterations, 0.0, elapsed, cells),
+    )
