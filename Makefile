@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test check-limits reproduce sweep-data sweep-speed sweeps clean
+.PHONY: run test check-limits reproduce bench sweep-data sweep-speed sweeps clean
 
 # (Re)install when the package metadata changes.
 $(STAMP): pyproject.toml
@@ -28,6 +28,10 @@ check-limits: $(STAMP)
 ## reproduce: solve the paper's Section V, write results/reproduction.md and results/figures/
 reproduce: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/aerocomm reproduce --output results
+
+## bench: time every method against a plain Opti baseline (and CVXPY + Clarabel if installed)
+bench: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python tests/bench.py
 
 ## sweep-data: energy vs data load, free speed vs fixed 65 km/h, up to the capacity
 sweep-data: $(STAMP)

@@ -46,6 +46,7 @@ import casadi
 import numpy as np
 
 from aerocomm_cli import physics
+from aerocomm_cli.capacity import max_data_bits
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
@@ -119,10 +120,11 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     else:
         iterations = 0
         first = warm
-        if first is None:  # the fixed-speed optimum (convex) is the first initial guess
+        if first is None and _cruise_can_deliver(problem):  # the fixed-speed optimum (convex) is the first guess
             fixed = optimize(problem, free_speed=False, guess=cruise_guess(problem))
             iterations += fixed.iterations
-            first = fixed.decisions if fixed.result.status == "optimal" else cruise_guess(problem)
+            first = fixed.decisions if fixed.result.status == "optimal" else None
+        first = first or cruise_guess(problem)
         starts = [first] + [perturbed_guess(problem, first, seed) for seed in range(1, problem.multistart)]
         outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
         iterations += sum(o.iterations for o in outcomes)
@@ -139,6 +141,18 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     )
     free = any(not node.fixed_speed for node in problem.nodes)
     return to_solution(problem, outcome.decisions, certified_global=not free, stats=stats)
+
+
+def _cruise_can_deliver(problem: Problem) -> bool:
+    """False when some node cannot deliver its own data at cruise speed even alone: then the
+    fixed-speed problem is infeasible (without relaying) and not worth a solve as a start."""
+    if problem.relaying:
+        return True
+    for node in problem.nodes:
+        cruise = cruise_speed_mps(problem, node)
+        if node.data_bits > max_data_bits(problem, node, cruise, cruise)[0]:
+            return False
+    return True
 
 
 def _raise_failure(outcome: Outcome) -> None:
@@ -395,6 +409,10 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
     data_scale = max(max(node.data_bits for node in problem.nodes), 1.0)
     for node in problem.nodes:
         sent = sum(rate[link] for link in problem.links if link[0] == node.id)
+        if not problem.relaying:
+            # Without relaying a buffer only drains: 0 <= s <= M holds once it empties at T.
+            nlp.constrain(dt_s * casadi.sum1(sent) - node.data_bits * load_scale, 0.0, 0.0, scale=data_scale)
+            continue
         received = sum(rate[link] for link in problem.links if link[1] == node.id)
         upper = np.full(K, node.buffer_bits)
         upper[-1] = 0.0
