@@ -24,7 +24,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from aerocomm_cli import __version__, methods
+from aerocomm_cli import __version__
 from aerocomm_cli.methods import METHODS
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
@@ -171,8 +171,9 @@ def peer_mac(intervals: int) -> dict:
     built = time.perf_counter()
     conic.solve(solver=cp.CLARABEL)
     solved = time.perf_counter()
-    return {"build_s": built - started, "solve_s": solved - built, "total_J": float(conic.value), "iterations": 0,
-            "status": conic.status}
+    propulsion_J = sum(node.cruise_propulsion_J(problem.horizon_s) for node in problem.nodes)  # fixed speeds
+    return {"build_s": built - started, "solve_s": solved - built, "total_J": float(conic.value) + propulsion_J,
+            "iterations": 0, "status": conic.status}
 
 
 def peer(run, repeats: int) -> dict:
@@ -183,7 +184,7 @@ def peer(run, repeats: int) -> dict:
 
 
 MEMORY_PROBE = """
-import json, resource, sys
+import json, sys
 sys.path.insert(0, {tests!r})
 from aerocomm_cli import methods
 from aerocomm_cli.problem import build_problem
@@ -191,7 +192,9 @@ from aerocomm_cli.scenario import load_scenario
 import bench
 problem = {problem}
 methods.solve(problem)
-print(json.dumps(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024))
+# VmHWM, not ru_maxrss: Linux carries ru_maxrss over from the forking parent.
+peak_kB = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
+print(json.dumps(peak_kB / 1024))
 """
 
 
