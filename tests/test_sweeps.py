@@ -108,6 +108,17 @@ def test_dask_and_the_process_pool_give_identical_rows(tmp_path):
     assert comparable(pool) == comparable(dask)
 
 
+def test_dask_runs_on_an_existing_cluster_by_address(tmp_path):
+    from dask.distributed import LocalCluster
+
+    sweep = load_sweep(write(tmp_path, SMALL))
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        folder = run_sweep(sweep, tmp_path / "out", executor="dask", address=cluster.scheduler_address)
+    rows = read_rows(folder / "sweep.csv")
+    assert sorted(row["key"] for row in rows) == sorted(point.key for point in sweep.points)
+    assert {row["status"] for row in rows} == {"optimal", "infeasible"}
+
+
 def test_warm_starts_save_iterations_and_keep_the_answer(tmp_path):
     text = SMALL.replace('[{{min: 30 km/h, max: 100 km/h}}, 65 km/h]', '[{{min: 30 km/h, max: 100 km/h}}]').replace(
         "steps: 3", "steps: 8").replace("solver.intervals: 100", "solver.intervals: 100, solver.method: position")
