@@ -136,7 +136,7 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
         color = node_color(index)
         axis.plot(minutes, node.buffer_bits / MB, color=color, label=f"{node.id}: in buffer")
         incoming = [link.rate_bps for link in solution.links if link.receiver == node.id]
-        if incoming and node.relayed_bits > 0:
+        if incoming and node.relayed_bits > 1e-6 * max(node.data_bits, 1.0):
             received = np.concatenate(([0.0], np.cumsum(np.sum(incoming, axis=0) * dt)))
             axis.plot(minutes, received / MB, color=color, linestyle=":", label=f"{node.id}: received from others")
     axis.set_xlabel("time [min]")
@@ -207,8 +207,11 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
     axis.bar(ids, transmit, color="tab:blue", label="transmit")
     axis.bar(ids, drag, bottom=transmit, color="tab:red", label="propulsion: drag work")
     axis.bar(ids, kinetic, bottom=transmit + drag, color="tab:orange", label="propulsion: kinetic energy change")
-    for x, total in enumerate(transmit + drag + kinetic):
+    totals = transmit + drag + kinetic
+    for x, total in enumerate(totals):
         axis.annotate(f"{total:.2f} kJ", (x, total), textcoords="offset points", xytext=(0, 3), ha="center")
+    axis.set_ylim(top=float(np.max(totals)) * 1.15)
+    axis.set_axisbelow(True)
     axis.set_ylabel("energy [kJ]")
     axis.set_title(f"{solution.scenario}: energy per node (total {solution.total_J / 1e3:.2f} kJ)")
     axis.legend(loc="lower right")
