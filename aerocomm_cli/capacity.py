@@ -12,7 +12,7 @@ spend the time left slowing down in the cells with the best channel.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -37,6 +37,8 @@ class NodeCapacity:
         Transmit energy each limit uses [J].
     fixed_speed_mps : float
         That constant speed [m/s].
+    variable_speed_certified_global : bool
+        False with thrust bounds: that limit is then a local optimum of the transcription.
     """
 
     node_id: str
@@ -45,6 +47,7 @@ class NodeCapacity:
     variable_speed_transmit_J: float
     fixed_speed_transmit_J: float
     fixed_speed_mps: float
+    variable_speed_certified_global: bool = True
 
     @property
     def gain_percent(self) -> float:
@@ -83,12 +86,26 @@ def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_
 
 
 def node_capacity(problem: Problem, node: NodeSpec) -> NodeCapacity:
-    """Both limits of one node (variable speed and fixed cruise speed)."""
+    """Both limits of one node (variable speed and fixed cruise speed).
+
+    Without thrust bounds both are exact. Thrust bounds limit the speeds a node can hold
+    and how fast it changes speed, which the greedy fill does not see: the variable-speed
+    limit then comes from maximizing the load with the transcription (a local optimum).
+    """
     variable_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
     cruise_mps = node.path_length_m / problem.horizon_s
     fixed_bits, _ = max_data_bits(problem, node, cruise_mps, cruise_mps)
     full_power_J = node.max_power_W * problem.horizon_s
-    return NodeCapacity(node.id, variable_bits, fixed_bits, full_power_J, full_power_J, cruise_mps)
+    certified = True
+    if node.thrust_bounded and not node.fixed_speed:
+        from aerocomm_cli.methods import transcription
+
+        reference = replace(problem, nodes=(replace(node, data_bits=fixed_bits),))
+        outcome = transcription.optimize(reference, free_speed=True, guess=transcription.cruise_guess(reference),
+                                         maximize_load_scale=True)
+        _require_optimal(outcome, "thrust-bounded capacity")
+        variable_bits, certified = outcome.decisions.load_scale * fixed_bits, False
+    return NodeCapacity(node.id, variable_bits, fixed_bits, full_power_J, full_power_J, cruise_mps, certified)
 
 
 def single_node_capacity(problem: Problem) -> NodeCapacity:
@@ -117,7 +134,7 @@ def capacity_summary(limits: NodeCapacity) -> dict[str, object]:
                 "fixed_speed_transmit_J": limits.fixed_speed_transmit_J,
                 "fixed_speed_mps": limits.fixed_speed_mps,
                 "gain_percent": limits.gain_percent,
-                "certified_global": True,
+                "certified_global": limits.variable_speed_certified_global,
             }
         }
     }
@@ -189,7 +206,13 @@ def _require_optimal(outcome, what: str) -> None:
 
 def network_infeasibility(problem: Problem, error: AerocommError) -> AerocommError:
     """Explain a locally infeasible network solve: demand against the network's capacity."""
-    limits = network_capacity(problem)
+    try:
+        limits = network_capacity(problem)
+    except (SolverError, ScenarioError):
+        return InfeasibleError(
+            "no feasible trajectory was found even for smaller loads (Ipopt: locally infeasible): the speed and "
+            "thrust bounds may not allow flying the paths in the horizon"
+        )
     free = any(not node.fixed_speed for node in problem.nodes)
     scale = limits.variable_speed_scale if free else limits.fixed_speed_scale
     if scale >= 1.0:

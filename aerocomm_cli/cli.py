@@ -218,7 +218,9 @@ def capacity(
         return
     table = Table(
         title=f"{scenario.name}: feasibility limits in {scenario.horizon / 60:g} min",
-        caption="both limits are exact (certified global): full power all the way, time spent where the channel is best",
+        caption=("both limits are exact (certified global): full power all the way, time spent where the channel "
+                 "is best" if limits.variable_speed_certified_global else "with thrust bounds the variable-speed "
+                 "limit is a local optimum of the transcription; the fixed-speed limit is exact"),
     )
     for header in ("node", "speed", "max data [MB]", "transmit energy [kJ]"):
         table.add_column(escape(header), justify="left" if header in ("node", "speed") else "right")

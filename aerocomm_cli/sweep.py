@@ -349,7 +349,7 @@ def run_sweep(
     folder = Path(output) / folder_name(sweep.name)
     folder.mkdir(parents=True, exist_ok=True)
     table = folder / "sweep.csv"
-    done = set() if force else _finished_keys(table, sweep.columns)
+    done = set() if force else _finished_keys(table, sweep)
     if force or not table.exists():
         with atomic_path(table) as temporary:
             temporary.write_text(_csv_line(sweep.columns), encoding="utf-8")
@@ -443,8 +443,15 @@ def _append(table: Path, line: str) -> None:
         os.close(descriptor)
 
 
-def _finished_keys(table: Path, columns: tuple[str, ...]) -> set[str]:
-    """Keys already in ``table``; a torn last line (a kill mid-write) is dropped."""
+def _finished_keys(table: Path, sweep: Sweep) -> set[str]:
+    """Keys already in ``table``; a torn last line (a kill mid-write) is dropped.
+
+    Raises
+    ------
+    ScenarioError
+        If the table holds points that are not in this sweep (its definition changed).
+    """
+    columns = sweep.columns
     if not table.exists():
         return set()
     text = table.read_text(encoding="utf-8")
@@ -455,7 +462,12 @@ def _finished_keys(table: Path, columns: tuple[str, ...]) -> set[str]:
     rows = list(csv.reader(io.StringIO(text)))
     if not rows or tuple(rows[0]) != columns:
         raise ScenarioError("", f"{table} was written by a different sweep definition; use --force", None)
-    return {row[1] for row in rows[1:] if len(row) == len(columns)}
+    keys = {row[1] for row in rows[1:] if len(row) == len(columns)}
+    stale = keys - {point.key for point in sweep.points}
+    if stale:
+        raise ScenarioError("", f"{table} holds {len(stale)} points that are not in this sweep (its definition "
+                            "changed); use --force to start over", sweep.source)
+    return keys
 
 
 def read_rows(table: str | Path) -> list[dict[str, str]]:

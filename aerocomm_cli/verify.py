@@ -81,6 +81,9 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
     fraction = (np.arange(refinement) + 0.5) / refinement
     coarse_along, fine_along = {}, {}
     total_data = sum(node.data_bits for node in problem.nodes)
+    # Buffers are compared against the data, or against what the band carries in the horizon
+    # when there is (almost) none, so that solver round-off of a few bits never fails a check.
+    data_scale = max(total_data, problem.bandwidth_Hz * problem.horizon_s)
     bound_violation = path_error = 0.0
     energy_mismatch = buffer_mismatch = 0.0
     delivered_to_ap = 0.0
@@ -107,7 +110,7 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         scale_J = max(abs(propulsion) + transmit, 1.0)
         energy_mismatch = max(energy_mismatch, abs(transmit - node.transmit_J) / scale_J,
                               abs(propulsion - node.propulsion_J) / scale_J)
-        buffer_mismatch = max(buffer_mismatch, float(np.max(np.abs(buffer - node.buffer_bits))) / max(total_data, 1.0))
+        buffer_mismatch = max(buffer_mismatch, float(np.max(np.abs(buffer - node.buffer_bits))) / data_scale)
         bound_violation = max(
             bound_violation,
             _over(power, spec.max_power_W, spec.max_power_W),
@@ -116,11 +119,11 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
             _over(node.speed_mps, spec.speed_max_mps, spec.speed_max_mps),
             _over(-node.speed_mps, -spec.speed_min_mps, spec.speed_min_mps),
             _over(buffer, spec.buffer_bits, spec.buffer_bits),
-            _over(-buffer, 0.0, spec.buffer_bits),
+            _over(-buffer, 0.0, min(spec.buffer_bits, data_scale)),
             _over(thrust, spec.thrust_max_N, max(abs(spec.thrust_max_N), 1.0)),
             _over(-thrust, -spec.thrust_min_N, max(abs(spec.thrust_min_N), 1.0)),
         )
-        if abs(buffer[-1]) > EXACT_TOLERANCE * max(total_data, 1.0):
+        if abs(buffer[-1]) > EXACT_TOLERANCE * data_scale:
             failures.append(f"buffer of {spec.id} not empty at T: {buffer[-1] / 8e6:.6g} MB left")
     metrics.update(bound_violation_rel=bound_violation, path_end_error_rel=path_error,
                    energy_mismatch_rel=energy_mismatch, buffer_mismatch_rel=buffer_mismatch,

@@ -371,7 +371,7 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             guess_thrust = physics.drag_force_N(guess_speed, node.parasitic_drag, node.induced_drag) + node.mass_kg * (
                 guess_speed**2 - guess_previous**2
             ) / (2 * guess_speed * dt_s)
-            thrust_scale = float(physics.drag_force_N(v0, node.parasitic_drag, node.induced_drag))
+            thrust_scale = max(float(physics.drag_force_N(v0, node.parasitic_drag, node.induced_drag)), 1.0)
             thrust = nlp.variable(f"thrust:{node.id}", K, scale=thrust_scale, lower=node.thrust_min_N,
                                   upper=node.thrust_max_N, guess=np.clip(guess_thrust, node.thrust_min_N,
                                                                          node.thrust_max_N))
@@ -380,8 +380,11 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         else:
             propulsion_J.append(dt_s * casadi.sum1(node.drag_power_W(speed)) + kinetic)
 
+    largest_scale = min((node.buffer_bits / node.data_bits for node in problem.nodes if node.data_bits > 0),
+                        default=np.inf)  # a load cannot exceed its buffer
     load_scale = (
-        nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=np.inf, guess=guess.load_scale)
+        nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=largest_scale,
+                     guess=min(guess.load_scale, largest_scale))
         if maximize_load_scale else 1.0
     )
     power, rate, snr = {}, {}, {}

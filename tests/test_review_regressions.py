@@ -1,0 +1,78 @@
+"""Regressions found by review: each a scenario that once gave a wrong answer or exit code."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from aerocomm_cli import methods
+from aerocomm_cli.capacity import network_capacity, single_node_capacity
+from aerocomm_cli.cli import app
+from aerocomm_cli.errors import InfeasibleError, ScenarioError
+from aerocomm_cli.problem import build_problem
+from aerocomm_cli.scenario import load_scenario
+from aerocomm_cli.sweep import load_sweep, read_rows, run_sweep
+from conftest import PAPER_SINGLE, SCENARIOS
+
+MAC = SCENARIOS / "paper_two_node_mac.yaml"
+
+
+def problem_of(path, *overrides):
+    return build_problem(load_scenario(path, list(overrides))[0])
+
+
+def test_capacity_with_thrust_bounds_is_not_the_unbounded_limit_and_not_certified(runner):
+    result = runner.invoke(app, ["capacity", str(PAPER_SINGLE), "--json", "--set", "solver.intervals=200",
+                                 "--set", "nodes.U1.thrust={min: 0 N, max: 10 N}"])
+    assert result.exit_code == 0, result.output
+    limits = json.loads(result.stdout)["nodes"]["U1"]
+    assert limits["certified_global"] is False
+    # Drag above 10 N below 54.6 km/h: the greedy fill with that minimum speed gives 62.94 MB.
+    assert limits["variable_speed_bits"] / 8e6 == pytest.approx(62.94, rel=0.01)
+    with pytest.raises(InfeasibleError, match=r"at most 6\d\.\d\d MB"):
+        methods.solve(problem_of(PAPER_SINGLE, "solver.intervals=200", "nodes.U1.thrust={min: 0 N, max: 10 N}",
+                                 "nodes.U1.data=70 MB"))
+
+
+def test_network_capacity_respects_the_buffers():
+    limits = network_capacity(problem_of(MAC, "node_defaults.buffer=30 MB", "solver.intervals=100"))
+    assert limits.fixed_speed_scale * 25 == pytest.approx(30.0, rel=1e-6)  # 30 MB buffers, not 33.54 MB
+
+
+@pytest.mark.parametrize("data", ["75 MB", "0"])
+def test_a_thrust_bound_that_forbids_the_path_is_infeasible(runner, tmp_path, data):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path), "--set",
+                                 "nodes.U1.thrust={min: -5 N, max: 5 N}", "--set", "solver.intervals=50",
+                                 "--set", f"nodes.U1.data={data}"])
+    assert result.exit_code == 2, result.output
+    assert "no feasible trajectory" in result.stderr or "at most" in result.stderr
+
+
+def test_no_drag_with_thrust_bounds_solves_cleanly():
+    solution = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}",
+                                        "nodes.U1.thrust={min: -5 N, max: 5 N}", "solver.intervals=100"))
+    assert solution.status == "optimal" and not solution.failures
+
+
+def test_no_drag_is_not_given_to_the_dual_method():
+    solution = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}"))
+    assert solution.method == "position"
+    assert solution.total_J / 1e3 == pytest.approx(96.93, rel=1e-3)
+
+
+def test_a_network_without_data_verifies():
+    solution = methods.solve(problem_of(MAC, "nodes.U1.data=0", "nodes.U2.data=0", "solver.intervals=50"))
+    assert solution.status == "optimal", solution.failures
+
+
+def test_a_changed_sweep_definition_is_not_mixed_into_old_rows(tmp_path):
+    path = tmp_path / "sweep.yaml"
+    text = f"name: sw\nbase: {PAPER_SINGLE}\nvary:\n  nodes.U1.data: {{from: 10 MB, to: 30 MB, steps: 3}}\n"
+    path.write_text(text)
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    path.write_text(text.replace("from: 10 MB, to: 30 MB, steps: 3", "from: 40 MB, to: 50 MB, steps: 2"))
+    with pytest.raises(ScenarioError, match="not in this sweep .* use --force"):
+        run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1, force=True)
+    assert len(read_rows(folder / "sweep.csv")) == 2
