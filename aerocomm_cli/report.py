@@ -106,13 +106,14 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
     largest_rho = float(np.nanmax(np.abs(rho)))
     rows.append(Row(case, "SIC priority rho(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
                     "≤ 0.01", largest_rho <= 0.01))
-    rows.append(Row(case, "Ipopt iterations", "42", str(mac.stats.iterations), None, "(for information)", True))
+    mac_ipopt = methods.solve(build_problem(load_scenario(mac_path, ["solver.method=transcription"])[0]))
+    rows.append(Row(case, "Ipopt iterations", "42", str(mac_ipopt.stats.iterations), None, "(for information)", True))
 
-    _write(output, rows, single, mac, single_path, mac_path)
+    _write(output, rows, single, mac, mac_ipopt, single_path, mac_path)
     return rows
 
 
-def _write(output: Path, rows: list[Row], single, mac, single_path: Path, mac_path: Path) -> None:
+def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, single_path: Path, mac_path: Path) -> None:
     figures = output / "figures"
     with tempfile.TemporaryDirectory() as scratch:
         written = {}
@@ -131,10 +132,10 @@ def _write(output: Path, rows: list[Row], single, mac, single_path: Path, mac_pa
             with atomic_path(figures / name) as temporary:
                 shutil.copyfile(source, temporary)
     with atomic_path(output / "reproduction.md") as temporary:
-        temporary.write_text(markdown(rows, single, mac, list(chosen)), encoding="utf-8")
+        temporary.write_text(markdown(rows, single, mac, mac_ipopt, list(chosen)), encoding="utf-8")
 
 
-def markdown(rows: list[Row], single, mac, figures: list[str]) -> str:
+def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str]) -> str:
     """The report as Markdown."""
     lines = [
         "# Reproduction of Faqir, Kerrigan and Gündüz (CDC 2017), Section V",
@@ -159,7 +160,8 @@ def markdown(rows: list[Row], single, mac, figures: list[str]) -> str:
         "- fixed 65 km/h: water-filling is exact; the limits are exact (full power throughout, the time spent "
         "where the channel is best).",
         f"- two nodes: method `{mac.method}` at fixed speeds (convex, certified global), {mac.stats.intervals} "
-        f"intervals, {mac.stats.iterations} Ipopt iterations, {mac.stats.solve_time_s:.2f} s.",
+        f"intervals, {mac.stats.solve_time_s:.2f} s. The paper's 42 Ipopt iterations compare with the "
+        f"transcription's: {mac_ipopt.stats.iterations}.",
         "",
         "Figures (`results/figures/`):",
         "",

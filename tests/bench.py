@@ -228,6 +228,7 @@ def main() -> int:
             add(case, "peer: CVXPY + Clarabel", peer(lambda k=intervals: peer_single_node(k), 3))
     for intervals in (600, 2400):
         case = f"two-node MAC, {intervals}"
+        add(case, "mac (exact)", ours(MAC, "mac", intervals, 5))
         add(case, "transcription (Ipopt)", ours(MAC, "transcription", intervals, 3))
         if have_peer:
             add(case, "peer: CVXPY + Clarabel", peer(lambda k=intervals: peer_mac(k), 3))

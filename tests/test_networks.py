@@ -60,7 +60,7 @@ def network(count: int, *, speed="65 km/h", relaying=True, intervals=60, data="4
 
 
 def test_paper_two_node_mac_energies(mac):
-    assert mac.method == "transcription"
+    assert mac.method == "mac"  # exact: its optimum is a corner of the capacity region
     assert mac.certified_global  # fixed speeds: convex in powers and rates
     assert mac.node("U1").transmit_J == pytest.approx(ref.PAPER_MAC_U1_TRANSMIT_J, rel=ref.MAC_RTOL)
     assert mac.node("U2").transmit_J == pytest.approx(ref.PAPER_MAC_U2_TRANSMIT_J, rel=ref.MAC_RTOL)
@@ -73,6 +73,34 @@ def test_paper_two_node_mac_decodes_the_disadvantaged_node_last(mac):
     assert both.sum() > 100  # they share the band for most of the flight
     assert np.max(np.abs(order.rho[both])) <= 0.01
     assert np.all(order.rank[both, 1] == 1)  # U2 decoded last, interference-free
+
+
+@pytest.mark.parametrize("intervals", [400, 2400])
+def test_the_mac_method_agrees_with_the_transcription(intervals):
+    exact = solve(MAC, f"solver.intervals={intervals}")
+    general = solve(MAC, f"solver.intervals={intervals}", "solver.method=transcription")
+    assert exact.method == "mac" and general.method == "transcription"
+    assert exact.certified_global and general.certified_global
+    assert exact.transmit_J == pytest.approx(general.transmit_J, rel=1e-6)
+    for node in ("U1", "U2"):
+        assert exact.node(node).transmit_J == pytest.approx(general.node(node).transmit_J, rel=1e-4)
+        assert exact.node(node).delivered_bits == pytest.approx(25 * 8e6, rel=1e-6)
+
+
+def test_where_the_price_search_fails_auto_falls_back_to_the_transcription():
+    """Nearly equal channels: the price search of ``mac`` does not converge, so ``auto`` hands
+    the problem to the transcription, and the answer is the transcription's."""
+    from aerocomm_cli.errors import SolverError
+    from aerocomm_cli.methods import mac as mac_method
+
+    overrides = ("nodes.U1.lateral=500 m", "nodes.U2.lateral=520 m", "nodes.U2.data=24 MB")
+    with pytest.raises(SolverError, match="no prices of data met every demand"):
+        mac_method.solve(problem_of(MAC, *overrides))
+    chosen = solve(MAC, *overrides)
+    assert chosen.method == "transcription"
+    general = solve(MAC, *overrides, "solver.method=transcription")
+    assert chosen.transmit_J == pytest.approx(general.transmit_J, rel=1e-6)
+    assert chosen.status == "optimal" and chosen.certified_global
 
 
 def test_rho_is_recomputed_from_the_corner_points(mac):

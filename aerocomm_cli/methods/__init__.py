@@ -12,15 +12,26 @@ from dataclasses import replace
 from types import ModuleType
 
 from aerocomm_cli import capacity, solution, verify
-from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.methods import dual, position, transcription, waterfill
+from aerocomm_cli.errors import ScenarioError, SolverError
+from aerocomm_cli.methods import dual, mac, position, transcription, waterfill
 from aerocomm_cli.problem import Problem
 
-METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, position, transcription)}
+METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, mac, position, transcription)}
 """Every method, by name, in the order ``auto`` prefers them."""
 
 MAX_REFINED_INTERVALS = 25_600
 """``solver.refine`` stops doubling the grid beyond this many intervals."""
+
+
+def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
+    """``method.solve``; where ``auto`` chose ``mac`` and its price search fails (an optimum
+    inside a face of the capacity region), the transcription solves the problem instead."""
+    if method is mac and problem.method == "auto":
+        try:
+            return mac.solve(problem, warm_start=warm_start)
+        except SolverError:
+            return transcription.solve(problem, warm_start=warm_start)
+    return method.solve(problem, warm_start=warm_start)
 
 
 def same_shape(problem: Problem, candidate: solution.Solution) -> bool:
@@ -36,8 +47,9 @@ def choose(problem: Problem) -> ModuleType:
     """The method the scenario asks for, or with ``auto`` the first that applies.
 
     ``waterfill`` (exact) for one node at a fixed speed, ``dual`` (exact, by its two
-    multipliers) for one node with a speed range, ``position`` (convex, Ipopt) is its
-    general-purpose twin, ``transcription`` for everything else.
+    multipliers) for one node with a speed range, ``mac`` (exact, by the prices of data)
+    for several nodes at fixed speeds without relaying; ``position`` (convex, Ipopt) is the
+    general-purpose twin of ``dual``, ``transcription`` solves everything else.
 
     Raises
     ------
@@ -86,7 +98,7 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
         grids.append(problem.intervals)
         usable = warm_start if warm_start is not None and same_shape(problem, warm_start) else None
         try:
-            result = method.solve(problem, warm_start=usable)
+            result = _solve_with_fallback(method, problem, usable)
         except transcription.Infeasible as error:
             raise capacity.network_infeasibility(problem, error) from None
         verification = verify.verify(problem, result, tolerance=problem.tolerance)
