@@ -103,16 +103,6 @@ def bits_in_interval(duration_s: Any, energy_J: Any, gain: Any, noise_power_W: f
     return duration_s * shannon_rate_bps(energy_J / duration_s, gain, noise_power_W, bandwidth_Hz)
 
 
-def power_for_rate_W(rate_bps: Any, gain: Any, noise_power_W: float, bandwidth_Hz: float) -> Any:
-    """The power that achieves ``rate_bps`` on a single link: the inverse of :func:`shannon_rate_bps`.
-
-    Returns
-    -------
-    Power [W].
-    """
-    return noise_power_W / gain * _backend(rate_bps, gain).expm1(rate_bps * math.log(2) / bandwidth_Hz)
-
-
 def drag_force_N(speed_mps: Any, parasitic: float, induced: float) -> Any:
     """Resistive force ``Omega(v) = C1 v^2 + C2 / v^2`` (paper, Section V).
 

@@ -306,3 +306,23 @@ def test_hdf5_holds_links_and_the_decoding_order(runner, tmp_path):
     assert {order.receiver for order in solution.decoding} == {"AP"}
     summary = json.loads((tmp_path / "relay-far-node" / "summary.json").read_text())
     assert summary["nodes"]["U1"]["relayed_bits"] == pytest.approx(solution.node("U1").relayed_bits)
+
+
+def test_problems_that_differ_only_in_their_loads_share_the_built_solver(monkeypatch):
+    import casadi
+
+    from aerocomm_cli.methods import _ipopt
+
+    _ipopt._SOLVERS.clear()
+    built = []
+    original = casadi.nlpsol
+    monkeypatch.setattr(casadi, "nlpsol", lambda *args, **kwargs: built.append(1) or original(*args, **kwargs))
+    first = solve(MAC, "solver.method=transcription", "nodes.U1.data=20 MB", "solver.intervals=200")
+    second = solve(MAC, "solver.method=transcription", "nodes.U1.data=22 MB", "solver.intervals=200")
+    assert len(built) == 1  # the second load reused the first solver
+    _ipopt._SOLVERS.clear()
+    fresh = solve(MAC, "solver.method=transcription", "nodes.U1.data=22 MB", "solver.intervals=200")
+    assert len(built) == 2
+    assert second.total_J == pytest.approx(fresh.total_J, rel=1e-9)
+    assert second.node("U1").delivered_bits == pytest.approx(22 * 8e6, rel=1e-9)
+    assert first.node("U1").delivered_bits == pytest.approx(20 * 8e6, rel=1e-9)

@@ -24,11 +24,6 @@ def test_shannon_rate_at_full_power_overhead():
     assert physics.shannon_rate_bps(100.0, 1e-9, 1e-10, 1e5) == pytest.approx(1e5 * math.log2(1001), rel=1e-12)
 
 
-def test_power_for_rate_inverts_the_rate():
-    rate = physics.shannon_rate_bps(37.0, 2e-10, 1e-10, 1e5)
-    assert physics.power_for_rate_W(rate, 2e-10, 1e-10, 1e5) == pytest.approx(37.0, rel=1e-12)
-
-
 def test_bits_in_interval_is_rate_times_duration():
     assert physics.bits_in_interval(3.0, 60.0, 1e-9, 1e-10, 1e5) == pytest.approx(
         3.0 * physics.shannon_rate_bps(20.0, 1e-9, 1e-10, 1e5), rel=1e-12)

@@ -8,10 +8,15 @@ checked because ``nlpsol`` does not raise on, e.g., ``Invalid_Option``.
 from __future__ import annotations
 
 import time
+from collections.abc import Hashable
 from dataclasses import dataclass
 
 import casadi
 import numpy as np
+
+_CACHE_SIZE = 8
+_SOLVERS: dict[Hashable, casadi.Function] = {}
+"""Built Ipopt solvers by structure key, least recently used first (per process)."""
 
 _STATUS = {
     "Solve_Succeeded": "optimal",
@@ -61,6 +66,7 @@ def solve_nlp(
     ubg: np.ndarray,
     max_iterations: int,
     tolerance: float,
+    cache_key: Hashable | None = None,
 ) -> NlpResult:
     """Solve ``min f(x) s.t. lbg <= g(x) <= ubg, lbx <= x <= ubx`` with Ipopt (MUMPS).
 
@@ -80,7 +86,13 @@ def solve_nlp(
             "max_iter": max_iterations,
         },
     }
-    solver = casadi.nlpsol("aerocomm", "ipopt", {"x": x, "f": objective, "g": constraints}, options)
+    solver = _SOLVERS.pop(cache_key, None) if cache_key is not None else None
+    if solver is None:
+        solver = casadi.nlpsol("aerocomm", "ipopt", {"x": x, "f": objective, "g": constraints}, options)
+    if cache_key is not None:
+        _SOLVERS[(cache_key)] = solver  # most recently used last
+        while len(_SOLVERS) > _CACHE_SIZE:
+            _SOLVERS.pop(next(iter(_SOLVERS)))
     started = time.perf_counter()
     result = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     elapsed = time.perf_counter() - started
@@ -144,7 +156,10 @@ class ScaledNlp:
         block, scale = self._blocks[name]
         return result.x[block] * scale
 
-    def solve(self, objective, *, max_iterations: int, tolerance: float) -> NlpResult:
+    def solve(self, objective, *, max_iterations: int, tolerance: float,
+              cache_key: Hashable | None = None) -> NlpResult:
+        """Solve with Ipopt; ``cache_key`` names the NLP's structure (everything but the bounds and
+        the initial guess), so a later NLP with the same key reuses the built solver."""
         return solve_nlp(
             self.x,
             objective,
@@ -156,4 +171,5 @@ class ScaledNlp:
             ubg=np.concatenate(self._constraint_upper) if self._constraints else np.zeros(0),
             max_iterations=max_iterations,
             tolerance=tolerance,
+            cache_key=None if cache_key is None else (cache_key, max_iterations, tolerance),
         )

@@ -282,7 +282,11 @@ def optimize(
         started = time.perf_counter()
         nlp, objective, extract = _build(problem, faces, free_speed, guess, maximize_load_scale)
         build_time_s += time.perf_counter() - started
-        result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance)
+        # The data loads enter only the constraint bounds, so problems that differ in their
+        # loads alone (a data sweep) share the built solver.
+        key = None if maximize_load_scale else _structure_key(problem, faces, free_speed)
+        result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
+                           cache_key=key)
         solve_time_s += result.solve_time_s
         iterations += max(result.iterations, 0)
         decisions = extract(result)
@@ -300,6 +304,14 @@ def optimize(
                 faces[receiver][face] = faces[receiver].get(face, np.zeros_like(mask)) | mask
         guess = decisions
     return outcome
+
+
+def _structure_key(problem: Problem, faces: Faces, free_speed: bool) -> tuple:
+    """Everything the NLP's expressions depend on: the problem without its data loads, the faces."""
+    without_data = replace(problem, name="", nodes=tuple(replace(node, data_bits=0.0) for node in problem.nodes))
+    face_key = tuple((receiver, face, mask.tobytes()) for receiver in sorted(faces)
+                     for face, mask in sorted(faces[receiver].items()))
+    return (NAME, without_data, face_key, free_speed)
 
 
 def _violated_faces(problem: Problem, decisions: Decisions, faces: Faces) -> Faces:
@@ -409,12 +421,15 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             if not where.all():
                 slack = slack[np.flatnonzero(where).tolist()]
             nlp.constrain(slack, 0.0, np.inf, scale=problem.bandwidth_Hz)
-    data_scale = max(max(node.data_bits for node in problem.nodes), 1.0)
+    data_scale = problem.bandwidth_Hz * problem.horizon_s  # what one band carries in the horizon [bit]
     for node in problem.nodes:
         sent = sum(rate[link] for link in problem.links if link[0] == node.id)
         if not problem.relaying:
             # Without relaying a buffer only drains: 0 <= s <= M holds once it empties at T.
-            nlp.constrain(dt_s * casadi.sum1(sent) - node.data_bits * load_scale, 0.0, 0.0, scale=data_scale)
+            if maximize_load_scale:
+                nlp.constrain(dt_s * casadi.sum1(sent) - node.data_bits * load_scale, 0.0, 0.0, scale=data_scale)
+            else:  # the load as a bound, not in the expression: see _structure_key
+                nlp.constrain(dt_s * casadi.sum1(sent), node.data_bits, node.data_bits, scale=data_scale)
             continue
         received = sum(rate[link] for link in problem.links if link[1] == node.id)
         upper = np.full(K, node.buffer_bits)
@@ -422,8 +437,13 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         guess_sent = sum(guess.rate_bps[link] for link in problem.links if link[0] == node.id)
         guess_buffer = np.clip(node.data_bits - dt_s * np.cumsum(guess_sent), 0.0, node.buffer_bits)
         buffer = nlp.variable(f"buffer:{node.id}", K, scale=data_scale, lower=0.0, upper=upper, guess=guess_buffer)
-        previous = casadi.vertcat(node.data_bits * load_scale, buffer[: K - 1])
-        nlp.constrain(buffer - previous - dt_s * (received - sent), 0.0, 0.0, scale=data_scale)
+        initial = np.zeros(K)
+        if maximize_load_scale:
+            previous = casadi.vertcat(node.data_bits * load_scale, buffer[: K - 1])
+        else:  # s_1 - dt (received - sent) = D: the load as a bound
+            previous = casadi.vertcat(0.0, buffer[: K - 1])
+            initial[0] = node.data_bits
+        nlp.constrain(buffer - previous - dt_s * (received - sent), initial, initial, scale=data_scale)
 
     if maximize_load_scale:
         objective = -load_scale
