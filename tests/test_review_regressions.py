@@ -7,7 +7,7 @@ import json
 import pytest
 
 from aerocomm_cli import methods
-from aerocomm_cli.capacity import network_capacity, single_node_capacity
+from aerocomm_cli.capacity import network_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
 from aerocomm_cli.problem import build_problem
