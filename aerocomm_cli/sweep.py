@@ -24,7 +24,6 @@ import io
 import itertools
 import json
 import os
-import re
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -44,10 +43,9 @@ from aerocomm_cli.plots import write_sweep_figure
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import apply_settings, read_yaml_mapping, scenario_from_dict, validation_error
 from aerocomm_cli.solution import Solution
-from aerocomm_cli.units import ureg
+from aerocomm_cli.units import split_number_unit, ureg
 
 MAX_POINTS = 100_000
-_NUMBER_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 RESULT_COLUMNS = (
     "status", "method", "certified_global", "total_energy_kJ", "transmit_energy_kJ", "propulsion_energy_kJ",
@@ -238,10 +236,10 @@ def _flow_yaml(value: Any) -> str:
 def _number_and_unit(value: float | str, where: str, source: str) -> tuple[float, str]:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return float(value), ""
-    match = _NUMBER_UNIT.match(str(value))
-    if match is None:
+    split = split_number_unit(str(value))
+    if split is None:
         raise ScenarioError(where, f"expected a number with an optional unit, like '10 MB', got {value!r}", source)
-    number, unit = float(match.group(1)), match.group(2)
+    number, unit = split
     if unit:
         try:
             ureg.Quantity(1.0, unit)
@@ -281,7 +279,7 @@ def solve_point(
         scenario = scenario_from_dict(effective, source=base_source, default_name=Path(base_source).stem)
         row["data_MB"] = _number(sum(node.data for node in scenario.nodes) / 8e6)
         problem = build_problem(scenario)
-        shape = (problem.intervals, tuple(node.id for node in problem.nodes), problem.links)
+        shape = methods.shape(problem)
         solution = methods.solve(problem, warm_start=_WARM.get(shape) if warm_start else None)
         _WARM[shape] = solution
         if solution_path is not None:

@@ -62,13 +62,19 @@ class Dimension:
         return magnitude
 
 
-def _parse_string(text: str, dimension: Dimension, expected: str) -> float:
+def split_number_unit(text: str) -> tuple[float, str] | None:
+    """``"75 MB"`` -> ``(75.0, "MB")``; ``"3"`` -> ``(3.0, "")``; None if it does not start with a number."""
     match = _NUMBER_THEN_UNIT.match(text)
-    if match is None:
+    return None if match is None else (float(match.group(1)), match.group(2))
+
+
+def _parse_string(text: str, dimension: Dimension, expected: str) -> float:
+    split = split_number_unit(text)
+    if split is None:
         if text.strip().lower() in {"nan", "inf", "+inf", "-inf", ".nan", ".inf", "-.inf"}:
             raise ValueError(f"expected a finite {dimension.name}, got {text!r}")
         raise ValueError(f"{expected}, got {text!r}")
-    number, unit = float(match.group(1)), match.group(2)
+    number, unit = split
     if not unit:
         return number
     try:

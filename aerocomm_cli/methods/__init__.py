@@ -34,12 +34,17 @@ def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> so
     return method.solve(problem, warm_start=warm_start)
 
 
+def shape(problem: Problem) -> tuple:
+    """What a warm start must share with ``problem``: the grid, the nodes and the links."""
+    return problem.intervals, tuple(node.id for node in problem.nodes), problem.links
+
+
 def same_shape(problem: Problem, candidate: solution.Solution) -> bool:
     """Can ``candidate`` serve as the initial guess for ``problem`` (same nodes, links, grid)?"""
-    return (
-        len(candidate.time_s) == problem.intervals + 1
-        and tuple(node.id for node in candidate.nodes) == tuple(node.id for node in problem.nodes)
-        and tuple((link.source, link.receiver) for link in candidate.links) == problem.links
+    return shape(problem) == (
+        len(candidate.time_s) - 1,
+        tuple(node.id for node in candidate.nodes),
+        tuple((link.source, link.receiver) for link in candidate.links),
     )
 
 

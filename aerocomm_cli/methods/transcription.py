@@ -101,7 +101,6 @@ class Outcome:
     rounds: int
     faces: int
     build_time_s: float
-    solve_time_s: float
 
 
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
@@ -277,7 +276,7 @@ def optimize(
     """
     faces = initial_faces(problem)
     iterations = 0
-    build_time_s = solve_time_s = 0.0
+    build_time_s = 0.0
     for rounds in range(1, _MAX_ROUNDS + 1):
         started = time.perf_counter()
         nlp, objective, extract = _build(problem, faces, free_speed, guess, maximize_load_scale)
@@ -287,12 +286,10 @@ def optimize(
         key = None if maximize_load_scale else _structure_key(problem, faces, free_speed)
         result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
                            cache_key=key)
-        solve_time_s += result.solve_time_s
         iterations += max(result.iterations, 0)
         decisions = extract(result)
         outcome = Outcome(
             decisions, result, result.objective, iterations, rounds, _face_constraints(faces), build_time_s,
-            solve_time_s,
         )
         if result.status != "optimal":
             return outcome
