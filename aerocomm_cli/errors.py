@@ -56,6 +56,14 @@ class SolverError(AerocommError):
     exit_code = 3
 
 
+class LocalInfeasibilityError(SolverError):
+    """Ipopt found an NLP locally infeasible: not a proof where the problem is non-convex.
+
+    :func:`aerocomm_cli.methods.solve` turns it into an :class:`InfeasibleError` that
+    gives demand against capacity, or into a plain :class:`SolverError`.
+    """
+
+
 class VerificationError(AerocommError):
     """A result failed its independent verification; its files are marked so."""
 

@@ -59,14 +59,31 @@ def channel_gain(squared_distance: Any, antenna_gain: float, path_loss_exponent:
     return antenna_gain * squared_distance ** (-path_loss_exponent)
 
 
+def capacity_bps(snr: Any, bandwidth_Hz: float) -> Any:
+    """AWGN capacity ``B log2(1 + snr)`` of a received signal-to-noise ratio.
+
+    Parameters
+    ----------
+    snr
+        Received SNR [-]: ``eta p / sigma^2`` for one link, or its sum over a subset
+        of a MAC's transmitters for that face of the capacity region.
+    bandwidth_Hz
+        Receiver band ``B`` [Hz].
+
+    Returns
+    -------
+    Rate [bit/s].
+    """
+    return bandwidth_Hz / math.log(2) * _backend(snr).log1p(snr)
+
+
 def shannon_rate_bps(power_W: Any, gain: Any, noise_power_W: float, bandwidth_Hz: float) -> Any:
-    """Single-user AWGN capacity ``B log2(1 + eta p / sigma^2)``.
+    """Single-link capacity ``B log2(1 + eta p / sigma^2)`` (paper eq. 2).
 
     Parameters
     ----------
     power_W
-        Transmit power ``p`` [W], or the sum ``sum eta_n p_n / eta`` over a subset
-        of a MAC's transmitters when ``gain`` is 1 and ``power_W`` holds received power.
+        Transmit power ``p`` [W].
     gain
         Channel gain ``eta`` [-].
     noise_power_W
@@ -78,7 +95,7 @@ def shannon_rate_bps(power_W: Any, gain: Any, noise_power_W: float, bandwidth_Hz
     -------
     Rate [bit/s].
     """
-    return bandwidth_Hz / math.log(2) * _backend(power_W, gain).log1p(gain * power_W / noise_power_W)
+    return capacity_bps(gain * power_W / noise_power_W, bandwidth_Hz)
 
 
 def bits_in_interval(duration_s: Any, energy_J: Any, gain: Any, noise_power_W: float, bandwidth_Hz: float) -> Any:
@@ -120,6 +137,33 @@ def drag_force_N(speed_mps: Any, parasitic: float, induced: float) -> Any:
     Force [N].
     """
     return parasitic * speed_mps**2 + induced / speed_mps**2
+
+
+def thrust_N(speed_mps: Any, previous_speed_mps: Any, duration_s: Any, mass_kg: float, parasitic: float,
+             induced: float) -> Any:
+    """Thrust that changes the speed from ``previous_speed_mps`` to ``speed_mps`` over an interval.
+
+    The force balance ``F = m dv/dt + Omega(v)`` discretized as
+    ``F = Omega(v) + m (v^2 - v_prev^2) / (2 v dt)``, so that ``F v dt`` is the drag
+    work plus the change of kinetic energy exactly.
+
+    Parameters
+    ----------
+    speed_mps, previous_speed_mps
+        Speed flown in the interval and at its start [m/s], ``speed_mps > 0``.
+    duration_s
+        Interval length ``dt`` [s].
+    mass_kg
+        ``m`` [kg].
+    parasitic, induced
+        ``C1`` [kg/m] and ``C2`` [kg m^3/s^4], as in :func:`drag_force_N`.
+
+    Returns
+    -------
+    Force [N].
+    """
+    return drag_force_N(speed_mps, parasitic, induced) + mass_kg * (speed_mps**2 - previous_speed_mps**2) / (
+        2 * speed_mps * duration_s)
 
 
 def drag_power_W(speed_mps: Any, parasitic: float, induced: float) -> Any:

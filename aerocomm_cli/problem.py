@@ -6,7 +6,7 @@ the methods in :mod:`aerocomm_cli.methods` say *how*.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -83,11 +83,21 @@ class NodeSpec:
         return self.path_start_m + (self.path_end_m - self.path_start_m) * fractions
 
     def drag_power_W(self, speed_mps: Any) -> Any:
+        """``v Omega(v)`` [W] at speed ``speed_mps`` [m/s] (:func:`physics.drag_power_W`)."""
         return physics.drag_power_W(speed_mps, self.parasitic_drag, self.induced_drag)
 
+    def thrust_N(self, speed_mps: Any, previous_speed_mps: Any, duration_s: Any) -> Any:
+        """The force balance over an interval [N] (:func:`physics.thrust_N`)."""
+        return physics.thrust_N(speed_mps, previous_speed_mps, duration_s, self.mass_kg, self.parasitic_drag,
+                                self.induced_drag)
+
+    def cruise_speed_mps(self, horizon_s: float) -> float:
+        """The one constant speed that flies the path in ``horizon_s`` [s] [m/s]; a fixed speed is this one."""
+        return self.path_length_m / horizon_s
+
     def cruise_propulsion_J(self, horizon_s: float) -> float:
-        """Propulsion energy of flying the whole path at the one constant speed that fits the horizon [J]."""
-        return horizon_s * float(self.drag_power_W(self.path_length_m / horizon_s))
+        """Propulsion energy of flying the whole path at cruise speed [J]."""
+        return horizon_s * float(self.drag_power_W(self.cruise_speed_mps(horizon_s)))
 
 
 @dataclass(frozen=True)
@@ -188,6 +198,10 @@ def build_problem(scenario: Scenario) -> Problem:
     nodes = tuple(_node_spec(node, scenario.horizon) for node in scenario.nodes)
     for node in nodes:
         _check_path(node, scenario.horizon)
+    # A fixed speed is the cruise speed exactly (they agree to 1e-6 by the check above),
+    # so every method flies the path to its end.
+    nodes = tuple(_fly_cruise_speed(node, scenario.horizon) if node.fixed_speed else node for node in nodes)
+    for node in nodes:
         _check_thrust(node)
     return Problem(
         name=scenario.name,
@@ -243,6 +257,11 @@ def _node_spec(node: Node, horizon_s: float) -> NodeSpec:
         thrust_min_N=node.thrust.min if node.thrust else -np.inf,
         thrust_max_N=node.thrust.max if node.thrust else np.inf,
     )
+
+
+def _fly_cruise_speed(node: NodeSpec, horizon_s: float) -> NodeSpec:
+    cruise_mps = node.cruise_speed_mps(horizon_s)
+    return replace(node, speed_min_mps=cruise_mps, speed_max_mps=cruise_mps, initial_speed_mps=cruise_mps)
 
 
 def _check_thrust(node: NodeSpec) -> None:

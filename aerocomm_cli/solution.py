@@ -56,8 +56,12 @@ class SolverStats:
         Largest minus smallest objective over the starts that converged [J].
     rounds : int
         Solves of a growing set of capacity-region faces (1 unless lazy).
-    subset_constraints : int
-        Capacity-region face constraints in the final NLP, over all intervals.
+    face_constraints : int
+        Capacity-region face constraints in the final NLP, over all intervals (0 for
+        the exact methods, which impose no faces as constraints).
+    inner_iterations : int
+        Iterations of an inner solver, summed (``mac``: projected Newton steps on the
+        intervals' powers); 0 where there is none.
     grids : tuple[int, ...]
         Interval counts solved, coarsest first (more than one with ``solver.refine``).
     """
@@ -71,7 +75,8 @@ class SolverStats:
     starts: int = 1
     objective_spread_J: float = 0.0
     rounds: int = 1
-    subset_constraints: int = 1
+    face_constraints: int = 0
+    inner_iterations: int = 0
     grids: tuple[int, ...] = ()
 
 
@@ -262,7 +267,7 @@ def _node_trajectory(
         buffer_bits=buffer_bits,
         power_W=power_W,
         rate_bps=out_bps,
-        thrust_N=drag_W / flown_mps + kinetic_step_J / (flown_mps * durations_s),
+        thrust_N=node.thrust_N(flown_mps, speed_mps[:-1], durations_s),
         data_bits=node.data_bits,
         delivered_bits=float(np.sum(to_ap_bps * durations_s)),
         relayed_bits=float(np.sum(in_bps * durations_s)),
@@ -319,7 +324,7 @@ def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder
             for n in range(count):
                 members = chosen.copy()
                 members[n] = True
-                bound = physics.shannon_rate_bps(np.sum(snr * members, axis=0), 1.0, 1.0, problem.bandwidth_Hz)
+                bound = physics.capacity_bps(np.sum(snr * members, axis=0), problem.bandwidth_Hz)
                 candidate = sending[n] & ~chosen[n]
                 slack[n, candidate] = (bound - np.sum(rates * members, axis=0))[candidate]
             pick = np.argmin(slack, axis=0)
@@ -335,8 +340,8 @@ def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder
 
 def _two_user_priority(snr: np.ndarray, rates: np.ndarray, sending: np.ndarray, bandwidth_Hz: float) -> np.ndarray:
     """rho with ``r_1 = rho r_1^(1) + (1 - rho) r_1^(2)`` (paper, Section V-B)."""
-    first_last = physics.shannon_rate_bps(snr[0], 1.0, 1.0, bandwidth_Hz)  # R(1): user 1 decoded last
-    first_first = physics.shannon_rate_bps(snr[0] / (1 + snr[1]), 1.0, 1.0, bandwidth_Hz)  # R(2)
+    first_last = physics.capacity_bps(snr[0], bandwidth_Hz)  # R(1): user 1 decoded last
+    first_first = physics.capacity_bps(snr[0] / (1 + snr[1]), bandwidth_Hz)  # R(2)
     both = sending[0] & sending[1]
     rho = np.full(rates.shape[1], np.nan)
     spread = first_last - first_first

@@ -102,11 +102,11 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         buffer = spec.data_bits + np.concatenate(([0.0], np.cumsum(net_bps * durations)))
         delivered_to_ap += float(sum(np.sum(link.rate_bps * durations) for link in outgoing
                                      if link.receiver == ACCESS_POINT))
-        kinetic = 0.5 * spec.mass_kg * (node.speed_mps[1:] ** 2 - node.speed_mps[:-1] ** 2)
-        drag_W = physics.drag_power_W(flown, spec.parasitic_drag, spec.induced_drag)
-        propulsion = float(np.sum(drag_W * durations) + np.sum(kinetic))
+        kinetic = physics.kinetic_energy_J(spec.mass_kg, flown) - physics.kinetic_energy_J(
+            spec.mass_kg, node.speed_mps[:-1])
+        propulsion = float(np.sum(spec.drag_power_W(flown) * durations) + np.sum(kinetic))
         transmit = float(np.sum(power * durations))
-        thrust = drag_W / flown + kinetic / (flown * durations)
+        thrust = spec.thrust_N(flown, node.speed_mps[:-1], durations)
         scale_J = max(abs(propulsion) + transmit, 1.0)
         energy_mismatch = max(energy_mismatch, abs(transmit - node.transmit_J) / scale_J,
                               abs(propulsion - node.propulsion_J) / scale_J)
@@ -145,7 +145,7 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
                                                 along.get(receiver, 0.0)) for link in links])
             snr = gains * np.array([np.repeat(link.power_W, repeat) for link in links]) / problem.noise_power_W
             rates = np.array([np.repeat(link.rate_bps, repeat) for link in links])
-            bounds = physics.shannon_rate_bps(masks @ snr, 1.0, 1.0, problem.bandwidth_Hz)
+            bounds = physics.capacity_bps(masks @ snr, problem.bandwidth_Hz)
             sums = masks @ rates
             excess = sums - bounds
             worst = np.unravel_index(np.argmax(excess), excess.shape)

@@ -247,7 +247,7 @@ def test_lazy_faces_give_the_same_optimum_as_all_faces():
     everything = methods.solve(network(5, subset_constraints="all"))
     lazy = methods.solve(network(5, subset_constraints="lazy"))
     assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-6)
-    assert lazy.stats.subset_constraints < everything.stats.subset_constraints
+    assert lazy.stats.face_constraints < everything.stats.face_constraints
     assert lazy.check["face_violation_rel"] < 1e-6
 
 
@@ -255,7 +255,7 @@ def test_six_relaying_nodes_at_200_intervals():
     problem = network(6, intervals=200)
     solution = methods.solve(problem)
     assert solution.certified_global
-    assert solution.stats.subset_constraints < 200 * (63 + 6 * 31)  # auto chose lazy faces
+    assert solution.stats.face_constraints < 200 * (63 + 6 * 31)  # auto chose lazy faces
     assert solution.check["face_violation_rel"] < 1e-6
     assert not solution.failures
     assert sum(node.relayed_bits for node in solution.nodes) > 4 * 8e6  # the outer nodes relay inwards
@@ -278,10 +278,24 @@ def test_network_capacity_separates_feasible_from_infeasible_loads():
     scale = network_capacity(problem_of(MAC)).fixed_speed_scale
     assert scale > 1
     solve(MAC, f"node_defaults.data={0.99 * scale * 25e6 * 8}")
-    with pytest.raises(InfeasibleError) as raised:
-        solve(MAC, f"node_defaults.data={1.01 * scale * 25e6 * 8}")
-    assert f"at most {1 / 1.01:.4g} times the given loads" in str(raised.value)
-    assert f"U1 {1.01 * scale * 25:.2f} MB -> {scale * 25:.2f} MB" in str(raised.value)
+    for method in ("auto", "mac", "transcription"):  # decided before any method runs, exactly
+        with pytest.raises(InfeasibleError) as raised:
+            solve(MAC, f"node_defaults.data={1.01 * scale * 25e6 * 8}", f"solver.method={method}")
+        assert (f"U1 and U2 must offload {2 * 1.01 * scale * 25:.2f} MB together but at their fixed speeds on "
+                f"the access point's band at most {2 * scale * 25:.2f} MB") in str(raised.value)
+
+
+def test_fixed_speed_network_capacity_in_closed_form_equals_the_transcription_maximum():
+    from aerocomm_cli.limits import fixed_speed_load_scale
+    from aerocomm_cli.methods import transcription
+
+    for overrides in ((), ("nodes.U2.data=5 MB",), ("nodes.U1.data=0",), ("node_defaults.buffer=30 MB",)):
+        problem = problem_of(MAC, "solver.intervals=200", *overrides)
+        exact = fixed_speed_load_scale(problem)
+        by_nlp, _ = transcription.fixed_speed_load_scale(problem)
+        assert exact == pytest.approx(by_nlp, rel=1e-6), overrides
+    # The paper's MAC: U2's own limit alone would allow 1.34 x 25 MB; together 67.08 MB for both.
+    assert fixed_speed_load_scale(problem_of(MAC)) * 50 == pytest.approx(67.08, abs=0.01)
 
 
 def test_capacity_cli_for_networks(runner):

@@ -11,10 +11,11 @@ from __future__ import annotations
 from dataclasses import replace
 from types import ModuleType
 
-from aerocomm_cli import capacity, solution, verify
-from aerocomm_cli.errors import ScenarioError, SolverError
+from aerocomm_cli import limits, solution, verify
+from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.methods import dual, mac, position, transcription, waterfill
 from aerocomm_cli.problem import Problem
+from aerocomm_cli.units import format_data, format_duration
 
 METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, mac, position, transcription)}
 """Every method, by name, in the order ``auto`` prefers them."""
@@ -97,21 +98,85 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
         If the method fails.
     """
     method = choose(problem)
-    capacity.check_demand(problem)
+    limits.check_demand(problem)
     grids: list[int] = []
     while True:
         grids.append(problem.intervals)
         usable = warm_start if warm_start is not None and same_shape(problem, warm_start) else None
         try:
             result = _solve_with_fallback(method, problem, usable)
-        except transcription.Infeasible as error:
-            raise capacity.network_infeasibility(problem, error) from None
+        except LocalInfeasibilityError as error:
+            raise _explain_infeasibility(problem, error) from None
         verification = verify.verify(problem, result, tolerance=problem.tolerance)
-        errors = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"])
+        error_rel = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"])
         finer = problem.intervals * 2
-        if not problem.refine or errors <= problem.tolerance or finer > MAX_REFINED_INTERVALS:
+        if not problem.refine or error_rel <= problem.tolerance or finer > MAX_REFINED_INTERVALS:
             break
         problem = replace(problem, intervals=finer)
     result = replace(result, stats=replace(result.stats, grids=tuple(grids)),
                      decoding=solution.decoding_orders(problem, result))
     return verify.verified(result, verification)
+
+
+def network_capacity(problem: Problem) -> limits.NetworkCapacity:
+    """The largest common scale of all data loads that stays feasible.
+
+    At fixed speeds without relaying and thrust bounds it is exact in closed form
+    (:func:`aerocomm_cli.limits.fixed_speed_load_scale`); otherwise the transcription
+    maximizes it, globally at fixed speeds and locally with free speeds.
+
+    Raises
+    ------
+    ScenarioError
+        If no node has data to scale.
+    SolverError
+        If Ipopt fails on a maximization.
+    """
+    if not any(node.data_bits > 0 for node in problem.nodes):
+        raise ScenarioError("nodes", "no node has data, so there is no load to scale")
+    fixed_scale, guess = limits.fixed_speed_load_scale(problem), None
+    if fixed_scale is None:
+        fixed_scale, guess = transcription.fixed_speed_load_scale(problem)
+    if all(node.fixed_speed for node in problem.nodes):
+        return limits.NetworkCapacity(fixed_scale, fixed_scale, True)
+    free_scale = transcription.free_speed_load_scale(problem, guess)
+    return limits.NetworkCapacity(max(free_scale, fixed_scale), fixed_scale, False)
+
+
+def _explain_infeasibility(problem: Problem, error: LocalInfeasibilityError) -> AerocommError:
+    """A locally infeasible solve, explained by the network's capacity (demand against limit).
+
+    Where the limit is only a local optimum (free speeds, thrust bounds) the message says
+    it is not a proof.
+    """
+    try:
+        capacity = network_capacity(problem)
+    except (SolverError, ScenarioError):
+        return InfeasibleError(
+            "no feasible trajectory was found even for smaller loads (Ipopt: locally infeasible, not a proof): "
+            "the speed and thrust bounds may not allow flying the paths in the horizon"
+        )
+    free = any(not node.fixed_speed for node in problem.nodes)
+    scale = capacity.variable_speed_scale if free else capacity.fixed_speed_scale
+    if scale >= 1.0:
+        return SolverError(f"{error} although the loads are within the network's capacity ({scale:.4g} times them)")
+    how = "with the scenario's speed ranges" if free else "at the scenario's fixed speeds"
+    if any(node.thrust_bounded for node in problem.nodes):
+        how += " and thrust bounds"
+    proof = "" if (capacity.variable_speed_certified_global if free else capacity.fixed_speed_certified_global) else (
+        " (a local optimum of a non-convex problem: not a proof)")
+    horizon = format_duration(problem.horizon_s)
+    if len(problem.nodes) == 1:
+        node = problem.nodes[0]
+        return InfeasibleError(
+            f"{node.id} must offload {format_data(node.data_bits)} but {how} at most "
+            f"{format_data(scale * node.data_bits)} can be offloaded in {horizon}{proof}"
+        )
+    loads = ", ".join(
+        f"{node.id} {format_data(node.data_bits)} -> {format_data(scale * node.data_bits)}" for node in problem.nodes
+    )
+    return InfeasibleError(
+        f"the network must offload more than it can: {how} at most {scale:.4g} times the given loads can be "
+        f"offloaded in {horizon} ({loads}){proof}"
+    )
+

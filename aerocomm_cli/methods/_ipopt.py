@@ -20,7 +20,7 @@ _SOLVERS: dict[Hashable, casadi.Function] = {}
 
 _STATUS = {
     "Solve_Succeeded": "optimal",
-    "Solved_To_Acceptable_Level": "optimal",
+    "Solved_To_Acceptable_Level": "acceptable",
     "Infeasible_Problem_Detected": "infeasible",
     "Maximum_Iterations_Exceeded": "iteration_limit",
     "Maximum_CpuTime_Exceeded": "iteration_limit",
@@ -37,7 +37,8 @@ class NlpResult:
     x : numpy.ndarray
         Primal solution, in the scaled units the problem was built in.
     status : str
-        ``optimal``, ``infeasible``, ``iteration_limit`` or ``failed``.
+        ``optimal``, ``acceptable`` (converged to Ipopt's looser acceptable
+        tolerance only), ``infeasible``, ``iteration_limit`` or ``failed``.
     return_status : str
         Ipopt's own code.
     iterations : int
@@ -52,6 +53,11 @@ class NlpResult:
     return_status: str
     iterations: int
     solve_time_s: float
+
+    @property
+    def converged(self) -> bool:
+        """A usable point: ``optimal``, or ``acceptable`` (never certified global)."""
+        return self.status in ("optimal", "acceptable")
 
 
 def solve_nlp(
@@ -99,10 +105,10 @@ def solve_nlp(
     stats = solver.stats()
     return_status = str(stats.get("return_status", "unknown"))
     status = _STATUS.get(return_status, "failed")
-    if status == "optimal" and not stats.get("success", False):
+    if status in ("optimal", "acceptable") and not stats.get("success", False):
         status = "failed"
     x_opt = np.asarray(result["x"], dtype=float).ravel()
-    if status == "optimal" and not np.all(np.isfinite(x_opt)):
+    if not np.all(np.isfinite(x_opt)):
         status = "failed"
     objective_value = float(result["f"])
     return NlpResult(x_opt, objective_value, status, return_status, int(stats.get("iter_count", -1)), elapsed)

@@ -132,11 +132,8 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
     # Start: the cruise trajectory's water level, with the time price that fits the horizon.
     cruise_u = horizon / node.path_length_m
-    cruise_p, _ = optimal_powers_W(problem, node, gain, horizon / cells)
-    interior = (cruise_p > 0) & (cruise_p < node.max_power_W)
-    level_W = float(np.max(cruise_p[interior] + 1 / snr_per_W[interior])) if interior.any() else (
-        node.max_power_W + float(np.min(1 / snr_per_W)))
-    mu = level_W / bits_per_s if demand > 0 else 0.0
+    _, level_W, _ = optimal_powers_W(problem, node, gain, horizon / cells)
+    mu = level_W / bits_per_s
     lam, u = time_price(mu, np.full(cells, cruise_u))
     p, r, u, residual = evaluate(lam, mu, u)
     iterations = 0
@@ -173,6 +170,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
             break
         lam, mu = lam + scale * step[0], max(mu + scale * step[1], 0.0)
         p, r, u, residual = accepted
+    converged = converged or np.max(np.abs(residual)) <= _TOLERANCE  # after the last step
     if not converged and demand > 0:
         # Safeguarded fallback: bisection on mu (data grows with it), lambda re-solved inside.
         low, high = 0.0, max(mu, 1e-30)

@@ -20,6 +20,8 @@ Limitation: where the optimum lies inside a face of the capacity region (two
 nodes with equal prices, a time-varying SIC priority strictly between 0 and 1),
 the dual is not differentiable and this search does not converge; it then
 raises :class:`SolverError`, and ``auto`` solves the problem by transcription.
+Infeasible loads never reach it: :func:`aerocomm_cli.limits.check_demand` decides
+feasibility exactly beforehand.
 """
 
 from __future__ import annotations
@@ -40,10 +42,6 @@ _MAX_OUTER = 40
 _MAX_INNER = 100
 
 
-class _Infeasible(SolverError):
-    """The prices of data grow without bound: the loads exceed the channel."""
-
-
 def unsuitable(problem: Problem) -> str | None:
     """Why this method cannot solve ``problem``, or None if it can."""
     if len(problem.nodes) < 2:
@@ -58,8 +56,6 @@ def unsuitable(problem: Problem) -> str | None:
 
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     """Least transmit energy for every node to deliver its data over the shared band."""
-    from aerocomm_cli.methods.transcription import Infeasible
-
     started = time.perf_counter()
     K = problem.intervals
     dt = problem.horizon_s / K
@@ -81,73 +77,63 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     power = np.zeros((K, len(nodes)))
     for i, node in enumerate(nodes):
         if sending[i]:
-            alone, _ = optimal_powers_W(problem, node, snr_per_W[:, i] * problem.noise_power_W, dt)
-            inside = (alone > 0) & (alone < node.max_power_W)
-            level = (alone + 1 / snr_per_W[:, i])[inside].max() if inside.any() else node.max_power_W + (
-                1 / snr_per_W[:, i]).min()
-            mu[i] = level / beta
-            power[:, i] = alone
+            power[:, i], level_W, _ = optimal_powers_W(problem, node, snr_per_W[:, i] * problem.noise_power_W, dt)
+            mu[i] = level_W / beta
     power, rate, inner = deliver(mu, power)
     gap = np.where(sending, (rate.sum(0) * dt - demand) / scale, 0.0)
     outer = 0
     ceiling = mu.max() * 1e9 if sending.any() else 1.0  # beyond this price no power is left to buy data
-    try:
-        for outer in range(1, _MAX_OUTER + 1):
-            if np.max(np.abs(gap)) <= _TOLERANCE:
-                break
-            starved = sending & (rate.sum(0) * dt < 1e-3 * demand)
-            if starved.any():  # decoded first against strong interference: raise its price until it sends
-                mu = np.where(starved, mu * 4, mu)
-                if np.any(mu > ceiling):
-                    raise _Infeasible(f"{NAME}: no price of data makes every node deliver its load")
-                power, rate, steps = deliver(mu, power)
-                inner += steps
-                gap = np.where(sending, (rate.sum(0) * dt - demand) / scale, 0.0)
-                continue
-            jacobian = np.eye(len(nodes))
-            for m in np.flatnonzero(sending):
-                step = 1e-7 * mu[m]
-                bumped = mu.copy()
-                bumped[m] += step
-                _, rate_m, steps = deliver(bumped, power)
-                inner += steps
-                jacobian[:, m] = np.where(sending, (rate_m.sum(0) - rate.sum(0)) * dt / scale / step, 0.0)
-            try:
-                direction = np.linalg.solve(jacobian, -gap)
-            except np.linalg.LinAlgError:
-                direction = np.zeros_like(mu)
-            merit = np.linalg.norm(gap)
-            t, moved = 1.0, False
-            for _ in range(30):
-                trial_mu = np.where(sending, np.clip(mu + t * direction, mu / 10, mu * 10), 0.0)
-                trial_power, trial_rate, steps = deliver(trial_mu, power)
-                inner += steps
-                trial_gap = np.where(sending, (trial_rate.sum(0) * dt - demand) / scale, 0.0)
-                if np.linalg.norm(trial_gap) < merit * (1 - 1e-4 * t):
-                    moved = True
-                    break
-                t /= 2
-            if not moved:  # no Newton progress: adjust each price by its own shortfall
-                ratio = np.where(sending, demand / np.maximum(rate.sum(0) * dt, 1.0), 1.0)
-                trial_mu = mu * np.clip(ratio, 0.5, 2.0)
-                trial_power, trial_rate, steps = deliver(trial_mu, power)
-                inner += steps
-                trial_gap = np.where(sending, (trial_rate.sum(0) * dt - demand) / scale, 0.0)
-            mu, power, rate, gap = trial_mu, trial_power, trial_rate, trial_gap
-            if np.any(mu > ceiling):
-                raise _Infeasible(f"{NAME}: the prices of data grow without bound: the loads exceed the band")
-        else:
+    while np.max(np.abs(gap)) > _TOLERANCE:
+        if outer == _MAX_OUTER:
             raise SolverError(f"{NAME}: no prices of data met every demand in {_MAX_OUTER} steps "
                               f"(largest shortfall {np.max(np.abs(gap)):.2e})")
-    except _Infeasible as error:
-        raise Infeasible(str(error)) from None
+        if np.any(mu > ceiling):
+            raise SolverError(f"{NAME}: the prices of data grow without bound")
+        outer += 1
+        starved = sending & (rate.sum(0) * dt < 1e-3 * demand)
+        if starved.any():  # decoded first against strong interference: raise its price until it sends
+            mu = np.where(starved, mu * 4, mu)
+            power, rate, steps = deliver(mu, power)
+            inner += steps
+            gap = np.where(sending, (rate.sum(0) * dt - demand) / scale, 0.0)
+            continue
+        jacobian = np.eye(len(nodes))
+        for m in np.flatnonzero(sending):
+            step = 1e-7 * mu[m]
+            bumped = mu.copy()
+            bumped[m] += step
+            _, rate_m, steps = deliver(bumped, power)
+            inner += steps
+            jacobian[:, m] = np.where(sending, (rate_m.sum(0) - rate.sum(0)) * dt / scale / step, 0.0)
+        try:
+            direction = np.linalg.solve(jacobian, -gap)
+        except np.linalg.LinAlgError:
+            direction = np.zeros_like(mu)
+        merit = np.linalg.norm(gap)
+        t, moved = 1.0, False
+        for _ in range(30):
+            trial_mu = np.where(sending, np.clip(mu + t * direction, mu / 10, mu * 10), 0.0)
+            trial_power, trial_rate, steps = deliver(trial_mu, power)
+            inner += steps
+            trial_gap = np.where(sending, (trial_rate.sum(0) * dt - demand) / scale, 0.0)
+            if np.linalg.norm(trial_gap) < merit * (1 - 1e-4 * t):
+                moved = True
+                break
+            t /= 2
+        if not moved:  # no Newton progress: adjust each price by its own shortfall
+            ratio = np.where(sending, demand / np.maximum(rate.sum(0) * dt, 1.0), 1.0)
+            trial_mu = mu * np.clip(ratio, 0.5, 2.0)
+            trial_power, trial_rate, steps = deliver(trial_mu, power)
+            inner += steps
+            trial_gap = np.where(sending, (trial_rate.sum(0) * dt - demand) / scale, 0.0)
+        mu, power, rate, gap = trial_mu, trial_power, trial_rate, trial_gap
     elapsed = time.perf_counter() - started
-    speeds = {n.id: np.full(K + 1, n.speed_min_mps) for n in nodes}
+    speeds = {n.id: np.full(K + 1, n.cruise_speed_mps(problem.horizon_s)) for n in nodes}
     return build_solution(
         problem, method=NAME, certified_global=True, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
         speeds_mps=speeds, link_power_W={(n.id, ACCESS_POINT): power[:, i] for i, n in enumerate(nodes)},
         link_rate_bps={(n.id, ACCESS_POINT): rate[:, i] for i, n in enumerate(nodes)},
-        stats=SolverStats("newton-multipliers", "converged", outer, 0.0, elapsed, K, rounds=inner),
+        stats=SolverStats("newton-multipliers", "converged", outer, 0.0, elapsed, K, inner_iterations=inner),
     )
 
 

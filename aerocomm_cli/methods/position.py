@@ -89,7 +89,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         x, objective, constraints, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
         max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
     )
-    if result.status != "optimal":
+    if not result.converged:
         raise SolverError(
             f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations"
         )
@@ -100,7 +100,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     time_s = np.concatenate(([0.0], np.cumsum(tau_opt_s)))
     speed_mps = np.concatenate(([node.initial_speed_mps], cell_m / tau_opt_s))
     return build_solution(
-        problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
+        problem, method=NAME, certified_global=result.status == "optimal", time_s=time_s, speeds_mps={node.id: speed_mps},
         link_power_W={(node.id, ACCESS_POINT): power_W}, link_rate_bps={(node.id, ACCESS_POINT): rate_bps},
         stats=SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s, cells),
     )

@@ -46,8 +46,8 @@ import casadi
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.capacity import max_data_bits
-from aerocomm_cli.errors import SolverError
+from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
+from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
@@ -59,10 +59,6 @@ _LAZY_ABOVE_TRANSMITTERS = 4
 _MAX_ROUNDS = 30
 _FACE_TOLERANCE_REL = 1e-7
 """A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
-
-
-class Infeasible(SolverError):
-    """Ipopt reported the NLP locally infeasible (not a proof for non-convex problems)."""
 
 
 def unsuitable(problem: Problem) -> str | None:
@@ -96,7 +92,6 @@ class Outcome:
 
     decisions: Decisions
     result: NlpResult
-    objective: float
     iterations: int
     rounds: int
     faces: int
@@ -113,7 +108,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     warm = decisions_of(problem, warm_start) if warm_start is not None else None
     if all(node.fixed_speed for node in problem.nodes):
         outcome = optimize(problem, free_speed=False, guess=warm or cruise_guess(problem))
-        if outcome.result.status != "optimal":
+        if not outcome.result.converged:
             _raise_failure(outcome)
         outcomes, iterations, spread_J = [outcome], outcome.iterations, 0.0
     else:
@@ -122,24 +117,25 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         if first is None and _cruise_can_deliver(problem):  # the fixed-speed optimum (convex) is the first guess
             fixed = optimize(problem, free_speed=False, guess=cruise_guess(problem))
             iterations += fixed.iterations
-            first = fixed.decisions if fixed.result.status == "optimal" else None
+            first = fixed.decisions if fixed.result.converged else None
         first = first or cruise_guess(problem)
         starts = [first] + [perturbed_guess(problem, first, seed) for seed in range(1, problem.multistart)]
         outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
         iterations += sum(o.iterations for o in outcomes)
-        converged = [o for o in outcomes if o.result.status == "optimal"]
+        converged = [o for o in outcomes if o.result.converged]
         if not converged:
             _raise_failure(outcomes[0])
-        outcome = min(converged, key=lambda o: o.objective)
-        spread_J = (max(o.objective for o in converged) - outcome.objective) * _ENERGY_SCALE_J
+        outcome = min(converged, key=lambda o: o.result.objective)
+        spread_J = (max(o.result.objective for o in converged) - outcome.result.objective) * _ENERGY_SCALE_J
     stats = SolverStats(
         "ipopt", outcome.result.return_status, iterations, outcome.build_time_s,
         time.perf_counter() - started - outcome.build_time_s, problem.intervals,
         starts=len(outcomes), objective_spread_J=spread_J, rounds=outcome.rounds,
-        subset_constraints=outcome.faces,
+        face_constraints=outcome.faces,
     )
     free = any(not node.fixed_speed for node in problem.nodes)
-    return to_solution(problem, outcome.decisions, certified_global=not free, stats=stats)
+    certified = not free and outcome.result.status == "optimal"
+    return to_solution(problem, outcome.decisions, certified_global=certified, stats=stats)
 
 
 def _cruise_can_deliver(problem: Problem) -> bool:
@@ -148,7 +144,7 @@ def _cruise_can_deliver(problem: Problem) -> bool:
     if problem.relaying:
         return True
     for node in problem.nodes:
-        cruise = cruise_speed_mps(problem, node)
+        cruise = node.cruise_speed_mps(problem.horizon_s)
         if node.data_bits > max_data_bits(problem, node, cruise, cruise)[0]:
             return False
     return True
@@ -156,7 +152,7 @@ def _cruise_can_deliver(problem: Problem) -> bool:
 
 def _raise_failure(outcome: Outcome) -> None:
     result = outcome.result
-    error = Infeasible if result.status == "infeasible" else SolverError
+    error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
     raise error(f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations")
 
 
@@ -176,24 +172,19 @@ def to_solution(problem: Problem, decisions: Decisions, *, certified_global: boo
 # --------------------------------------------------------------------------- guesses
 
 
-def cruise_speed_mps(problem: Problem, node: NodeSpec) -> float:
-    """The constant speed that flies the node's path in the horizon [m/s]."""
-    return node.path_length_m / problem.horizon_s
-
-
 def cruise_guess(problem: Problem) -> Decisions:
     """Constant cruise speeds; each node water-fills its own data to the AP, alone."""
     K = problem.intervals
     dt_s = problem.horizon_s / K
     speeds, power, rate = {}, {}, {}
     for node in problem.nodes:
-        speeds[node.id] = np.full(K, cruise_speed_mps(problem, node))
+        speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
         gain = problem.gain_to_access_point(node, node.cell_midpoints_m(K))
         for link in problem.links:
             if link[0] == node.id:
                 power[link] = np.zeros(K)
                 rate[link] = np.zeros(K)
-        power[node.id, ACCESS_POINT], _ = optimal_powers_W(problem, node, gain, dt_s)
+        power[node.id, ACCESS_POINT], _, _ = optimal_powers_W(problem, node, gain, dt_s)
         rate[node.id, ACCESS_POINT] = physics.shannon_rate_bps(
             power[node.id, ACCESS_POINT], gain, problem.noise_power_W, problem.bandwidth_Hz
         )
@@ -218,7 +209,7 @@ def perturbed_guess(problem: Problem, base: Decisions, seed: int) -> Decisions:
         if node.fixed_speed:
             continue
         profile = 1.0 + sum(rng.uniform(-0.4, 0.4) * np.cos(np.pi * (h + 1) * phase) for h in range(3))
-        cruise = cruise_speed_mps(problem, node)
+        cruise = node.cruise_speed_mps(problem.horizon_s)
         speeds[node.id] = np.clip(cruise * profile / profile.mean(), node.speed_min_mps, node.speed_max_mps)
     return replace(base, speeds_mps=speeds)
 
@@ -289,9 +280,9 @@ def optimize(
         iterations += max(result.iterations, 0)
         decisions = extract(result)
         outcome = Outcome(
-            decisions, result, result.objective, iterations, rounds, _face_constraints(faces), build_time_s,
+            decisions, result, iterations, rounds, _face_constraints(faces), build_time_s,
         )
-        if result.status != "optimal":
+        if not result.converged:
             return outcome
         violated = _violated_faces(problem, decisions, faces)
         if not violated:
@@ -323,7 +314,7 @@ def _violated_faces(problem: Problem, decisions: Decisions, faces: Faces) -> Fac
         masks = subset_masks(len(incoming))
         rates = np.array([link.rate_bps for link in incoming])
         weights = masks.astype(float)
-        excess = weights @ rates - physics.shannon_rate_bps(weights @ snr, 1.0, 1.0, problem.bandwidth_Hz)
+        excess = weights @ rates - physics.capacity_bps(weights @ snr, problem.bandwidth_Hz)
         new = {}
         for row in np.flatnonzero(np.max(excess, axis=1) > _FACE_TOLERANCE_REL * problem.bandwidth_Hz):
             face = tuple(int(i) for i in np.flatnonzero(masks[row]))
@@ -350,7 +341,7 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         free = free_speed and not node.fixed_speed
         speed_vars[node.id] = free
         if not free:
-            cruise = cruise_speed_mps(problem, node)
+            cruise = node.cruise_speed_mps(problem.horizon_s)
             midpoint[node.id] = node.cell_midpoints_m(K)
             kinetic = physics.kinetic_energy_J(node.mass_kg, cruise) - physics.kinetic_energy_J(
                 node.mass_kg, node.initial_speed_mps
@@ -373,13 +364,8 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         kinetic = physics.kinetic_energy_J(node.mass_kg, speed[K - 1]) - physics.kinetic_energy_J(node.mass_kg, v0)
         if node.thrust_bounded:
             previous = casadi.vertcat(v0, speed[: K - 1])
-            balance_N = physics.drag_force_N(speed, node.parasitic_drag, node.induced_drag) + node.mass_kg * (
-                speed**2 - previous**2
-            ) / (2 * speed * dt_s)
-            guess_previous = np.concatenate(([v0], guess_speed[:-1]))
-            guess_thrust = physics.drag_force_N(guess_speed, node.parasitic_drag, node.induced_drag) + node.mass_kg * (
-                guess_speed**2 - guess_previous**2
-            ) / (2 * guess_speed * dt_s)
+            balance_N = node.thrust_N(speed, previous, dt_s)
+            guess_thrust = node.thrust_N(guess_speed, np.concatenate(([v0], guess_speed[:-1])), dt_s)
             thrust_scale = max(float(physics.drag_force_N(v0, node.parasitic_drag, node.induced_drag)), 1.0)
             thrust = nlp.variable(f"thrust:{node.id}", K, scale=thrust_scale, lower=node.thrust_min_N,
                                   upper=node.thrust_max_N, guess=np.clip(guess_thrust, node.thrust_min_N,
@@ -413,7 +399,7 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         incoming = [link for link in problem.links if link[1] == receiver]
         for face, where in faces[receiver].items():
             members = [incoming[i] for i in face]
-            bound = physics.shannon_rate_bps(sum(snr[link] for link in members), 1.0, 1.0, problem.bandwidth_Hz)
+            bound = physics.capacity_bps(sum(snr[link] for link in members), problem.bandwidth_Hz)
             slack = bound - sum(rate[link] for link in members)
             if not where.all():
                 slack = slack[np.flatnonzero(where).tolist()]
@@ -454,7 +440,7 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             if speed_vars[node.id]:
                 speeds[node.id] = np.clip(nlp.value(result, f"speed:{node.id}"), node.speed_min_mps, node.speed_max_mps)
             else:
-                speeds[node.id] = np.full(K, cruise_speed_mps(problem, node))
+                speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
         powers = {link: np.clip(nlp.value(result, f"power:{link}"), 0.0, problem.node(link[0]).max_power_W)
                   for link in problem.links}
         rates = {link: np.maximum(nlp.value(result, f"rate:{link}"), 0.0) for link in problem.links}
@@ -462,3 +448,40 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         return Decisions(speeds, powers, rates, scale)
 
     return nlp, objective, extract
+
+
+# --------------------------------------------------------------------------- feasibility limits
+
+
+def fixed_speed_load_scale(problem: Problem) -> tuple[float, Decisions]:
+    """The largest common scale of the data loads with every node at cruise speed (convex: global).
+
+    Returns the scale [-] and the maximizing decisions (a start for :func:`free_speed_load_scale`).
+
+    Raises
+    ------
+    SolverError
+        If Ipopt fails.
+    """
+    outcome = optimize(problem, free_speed=False, guess=cruise_guess(problem), maximize_load_scale=True)
+    _require_optimal(outcome, "fixed-speed load scale")
+    return outcome.decisions.load_scale, outcome.decisions
+
+
+def free_speed_load_scale(problem: Problem, guess: Decisions | None = None) -> float:
+    """The largest common scale of the data loads with the scenario's speed ranges (a local optimum).
+
+    Raises
+    ------
+    SolverError
+        If Ipopt fails.
+    """
+    outcome = optimize(problem, free_speed=True, guess=guess or cruise_guess(problem), maximize_load_scale=True)
+    _require_optimal(outcome, "variable-speed load scale")
+    return outcome.decisions.load_scale
+
+
+def _require_optimal(outcome: Outcome, what: str) -> None:
+    if not outcome.result.converged:
+        raise SolverError(f"{NAME}: {what}: Ipopt stopped with {outcome.result.return_status} "
+                          f"after {outcome.result.iterations} iterations")

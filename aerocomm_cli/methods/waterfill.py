@@ -32,7 +32,8 @@ def unsuitable(problem: Problem) -> str | None:
     return None
 
 
-def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray, duration_s: float) -> tuple[np.ndarray, int]:
+def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray,
+                     duration_s: float) -> tuple[np.ndarray, float, int]:
     """Water-filling: the least-energy powers that deliver the node's data.
 
     Parameters
@@ -46,9 +47,10 @@ def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray, duratio
 
     Returns
     -------
-    powers_W, bisections
-        Powers per interval [W] and the number of bisection steps. If even full
-        power cannot deliver the data, full power everywhere.
+    powers_W, level_W, bisections
+        Powers per interval [W], the water level ``w`` [W] and the number of
+        bisection steps. If even full power cannot deliver the data, full power
+        everywhere (and the lowest level that gives it).
     """
     noise_over_gain_W = problem.noise_power_W / gain
 
@@ -56,11 +58,12 @@ def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray, duratio
         rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
         return float(np.sum(rate_bps) * duration_s)
 
+    full_level_W = node.max_power_W + float(np.max(noise_over_gain_W))
     if node.data_bits <= 0:
-        return np.zeros_like(gain), 0
+        return np.zeros_like(gain), 0.0, 0
     if bits_of(np.full_like(gain, node.max_power_W)) <= node.data_bits:
-        return np.full_like(gain, node.max_power_W), 0
-    low_W, high_W = 0.0, node.max_power_W + float(np.max(noise_over_gain_W))
+        return np.full_like(gain, node.max_power_W), full_level_W, 0
+    low_W, high_W = 0.0, full_level_W
     for bisections in range(1, _MAX_BISECTIONS + 1):
         level_W = 0.5 * (low_W + high_W)
         if bits_of(np.clip(level_W - noise_over_gain_W, 0.0, node.max_power_W)) < node.data_bits:
@@ -69,7 +72,7 @@ def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray, duratio
             high_W = level_W
         if high_W - low_W <= _RELATIVE_TOLERANCE * high_W:
             break
-    return np.clip(high_W - noise_over_gain_W, 0.0, node.max_power_W), bisections
+    return np.clip(high_W - noise_over_gain_W, 0.0, node.max_power_W), high_W, bisections
 
 
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
@@ -80,10 +83,10 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     dt_s = problem.horizon_s / intervals
     midpoint_m = node.cell_midpoints_m(intervals)
     gain = problem.gain_to_access_point(node, midpoint_m)
-    power_W, bisections = optimal_powers_W(problem, node, gain, dt_s)
+    power_W, _, bisections = optimal_powers_W(problem, node, gain, dt_s)
     rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
     time_s = np.linspace(0.0, problem.horizon_s, intervals + 1)
-    speed_mps = np.full(intervals + 1, node.speed_min_mps)
+    speed_mps = np.full(intervals + 1, node.cruise_speed_mps(problem.horizon_s))
     elapsed = time.perf_counter() - started
     return build_solution(
         problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},

@@ -1,0 +1,177 @@
+"""Exact feasibility limits, in closed form: no NLP, so every method can use them.
+
+**One node.** At its limit a node transmits at full power all the time, so the
+question is only how to spend the horizon along the path. In the position domain
+(cells of equal length ``dq``, slowness per cell) the data is ``sum_k tau_k R_k``
+with ``R_k`` the full-power rate in cell k and ``tau_k`` the time spent there: a
+linear program in the cell times with one coupling constraint ``sum_k tau_k = T``
+and bounds ``dq/v_max <= tau_k <= dq/v_min``. Its exact solution is greedy (a
+fractional knapsack): fly everywhere at ``v_max``, then spend the time left
+slowing down in the cells with the best channel.
+
+**Nodes at fixed speeds on the access point's band.** With the trajectories fixed
+and no relaying, what a set S of nodes can deliver together is bounded by the face
+of the capacity region for S at full power, summed over the intervals::
+
+    sum_{n in S} D_n  <=  f(S) = sum_k dt B log2(1 + sum_{n in S} eta_nk P_max,n / sigma^2)
+
+The full-power regions of the intervals are polymatroids and so is their sum, so
+these 2^N - 1 inequalities (with the buffers, ``D_n <= M_n``) are not only
+necessary but sufficient: they decide feasibility exactly, and the largest common
+scale of the loads is ``min_S f(S) / D(S)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerocomm_cli import physics
+from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.problem import NodeSpec, Problem
+from aerocomm_cli.solution import subset_masks
+from aerocomm_cli.units import format_data, format_duration, format_speed
+
+_SUBSETS_PER_CHUNK = 4096
+_RELATIVE_SLACK = 1e-12
+"""Demand may exceed a limit by this fraction (rounding) and still count as feasible."""
+
+
+@dataclass(frozen=True)
+class NetworkCapacity:
+    """A network's feasibility limit: the largest factor by which every data load can be scaled.
+
+    Attributes
+    ----------
+    variable_speed_scale : float
+        With the scenario's speed ranges [-] (a local optimum if any speed is free).
+    fixed_speed_scale : float
+        With every node at its cruise speed [-].
+    variable_speed_certified_global, fixed_speed_certified_global : bool
+        Whether each is a proven limit: fixed speeds make the problem convex.
+    """
+
+    variable_speed_scale: float
+    fixed_speed_scale: float
+    variable_speed_certified_global: bool
+    fixed_speed_certified_global: bool = True
+
+
+def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> tuple[float, np.ndarray]:
+    """The most data [bit] ``node`` can offload within the horizon, alone on the AP's band.
+
+    Parameters
+    ----------
+    problem, node
+        Radio, horizon and the node's path and power.
+    speed_min_mps, speed_max_mps
+        Speed range to plan with [m/s]; equal values mean a fixed speed.
+
+    Returns
+    -------
+    bits, cell_times_s
+        The limit [bit], and the optimal time spent in each of the problem's
+        ``intervals`` cells [s].
+    """
+    cells = problem.intervals
+    cell_length_m = node.path_length_m / cells
+    full_power_bps = problem.rate_to_access_point_bps(node, node.cell_midpoints_m(cells), node.max_power_W)
+    shortest_s = cell_length_m / speed_max_mps
+    longest_s = cell_length_m / speed_min_mps
+    times_s = np.full(cells, shortest_s)
+    spare_s = problem.horizon_s - cells * shortest_s
+    best_first = np.argsort(-full_power_bps, kind="stable")
+    room_s = np.full(cells, longest_s - shortest_s)
+    taken_before_s = np.concatenate(([0.0], np.cumsum(room_s)[:-1]))
+    times_s[best_first] += np.clip(spare_s - taken_before_s, 0.0, room_s)
+    return float(np.sum(times_s * full_power_bps)), times_s
+
+
+def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.ndarray, np.ndarray]:
+    """What every subset of ``nodes`` can deliver together at cruise speed on the AP's band.
+
+    Parameters
+    ----------
+    problem
+        Radio, horizon and grid (one interval per cell of each path).
+    nodes
+        Nodes flying their paths at constant speed.
+
+    Returns
+    -------
+    masks : ndarray of bool, (2^N - 1) x N
+        The subsets, as in :func:`aerocomm_cli.solution.subset_masks`.
+    bits : ndarray, 2^N - 1
+        ``f(S)``: the most data [bit] the subset can deliver together (module docstring).
+    """
+    K = problem.intervals
+    dt_s = problem.horizon_s / K
+    full_power_snr = np.array([
+        problem.gain_to_access_point(node, node.cell_midpoints_m(K)) * node.max_power_W / problem.noise_power_W
+        for node in nodes
+    ])  # N x K
+    masks = subset_masks(len(nodes))
+    bits = np.concatenate([
+        dt_s * physics.capacity_bps(chunk.astype(float) @ full_power_snr, problem.bandwidth_Hz).sum(axis=1)
+        for chunk in np.array_split(masks, max(1, len(masks) // _SUBSETS_PER_CHUNK))
+    ])
+    return masks, bits
+
+
+def fixed_speed_load_scale(problem: Problem) -> float | None:
+    """The largest factor by which every load can be scaled with every node at cruise speed [-].
+
+    Exact (module docstring) without relaying and thrust bounds; None otherwise, where
+    only an NLP can tell. Infinite if no node has data.
+    """
+    if problem.relaying or any(node.thrust_bounded for node in problem.nodes):
+        return None
+    demand_bits = np.array([node.data_bits for node in problem.nodes])
+    masks, limit_bits = joint_limits_bits(problem, problem.nodes)
+    subset_demand_bits = masks @ demand_bits
+    loaded = subset_demand_bits > 0
+    buffers = np.array([node.buffer_bits for node in problem.nodes])
+    return float(min(np.min(limit_bits[loaded] / subset_demand_bits[loaded], initial=np.inf),
+                     np.min(buffers[demand_bits > 0] / demand_bits[demand_bits > 0], initial=np.inf)))
+
+
+def check_demand(problem: Problem) -> None:
+    """Raise :class:`InfeasibleError` if the loads exceed what can be offloaded, provably.
+
+    Without relaying, each node's solo limit with its own speed range bounds what it
+    can offload in any network, and every set of nodes at fixed speeds is bounded by
+    its face of the capacity region (exact when every node flies a fixed speed). With
+    relaying another node may carry a node's data, so nothing is checked. The message
+    gives the demand and the limit.
+    """
+    if problem.relaying:
+        return
+    horizon = format_duration(problem.horizon_s)
+    for node in problem.nodes:
+        limit_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+        if node.data_bits > limit_bits * (1 + _RELATIVE_SLACK):
+            if node.fixed_speed:
+                how = f"at a fixed {format_speed(node.speed_min_mps)}"
+            else:
+                how = f"with speeds {format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}"
+            raise InfeasibleError(
+                f"{node.id} must offload {format_data(node.data_bits)} but {how} at most "
+                f"{format_data(limit_bits)} can be offloaded in {horizon} "
+                f"(short by {format_data(node.data_bits - limit_bits)})"
+            )
+    fixed = [node for node in problem.nodes if node.fixed_speed]
+    if len(fixed) < 2:
+        return
+    masks, limit_bits = joint_limits_bits(problem, fixed)
+    demand_bits = masks @ np.array([node.data_bits for node in fixed])
+    excess = (demand_bits - limit_bits * (1 + _RELATIVE_SLACK)) / np.maximum(demand_bits, 1.0)
+    worst = int(np.argmax(excess))
+    if excess[worst] > 0:
+        ids = " and ".join(node.id for node, chosen in zip(fixed, masks[worst], strict=True) if chosen)
+        raise InfeasibleError(
+            f"{ids} must offload {format_data(demand_bits[worst])} together but at their fixed speeds on the "
+            f"access point's band at most {format_data(limit_bits[worst])} can be offloaded in {horizon} "
+            f"(short by {format_data(demand_bits[worst] - limit_bits[worst])})"
+        )
