@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+import typer.core
 import yaml
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
@@ -36,7 +37,31 @@ from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.solution import Solution, summary
 
+_UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
+"""Click's UsageError, from whichever click typer uses (recent typers vendor their own)."""
+
+
+class _Commands(typer.core.TyperGroup):
+    """Usage errors (an unknown option, a missing argument) exit 1, as all bad input does
+    here: click's own 2 is this tool's code for an infeasible scenario."""
+
+    def make_context(self, *args: Any, **kwargs: Any) -> Any:
+        try:
+            return super().make_context(*args, **kwargs)
+        except _UsageError as error:
+            error.exit_code = 1
+            raise
+
+    def invoke(self, ctx: Any) -> Any:
+        try:
+            return super().invoke(ctx)
+        except _UsageError as error:
+            error.exit_code = 1
+            raise
+
+
 app = typer.Typer(
+    cls=_Commands,
     help="Plan energy-optimal data offloading for networks of UAVs.",
     add_completion=False,
     no_args_is_help=True,
@@ -275,16 +300,21 @@ def sweep(
     definition = sweeps.load_sweep(file)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
-    with RichProgress(*columns, console=stderr, transient=False) as bar:
-        task = bar.add_task(definition.name, total=len(definition.points), counts="")
+    bar = RichProgress(*columns, console=stderr, transient=False)
+    task = bar.add_task(definition.name, total=len(definition.points), counts="")
 
-        def update(progress: sweeps.Progress) -> None:
-            bar.update(task, completed=progress.skipped + progress.done,
-                       counts=f"{progress.infeasible} infeasible, {progress.failed} failed"
-                       + (f", {progress.skipped} already done" if progress.skipped else ""))
+    def update(progress: sweeps.Progress) -> None:
+        bar.start()  # on the first report: the output folder exists, the points are starting
+        bar.update(task, completed=progress.skipped + progress.done,
+                   counts=f"{progress.infeasible} infeasible, {progress.failed} failed"
+                   + (f", {progress.skipped} already done" if progress.skipped else ""))
 
+    try:
         folder = sweeps.run_sweep(definition, output, jobs=jobs, executor=executor.value, address=address,
                                   force=force, warm_start=warm_start, on_progress=update)
+    finally:
+        if bar.live.is_started:
+            bar.stop()
     rows = sweeps.read_rows(folder / "sweep.csv")
     counts = {status: sum(row["status"] == status for row in rows) for status in ("optimal", "infeasible", "failed")}
     stdout.print(f"{len(rows)} points: {counts['optimal']} solved, {counts['infeasible']} infeasible, "

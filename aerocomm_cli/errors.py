@@ -41,6 +41,12 @@ class ScenarioError(AerocommError):
         return self if self.source else ScenarioError(self.key_path, self.message, source)
 
 
+class OutputError(AerocommError):
+    """An output file or folder cannot be written (a file in the way, no permission, disk full)."""
+
+    exit_code = 1
+
+
 class InfeasibleError(AerocommError):
     """The scenario is valid but no trajectory satisfies it.
 

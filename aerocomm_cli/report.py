@@ -17,7 +17,7 @@ import numpy as np
 from aerocomm_cli import __version__, methods
 from aerocomm_cli.capacity import single_node_capacity
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.files import atomic_path
+from aerocomm_cli.files import atomic_path, make_folder
 from aerocomm_cli.plots import write_figures
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
@@ -127,7 +127,7 @@ def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, single_path: P
             "fig4_two_node_mac.png": written[mac.scenario, "mac_AP"],
             "two_node_capacity_region.png": written[mac.scenario, "capacity_region_AP"],
         }
-        figures.mkdir(parents=True, exist_ok=True)
+        make_folder(figures)
         for name, source in chosen.items():
             with atomic_path(figures / name) as temporary:
                 shutil.copyfile(source, temporary)

@@ -387,7 +387,8 @@ def resolve_overrides(raw: dict[str, Any], overrides: list[str] | tuple[str, ...
     """Apply overrides and merge ``node_defaults``: the effective scenario mapping.
 
     Overrides of ``node_defaults.*`` apply before the merge, all others after it,
-    so ``nodes.U1.drag.parasitic=...`` changes one key of the merged drag.
+    so ``nodes.U1.drag.parasitic=...`` changes one key of U1's merged drag (and no
+    other node's); a new ``nodes`` list gets the defaults merged in too.
     """
     return apply_settings(raw, [_parse_override(text) for text in overrides], source)
 
@@ -404,8 +405,11 @@ def apply_settings(
     for key_path, value in parsed:
         if key_path.split(".")[0] == "node_defaults":
             set_by_path(result, key_path, value, setting_source)
+    defaults = {"node_defaults": result.get("node_defaults")}
     result = _merge_node_defaults(result, source)
     for key_path, value in parsed:
+        if key_path == "nodes":
+            value = _merge_node_defaults({**defaults, "nodes": value}, source)["nodes"]
         if key_path.split(".")[0] != "node_defaults":
             set_by_path(result, key_path, value, setting_source)
     return result
@@ -473,7 +477,8 @@ def _merge_node_defaults(raw: dict[str, Any], source: str) -> dict[str, Any]:
             raise ScenarioError(f"node_defaults.{key}", _unknown_key_message(str(key), allowed), source)
     nodes = merged.get("nodes")
     if isinstance(nodes, list):
-        merged["nodes"] = [{**defaults, **node} if isinstance(node, dict) else node for node in nodes]
+        # A copy of the defaults per node: an override of one node's nested key changes that node only.
+        merged["nodes"] = [{**copy.deepcopy(defaults), **node} if isinstance(node, dict) else node for node in nodes]
     return merged
 
 

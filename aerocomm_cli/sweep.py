@@ -38,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from aerocomm_cli import hdf5, methods
 from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError, SolverError
-from aerocomm_cli.files import atomic_path, folder_name
+from aerocomm_cli.files import atomic_path, folder_name, make_folder
 from aerocomm_cli.plots import write_sweep_figure
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import apply_settings, read_yaml_mapping, scenario_from_dict, validation_error
@@ -344,8 +344,7 @@ def run_sweep(
     force
         Forget earlier rows and solve every point again.
     """
-    folder = Path(output) / folder_name(sweep.name)
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = make_folder(Path(output) / folder_name(sweep.name))
     table = folder / "sweep.csv"
     done = set() if force else _finished_keys(table, sweep)
     if force or not table.exists():

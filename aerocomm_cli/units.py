@@ -54,7 +54,10 @@ class Dimension:
         if isinstance(value, str):
             magnitude = _parse_string(value, self, expected)
         else:
-            magnitude = float(value)
+            try:
+                magnitude = float(value)
+            except OverflowError:  # an integer beyond any float
+                magnitude = math.inf
         if not math.isfinite(magnitude):
             raise ValueError(f"expected a finite {self.name}, got {value!r}")
         if abs(magnitude) > self.largest:
@@ -79,20 +82,17 @@ def _parse_string(text: str, dimension: Dimension, expected: str) -> float:
         return number
     try:
         quantity = ureg.Quantity(number, unit)
+    except Exception:  # pint's parser raises many kinds (tokenize errors among them) on text it cannot read
+        raise ValueError(f"{expected}, got {text!r} (unknown unit {unit!r})") from None
+    try:
         converted = quantity.to(dimension.si_unit)
     except pint.errors.DimensionalityError:
         raise ValueError(f"{expected}, got {text!r} (a {_describe(quantity)})") from None
-    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError,
-            TypeError, ValueError, AssertionError):
-        raise ValueError(f"{expected}, got {text!r} (unknown unit {unit!r})") from None
-    if dimension.si_unit == "bit" and not _is_information(quantity):
+    # pint treats information as dimensionless: a data amount must be in bits exactly, anything else in no bits.
+    information = str(quantity.to_base_units().units)
+    if (dimension.si_unit == "bit") != (information == "bit") or (dimension.si_unit != "bit" and "bit" in information):
         raise ValueError(f"{expected}, got {text!r}")
     return float(converted.magnitude)
-
-
-def _is_information(quantity: pint.Quantity) -> bool:
-    """pint treats bits as dimensionless; accept only units built on bit/byte."""
-    return "bit" in str(quantity.to_base_units().units)
 
 
 def _describe(quantity: pint.Quantity) -> str:

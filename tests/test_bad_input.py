@@ -640,3 +640,18 @@ def test_a_failing_run_leaves_an_existing_result_untouched(tmp_path, overrides, 
     after = {path.name: (path.stat().st_mtime_ns, path.read_bytes()) for path in folder.iterdir()}
     assert after == before
     assert sorted(p.name for p in out.iterdir()) == [FOLDER]
+
+
+# --------------------------------------------------------------------------- output folders
+
+
+@pytest.mark.parametrize("command", ["solve", "sweep"])
+def test_an_output_folder_blocked_by_a_file_is_reported_not_a_traceback(tmp_path, command):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file\n")
+    source = PAPER_SINGLE if command == "solve" else PAPER_SINGLE.parent / "sweeps" / "data_load.yaml"
+    line = one_error_line(invoke(command, source, "--output", blocker, "--jobs" if command == "sweep" else "--no-plots",
+                                 *(["1"] if command == "sweep" else [])), 1)
+    assert line.startswith(f"error: cannot create the output folder {blocker}/"), line
+    assert line.endswith("Not a directory"), line
+    assert blocker.read_text() == "a file\n"

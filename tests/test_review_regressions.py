@@ -76,3 +76,40 @@ def test_a_changed_sweep_definition_is_not_mixed_into_old_rows(tmp_path):
         run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
     folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1, force=True)
     assert len(read_rows(folder / "sweep.csv")) == 2
+
+
+def test_an_override_of_a_key_from_node_defaults_changes_that_node_only():
+    problem = problem_of(MAC, "nodes.U1.drag.parasitic=0.5", "nodes.U2.speed=70 km/h")
+    u1, u2 = problem.nodes
+    assert (u1.parasitic_drag, u2.parasitic_drag) == (0.5, pytest.approx(9.26e-4))
+    assert u1.speed_min_mps == pytest.approx(65 / 3.6, rel=1e-3) and u2.speed_min_mps == pytest.approx(70 / 3.6)
+
+
+def test_a_new_node_list_gets_the_node_defaults():
+    problem = problem_of(MAC, "nodes=[{id: A, lateral: 0 m}, {id: B, lateral: 500 m}]")
+    assert [node.id for node in problem.nodes] == ["A", "B"]
+    assert all(node.altitude_m == 1000 and node.max_power_W == 100 for node in problem.nodes)
+
+
+@pytest.mark.parametrize(
+    ("override", "key_path"),
+    [
+        ("nodes.U1.speed.max=100 km/h)", "nodes.U1.speed.max"),
+        ("nodes.U1.data=(75 MB", "nodes.U1.data"),
+        ("nodes.U1.data=1" + "0" * 400, "nodes.U1.data"),
+        ("nodes.U1.data=75 MB MB", "nodes.U1.data"),
+        ("radio.path_loss_exponent=1.5 B", "radio.path_loss_exponent"),
+    ],
+)
+def test_unreadable_or_misdimensioned_numbers_are_bad_input(runner, tmp_path, override, key_path):
+    result = runner.invoke(app, ["validate", str(PAPER_SINGLE), "--set", override])
+    assert result.exit_code == 1, result.output
+    assert result.stderr.startswith(f"error: {PAPER_SINGLE}: {key_path}: expected "), result.stderr
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("args", [["solve", str(PAPER_SINGLE), "--jsn"], ["solve"], ["nosuch"],
+                                  ["sweep", "x.yaml", "--jobs", "0"], ["plot", "x.h5", "--format", "jpg"]])
+def test_command_line_usage_errors_exit_1_not_the_infeasible_code(runner, args):
+    result = runner.invoke(app, args)
+    assert result.exit_code == 1, result.output
