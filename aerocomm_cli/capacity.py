@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.limits import NetworkCapacity, max_data_bits
+from aerocomm_cli.errors import InfeasibleError, LocalInfeasibilityError, ScenarioError
+from aerocomm_cli.limits import NetworkCapacity, mission_max_data_bits
 from aerocomm_cli.methods import network_capacity, transcription
 from aerocomm_cli.problem import NodeSpec, Problem
 
@@ -56,18 +56,30 @@ class NodeCapacity:
 def node_capacity(problem: Problem, node: NodeSpec) -> NodeCapacity:
     """Both limits of one node (variable speed and fixed cruise speed).
 
-    Without thrust bounds both are exact. Thrust bounds limit the speeds a node can hold
-    and how fast it changes speed, which the greedy fill does not see: the variable-speed
-    limit then comes from maximizing the load with the transcription (a local optimum).
+    Without thrust bounds both are exact, for the mission (the grid is refined until
+    they converge). Thrust bounds limit the speeds a node can hold and how fast it
+    changes speed, which the greedy fill does not see: the variable-speed limit then
+    comes from maximizing the load with the transcription (a local optimum).
+
+    Raises
+    ------
+    InfeasibleError
+        With thrust bounds, if no trajectory within them was found (not a proof).
     """
-    variable_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+    variable_bits = mission_max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
     cruise_mps = node.cruise_speed_mps(problem.horizon_s)
-    fixed_bits, _ = max_data_bits(problem, node, cruise_mps, cruise_mps)
+    fixed_bits = mission_max_data_bits(problem, node, cruise_mps, cruise_mps)
     full_power_J = node.max_power_W * problem.horizon_s
     certified = True
     if node.thrust_bounded and not node.fixed_speed:
         reference = replace(problem, nodes=(replace(node, data_bits=fixed_bits),))
-        variable_bits, certified = transcription.free_speed_load_scale(reference) * fixed_bits, False
+        try:
+            variable_bits, certified = transcription.free_speed_load_scale(reference) * fixed_bits, False
+        except LocalInfeasibilityError:
+            raise InfeasibleError(
+                f"{node.id}: no trajectory within thrust {node.thrust_min_N:g}..{node.thrust_max_N:g} N was found "
+                "that flies the path in the horizon (Ipopt: locally infeasible, not a proof)"
+            ) from None
     return NodeCapacity(node.id, variable_bits, fixed_bits, full_power_J, full_power_J, cruise_mps, certified)
 
 

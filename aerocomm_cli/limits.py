@@ -24,17 +24,20 @@ scale of the loads is ``min_S f(S) / D(S)``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.errors import InfeasibleError, ScenarioError
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.solution import subset_masks
-from aerocomm_cli.units import format_data, format_duration, format_speed
+from aerocomm_cli.units import distinct_digits, format_data, format_duration, format_speed
 
 _SUBSETS_PER_CHUNK = 4096
+_MISSION_CONVERGED_REL = 1e-6
+_MISSION_MAX_CELLS = 2**21
+"""The mission's own limit: the grid is doubled until the limit changes by less than this, or up to so many cells."""
 _RELATIVE_SLACK = 1e-12
 """Demand may exceed a limit by this fraction (rounding) and still count as feasible."""
 
@@ -87,6 +90,39 @@ def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_
     taken_before_s = np.concatenate(([0.0], np.cumsum(room_s)[:-1]))
     times_s[best_first] += np.clip(spare_s - taken_before_s, 0.0, room_s)
     return float(np.sum(times_s * full_power_bps)), times_s
+
+
+def mission_max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> float:
+    """The limit of :func:`max_data_bits` [bit] for the mission itself, not the problem's grid.
+
+    On a coarse grid (a long mission) the cells average the channel's peak away; the
+    grid is doubled from ``problem.intervals`` until the limit converges.
+    """
+    cells = problem.intervals
+    bits, _ = max_data_bits(problem, node, speed_min_mps, speed_max_mps)
+    while cells < _MISSION_MAX_CELLS:
+        cells *= 2
+        finer, _ = max_data_bits(replace(problem, intervals=cells), node, speed_min_mps, speed_max_mps)
+        converged = abs(finer - bits) <= _MISSION_CONVERGED_REL * abs(finer)
+        bits = finer
+        if converged:
+            break
+    return bits
+
+
+def intervals_to_hold(problem: Problem) -> int:
+    """The fewest intervals (``problem.intervals`` doubled) on which every node's data fits its solo limit.
+
+    ``problem.intervals`` itself where the data fits or the mission cannot hold it anyway.
+    """
+    intervals = problem.intervals
+    for node in problem.nodes:
+        cells = problem.intervals
+        while cells < _MISSION_MAX_CELLS and node.data_bits > max_data_bits(
+                replace(problem, intervals=cells), node, node.speed_min_mps, node.speed_max_mps)[0] * (1 + _RELATIVE_SLACK):
+            cells *= 2
+        intervals = max(intervals, cells if cells < _MISSION_MAX_CELLS else problem.intervals)
+    return intervals
 
 
 def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.ndarray, np.ndarray]:
@@ -150,17 +186,28 @@ def check_demand(problem: Problem) -> None:
         return
     horizon = format_duration(problem.horizon_s)
     for node in problem.nodes:
-        limit_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
-        if node.data_bits > limit_bits * (1 + _RELATIVE_SLACK):
-            if node.fixed_speed:
-                how = f"at a fixed {format_speed(node.speed_min_mps)}"
-            else:
-                how = f"with speeds {format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}"
-            raise InfeasibleError(
-                f"{node.id} must offload {format_data(node.data_bits)} but {how} at most "
-                f"{format_data(limit_bits)} can be offloaded in {horizon} "
-                f"(short by {format_data(node.data_bits - limit_bits)})"
+        grid_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+        if node.data_bits <= grid_bits * (1 + _RELATIVE_SLACK):
+            continue
+        mission_bits = mission_max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+        digits = distinct_digits(node.data_bits, max(mission_bits, grid_bits))
+        if node.data_bits <= mission_bits * (1 + _RELATIVE_SLACK):
+            raise ScenarioError(
+                "solver.intervals",
+                f"{node.id}'s {format_data(node.data_bits, digits)} fit in the mission (at most "
+                f"{format_data(mission_bits, digits)}) but not on {problem.intervals} intervals (at most "
+                f"{format_data(grid_bits, digits)}): use at least {intervals_to_hold(problem)} intervals, "
+                "or solver.refine: true",
             )
+        if node.fixed_speed:
+            how = f"at a fixed {format_speed(node.speed_min_mps)}"
+        else:
+            how = f"with speeds {format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}"
+        raise InfeasibleError(
+            f"{node.id} must offload {format_data(node.data_bits, digits)} but {how} at most "
+            f"{format_data(mission_bits, digits)} can be offloaded in {horizon} "
+            f"(short by {format_data(node.data_bits - mission_bits, digits)})"
+        )
     fixed = [node for node in problem.nodes if node.fixed_speed]
     if len(fixed) < 2:
         return

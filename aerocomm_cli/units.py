@@ -115,9 +115,18 @@ INDUCED_DRAG = Dimension("induced drag coefficient C2", "kg*m^3/s^4", "2250 kg*m
 DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5", 1e6)
 
 
-def format_data(bits: float) -> str:
+def format_data(bits: float, decimals: int = 2) -> str:
     """``6e8`` -> ``"75.00 MB"`` (decimal megabytes, as in the paper)."""
-    return f"{bits / 8e6:.2f} MB"
+    return f"{bits / 8e6:.{decimals}f} MB"
+
+
+def distinct_digits(*amounts_bits: float) -> int:
+    """The fewest decimals (2 to 9) at which :func:`format_data` tells ``amounts_bits`` apart,
+    so that a demand and a limit never print as the same number."""
+    for decimals in range(2, 10):
+        if len({format_data(bits, decimals) for bits in amounts_bits}) == len(set(amounts_bits)):
+            return decimals
+    return 9
 
 
 def format_speed(speed_mps: float) -> str:
@@ -126,5 +135,5 @@ def format_speed(speed_mps: float) -> str:
 
 
 def format_duration(seconds: float) -> str:
-    """``1200`` -> ``"20 min"``."""
-    return f"{seconds / 60:.4g} min"
+    """``1200`` -> ``"20 min"``; ``360000`` -> ``"100 h"``."""
+    return f"{seconds / 3600:.4g} h" if seconds >= 7200 else f"{seconds / 60:.4g} min"

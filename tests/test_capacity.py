@@ -117,3 +117,30 @@ def test_capacity_cli_table(runner):
     assert result.exit_code == 0, result.output
     assert "78.14" in result.stdout and "55.97" in result.stdout and "120.00" in result.stdout
     assert "39.6% more" in result.stdout
+
+
+def test_a_long_mission_is_limited_by_the_mission_not_by_a_coarse_grid(runner, tmp_path):
+    """100 h at 400 intervals: cells of 16 km average the channel's peak away (79.59 MB on that
+    grid); the mission itself holds 137.40 MB (the greedy limit converged under refinement)."""
+    long = ["--set", "horizon=100 h", "--set", "nodes.U1.data=100 MB"]
+    result = runner.invoke(app, ["capacity", str(PAPER_SINGLE), "--json", *long])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["nodes"]["U1"]["variable_speed_bits"] / 8e6 == pytest.approx(137.40, abs=0.01)
+    coarse = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), *long])
+    assert coarse.exit_code == 1, coarse.output
+    assert "solver.intervals: U1's 100.00 MB fit in the mission (at most 137.40 MB) but not on 400 intervals " \
+           "(at most 79.59 MB): use at least 800 intervals" in coarse.stderr
+    refined = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--json", "--no-plots", *long,
+                                  "--set", "solver.refine=true"])
+    assert refined.exit_code == 0, refined.output
+    assert json.loads(refined.stdout)["solver"]["grids"][0] == 800
+    beyond = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), *long[:2], "--set",
+                                 "nodes.U1.data=140 MB"])
+    assert beyond.exit_code == 2 and "at most 137.40 MB can be offloaded in 100 h" in beyond.stderr, beyond.output
+
+
+def test_capacity_with_thrust_bounds_that_forbid_the_path_is_infeasible_not_a_solver_failure(runner):
+    result = runner.invoke(app, ["capacity", str(PAPER_SINGLE), "--set", "nodes.U1.thrust={min: 0 N, max: 5 N}",
+                                 "--set", "solver.intervals=100"])
+    assert result.exit_code == 2, result.output
+    assert "no trajectory within thrust 0..5 N was found" in result.stderr and "not a proof" in result.stderr

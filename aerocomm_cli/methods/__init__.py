@@ -98,6 +98,8 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
         If the method fails.
     """
     method = choose(problem)
+    if problem.refine:  # start on a grid that can hold the data (a long mission needs more than the default)
+        problem = replace(problem, intervals=limits.intervals_to_hold(problem))
     limits.check_demand(problem)
     grids: list[int] = []
     while True:

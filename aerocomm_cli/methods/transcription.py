@@ -483,5 +483,6 @@ def free_speed_load_scale(problem: Problem, guess: Decisions | None = None) -> f
 
 def _require_optimal(outcome: Outcome, what: str) -> None:
     if not outcome.result.converged:
-        raise SolverError(f"{NAME}: {what}: Ipopt stopped with {outcome.result.return_status} "
-                          f"after {outcome.result.iterations} iterations")
+        error = LocalInfeasibilityError if outcome.result.status == "infeasible" else SolverError
+        raise error(f"{NAME}: {what}: Ipopt stopped with {outcome.result.return_status} "
+                    f"after {outcome.result.iterations} iterations")
