@@ -185,9 +185,11 @@ def _fail_unless_verified(solution: Solution, where: Path) -> None:
 def verify_command(
     result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)],
     tolerance: Annotated[float | None, typer.Option(help="Discretization tolerance (default: the scenario's).")] = None,
-    refinement: Annotated[int, typer.Option(min=10, help="Sub-intervals per interval of the fine grid.")] = 10,
+    refinement: Annotated[int, typer.Option(min=10, max=1000, help="Sub-intervals per interval of the fine grid.")] = 10,
 ) -> None:
     """Re-check a result independently of the solver, on a grid 10 times finer."""
+    if tolerance is not None and not 0 < tolerance < float("inf"):
+        raise ScenarioError("--tolerance", f"expected a positive, finite tolerance, got {tolerance:g}")
     solution, problem = load_result(result)
     verification = verify.verify(problem, solution, refinement=refinement,
                                  tolerance=tolerance if tolerance is not None else problem.tolerance)

@@ -71,6 +71,64 @@ def test_a_corrupted_rate_fails_verify_and_names_the_constraint(results, runner,
     assert "U2" in line
 
 
+def _corrupt(results, tmp_path, scenario, edit):
+    corrupted = tmp_path / "solution.h5"
+    corrupted.write_bytes((results / scenario / "solution.h5").read_bytes())
+    with h5py.File(corrupted, "r+") as file:
+        edit(file)
+    return corrupted
+
+
+def _set(dataset_path, change):
+    def edit(file):
+        values = file[dataset_path][()]
+        file[dataset_path][...] = change(values)
+    return edit
+
+
+def _set_attribute(group, name, value):
+    def edit(file):
+        file[group].attrs[name] = value
+    return edit
+
+
+def _nan_at_5(values):
+    values[5] = np.nan
+    return values
+
+
+@pytest.mark.parametrize(
+    ("scenario", "edit", "named"),
+    [
+        ("paper-two-node-mac", _set("links/U2->AP/rate", _nan_at_5), "non-finite values in U2->AP.rate_bps"),
+        ("paper-two-node-mac", _set("links/U1->AP/power", _nan_at_5), "non-finite values in U1->AP.power_W"),
+        ("paper-single-node", _set("nodes/U1/speed", _nan_at_5), "non-finite values in U1.speed_mps"),
+        ("paper-single-node", _set("nodes/U1/thrust", lambda v: v + 1000.0), "stored positions, thrust"),
+        ("paper-single-node", _set("nodes/U1/position", lambda v: np.full_like(v, v[0])), "stored positions, thrust"),
+        ("paper-single-node", _set_attribute("nodes/U1", "delivered_bits", 1.0), "stored positions, thrust"),
+        ("paper-single-node", _set_attribute("nodes/U1", "data_bits", 1.0), "stored positions, thrust"),
+        ("paper-two-node-mac", _set("decoding/AP/rho", lambda v: np.where(np.isnan(v), v, 0.9)), "decoding order"),
+        ("paper-two-node-mac", _set("links/U1->AP/power", lambda v: v * 1.5), "transmit power of U1 above max_power"),
+        ("relay-far-node", _set("nodes/U1/speed", lambda v: v * 0 + 200.0), "speed of U1 above speed.max"),
+    ],
+    ids=["nan-rate", "nan-power", "nan-speed", "thrust", "position", "delivered", "data", "rho", "power", "speed"],
+)
+def test_a_tampered_result_fails_verify_and_says_what(results, runner, tmp_path, scenario, edit, named):
+    corrupted = _corrupt(results, tmp_path, scenario, edit)
+    result = runner.invoke(app, ["verify", str(corrupted)])
+    assert result.exit_code == 3, result.output
+    assert named in result.stderr, result.stderr
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("tolerance", ["nan", "inf", "-1", "0"])
+def test_verify_refuses_a_tolerance_that_cannot_fail(results, runner, tolerance):
+    result = runner.invoke(app, ["verify", str(results / "paper-single-node" / "solution.h5"),
+                                 "--tolerance", tolerance])
+    assert result.exit_code == 1, result.output
+    assert "--tolerance" in result.stderr
+
+
 def test_discretization_error_shrinks_with_the_grid():
     errors = []
     for intervals in (100, 200, 400):
