@@ -340,3 +340,15 @@ def test_problems_that_differ_only_in_their_loads_share_the_built_solver(monkeyp
     assert second.total_J == pytest.approx(fresh.total_J, rel=1e-9)
     assert second.node("U1").delivered_bits == pytest.approx(22 * 8e6, rel=1e-9)
     assert first.node("U1").delivered_bits == pytest.approx(20 * 8e6, rel=1e-9)
+
+
+def test_relaying_with_free_speeds_never_costs_more_than_without():
+    """Found by review: Ipopt's local optimum with relaying (363.09 kJ) was worse than without (353.03 kJ);
+    the optimum without relaying is feasible with it, so it competes as a start."""
+    free = ("node_defaults.speed={min: 30 km/h, max: 100 km/h}", "node_defaults.initial_speed=65 km/h",
+            "solver.intervals=200")
+    relayed = solve(MAC, *free, "relaying=true")
+    direct = solve(MAC, *free, "relaying=false")
+    assert relayed.total_J <= direct.total_J * (1 + 1e-9)
+    assert relayed.total_J / 1e3 == pytest.approx(353.03, rel=1e-3)
+    assert relayed.stats.starts == 2 and not relayed.failures

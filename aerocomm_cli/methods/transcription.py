@@ -121,6 +121,10 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         first = first or cruise_guess(problem)
         starts = [first] + [perturbed_guess(problem, first, seed) for seed in range(1, problem.multistart)]
         outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
+        if problem.relaying and warm is None:
+            # Every trajectory without relaying is feasible with it, but a local optimum with
+            # relaying can be worse than one without: that one competes as one more start.
+            outcomes += _without_relaying(problem)
         iterations += sum(o.iterations for o in outcomes)
         converged = [o for o in outcomes if o.result.converged]
         if not converged:
@@ -136,6 +140,25 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     free = any(not node.fixed_speed for node in problem.nodes)
     certified = not free and outcome.result.status == "optimal"
     return to_solution(problem, outcome.decisions, certified_global=certified, stats=stats)
+
+
+def _without_relaying(problem: Problem) -> list[Outcome]:
+    """The local optimum of ``problem`` with relaying switched off, in ``problem``'s links (idle relay
+    links), as a one-element list; empty if that problem is infeasible or Ipopt fails on it."""
+    direct = replace(problem, relaying=False)
+    if not _cruise_can_deliver(direct):
+        return []
+    fixed = optimize(direct, free_speed=False, guess=cruise_guess(direct))
+    if not fixed.result.converged:
+        return []
+    free = optimize(direct, free_speed=True, guess=fixed.decisions)
+    if not free.result.converged:
+        return []
+    idle = np.zeros(problem.intervals)
+    decisions = replace(free.decisions,
+                        power_W={link: free.decisions.power_W.get(link, idle) for link in problem.links},
+                        rate_bps={link: free.decisions.rate_bps.get(link, idle) for link in problem.links})
+    return [replace(free, decisions=decisions, iterations=fixed.iterations + free.iterations)]
 
 
 def _cruise_can_deliver(problem: Problem) -> bool:
