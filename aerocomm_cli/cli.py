@@ -29,7 +29,7 @@ from aerocomm_cli.capacity import (
     network_capacity_summary,
     single_node_capacity,
 )
-from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError, VerificationError
+from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError, SolverError, VerificationError
 from aerocomm_cli.files import folder_name, write_json
 from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
 from aerocomm_cli.plots import FORMATS, write_figures
@@ -124,7 +124,9 @@ def validate(
     """Check scenario files and print each normalized, in SI units."""
     for path in files:
         scenario, _ = load_scenario(path, set_)
-        problem = build_problem(scenario)
+        with _about(path):
+            problem = build_problem(scenario)
+            methods.choose(problem)
         stdout.print(f"# {path}: valid; SI units (m, s, m/s, bit, kg, W, Hz, N)", markup=False, highlight=False)
         stdout.print(yaml.safe_dump(_normalized(scenario, problem), sort_keys=False).rstrip(), markup=False, highlight=False)
 
@@ -208,6 +210,8 @@ def show(result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show
     """Print the summary table of a result file, without solving again."""
     solution, _ = read_solution(result)
     stdout.print(_summary_table(solution))
+    for failure in solution.failures:
+        stdout.print(f"failed check: {failure}", markup=False, highlight=False)
 
 
 @app.command()
@@ -299,6 +303,8 @@ def sweep(
     warm_start: Annotated[bool, typer.Option(help="Start each point from the worker's previous solution.")] = True,
 ) -> None:
     """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
+    if address is not None and executor is not Executor.dask:
+        raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
     definition = sweeps.load_sweep(file)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
@@ -322,6 +328,9 @@ def sweep(
     stdout.print(f"{len(rows)} points: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
                  f"{counts['failed']} failed; wrote {folder / 'sweep.csv'} and {folder / 'sweep.png'}",
                  markup=False, highlight=False)
+    if counts["failed"]:
+        raise SolverError(f"{counts['failed']} of {len(rows)} points failed; their rows in {folder / 'sweep.csv'} "
+                          "say why")
 
 
 @app.command()

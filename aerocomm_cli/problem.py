@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.errors import InfeasibleError
+from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario import ACCESS_POINT, DragPhysical, Node, Scenario
 
 _PATH_TOLERANCE = 1e-9
@@ -192,8 +192,9 @@ def build_problem(scenario: Scenario) -> Problem:
 
     Raises
     ------
-    InfeasibleError
-        If a node's path cannot be flown in the horizon within its speed limits.
+    ScenarioError
+        If a node's path cannot be flown in the horizon within its speed limits, or
+        a fixed speed's drag lies outside the node's thrust bounds.
     """
     nodes = tuple(_node_spec(node, scenario.horizon) for node in scenario.nodes)
     for node in nodes:
@@ -270,8 +271,9 @@ def _check_thrust(node: NodeSpec) -> None:
         return
     drag_N = float(physics.drag_force_N(node.speed_min_mps, node.parasitic_drag, node.induced_drag))
     if not node.thrust_min_N <= drag_N <= node.thrust_max_N:
-        raise InfeasibleError(
-            f"{node.id}: at a fixed {node.speed_min_mps * 3.6:g} km/h the drag is {drag_N:.3f} N, "
+        raise ScenarioError(
+            f"nodes.{node.id}.thrust",
+            f"at a fixed {node.speed_min_mps * 3.6:g} km/h the drag is {drag_N:.3f} N, "
             f"outside thrust {node.thrust_min_N:g}..{node.thrust_max_N:g} N"
         )
 
@@ -282,18 +284,21 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
     shortest_s = node.path_length_m / node.speed_max_mps
     longest_s = node.path_length_m / node.speed_min_mps
     if node.fixed_speed and not np.isclose(shortest_s, horizon_s, rtol=1e-6, atol=0):
-        raise InfeasibleError(
-            f"{node.id}: the path is {length_km:.3f} km but at a fixed {node.speed_min_mps * 3.6:g} km/h "
+        raise ScenarioError(
+            f"nodes.{node.id}.path",
+            f"the path is {length_km:.3f} km but at a fixed {node.speed_min_mps * 3.6:g} km/h "
             f"the node flies {node.speed_min_mps * horizon_s / 1e3:.3f} km in {minutes:g} min"
         )
     if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
-        raise InfeasibleError(
-            f"{node.id}: the {length_km:.3f} km path takes at least {shortest_s / 60:.2f} min at "
+        raise ScenarioError(
+            f"nodes.{node.id}.path",
+            f"the {length_km:.3f} km path takes at least {shortest_s / 60:.2f} min at "
             f"{node.speed_max_mps * 3.6:g} km/h, longer than the {minutes:g} min horizon"
         )
     if longest_s < horizon_s * (1 - _PATH_TOLERANCE):
-        raise InfeasibleError(
-            f"{node.id}: the {length_km:.3f} km path takes at most {longest_s / 60:.2f} min at "
+        raise ScenarioError(
+            f"nodes.{node.id}.path",
+            f"the {length_km:.3f} km path takes at most {longest_s / 60:.2f} min at "
             f"{node.speed_min_mps * 3.6:g} km/h, shorter than the {minutes:g} min horizon "
             "(fixed-wing nodes cannot hover)"
         )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import re
 import typing
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -184,6 +185,8 @@ class PathSpec(_Model):
     end: Length
 
 
+_NODE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
 class Node(_Model):
     """One UAV: geometry, speed limits, airframe, radio, and its data."""
 
@@ -207,6 +210,16 @@ class Node(_Model):
     def _id_is_text(cls, value: object) -> object:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return str(value)
+        return value
+
+    @field_validator("id")
+    @classmethod
+    def _id_is_a_safe_name(cls, value: str) -> str:
+        if not _NODE_ID.fullmatch(value):
+            raise ValueError(
+                f"expected at most 64 letters, digits, '_' or '-' (an id names files, HDF5 groups and "
+                f"--set paths), got {value!r}"
+            )
         return value
 
     @model_validator(mode="after")
@@ -549,7 +562,8 @@ def _key_path(loc: list[Any], raw: dict[str, Any]) -> str:
         if isinstance(part, int) and index == 1 and fields[0] == "nodes" and isinstance(nodes, list):
             node = nodes[part] if part < len(nodes) else None
             node_id = node.get("id") if isinstance(node, dict) else None
-            parts.append(str(node_id) if node_id is not None else f"[{part}]")
+            addressable = node_id is not None and _NODE_ID.fullmatch(str(node_id))
+            parts.append(str(node_id) if addressable else f"[{part}]")
         elif isinstance(part, int):
             parts.append(f"[{part}]")
         else:

@@ -19,6 +19,7 @@ the file. Infeasible and failed points are rows too.
 from __future__ import annotations
 
 import csv
+import fcntl
 import hashlib
 import io
 import itertools
@@ -26,7 +27,8 @@ import json
 import os
 import time
 import traceback
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
+from contextlib import ExitStack, contextmanager
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
@@ -37,7 +39,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from aerocomm_cli import hdf5, methods
-from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError, SolverError
+from aerocomm_cli.errors import AerocommError, InfeasibleError, OutputError, ScenarioError
 from aerocomm_cli.files import atomic_path, folder_name, make_folder
 from aerocomm_cli.plots import write_sweep_figure
 from aerocomm_cli.problem import build_problem
@@ -138,16 +140,22 @@ def load_sweep(path: str | Path) -> Sweep:
     path = Path(path)
     source = str(path)
     raw = read_yaml_mapping(path)
+    if "base" not in raw and "nodes" in raw:
+        raise ScenarioError("", "this is a scenario, not a sweep file (a sweep file has base and vary): "
+                            "solve it with aerocomm solve", source)
     try:
         spec = SweepFile.model_validate(raw)
     except ValidationError as error:
         first = error.errors()[0]
         wrapped = validation_error(error, raw, source)
-        if first["type"] == "extra_forbidden" and len(first["loc"]) == 1:
-            wrapped = ScenarioError(str(first["loc"][0]), f"unknown key (expected one of: "
-                                    f"{', '.join(SweepFile.model_fields)})", source)
+        if first["type"] == "extra_forbidden":
+            key_path = ".".join(str(part) for part in first["loc"])
+            wrapped = ScenarioError(key_path, f"unknown key (expected one of: "
+                                    f"{', '.join(_keys_at(SweepFile, first['loc'][:-1]))})", source)
         raise wrapped from None
     base_path = (path.parent / spec.base).resolve()
+    if not base_path.is_file():
+        raise ScenarioError("base", f"no such scenario file {base_path}", source)
     base_raw = read_yaml_mapping(base_path)
     if spec.set:
         _validate(base_raw, tuple(spec.set.items()), str(base_path), source, "set")
@@ -172,9 +180,24 @@ def load_sweep(path: str | Path) -> Sweep:
         where = "vary (point " + ", ".join(f"{axis.key}={value}" for axis, value in zip(axes, shown, strict=True)) + ")"
         scenario = _validate(base_raw, settings, str(base_path), source, where)
         digest = hashlib.sha256(json.dumps(scenario.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
+        twin = next((point for point in points if point.key == digest[:16]), None)
+        if twin is not None:
+            raise ScenarioError("vary", f"points {twin.index} and {index} are the same scenario "
+                                f"({', '.join(map(str, twin.shown))} and {', '.join(map(str, shown))}): "
+                                "remove the repeated value", source)
         points.append(Point(index, digest[:16], settings, shown))
     return Sweep(spec.name or path.stem, source, str(base_path), base_raw, axes, tuple(points),
                  spec.outputs.solutions)
+
+
+def _keys_at(model: type[BaseModel], location: tuple) -> tuple[str, ...]:
+    """The keys a sweep file allows at ``location`` (a pydantic location inside ``model``)."""
+    for part in location:
+        annotation = model.model_fields[str(part)].annotation
+        if not (isinstance(annotation, type) and issubclass(annotation, BaseModel)):
+            return ()
+        model = annotation
+    return tuple(field.alias or name for name, field in model.model_fields.items())
 
 
 def _validate(base_raw, settings, base_source: str, source: str, where: str):
@@ -214,6 +237,9 @@ def _axis(key: str, spec: Range | list[Any], base_raw, base_source: str, source:
         start, unit = _number_and_unit(spec.start, f"{where}.from", source)
         stop = _in_unit(spec.stop, unit, f"{where}.to", source)
         count = spec.steps
+        if count == 1 and stop != start:
+            raise ScenarioError(f"{where}.steps", "1 step gives only 'from', never 'to': use at least 2 steps, "
+                                "or a list of one value", source)
         numbers = [start + (stop - start) * i / (count - 1) for i in range(count)] if count > 1 else [start]
         numbers = [float(f"{number:.12g}") for number in numbers]
         return Axis(key, unit, tuple(numbers), tuple(f"{number!r} {unit}".strip() for number in numbers))
@@ -293,7 +319,7 @@ def solve_point(
         )
     except InfeasibleError as error:
         row.update(status="infeasible", message=str(error))
-    except (SolverError, AerocommError) as error:
+    except AerocommError as error:
         row.update(status="failed", message=str(error))
     except Exception as error:  # noqa: BLE001 - a bug in one point must not stop the sweep
         row.update(status="failed", message=f"internal error: {type(error).__name__}: {error}; "
@@ -344,13 +370,26 @@ def run_sweep(
     force
         Forget earlier rows and solve every point again.
     """
-    folder = make_folder(Path(output) / folder_name(sweep.name))
+    with ExitStack() as stack:
+        client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
+        folder = make_folder(Path(output) / folder_name(sweep.name))
+        with _only_writer(folder):
+            _run(sweep, folder, client, jobs, force, warm_start, on_progress)
+    return folder
+
+
+def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm_start: bool,
+         on_progress: Callable[[Progress], None] | None) -> None:
     table = folder / "sweep.csv"
     done = set() if force else _finished_keys(table, sweep)
     if force or not table.exists():
         with atomic_path(table) as temporary:
             temporary.write_text(_csv_line(sweep.columns), encoding="utf-8")
-    pending = [point for point in sweep.points if point.key not in done]
+    # A point with a row but without the solution file asked for (outputs.solutions switched on
+    # after it ran) is solved again for its file; its row stays the one it has.
+    unfiled = {point.key for point in sweep.points if point.key in done and sweep.keep_solutions
+               and not Path(_task(sweep, folder, point)[3]).exists()}
+    pending = [point for point in sweep.points if point.key not in done or point.key in unfiled]
     progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending))
     if on_progress:
         on_progress(progress)
@@ -358,7 +397,8 @@ def run_sweep(
     def record(point: Point, row: dict[str, Any]) -> None:
         values = {"point": point.index, "key": point.key, **dict(zip((a.column for a in sweep.axes), point.shown,
                                                                      strict=True)), **row}
-        _append(table, _csv_line([values[column] for column in sweep.columns]))
+        if point.key not in unfiled:
+            _append(table, _csv_line([values[column] for column in sweep.columns]))
         progress.done += 1
         progress.infeasible += row["status"] == "infeasible"
         progress.failed += row["status"] == "failed"
@@ -367,15 +407,34 @@ def run_sweep(
 
     tasks = [(point, _task(sweep, folder, point)) for point in pending]
     workers = jobs or os.cpu_count() or 1
-    if executor == "dask":
-        _run_dask(tasks, record, address, workers, warm_start)
+    if client is not None:
+        _run_dask(tasks, record, client, warm_start)
     elif workers == 1 or len(tasks) <= 1:
         for point, arguments in tasks:
             record(point, solve_point(*arguments, warm_start=warm_start))
     else:
         _run_pool(tasks, record, workers, warm_start)
     write_sweep_figure(sweep.axes, read_rows(table), folder / "sweep.png")
-    return folder
+
+
+@contextmanager
+def _only_writer(folder: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``folder`` for the run: two runs of one sweep would solve every point twice.
+
+    Raises
+    ------
+    OutputError
+        If another run holds it.
+    """
+    with open(folder / ".lock", "a+b") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise OutputError(f"another sweep is writing to {folder}: wait for it, or use another --output") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def _task(sweep: Sweep, folder: Path, point: Point) -> tuple:
@@ -406,22 +465,43 @@ def _run_pool(tasks, record, workers: int, warm_start: bool) -> None:
                                "message": "the worker process died solving this point"})
 
 
-def _run_dask(tasks, record, address: str | None, workers: int, warm_start: bool) -> None:
+_DASK_CONNECT_TIMEOUT_S = 10
+
+
+@contextmanager
+def _dask(address: str | None, jobs: int | None) -> Iterator[Any]:
+    """A Dask client: of the scheduler at ``address``, or of a local cluster of ``jobs`` workers.
+
+    Raises
+    ------
+    ScenarioError
+        If dask is not installed, or the scheduler cannot be reached (``--address``).
+    """
     try:
-        from dask.distributed import Client, LocalCluster, as_completed as dask_completed
+        from dask.distributed import Client, LocalCluster
     except ImportError:
         raise ScenarioError("--executor", "dask needs the optional extra: pip install 'aerocomm_cli[dask]'") from None
-    cluster = None if address else LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                                                dashboard_address=None)
+    if address is None:
+        with LocalCluster(n_workers=jobs or os.cpu_count() or 1, threads_per_worker=1, processes=True,
+                          dashboard_address=None) as cluster, Client(cluster) as client:
+            yield client
+        return
     try:
-        with Client(address or cluster) as client:
-            futures = {client.submit(solve_point, *arguments, warm_start=warm_start, pure=False): point
-                       for point, arguments in tasks}
-            for future in dask_completed(futures):
-                record(futures[future], future.result())
-    finally:
-        if cluster is not None:
-            cluster.close()
+        client = Client(address, timeout=_DASK_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError) as error:
+        raise ScenarioError("--address", f"cannot reach a Dask scheduler at {address} within "
+                            f"{_DASK_CONNECT_TIMEOUT_S} s ({type(error).__name__}: {error})") from None
+    with client:
+        yield client
+
+
+def _run_dask(tasks, record, client, warm_start: bool) -> None:
+    from dask.distributed import as_completed as dask_completed
+
+    futures = {client.submit(solve_point, *arguments, warm_start=warm_start, pure=False): point
+               for point, arguments in tasks}
+    for future in dask_completed(futures):
+        record(futures[future], future.result())
 
 
 def _csv_line(values: Iterable[Any]) -> str:

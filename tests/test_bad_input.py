@@ -548,7 +548,8 @@ def test_variable_speed_demand_above_capacity(tmp_path, data, shown):
 
 
 def test_a_path_too_long_for_the_horizon(tmp_path):
-    line = infeasible(tmp_path, PAPER_SINGLE, "nodes.U1.path.start=-30km", "nodes.U1.path.end=30km")
+    line = bad_override(tmp_path, "nodes.U1.path.start=-30km", "nodes.U1.path.end=30km")
+    assert names_key(line, "nodes.U1.path")
     assert "U1" in line
     assert "60.000 km path" in line
     assert "36.00 min at 100 km/h" in line
@@ -556,15 +557,17 @@ def test_a_path_too_long_for_the_horizon(tmp_path):
 
 
 def test_a_path_too_short_for_the_horizon(tmp_path):
-    line = infeasible(tmp_path, PAPER_SINGLE, "nodes.U1.path.start=-1km", "nodes.U1.path.end=1km")
+    line = bad_override(tmp_path, "nodes.U1.path.start=-1km", "nodes.U1.path.end=1km")
+    assert names_key(line, "nodes.U1.path")
     assert "2.000 km path" in line
     assert "shorter than the 20 min horizon" in line
     assert "cannot hover" in line
 
 
 def test_a_fixed_speed_whose_path_does_not_match_the_horizon(tmp_path):
-    line = infeasible(tmp_path, PAPER_FIXED, "nodes.U1.path.start=-5 km", "nodes.U1.path.end=5 km")
-    assert "U1: the path is 10.000 km" in line
+    line = bad_override(tmp_path, "nodes.U1.path.start=-5 km", "nodes.U1.path.end=5 km", scenario=PAPER_FIXED)
+    assert names_key(line, "nodes.U1.path")
+    assert "the path is 10.000 km" in line
     assert "at a fixed 65 km/h the node flies 21.667 km in 20 min" in line
 
 

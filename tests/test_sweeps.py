@@ -163,7 +163,15 @@ vary:
         (("[{{min: 30 km/h, max: 100 km/h}}, 65 km/h]", "[65 km/h, 200 kg]"), "vary.nodes.U1.speed",
          "expected a speed"),
         (("name: small", "nmae: small"), "nmae", "unknown key"),
-        (("base: {base}", "base: missing.yaml"), "", "no such file"),
+        (("base: {base}", "base: missing.yaml"), "base", "no such scenario file"),
+        (("from: 20 MB, to: 60 MB, steps: 3", "from: 20 MB, to: 60 MB, steps: 1"), "vary.nodes.U1.data.steps",
+         "1 step gives only 'from'"),
+        (("from: 20 MB, to: 60 MB, steps: 3", "from: 20 MB, to: 20 MB, steps: 2"), "vary",
+         "points 0 and 2 are the same scenario"),
+        (("[{{min: 30 km/h, max: 100 km/h}}, 65 km/h]", "[65 km/h, 65.0 km/h]"), "vary",
+         "are the same scenario"),
+        (("name: small", "name: small\noutputs: {{solution: true}}"), "outputs.solution",
+         "unknown key (expected one of: solutions)"),
     ],
 )
 def test_bad_sweep_files_exit_1_with_the_key_path(tmp_path, runner, change, key_path, expected):
@@ -183,3 +191,54 @@ def test_the_shipped_sweep_files_are_valid():
     assert len(data.points) == 36
     speed = load_sweep(SCENARIOS / "sweeps" / "max_speed.yaml")
     assert len(speed.points) == 27
+
+
+def test_a_scenario_given_as_a_sweep_file_is_named_as_such(runner, tmp_path):
+    result = runner.invoke(app, ["sweep", str(PAPER_SINGLE), "--output", str(tmp_path / "out")])
+    assert result.exit_code == 1
+    assert "this is a scenario, not a sweep file" in result.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_sweep_with_failed_points_exits_3_after_writing_every_row(runner, tmp_path):
+    text = f"base: {PAPER_SINGLE}\nset: {{solver.intervals: 100, solver.max_iterations: 2, solver.method: position}}\n" \
+           "vary:\n  nodes.U1.data: [20 MB, 30 MB]\n"
+    path = tmp_path / "sweep.yaml"
+    path.write_text(text)
+    result = runner.invoke(app, ["sweep", str(path), "--output", str(tmp_path / "out"), "--jobs", "1"])
+    assert result.exit_code == 3, result.output
+    assert "2 of 2 points failed" in result.stderr
+    assert len(read_rows(tmp_path / "out" / "sweep" / "sweep.csv")) == 2
+
+
+def test_a_second_run_of_the_same_sweep_is_refused_while_the_first_writes(tmp_path):
+    import fcntl
+
+    sweep = load_sweep(write(tmp_path, SMALL))
+    folder = tmp_path / "out" / "small"
+    folder.mkdir(parents=True)
+    with open(folder / ".lock", "a+b") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        with pytest.raises(Exception, match="another sweep is writing to"):
+            run_sweep(sweep, tmp_path / "out", jobs=1)
+    assert not (folder / "sweep.csv").exists()
+
+
+def test_switching_on_solution_files_writes_them_without_repeating_rows(tmp_path):
+    path = write(tmp_path, SMALL)
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    path.write_text(path.read_text() + "outputs: {solutions: true}\n")
+    folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    rows = read_rows(folder / "sweep.csv")
+    assert sorted(int(row["point"]) for row in rows) == list(range(6))
+    solved = [row["key"] for row in rows if row["status"] == "optimal"]
+    assert solved and all((folder / "points" / key / "solution.h5").exists() for key in solved)
+
+
+def test_an_unreachable_dask_scheduler_is_one_line_and_writes_nothing(runner, tmp_path):
+    pytest.importorskip("dask.distributed")
+    result = runner.invoke(app, ["sweep", str(write(tmp_path, SMALL)), "--output", str(tmp_path / "out"),
+                                 "--executor", "dask", "--address", "tcp://127.0.0.1:9"])
+    assert result.exit_code == 1, result.output
+    assert result.stderr.startswith("error: --address: cannot reach a Dask scheduler at tcp://127.0.0.1:9")
+    assert not (tmp_path / "out").exists()
