@@ -39,6 +39,8 @@ STYLE = {
     "axes.spines.top": False,
 }
 BOUND = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
+_LEGEND_HEADROOM = 0.3
+"""Fraction of a panel's height added above its data for an in-panel legend."""
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
 
 MINUTES = 60.0
@@ -66,6 +68,8 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     figures["geometry"] = lambda: geometry_figure(solution, problem)
     figures["energy"] = lambda: energy_figure(solution, problem)
     for order in solution.decoding:
+        if np.sum(np.any(np.isfinite(order.rank), axis=0)) < 2:  # at most one transmitter ever sends: no MAC
+            continue
         figures[f"mac_{order.receiver}"] = lambda receiver=order.receiver: mac_figure(solution, problem, receiver)
         if len(order.transmitters) == 2:
             figures[f"capacity_region_{order.receiver}"] = (
@@ -97,12 +101,15 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     top.stairs(node.power_W, minutes, baseline=None, color="tab:blue", label="transmit power")
     top.axhline(spec.max_power_W, color="tab:blue", **BOUND, label="max power")
     force_axis.stairs(node.thrust_N, minutes, baseline=None, color="tab:red", label="propulsion force")
-    for bound in (spec.thrust_min_N, spec.thrust_max_N):
-        if np.isfinite(bound):
-            force_axis.axhline(bound, color="tab:red", **BOUND, label="thrust bound")
+    bounds = [bound for bound in (spec.thrust_min_N, spec.thrust_max_N) if np.isfinite(bound)]
+    for index, bound in enumerate(bounds):
+        force_axis.axhline(bound, color="tab:red", **{**BOUND, "linestyle": ":"},
+                           label="thrust bounds" if index == 0 else None)
     top.set_ylabel("transmit power [W]", color="tab:blue")
     force_axis.set_ylabel("propulsion force [N]", color="tab:red")
     top.set_title(f"(a) {node_id}: transmit power and propulsion force")
+    top.set_ylim(0, spec.max_power_W * 1.05)
+    force_axis.set_ylim(bottom=min(0.0, *force_axis.get_ylim()))
     _merged_legend(top, force_axis)
 
     speed_axis = bottom.twinx()
@@ -114,6 +121,8 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     speed_axis.set_ylabel("speed [km/h]", color="tab:purple")
     bottom.set_xlabel("time [min]")
     bottom.set_title(f"(b) {node_id}: data rate and speed")
+    bottom.set_ylim(bottom=0)
+    speed_axis.set_ylim(0, spec.speed_max_mps * KMH * 1.05)
     _merged_legend(bottom, speed_axis)
     figure.suptitle(f"{solution.scenario}: {node_id} ({solution.method}, "
                     f"{'certified global' if solution.certified_global else 'local'} optimum)")
@@ -121,9 +130,18 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
 
 
 def _merged_legend(axis, twin) -> None:
+    """One legend for an axis and its twin, in a band of headroom above the data, so it covers none."""
     handles, labels = axis.get_legend_handles_labels()
     more_handles, more_labels = twin.get_legend_handles_labels()
-    axis.legend(handles + more_handles, labels + more_labels, loc="best", framealpha=0.9)
+    for each in (axis, twin):
+        low, high = each.get_ylim()
+        each.set_ylim(low, high + _LEGEND_HEADROOM * (high - low))
+    axis.legend(handles + more_handles, labels + more_labels, loc="upper center", ncols=3, framealpha=0.9)
+
+
+def _legend_outside(axis, **options) -> None:
+    """A legend to the right of the axes: it never covers data."""
+    axis.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **options)
 
 
 def buffers_figure(solution: Solution, problem: Problem) -> Figure:
@@ -142,53 +160,61 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     axis.set_xlabel("time [min]")
     axis.set_ylabel("data [MB]")
     axis.set_title(f"{solution.scenario}: buffers")
-    axis.legend(loc="upper right")
+    axis.set_ylim(bottom=0)
+    _legend_outside(axis)
     return figure
 
 
 def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) -> Figure:
-    """Top view: paths, the AP, node positions at a few times, links coloured by rate."""
-    figure = Figure(figsize=(8.0, 4.6), layout="constrained")
-    axis = figure.subplots()
-    ap_along, ap_lateral, ap_altitude = problem.access_point_m
-    axis.plot(ap_along / 1e3, ap_lateral / 1e3, marker="^", markersize=11, color="black", linestyle="none",
-              label=f"access point (altitude {ap_altitude:g} m)")
+    """Top and side views: paths, the AP, node positions at a few times, links as arrows coloured by rate.
+
+    The side view (along-track position against altitude) shows the links of nodes whose
+    path passes over the AP, which the top view draws on the path itself.
+    """
+    figure = Figure(figsize=(8.5, 7.0), layout="constrained")
+    top, side = figure.subplots(2, 1, sharex=True)
+    ap_along, ap_lateral, ap_altitude = (value / 1e3 for value in problem.access_point_m)
     intervals = len(solution.time_s) - 1
-    instants = np.linspace(0, intervals - 1, snapshots).round().astype(int)
+    instants = np.unique(np.linspace(0, intervals - 1, snapshots).round().astype(int))
     peak_bps = max(float(np.max(link.rate_bps)) for link in solution.links) or 1.0
     colormap = matplotlib.colormaps["viridis"]
-    for index, node in enumerate(solution.nodes):
-        spec = problem.node(node.id)
-        lateral_km = spec.lateral_m / 1e3
-        axis.plot(node.position_m / 1e3, np.full_like(node.position_m, lateral_km), color=node_color(index),
-                  label=f"{node.id} path (altitude {spec.altitude_m:g} m)")
-        axis.annotate("", xy=(node.position_m[-1] / 1e3, lateral_km), xytext=(node.position_m[-2] / 1e3, lateral_km),
-                      arrowprops={"arrowstyle": "->", "color": node_color(index)})
-    midpoint = {node.id: 0.5 * (node.position_m[1:] + node.position_m[:-1]) for node in solution.nodes}
-    for k in instants:
-        for link in solution.links:
-            if link.rate_bps[k] <= 1e-3 * peak_bps:
-                continue
-            source = problem.node(link.source)
-            start = (midpoint[link.source][k] / 1e3, source.lateral_m / 1e3)
-            if link.receiver == ACCESS_POINT:
-                end = (ap_along / 1e3, ap_lateral / 1e3)
-            else:
-                end = (midpoint[link.receiver][k] / 1e3, problem.node(link.receiver).lateral_m / 1e3)
-            axis.plot([start[0], end[0]], [start[1], end[1]], color=colormap(link.rate_bps[k] / peak_bps),
-                      linewidth=1.2, alpha=0.9)
+    midpoint = {node.id: 0.5 * (node.position_m[1:] + node.position_m[:-1]) / 1e3 for node in solution.nodes}
+    for axis, height_of, ap_height in ((top, lambda spec: spec.lateral_m / 1e3, ap_lateral),
+                                       (side, lambda spec: spec.altitude_m / 1e3, ap_altitude)):
+        axis.plot(ap_along, ap_height, marker="^", markersize=11, color="black", linestyle="none",
+                  label="access point")
         for index, node in enumerate(solution.nodes):
-            spec = problem.node(node.id)
-            axis.plot(midpoint[node.id][k] / 1e3, spec.lateral_m / 1e3, marker="o", color=node_color(index),
-                      linestyle="none")
-            axis.annotate(f"{solution.time_s[k] / MINUTES:.0f} min", (midpoint[node.id][k] / 1e3, spec.lateral_m / 1e3),
-                          textcoords="offset points", xytext=(0, 6), ha="center", fontsize=7)
+            height = height_of(problem.node(node.id))
+            axis.plot(node.position_m / 1e3, np.full_like(node.position_m, height), color=node_color(index),
+                      label=f"{node.id} path")
+            axis.annotate("", xy=(node.position_m[-1] / 1e3, height), xytext=(node.position_m[-2] / 1e3, height),
+                          arrowprops={"arrowstyle": "-|>", "color": node_color(index)})
+        for k in instants:
+            for link in solution.links:
+                if link.rate_bps[k] <= 1e-3 * peak_bps:
+                    continue
+                start = (midpoint[link.source][k], height_of(problem.node(link.source)))
+                end = (ap_along, ap_height) if link.receiver == ACCESS_POINT else (
+                    midpoint[link.receiver][k], height_of(problem.node(link.receiver)))
+                axis.annotate("", xy=end, xytext=start, arrowprops={
+                    "arrowstyle": "-|>", "color": colormap(link.rate_bps[k] / peak_bps), "linewidth": 1.2,
+                    "shrinkA": 0, "shrinkB": 5})
+            for index, node in enumerate(solution.nodes):
+                where = (midpoint[node.id][k], height_of(problem.node(node.id)))
+                axis.plot(*where, marker="o", color=node_color(index), linestyle="none")
+                if axis is top:
+                    axis.annotate(f"{solution.time_s[k] / MINUTES:.0f} min", where, textcoords="offset points",
+                                  xytext=(0, 6), ha="center", fontsize=7)
+        _legend_outside(axis, fontsize=7.5)
     scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / MBIT), cmap=colormap)
-    figure.colorbar(scale, ax=axis, label="link rate [Mbit/s]")
-    axis.set_xlabel("along-track position [km]")
-    axis.set_ylabel("lateral offset [km]")
-    axis.set_title(f"{solution.scenario}: geometry (top view), links at {snapshots} instants")
-    axis.legend(loc="best", fontsize=7.5)
+    figure.colorbar(scale, ax=[top, side], label="link rate [Mbit/s]", location="bottom", shrink=0.6)
+    top.set_ylabel("lateral offset [km]")
+    top.set_title(f"(a) top view, links at {len(instants)} instants")
+    side.set_ylabel("altitude [km]")
+    side.set_xlabel("along-track position [km]")
+    side.set_title("(b) side view")
+    side.set_ylim(bottom=min(0.0, ap_altitude) - 0.05)
+    figure.suptitle(f"{solution.scenario}: geometry")
     return figure
 
 
@@ -214,7 +240,7 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
     axis.set_axisbelow(True)
     axis.set_ylabel("energy [kJ]")
     axis.set_title(f"{solution.scenario}: energy per node (total {solution.total_J / 1e3:.2f} kJ)")
-    axis.legend(loc="lower right")
+    _legend_outside(axis)
     return figure
 
 
@@ -234,10 +260,10 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
                        label="max power")
     power_axis.set_ylabel("transmit power [W]")
     power_axis.set_title(f"(a) transmit powers to {receiver}")
-    power_axis.legend(loc="upper right")
+    _legend_outside(power_axis)
     rate_axis.set_ylabel("data rate [Mbit/s]")
     rate_axis.set_title(f"(b) data rates to {receiver}")
-    rate_axis.legend(loc="upper right")
+    _legend_outside(rate_axis)
     if order.rho is not None:
         order_axis.plot(minutes[:-1], order.rho, marker=".", markersize=3, linestyle="none", color="black")
         order_axis.set_ylim(-0.05, 1.05)
@@ -250,8 +276,9 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
             order_axis.plot(minutes[:-1], order.rank[:, index], marker=".", markersize=3, linestyle="none",
                             label=source)
         order_axis.set_ylabel("decoding rank")
+        order_axis.set_yticks(range(len(order.transmitters)))
         order_axis.set_title("(c) SIC decoding order: 0 = decoded first (most interference)")
-        order_axis.legend(loc="upper right")
+        _legend_outside(order_axis)
     order_axis.set_xlabel("time [min]")
     figure.suptitle(f"{solution.scenario}: multiple-access channel at {receiver}")
     return figure
@@ -263,9 +290,11 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     first, second = (link.source for link in incoming)
     rates = np.array([link.rate_bps for link in incoming]) / MBIT
     both = np.flatnonzero((rates[0] > 1e-3) & (rates[1] > 1e-3))
-    quantiles = np.arange(1, instants + 1) / (instants + 1)  # inside the shared window, not at its edges
-    chosen = both[np.round(quantiles * (len(both) - 1)).astype(int)] if both.size else np.array([], int)
-    figure = Figure(figsize=(5.8, 5.2), layout="constrained")
+    # Instants in the first half of the shared window: a path symmetric about the AP mirrors
+    # the second half, and mirrored pentagons would hide each other.
+    quantiles = np.linspace(0.1, 0.5, instants)
+    chosen = np.unique(both[np.round(quantiles * (len(both) - 1)).astype(int)]) if both.size else np.array([], int)
+    figure = Figure(figsize=(7.8, 5.4), layout="constrained")
     axis = figure.subplots()
     bandwidth = problem.bandwidth_Hz / MBIT
     for index, k in enumerate(chosen):
@@ -280,17 +309,19 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
         axis.plot(outline[:, 0], outline[:, 1], color=color, label=f"t = {minute:.1f} min")
         axis.plot(*corner_1, marker="s", color=color, linestyle="none")
         axis.plot(*corner_2, marker="D", color=color, linestyle="none")
-        axis.annotate("R(1)", corner_1, textcoords="offset points", xytext=(4, 2), fontsize=8)
-        axis.annotate("R(2)", corner_2, textcoords="offset points", xytext=(4, 2), fontsize=8)
         axis.plot(rates[0, k], rates[1, k], marker="*", markersize=12, color=color, linestyle="none",
                   markeredgecolor="black")
-    axis.plot([], [], marker="*", linestyle="none", color="gray", markeredgecolor="black", label="operating point")
+    axis.plot([], [], marker="s", linestyle="none", color="gray", label=f"R(1): {first} decoded last")
+    axis.plot([], [], marker="D", linestyle="none", color="gray", label=f"R(2): {second} decoded last")
+    axis.plot([], [], marker="*", markersize=10, linestyle="none", color="gray", markeredgecolor="black",
+              label="operating point")
     axis.set_xlabel(f"rate of {first} [Mbit/s]")
     axis.set_ylabel(f"rate of {second} [Mbit/s]")
     axis.set_title(f"{solution.scenario}: capacity region at {receiver}")
-    axis.legend(loc="upper right")
-    axis.set_xlim(left=0)
-    axis.set_ylim(bottom=0)
+    _legend_outside(axis)
+    # A small margin below zero, so the region's edges along the axes are not hidden by them.
+    axis.set_xlim(left=-0.02 * axis.get_xlim()[1])
+    axis.set_ylim(bottom=-0.02 * axis.get_ylim()[1])
     return figure
 
 
@@ -305,45 +336,71 @@ def write_sweep_figure(axes, rows: list[dict[str, str]], target: str | Path) -> 
 
 
 def sweep_figure(axes, rows: list[dict[str, str]]) -> Figure:
-    first = axes[0]
-    second = axes[1] if len(axes) > 1 else None
+    """Each energy against the first swept key; one line per combination of the other keys, in the
+    order the sweep file gives their values. A categorical first key gets markers, not lines."""
+    first, others = axes[0], axes[1:]
     numeric = all(isinstance(value, (int, float)) for value in first.shown)
-    order = {str(value): index for index, value in enumerate(first.shown)}
+    position = {str(value): index for index, value in enumerate(first.shown)}
 
     def x_of(row: dict[str, str]) -> float:
-        return float(row[first.column]) if numeric else float(order[row[first.column]])
+        return float(row[first.column]) if numeric else float(position[row[first.column]])
 
-    groups: dict[str, list[dict[str, str]]] = {}
-    for row in rows:
-        groups.setdefault(row[second.column] if second else "", []).append(row)
-    figure = Figure(figsize=(7.5, 8.0), layout="constrained")
+    def group_of(row: dict[str, str]) -> tuple[int, ...]:
+        return tuple(_value_index(axis, row[axis.column]) for axis in others)
+
+    groups: dict[tuple[int, ...], list[dict[str, str]]] = {}
+    for row in sorted(rows, key=group_of):
+        groups.setdefault(group_of(row), []).append(row)
+    figure = Figure(figsize=(8.5, 8.0), layout="constrained")
     panels = figure.subplots(3, 1, sharex=True)
     quantities = (("total_energy_kJ", "total energy [kJ]"), ("transmit_energy_kJ", "transmit energy [kJ]"),
                   ("propulsion_energy_kJ", "propulsion energy [kJ]"))
     for (column, label), panel in zip(quantities, panels, strict=True):
         for index, (group, members) in enumerate(groups.items()):
             color = node_color(index)
+            name = ", ".join(f"{axis.key} = {_shown_with_unit(axis, i)}" for axis, i in zip(others, group,
+                                                                                             strict=True))
             solved = sorted((r for r in members if r["status"] == "optimal"), key=x_of)
-            name = f"{second.column} = {group}" if second else None
             panel.plot([x_of(r) for r in solved], [float(r[column]) for r in solved], marker="o", markersize=3.5,
-                       color=color, label=name)
+                       color=color, linestyle="-" if numeric else "none", label=name or "solved")
             infeasible = [x_of(r) for r in members if r["status"] == "infeasible"]
             failed = [x_of(r) for r in members if r["status"] == "failed"]
-            if infeasible:
-                panel.plot(infeasible, [0.03] * len(infeasible), marker="x", linestyle="none", color=color,
-                           transform=panel.get_xaxis_transform(),
-                           label=f"infeasible ({group})" if second else "infeasible")
-            if failed:
-                panel.plot(failed, [0.06] * len(failed), marker="X", linestyle="none", color="red",
-                           transform=panel.get_xaxis_transform(), label=f"solver failed ({group})" if second
-                           else "solver failed")
+            panel.plot(infeasible, [0.03] * len(infeasible), marker="x", linestyle="none", color=color,
+                       transform=panel.get_xaxis_transform())
+            panel.plot(failed, [0.06] * len(failed), marker="X", linestyle="none", color="red",
+                       transform=panel.get_xaxis_transform())
         panel.set_ylabel(label)
-        if any(panel.get_legend_handles_labels()[1]):
-            panel.legend(loc="best", fontsize=7.5)
+    panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="infeasible (along the bottom)")
+    if any(row["status"] == "failed" for row in rows):
+        panels[0].plot([], [], marker="X", linestyle="none", color="red", label="solver failed")
+    _legend_outside(panels[0], fontsize=8)
     panels[-1].set_xlabel(first.column)
     if not numeric:
         panels[-1].set_xticks(range(len(first.shown)), [str(v) for v in first.shown], rotation=20)
     counts = {status: sum(r["status"] == status for r in rows) for status in ("optimal", "infeasible", "failed")}
-    figure.suptitle(f"sweep over {first.column}: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
+    figure.suptitle(f"sweep over {first.key}: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
                     f"{counts['failed']} failed")
     return figure
+
+
+def _value_index(axis, cell: str) -> int:
+    """Where a CSV cell's value stands in the axis's values as the sweep file lists them."""
+    for index, value in enumerate(axis.shown):
+        if str(value) == cell or (isinstance(value, float) and _is_number(cell) and float(cell) == value):
+            return index
+    return len(axis.shown)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _shown_with_unit(axis, index: int) -> str:
+    value = axis.shown[index] if index < len(axis.shown) else "?"
+    if isinstance(value, float):
+        value = f"{value:g}"
+    return f"{value} {axis.unit}".strip()

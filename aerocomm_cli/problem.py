@@ -196,7 +196,8 @@ def build_problem(scenario: Scenario) -> Problem:
         If a node's path cannot be flown in the horizon within its speed limits, or
         a fixed speed's drag lies outside the node's thrust bounds.
     """
-    nodes = tuple(_node_spec(node, scenario.horizon) for node in scenario.nodes)
+    ap_along_m = scenario.access_point.position[0]
+    nodes = tuple(_node_spec(node, scenario.horizon, ap_along_m) for node in scenario.nodes)
     for node in nodes:
         _check_path(node, scenario.horizon)
     # A fixed speed is the cruise speed exactly (they agree to 1e-6 by the check above),
@@ -225,11 +226,11 @@ def build_problem(scenario: Scenario) -> Problem:
     )
 
 
-def _node_spec(node: Node, horizon_s: float) -> NodeSpec:
+def _node_spec(node: Node, horizon_s: float, ap_along_m: float) -> NodeSpec:
     initial_speed = node.start_speed
-    if node.path is None:
+    if node.path is None:  # symmetric about the AP, horizon * initial speed long
         half_length = 0.5 * horizon_s * initial_speed
-        start, end = -half_length, half_length
+        start, end = ap_along_m - half_length, ap_along_m + half_length
     else:
         start, end = node.path.start, node.path.end
     if isinstance(node.drag, DragPhysical):

@@ -17,7 +17,9 @@ nodes:
   - id: U1
     altitude: 1000 m
     lateral: 0 m
-    speed: {min: 30 km/h, max: 100 km/h}   # starts at the midpoint, 65 km/h
-    data: 75 MB                            # the path is symmetric: +-(T/2)*65 km/h
+    speed: {min: 30 km/h, max: 100 km/h}
+    initial_speed: 65 km/h                 # the default would be the midpoint, the same 65 km/h; written
+                                           # out so that a sweep of speed.max does not move it
+    data: 75 MB                            # the default path is symmetric about the AP: +-(T/2)*65 km/h
 relaying: false
 solver: {method: auto, intervals: 400}

@@ -26,7 +26,8 @@ CASES = {
 EXPECTED_FIGURES = {
     "one-node": {"node_U1", "buffers", "geometry", "energy"},
     "two-node-mac": {"node_U1", "node_U2", "buffers", "geometry", "energy", "mac_AP", "capacity_region_AP"},
-    "relay": {"node_U1", "node_U2", "buffers", "geometry", "energy", "mac_AP", "capacity_region_AP"},
+    # U2 sends everything through U1, so the AP hears one transmitter: no MAC figures there.
+    "relay": {"node_U1", "node_U2", "buffers", "geometry", "energy"},
 }
 
 

@@ -113,3 +113,14 @@ def test_unreadable_or_misdimensioned_numbers_are_bad_input(runner, tmp_path, ov
 def test_command_line_usage_errors_exit_1_not_the_infeasible_code(runner, args):
     result = runner.invoke(app, args)
     assert result.exit_code == 1, result.output
+
+
+def test_the_default_path_is_symmetric_about_the_access_point():
+    node = problem_of(PAPER_SINGLE, "access_point.position=[5 km, 0 m, 0 m]").nodes[0]
+    assert (node.path_start_m + node.path_end_m) / 2 == pytest.approx(5000.0)
+    assert node.path_length_m == pytest.approx(1200 * 65 / 3.6)
+
+
+def test_sweeping_the_top_speed_of_the_paper_case_keeps_its_path():
+    slow, fast = (problem_of(PAPER_SINGLE, f"nodes.U1.speed.max={v} km/h").nodes[0] for v in (80, 120))
+    assert (slow.path_start_m, slow.path_end_m) == (fast.path_start_m, fast.path_end_m)

@@ -242,3 +242,20 @@ def test_an_unreachable_dask_scheduler_is_one_line_and_writes_nothing(runner, tm
     assert result.exit_code == 1, result.output
     assert result.stderr.startswith("error: --address: cannot reach a Dask scheduler at tcp://127.0.0.1:9")
     assert not (tmp_path / "out").exists()
+
+
+def test_the_sweep_plot_has_one_line_per_combination_of_the_other_keys_in_file_order(tmp_path):
+    from aerocomm_cli.plots import sweep_figure
+
+    text = SMALL + "  nodes.U1.altitude: [1000 m, 1200 m]\n"
+    sweep = load_sweep(write(tmp_path, text))
+    rows = read_rows(run_sweep(sweep, tmp_path / "out", jobs=2) / "sweep.csv")
+    figure = sweep_figure(sweep.axes, rows[::-1])  # rows in any order
+    labels = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
+    assert labels[:4] == [
+        "nodes.U1.speed = {min: 30 km/h, max: 100 km/h}, nodes.U1.altitude = 1000 m",
+        "nodes.U1.speed = {min: 30 km/h, max: 100 km/h}, nodes.U1.altitude = 1200 m",
+        "nodes.U1.speed = 65 km/h, nodes.U1.altitude = 1000 m",
+        "nodes.U1.speed = 65 km/h, nodes.U1.altitude = 1200 m",
+    ]
+    assert labels[4] == "infeasible (along the bottom)"

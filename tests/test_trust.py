@@ -222,6 +222,7 @@ def test_random_single_nodes_solve_and_verify_or_are_infeasible(altitude, latera
     node = raw["nodes"][0]
     node.update(altitude=f"{altitude} m", lateral=f"{lateral} m", data=f"{data} MB", max_power=f"{power} W",
                 speed={"min": f"{v_min} km/h", "max": f"{v_min + v_span} km/h"})
+    node.pop("initial_speed", None)  # the default: the midpoint of the random range
     raw["solver"].update(intervals=intervals, refine=True)
     problem = build_problem(scenario_from_dict(raw))
     limit = single_node_capacity(problem).variable_speed_bits
