@@ -29,13 +29,21 @@ from aerocomm_cli.capacity import (
     network_capacity_summary,
     single_node_capacity,
 )
-from aerocomm_cli.errors import AerocommError, ReproductionError, ScenarioError, SolverError, VerificationError
+from aerocomm_cli.errors import (
+    AerocommError,
+    InfeasibleError,
+    ReproductionError,
+    ScenarioError,
+    SolverError,
+    VerificationError,
+)
 from aerocomm_cli.files import folder_name, write_json
 from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
 from aerocomm_cli.plots import FORMATS, write_figures
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.solution import Solution, summary
+from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
 
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
 """Click's UsageError, from whichever click typer uses (recent typers vendor their own)."""
@@ -161,7 +169,14 @@ def solve(
     scenario, scenario_yaml = load_scenario(file, set_)
     with _about(file):
         problem = build_problem(scenario)
-        solution = methods.solve(problem)
+        try:
+            solution = methods.solve(problem)
+        except (InfeasibleError, SolverError) as error:
+            if as_json:  # a script still gets the summary's shape: status and why (DESIGN section 4)
+                status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
+                typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
+                                       **_limits_of(error)}, indent=2))
+            raise
     folder = output / folder_name(scenario.name)
     write_solution(folder / "solution.h5", solution, scenario_yaml)
     summary_data = summary(solution)
@@ -174,6 +189,11 @@ def solve(
         stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {len(figures)} figures",
                      markup=False, highlight=False)
     _fail_unless_verified(solution, folder / "solution.h5")
+
+
+def _limits_of(error: AerocommError) -> dict[str, float]:
+    known = {"demand_bits": getattr(error, "demand_bits", None), "limit_bits": getattr(error, "limit_bits", None)}
+    return {key: value for key, value in known.items() if value is not None}
 
 
 def _fail_unless_verified(solution: Solution, where: Path) -> None:
@@ -256,19 +276,19 @@ def capacity(
     for header in ("node", "speed", "max data [MB]", "transmit energy [kJ]"):
         table.add_column(escape(header), justify="left" if header in ("node", "speed") else "right")
     node = scenario.nodes[0]
-    speeds = f"fixed {node.speed.min * 3.6:g}" if node.speed.fixed else f"{node.speed.min * 3.6:g}..{node.speed.max * 3.6:g}"
+    speeds = f"fixed {node.speed.min * KMH_PER_MPS:g}" if node.speed.fixed else f"{node.speed.min * KMH_PER_MPS:g}..{node.speed.max * KMH_PER_MPS:g}"
     table.add_row(
         limits.node_id, f"{speeds} km/h",
-        f"{limits.variable_speed_bits / 8e6:.2f}", f"{limits.variable_speed_transmit_J / 1e3:.2f}",
+        f"{limits.variable_speed_bits / BITS_PER_MB:.2f}", f"{limits.variable_speed_transmit_J / 1e3:.2f}",
     )
     table.add_row(
-        "", f"fixed {limits.fixed_speed_mps * 3.6:g} km/h",
-        f"{limits.fixed_speed_bits / 8e6:.2f}", f"{limits.fixed_speed_transmit_J / 1e3:.2f}",
+        "", f"fixed {limits.fixed_speed_mps * KMH_PER_MPS:g} km/h",
+        f"{limits.fixed_speed_bits / BITS_PER_MB:.2f}", f"{limits.fixed_speed_transmit_J / 1e3:.2f}",
     )
     stdout.print(table)
     stdout.print(
         f"a free speed profile offloads {limits.gain_percent:.1f}% more than the fixed speed; "
-        f"{limits.node_id} is asked for {node.data / 8e6:.2f} MB",
+        f"{limits.node_id} is asked for {node.data / BITS_PER_MB:.2f} MB",
         markup=False, highlight=False,
     )
 
@@ -287,7 +307,7 @@ def _network_capacity(scenario: Scenario, limits: NetworkCapacity, as_json: bool
                   "certified global" if limits.variable_speed_certified_global else "local")
     table.add_row("fixed cruise speeds", f"{limits.fixed_speed_scale:.4f}", "certified global")
     for node in scenario.nodes:
-        table.add_row(f"  {node.id}: {node.data / 8e6:.2f} MB", f"{node.data * limits.variable_speed_scale / 8e6:.2f} MB", "")
+        table.add_row(f"  {node.id}: {node.data / BITS_PER_MB:.2f} MB", f"{node.data * limits.variable_speed_scale / BITS_PER_MB:.2f} MB", "")
     stdout.print(table)
 
 
@@ -362,7 +382,7 @@ def _kJ(energy_J: float) -> str:
 
 
 def _MB(bits: float) -> str:
-    return f"{bits / 8e6:.3f}"
+    return f"{bits / BITS_PER_MB:.3f}"
 
 
 def _summary_table(solution: Solution) -> Table:

@@ -50,10 +50,16 @@ class OutputError(AerocommError):
 class InfeasibleError(AerocommError):
     """The scenario is valid but no trajectory satisfies it.
 
-    The message says how far off it is (demand against capacity).
+    The message says how far off it is (demand against capacity); where they are
+    known, ``demand_bits`` and ``limit_bits`` [bit] give the same as numbers.
     """
 
     exit_code = 2
+
+    def __init__(self, message: str, demand_bits: float | None = None, limit_bits: float | None = None):
+        super().__init__(message)
+        self.demand_bits = demand_bits
+        self.limit_bits = limit_bits
 
 
 class SolverError(AerocommError):

@@ -206,7 +206,8 @@ def check_demand(problem: Problem) -> None:
         raise InfeasibleError(
             f"{node.id} must offload {format_data(node.data_bits, digits)} but {how} at most "
             f"{format_data(mission_bits, digits)} can be offloaded in {horizon} "
-            f"(short by {format_data(node.data_bits - mission_bits, digits)})"
+            f"(short by {format_data(node.data_bits - mission_bits, digits)})",
+            demand_bits=node.data_bits, limit_bits=mission_bits,
         )
     fixed = [node for node in problem.nodes if node.fixed_speed]
     if len(fixed) < 2:
@@ -220,5 +221,6 @@ def check_demand(problem: Problem) -> None:
         raise InfeasibleError(
             f"{ids} must offload {format_data(demand_bits[worst])} together but at their fixed speeds on the "
             f"access point's band at most {format_data(limit_bits[worst])} can be offloaded in {horizon} "
-            f"(short by {format_data(demand_bits[worst] - limit_bits[worst])})"
+            f"(short by {format_data(demand_bits[worst] - limit_bits[worst])})",
+            demand_bits=float(demand_bits[worst]), limit_bits=float(limit_bits[worst]),
         )

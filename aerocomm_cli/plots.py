@@ -23,6 +23,7 @@ from aerocomm_cli import physics
 from aerocomm_cli.files import atomic_path
 from aerocomm_cli.problem import ACCESS_POINT, Problem
 from aerocomm_cli.solution import Solution, received_snr
+from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT, KMH_PER_MPS, S_PER_MIN
 
 FORMATS = ("png", "pdf", "svg")
 
@@ -43,10 +44,6 @@ _LEGEND_HEADROOM = 0.3
 """Fraction of a panel's height added above its data for an in-panel legend."""
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
 
-MINUTES = 60.0
-KMH = 3.6
-MB = 8e6
-MBIT = 1e6
 
 
 def node_color(index: int) -> str:
@@ -87,7 +84,7 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
 
 
 def _minutes(solution: Solution) -> np.ndarray:
-    return solution.time_s / MINUTES
+    return solution.time_s / S_PER_MIN
 
 
 def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
@@ -113,16 +110,16 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     _merged_legend(top, force_axis)
 
     speed_axis = bottom.twinx()
-    bottom.stairs(node.rate_bps / MBIT, minutes, baseline=None, color="tab:green", label="data rate (all links)")
-    speed_axis.stairs(node.speed_mps[1:] * KMH, minutes, baseline=None, color="tab:purple", label="speed")
-    speed_axis.axhline(spec.speed_min_mps * KMH, color="tab:purple", **BOUND, label="speed bounds")
-    speed_axis.axhline(spec.speed_max_mps * KMH, color="tab:purple", **BOUND)
+    bottom.stairs(node.rate_bps / BITS_PER_MBIT, minutes, baseline=None, color="tab:green", label="data rate (all links)")
+    speed_axis.stairs(node.speed_mps[1:] * KMH_PER_MPS, minutes, baseline=None, color="tab:purple", label="speed")
+    speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
+    speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
     bottom.set_ylabel("data rate [Mbit/s]", color="tab:green")
     speed_axis.set_ylabel("speed [km/h]", color="tab:purple")
     bottom.set_xlabel("time [min]")
     bottom.set_title(f"(b) {node_id}: data rate and speed")
     bottom.set_ylim(bottom=0)
-    speed_axis.set_ylim(0, spec.speed_max_mps * KMH * 1.05)
+    speed_axis.set_ylim(0, spec.speed_max_mps * KMH_PER_MPS * 1.05)
     _merged_legend(bottom, speed_axis)
     figure.suptitle(f"{solution.scenario}: {node_id} ({solution.method}, "
                     f"{'certified global' if solution.certified_global else 'local'} optimum)")
@@ -152,11 +149,11 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     dt = np.diff(solution.time_s)
     for index, node in enumerate(solution.nodes):
         color = node_color(index)
-        axis.plot(minutes, node.buffer_bits / MB, color=color, label=f"{node.id}: in buffer")
+        axis.plot(minutes, node.buffer_bits / BITS_PER_MB, color=color, label=f"{node.id}: in buffer")
         incoming = [link.rate_bps for link in solution.links if link.receiver == node.id]
         if incoming and node.relayed_bits > 1e-6 * max(node.data_bits, 1.0):
             received = np.concatenate(([0.0], np.cumsum(np.sum(incoming, axis=0) * dt)))
-            axis.plot(minutes, received / MB, color=color, linestyle=":", label=f"{node.id}: received from others")
+            axis.plot(minutes, received / BITS_PER_MB, color=color, linestyle=":", label=f"{node.id}: received from others")
     axis.set_xlabel("time [min]")
     axis.set_ylabel("data [MB]")
     axis.set_title(f"{solution.scenario}: buffers")
@@ -203,10 +200,10 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
                 where = (midpoint[node.id][k], height_of(problem.node(node.id)))
                 axis.plot(*where, marker="o", color=node_color(index), linestyle="none")
                 if axis is top:
-                    axis.annotate(f"{solution.time_s[k] / MINUTES:.0f} min", where, textcoords="offset points",
+                    axis.annotate(f"{solution.time_s[k] / S_PER_MIN:.0f} min", where, textcoords="offset points",
                                   xytext=(0, 6), ha="center", fontsize=7)
         _legend_outside(axis, fontsize=7.5)
-    scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / MBIT), cmap=colormap)
+    scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / BITS_PER_MBIT), cmap=colormap)
     figure.colorbar(scale, ax=[top, side], label="link rate [Mbit/s]", location="bottom", shrink=0.6)
     top.set_ylabel("lateral offset [km]")
     top.set_title(f"(a) top view, links at {len(instants)} instants")
@@ -255,7 +252,7 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
     for index, link in enumerate(links):
         color = node_color([node.id for node in solution.nodes].index(link.source))
         power_axis.stairs(link.power_W, minutes, baseline=None, color=color, label=f"{link.source}")
-        rate_axis.stairs(link.rate_bps / MBIT, minutes, baseline=None, color=color, label=f"{link.source}")
+        rate_axis.stairs(link.rate_bps / BITS_PER_MBIT, minutes, baseline=None, color=color, label=f"{link.source}")
     power_axis.axhline(max(problem.node(link.source).max_power_W for link in links), color="gray", **BOUND,
                        label="max power")
     power_axis.set_ylabel("transmit power [W]")
@@ -288,7 +285,7 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     """The paper's Fig. 2 at a few instants: the pentagon, its corners R(1), R(2), the operating point."""
     incoming, snr = received_snr(problem, solution, receiver)
     first, second = (link.source for link in incoming)
-    rates = np.array([link.rate_bps for link in incoming]) / MBIT
+    rates = np.array([link.rate_bps for link in incoming]) / BITS_PER_MBIT
     both = np.flatnonzero((rates[0] > 1e-3) & (rates[1] > 1e-3))
     # Instants in the first half of the shared window: a path symmetric about the AP mirrors
     # the second half, and mirrored pentagons would hide each other.
@@ -296,7 +293,7 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     chosen = np.unique(both[np.round(quantiles * (len(both) - 1)).astype(int)]) if both.size else np.array([], int)
     figure = Figure(figsize=(7.8, 5.4), layout="constrained")
     axis = figure.subplots()
-    bandwidth = problem.bandwidth_Hz / MBIT
+    bandwidth = problem.bandwidth_Hz / BITS_PER_MBIT
     for index, k in enumerate(chosen):
         color = COLORS[index % len(COLORS)]
         x1, x2 = snr[0, k], snr[1, k]
@@ -305,7 +302,7 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
         corner_1 = (alone_1, total - alone_1)  # R(1): first decoded last
         corner_2 = (total - alone_2, alone_2)  # R(2): second decoded last
         outline = np.array([(0, 0), (alone_1, 0), corner_1, corner_2, (0, alone_2), (0, 0)])
-        minute = solution.time_s[k] / MINUTES
+        minute = solution.time_s[k] / S_PER_MIN
         axis.plot(outline[:, 0], outline[:, 1], color=color, label=f"t = {minute:.1f} min")
         axis.plot(*corner_1, marker="s", color=color, linestyle="none")
         axis.plot(*corner_2, marker="D", color=color, linestyle="none")

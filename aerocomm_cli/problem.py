@@ -14,6 +14,7 @@ import numpy as np
 from aerocomm_cli import physics
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario import ACCESS_POINT, DragPhysical, Node, Scenario
+from aerocomm_cli.units import KMH_PER_MPS
 
 _PATH_TOLERANCE = 1e-9
 
@@ -274,7 +275,7 @@ def _check_thrust(node: NodeSpec) -> None:
     if not node.thrust_min_N <= drag_N <= node.thrust_max_N:
         raise ScenarioError(
             f"nodes.{node.id}.thrust",
-            f"at a fixed {node.speed_min_mps * 3.6:g} km/h the drag is {drag_N:.3f} N, "
+            f"at a fixed {node.speed_min_mps * KMH_PER_MPS:g} km/h the drag is {drag_N:.3f} N, "
             f"outside thrust {node.thrust_min_N:g}..{node.thrust_max_N:g} N"
         )
 
@@ -287,19 +288,19 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
     if node.fixed_speed and not np.isclose(shortest_s, horizon_s, rtol=1e-6, atol=0):
         raise ScenarioError(
             f"nodes.{node.id}.path",
-            f"the path is {length_km:.3f} km but at a fixed {node.speed_min_mps * 3.6:g} km/h "
+            f"the path is {length_km:.3f} km but at a fixed {node.speed_min_mps * KMH_PER_MPS:g} km/h "
             f"the node flies {node.speed_min_mps * horizon_s / 1e3:.3f} km in {minutes:g} min"
         )
     if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
         raise ScenarioError(
             f"nodes.{node.id}.path",
             f"the {length_km:.3f} km path takes at least {shortest_s / 60:.2f} min at "
-            f"{node.speed_max_mps * 3.6:g} km/h, longer than the {minutes:g} min horizon"
+            f"{node.speed_max_mps * KMH_PER_MPS:g} km/h, longer than the {minutes:g} min horizon"
         )
     if longest_s < horizon_s * (1 - _PATH_TOLERANCE):
         raise ScenarioError(
             f"nodes.{node.id}.path",
             f"the {length_km:.3f} km path takes at most {longest_s / 60:.2f} min at "
-            f"{node.speed_min_mps * 3.6:g} km/h, shorter than the {minutes:g} min horizon "
+            f"{node.speed_min_mps * KMH_PER_MPS:g} km/h, shorter than the {minutes:g} min horizon "
             "(fixed-wing nodes cannot hover)"
         )

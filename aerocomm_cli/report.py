@@ -21,10 +21,7 @@ from aerocomm_cli.files import atomic_path, make_folder
 from aerocomm_cli.plots import write_figures
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-
-KJ = 1e3
-MB = 8e6
-
+from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
 @dataclass(frozen=True)
 class Row:
@@ -71,26 +68,26 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
     node = single.node("U1")
     case = "one node, 75 MB, 30..100 km/h"
     rows += [
-        _compare(case, "total energy", 309.50, single.total_J / KJ, 0.005, "kJ"),
-        _compare(case, "transmit energy", 105.05, single.transmit_J / KJ, 0.01, "kJ"),
-        _compare(case, "propulsion energy", 204.51, single.propulsion_J / KJ, 0.01, "kJ"),
-        _compare(case, "extra propulsion over 65 km/h cruise", 48.01, node.extra_propulsion_J / KJ, 0.03, "kJ"),
+        _compare(case, "total energy", 309.50, single.total_J / J_PER_KJ, 0.005, "kJ"),
+        _compare(case, "transmit energy", 105.05, single.transmit_J / J_PER_KJ, 0.01, "kJ"),
+        _compare(case, "propulsion energy", 204.51, single.propulsion_J / J_PER_KJ, 0.01, "kJ"),
+        _compare(case, "extra propulsion over 65 km/h cruise", 48.01, node.extra_propulsion_J / J_PER_KJ, 0.03, "kJ"),
     ]
     try:
         methods.solve(build_problem(load_scenario(single_path, ["nodes.U1.speed=65 km/h"])[0]))
         rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible", "solved", None, "exact", False))
     except InfeasibleError as error:
-        at_most = str(error).split("at most ")[1].split(" can")[0]
         rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible",
-                        f"infeasible (at most {at_most})", None, "exact", True))
+                        f"infeasible (at most {error.limit_bits / BITS_PER_MB:.2f} MB)", None, "exact",
+                        error.limit_bits is not None))
 
     limits = single_node_capacity(build_problem(load_scenario(single_path)[0]))
     rows += [
-        _compare("most data, 30..100 km/h", "data", 78, limits.variable_speed_bits / MB, 0.005, "MB",
+        _compare("most data, 30..100 km/h", "data", 78, limits.variable_speed_bits / BITS_PER_MB, 0.005, "MB",
                  paper_text="78 MB"),
-        _compare("most data, fixed 65 km/h", "data", 56, limits.fixed_speed_bits / MB, 0.005, "MB",
+        _compare("most data, fixed 65 km/h", "data", 56, limits.fixed_speed_bits / BITS_PER_MB, 0.005, "MB",
                  paper_text="approximately 56 MB"),
-        _compare("most data, fixed 65 km/h", "transmit energy used", 120.00, limits.fixed_speed_transmit_J / KJ,
+        _compare("most data, fixed 65 km/h", "transmit energy used", 120.00, limits.fixed_speed_transmit_J / J_PER_KJ,
                  0.001, "kJ"),
         Row("most data", "gain of a free speed profile", "at least 30%", f"{limits.gain_percent:.1f}%", None,
             ">= 30%", limits.gain_percent >= 30),
@@ -99,8 +96,8 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
     mac = methods.solve(build_problem(load_scenario(mac_path)[0]))
     case = "two nodes, 25 MB each, fixed 65 km/h"
     rows += [
-        _compare(case, "U1 transmit energy", 52.707, mac.node("U1").transmit_J / KJ, 0.005, "kJ", 3),
-        _compare(case, "U2 transmit energy", 26.77, mac.node("U2").transmit_J / KJ, 0.005, "kJ", 2),
+        _compare(case, "U1 transmit energy", 52.707, mac.node("U1").transmit_J / J_PER_KJ, 0.005, "kJ", 3),
+        _compare(case, "U2 transmit energy", 26.77, mac.node("U2").transmit_J / J_PER_KJ, 0.005, "kJ", 2),
     ]
     rho = mac.decoding[0].rho
     largest_rho = float(np.nanmax(np.abs(rho)))
@@ -108,9 +105,28 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
                     "≤ 0.01", largest_rho <= 0.01))
     mac_ipopt = methods.solve(build_problem(load_scenario(mac_path, ["solver.method=transcription"])[0]))
     rows.append(Row(case, "Ipopt iterations", "42", str(mac_ipopt.stats.iterations), None, "(for information)", True))
+    for case, solution in (("one node, 75 MB, 30..100 km/h", single), ("two nodes, 25 MB each, fixed 65 km/h", mac),
+                           ("two nodes, by transcription", mac_ipopt)):
+        rows.append(Row(case, "independent verification (aerocomm's own)", "", _verdict(solution), None,
+                        "passes, certified global", solution.status == "optimal" and solution.certified_global))
 
     _write(output, rows, single, mac, mac_ipopt, single_path, mac_path)
     return rows
+
+
+def _verdict(solution) -> str:
+    if solution.status != "optimal":
+        return "failed: " + "; ".join(solution.failures)
+    optimum = "certified global" if solution.certified_global else "local"
+    return f"passed, {optimum}, data error {solution.check['data_error_rel']:.1e}"
+
+
+def _how(solution) -> str:
+    """How a solution was computed, from the solution itself."""
+    optimum = "certified global optimum" if solution.certified_global else "local optimum"
+    stats = solution.stats
+    return (f"method `{solution.method}` ({optimum}; {stats.solver}, {stats.iterations} iterations), "
+            f"{stats.intervals} intervals, {stats.solve_time_s:.2f} s")
 
 
 def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, single_path: Path, mac_path: Path) -> None:
@@ -152,16 +168,12 @@ def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str]) -> str
     lines += [
         "",
         "How they were computed:",
-        f"- one node: method `{single.method}` (the convex position-domain form solved exactly by its two "
-        f"multipliers, certified global optimum), {single.stats.intervals} intervals, "
-        f"{single.stats.iterations} Newton iterations, "
-        f"{single.stats.solve_time_s:.2f} s. Refining the grid lowers the total towards about 309.0 kJ: the last "
+        f"- one node: {_how(single)}. Refining the grid lowers the total towards about 309.0 kJ: the last "
         "interval's speed sets the kinetic term, and it falls to 30 km/h as that interval shrinks.",
-        "- fixed 65 km/h: water-filling is exact; the limits are exact (full power throughout, the time spent "
-        "where the channel is best).",
-        f"- two nodes: method `{mac.method}` at fixed speeds (convex, certified global), {mac.stats.intervals} "
-        f"intervals, {mac.stats.solve_time_s:.2f} s. The paper's 42 Ipopt iterations compare with the "
-        f"transcription's: {mac_ipopt.stats.iterations}.",
+        "- fixed 65 km/h and the limits: decided in closed form before any solver runs (full power throughout, "
+        "the time spent where the channel is best; refined until the limit converges).",
+        f"- two nodes: {_how(mac)}; by transcription: {_how(mac_ipopt)}. The paper's 42 Ipopt iterations compare "
+        f"with the transcription's {mac_ipopt.stats.iterations}.",
         "",
         "Figures (`results/figures/`):",
         "",

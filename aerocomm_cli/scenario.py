@@ -30,6 +30,7 @@ from pydantic import (
 
 from aerocomm_cli import units
 from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
 
 MAX_NODES = 16
 """Largest number of nodes a scenario may have: a receiver's capacity region has 2^n - 1
@@ -133,7 +134,7 @@ class SpeedRange(_Model):
     def _ordered(self) -> SpeedRange:
         if self.min > self.max:
             raise ValueError(
-                f"expected speed.min <= speed.max, got {self.min * 3.6:g} km/h > {self.max * 3.6:g} km/h"
+                f"expected speed.min <= speed.max, got {self.min * KMH_PER_MPS:g} km/h > {self.max * KMH_PER_MPS:g} km/h"
             )
         return self
 
@@ -228,11 +229,11 @@ class Node(_Model):
             self.speed.min * (1 - 1e-12) <= self.initial_speed <= self.speed.max * (1 + 1e-12)
         ):
             raise ValueError(
-                f"initial_speed {self.initial_speed * 3.6:g} km/h is outside speed "
-                f"{self.speed.min * 3.6:g}..{self.speed.max * 3.6:g} km/h"
+                f"initial_speed {self.initial_speed * KMH_PER_MPS:g} km/h is outside speed "
+                f"{self.speed.min * KMH_PER_MPS:g}..{self.speed.max * KMH_PER_MPS:g} km/h"
             )
         if self.data > self.buffer:
-            raise ValueError(f"data {self.data / 8e6:g} MB exceeds buffer {self.buffer / 8e6:g} MB")
+            raise ValueError(f"data {self.data / BITS_PER_MB:g} MB exceeds buffer {self.buffer / BITS_PER_MB:g} MB")
         if self.path is not None and self.path.start == self.path.end:
             raise ValueError("path.start equals path.end: the path has zero length")
         return self

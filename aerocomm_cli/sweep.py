@@ -45,7 +45,7 @@ from aerocomm_cli.plots import write_sweep_figure
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import apply_settings, read_yaml_mapping, scenario_from_dict, validation_error
 from aerocomm_cli.solution import Solution
-from aerocomm_cli.units import split_number_unit, ureg
+from aerocomm_cli.units import BITS_PER_MB, split_number_unit, ureg
 
 MAX_POINTS = 100_000
 
@@ -303,7 +303,7 @@ def solve_point(
     try:
         effective = apply_settings(base_raw, list(settings), base_source)
         scenario = scenario_from_dict(effective, source=base_source, default_name=Path(base_source).stem)
-        row["data_MB"] = _number(sum(node.data for node in scenario.nodes) / 8e6)
+        row["data_MB"] = _number(sum(node.data for node in scenario.nodes) / BITS_PER_MB)
         problem = build_problem(scenario)
         shape = methods.shape(problem)
         solution = methods.solve(problem, warm_start=_WARM.get(shape) if warm_start else None)
@@ -314,7 +314,7 @@ def solve_point(
             status=solution.status, message="; ".join(solution.failures), method=solution.method, certified_global=solution.certified_global,
             total_energy_kJ=_number(solution.total_J / 1e3), transmit_energy_kJ=_number(solution.transmit_J / 1e3),
             propulsion_energy_kJ=_number(solution.propulsion_J / 1e3),
-            delivered_MB=_number(sum(node.delivered_bits for node in solution.nodes) / 8e6),
+            delivered_MB=_number(sum(node.delivered_bits for node in solution.nodes) / BITS_PER_MB),
             iterations=solution.stats.iterations,
         )
     except InfeasibleError as error:

@@ -15,6 +15,13 @@ import pint
 
 ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
 
+BITS_PER_MB = 8e6
+"""Decimal megabytes, as in the paper [bit/MB]."""
+BITS_PER_MBIT = 1e6
+KMH_PER_MPS = 3.6
+J_PER_KJ = 1e3
+S_PER_MIN = 60.0
+
 _NUMBER_THEN_UNIT = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*(.*?)\s*$")
 
 
@@ -117,7 +124,7 @@ DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5", 1e6)
 
 def format_data(bits: float, decimals: int = 2) -> str:
     """``6e8`` -> ``"75.00 MB"`` (decimal megabytes, as in the paper)."""
-    return f"{bits / 8e6:.{decimals}f} MB"
+    return f"{bits / BITS_PER_MB:.{decimals}f} MB"
 
 
 def distinct_digits(*amounts_bits: float) -> int:
@@ -131,7 +138,7 @@ def distinct_digits(*amounts_bits: float) -> int:
 
 def format_speed(speed_mps: float) -> str:
     """``18.0556`` -> ``"65 km/h"``."""
-    return f"{speed_mps * 3.6:.4g} km/h"
+    return f"{speed_mps * KMH_PER_MPS:.4g} km/h"
 
 
 def format_duration(seconds: float) -> str:

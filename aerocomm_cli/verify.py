@@ -30,6 +30,7 @@ import numpy as np
 from aerocomm_cli import physics
 from aerocomm_cli.problem import ACCESS_POINT, Problem
 from aerocomm_cli.solution import Solution, decoding_orders, subset_masks
+from aerocomm_cli.units import BITS_PER_MB
 
 REFINEMENT = 10
 """Sub-intervals per solver interval in the fine grid."""
@@ -146,7 +147,7 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
             if value > bound_violation:
                 bound_violation, bound_where = value, what
         if abs(buffer[-1]) > EXACT_TOLERANCE * data_scale:
-            failures.append(f"buffer of {spec.id} not empty at T: {buffer[-1] / 8e6:.6g} MB left")
+            failures.append(f"buffer of {spec.id} not empty at T: {buffer[-1] / BITS_PER_MB:.6g} MB left")
     metrics.update(bound_violation_rel=bound_violation, path_end_error_rel=path_error,
                    energy_mismatch_rel=energy_mismatch, buffer_mismatch_rel=buffer_mismatch,
                    derived_mismatch_rel=max(derived_mismatch, _decoding_mismatch(problem, solution)),

@@ -658,3 +658,16 @@ def test_an_output_folder_blocked_by_a_file_is_reported_not_a_traceback(tmp_path
     assert line.startswith(f"error: cannot create the output folder {blocker}/"), line
     assert line.endswith("Not a directory"), line
     assert blocker.read_text() == "a file\n"
+
+
+def test_solve_json_of_an_infeasible_scenario_prints_its_status_and_numbers(tmp_path):
+    import json
+
+    out = tmp_path / "out"
+    result = invoke("solve", PAPER_FIXED, "--output", out, "--json", *sets('nodes.U1.data="75 MB"'))
+    assert result.exit_code == 2
+    summary = json.loads(result.stdout)
+    assert summary["status"] == "infeasible" and summary["demand_bits"] == 75 * 8e6
+    assert summary["limit_bits"] / 8e6 == pytest.approx(55.97, abs=0.005)
+    assert "at most 55.97 MB" in result.stderr
+    assert not out.exists()

@@ -33,6 +33,7 @@ from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import ACCESS_POINT, Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.units import BITS_PER_MB
 
 NAME = "dual"
 _TOLERANCE = 1e-11
@@ -177,7 +178,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         while data_residual(high, u)[4] < 0:
             high *= 2
             if high > 1e30:
-                raise SolverError(f"{NAME}: no data price delivers {demand / 8e6:.6g} MB")
+                raise SolverError(f"{NAME}: no data price delivers {demand / BITS_PER_MB:.6g} MB")
         for bisections in range(200):
             mu = 0.5 * (low + high)
             lam, p, r, u, gap = data_residual(mu, u)

@@ -50,7 +50,7 @@ from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
+from aerocomm_cli.problem import ACCESS_POINT, Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
 NAME = "transcription"
