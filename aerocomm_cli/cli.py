@@ -39,7 +39,7 @@ from aerocomm_cli.errors import (
 )
 from aerocomm_cli.files import folder_name, write_json
 from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
-from aerocomm_cli.plots import FORMATS, write_figures
+from aerocomm_cli.plots import FORMATS, figure_files, write_figures
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.solution import Solution, summary
@@ -182,6 +182,8 @@ def solve(
     summary_data = summary(solution)
     write_json(folder / "summary.json", summary_data)
     figures = [] if no_plots else write_figures(solution, problem, folder, fmt.value)
+    for stale in set(figure_files(folder)) - set(figures):  # from an earlier result: they would mislead
+        stale.unlink()
     if as_json:
         typer.echo(json.dumps(summary_data, indent=2))
     else:
@@ -241,10 +243,16 @@ def plot(
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Folder for the figures "
                                                 "(default: next to the file).")] = None,
     fmt: FormatOption = FigureFormat.png,
+    at: Annotated[list[float], typer.Option("--at", help="An instant [min] for the capacity-region figures "
+                                            "(repeatable; default: three where both transmit).")] = [],
 ) -> None:
     """Draw the figures of a result file: trajectories, buffers, geometry, energy, MAC and capacity regions."""
     solution, problem = load_result(result)
-    figures = write_figures(solution, problem, output or result.parent, fmt.value)
+    horizon_min = solution.time_s[-1] / 60
+    outside = [minute for minute in at if not 0 <= minute <= horizon_min]
+    if outside:
+        raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
+    figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at))
     for path in figures:
         stdout.print(f"wrote {path}", markup=False, highlight=False)
 

@@ -12,6 +12,7 @@ MB, Mbit/s, kJ.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -39,6 +40,13 @@ STYLE = {
     "lines.linewidth": 1.6,
     "axes.spines.top": False,
 }
+SIZES = {
+    "node": (7.5, 6.2), "buffers": (7.5, 3.8), "geometry": (8.5, 7.0), "energy": (6.5, 3.8), "mac": (7.5, 8.0),
+    "capacity_region": (7.8, 5.4), "sweep": (8.5, 8.0),
+}
+"""Figure sizes [inch] by figure."""
+SMALL_FONT = 7.5
+"""Font size of annotations and of crowded legends [pt]."""
 BOUND = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
 _LEGEND_HEADROOM = 0.3
 """Fraction of a panel's height added above its data for an in-panel legend."""
@@ -46,14 +54,29 @@ COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:b
 
 
 
+_FIGURE_NAMES = re.compile(r"(node_.+|buffers|geometry|energy|mac_.+|capacity_region_.+)\.(png|pdf|svg)")
+
+
+def figure_files(folder: str | Path) -> list[Path]:
+    """The figures :func:`write_figures` may have written into ``folder`` (by their names)."""
+    folder = Path(folder)
+    return sorted(path for path in folder.glob("*") if _FIGURE_NAMES.fullmatch(path.name)) if folder.is_dir() else []
+
+
+def _figure(kind: str) -> Figure:
+    return Figure(figsize=SIZES[kind], layout="constrained")
+
+
 def node_color(index: int) -> str:
     return COLORS[index % len(COLORS)]
 
 
-def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png") -> list[Path]:
+def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
+                  region_minutes: tuple[float, ...] = ()) -> list[Path]:
     """Write every figure that applies to ``solution`` into ``folder``; returns the paths.
 
-    Each file is written atomically.
+    ``region_minutes``: the instants [min] of the capacity-region figures (default: three
+    in the first half of the time both transmit). Each file is written atomically.
     """
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
@@ -70,7 +93,8 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
         figures[f"mac_{order.receiver}"] = lambda receiver=order.receiver: mac_figure(solution, problem, receiver)
         if len(order.transmitters) == 2:
             figures[f"capacity_region_{order.receiver}"] = (
-                lambda receiver=order.receiver: capacity_region_figure(solution, problem, receiver)
+                lambda receiver=order.receiver: capacity_region_figure(solution, problem, receiver,
+                                                                       minutes=region_minutes)
             )
     written = []
     with matplotlib.rc_context(STYLE):
@@ -92,7 +116,7 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     node = solution.node(node_id)
     spec = problem.node(node_id)
     minutes = _minutes(solution)
-    figure = Figure(figsize=(7.5, 6.2), layout="constrained")
+    figure = _figure("node")
     top, bottom = figure.subplots(2, 1, sharex=True)
     force_axis = top.twinx()
     top.stairs(node.power_W, minutes, baseline=None, color="tab:blue", label="transmit power")
@@ -143,7 +167,7 @@ def _legend_outside(axis, **options) -> None:
 
 def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     """Data held by every node over time; with relaying, what each has received from others."""
-    figure = Figure(figsize=(7.5, 3.8), layout="constrained")
+    figure = _figure("buffers")
     axis = figure.subplots()
     minutes = _minutes(solution)
     dt = np.diff(solution.time_s)
@@ -168,7 +192,7 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     The side view (along-track position against altitude) shows the links of nodes whose
     path passes over the AP, which the top view draws on the path itself.
     """
-    figure = Figure(figsize=(8.5, 7.0), layout="constrained")
+    figure = _figure("geometry")
     top, side = figure.subplots(2, 1, sharex=True)
     ap_along, ap_lateral, ap_altitude = (value / 1e3 for value in problem.access_point_m)
     intervals = len(solution.time_s) - 1
@@ -201,8 +225,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
                 axis.plot(*where, marker="o", color=node_color(index), linestyle="none")
                 if axis is top:
                     axis.annotate(f"{solution.time_s[k] / S_PER_MIN:.0f} min", where, textcoords="offset points",
-                                  xytext=(0, 6), ha="center", fontsize=7)
-        _legend_outside(axis, fontsize=7.5)
+                                  xytext=(0, 6), ha="center", fontsize=SMALL_FONT)
+        _legend_outside(axis, fontsize=SMALL_FONT)
     scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / BITS_PER_MBIT), cmap=colormap)
     figure.colorbar(scale, ax=[top, side], label="link rate [Mbit/s]", location="bottom", shrink=0.6)
     top.set_ylabel("lateral offset [km]")
@@ -217,7 +241,7 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
 
 def energy_figure(solution: Solution, problem: Problem) -> Figure:
     """Energy per node: transmit, drag work and kinetic energy change, as stacked bars [kJ]."""
-    figure = Figure(figsize=(6.5, 3.8), layout="constrained")
+    figure = _figure("energy")
     axis = figure.subplots()
     ids = [node.id for node in solution.nodes]
     transmit = np.array([node.transmit_J for node in solution.nodes]) / 1e3
@@ -247,7 +271,7 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
     links = [link for link in solution.links if link.receiver == receiver]
     minutes = _minutes(solution)
     rows = 3
-    figure = Figure(figsize=(7.5, 8.0), layout="constrained")
+    figure = _figure("mac")
     power_axis, rate_axis, order_axis = figure.subplots(rows, 1, sharex=True)
     for index, link in enumerate(links):
         color = node_color([node.id for node in solution.nodes].index(link.source))
@@ -281,8 +305,13 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
     return figure
 
 
-def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, instants: int = 3) -> Figure:
-    """The paper's Fig. 2 at a few instants: the pentagon, its corners R(1), R(2), the operating point."""
+def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, instants: int = 3,
+                           minutes: tuple[float, ...] = ()) -> Figure:
+    """The paper's Fig. 2 at a few instants: the pentagon, its corners R(1), R(2), the operating point.
+
+    ``minutes``: the instants to draw [min]; by default ``instants`` of them in the first half
+    of the time both transmitters send.
+    """
     incoming, snr = received_snr(problem, solution, receiver)
     first, second = (link.source for link in incoming)
     rates = np.array([link.rate_bps for link in incoming]) / BITS_PER_MBIT
@@ -291,7 +320,10 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     # the second half, and mirrored pentagons would hide each other.
     quantiles = np.linspace(0.1, 0.5, instants)
     chosen = np.unique(both[np.round(quantiles * (len(both) - 1)).astype(int)]) if both.size else np.array([], int)
-    figure = Figure(figsize=(7.8, 5.4), layout="constrained")
+    if minutes:
+        chosen = np.clip(np.searchsorted(solution.time_s, np.asarray(minutes) * S_PER_MIN, side="right") - 1,
+                         0, rates.shape[1] - 1)
+    figure = _figure("capacity_region")
     axis = figure.subplots()
     bandwidth = problem.bandwidth_Hz / BITS_PER_MBIT
     for index, k in enumerate(chosen):
@@ -348,7 +380,7 @@ def sweep_figure(axes, rows: list[dict[str, str]]) -> Figure:
     groups: dict[tuple[int, ...], list[dict[str, str]]] = {}
     for row in sorted(rows, key=group_of):
         groups.setdefault(group_of(row), []).append(row)
-    figure = Figure(figsize=(8.5, 8.0), layout="constrained")
+    figure = _figure("sweep")
     panels = figure.subplots(3, 1, sharex=True)
     quantities = (("total_energy_kJ", "total energy [kJ]"), ("transmit_energy_kJ", "transmit energy [kJ]"),
                   ("propulsion_energy_kJ", "propulsion energy [kJ]"))
@@ -370,7 +402,7 @@ def sweep_figure(axes, rows: list[dict[str, str]]) -> Figure:
     panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="infeasible (along the bottom)")
     if any(row["status"] == "failed" for row in rows):
         panels[0].plot([], [], marker="X", linestyle="none", color="red", label="solver failed")
-    _legend_outside(panels[0], fontsize=8)
+    _legend_outside(panels[0])
     panels[-1].set_xlabel(first.column)
     if not numeric:
         panels[-1].set_xticks(range(len(first.shown)), [str(v) for v in first.shown], rotation=20)

@@ -288,9 +288,6 @@ class Scenario(_Model):
     relaying: bool = Field(False, description="may nodes relay each other's data (decode-and-forward)")
     solver: SolverOptions = SolverOptions()
 
-    def node(self, node_id: str) -> Node:
-        return next(node for node in self.nodes if node.id == node_id)
-
 
 # --------------------------------------------------------------------------- loading
 

@@ -307,7 +307,8 @@ def solve_point(
         problem = build_problem(scenario)
         shape = methods.shape(problem)
         solution = methods.solve(problem, warm_start=_WARM.get(shape) if warm_start else None)
-        _WARM[shape] = solution
+        if solution.status == "optimal":  # a failed result is no start for a neighbour
+            _WARM[shape] = solution
         if solution_path is not None:
             hdf5.write_solution(solution_path, solution, yaml.safe_dump(effective, sort_keys=False))
         row.update(

@@ -9,25 +9,36 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 import reference as ref
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper_single_node.yaml"
+FIXED = ROOT / "scenarios" / "paper_single_node_fixed_speed.yaml"
 
 # (what, paper, json key, scale to the paper's unit, relative tolerance)
 CHECKS = [
     ("max data, 30..100 km/h [MB]", ref.VARIABLE_SPEED_CAPACITY_BITS / ref.MB, "variable_speed_bits", ref.MB, 0.005),
     ("max data, fixed 65 km/h [MB]", ref.FIXED_SPEED_CAPACITY_BITS / ref.MB, "fixed_speed_bits", ref.MB, 0.002),
-    ("transmit energy at that limit [kJ]", ref.FIXED_SPEED_CAPACITY_TRANSMIT_J / ref.KJ, "fixed_speed_transmit_J",
+    ("transmit energy at that limit [kJ]", ref.FIXED_SPEED_CAPACITY_TRANSMIT_J / ref.KJ, "solved_transmit_J",
      ref.KJ, 0.001),
 ]
 
 
+def aerocomm(*args: str) -> dict:
+    command = [sys.executable, "-m", "aerocomm_cli", *args, "--json"]
+    return json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)
+
+
 def main() -> int:
-    command = [sys.executable, "-m", "aerocomm_cli", "capacity", str(SCENARIO), "--json"]
-    limits = json.loads(subprocess.run(command, check=True, capture_output=True, text=True).stdout)["nodes"]["U1"]
+    limits = aerocomm("capacity", str(SCENARIO))["nodes"]["U1"]
+    # The energy at the limit, from water-filling a load a millionth below it (not from its definition P_max T).
+    with tempfile.TemporaryDirectory() as scratch:
+        just_below = aerocomm("solve", str(FIXED), "--set", f"nodes.U1.data={limits['fixed_speed_bits'] * (1 - 1e-6)}",
+                              "--no-plots", "--output", scratch)
+    limits["solved_transmit_J"] = just_below["energy_J"]["transmit"]
     failures = 0
     print(f"{'limit':38} {'paper':>9} {'ours':>9} {'rel. diff':>10} {'tolerance':>10}")
     for what, paper, key, scale, tolerance in CHECKS:

@@ -144,3 +144,20 @@ def test_the_committed_report_is_current():
     committed = (ROOT / "results" / "reproduction.md").read_text()
     assert "| one node, 75 MB, 30..100 km/h | total energy | 309.50 kJ | 309.57 kJ |" in committed
     assert "| two nodes, 25 MB each, fixed 65 km/h | U1 transmit energy | 52.707 kJ | 52.751 kJ |" in committed
+
+
+def test_plot_draws_the_capacity_region_at_the_chosen_instants(solved, runner, tmp_path):
+    from aerocomm_cli.hdf5 import load_result
+    from aerocomm_cli.plots import capacity_region_figure
+
+    folder, _ = solved["two-node-mac"]
+    result = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--at", "8",
+                                 "--at", "10"])
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "capacity_region_AP.png").stat().st_size > 15_000
+    solution, problem = load_result(folder / "solution.h5")
+    figure = capacity_region_figure(solution, problem, "AP", minutes=(8.0, 10.0))
+    labels = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
+    assert labels[:2] == ["t = 8.0 min", "t = 10.0 min"]
+    outside = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--at", "30"])
+    assert outside.exit_code == 1 and "--at: expected instants within 0..20 min" in outside.stderr

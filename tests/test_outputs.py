@@ -149,3 +149,15 @@ def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
         raise RuntimeError("killed")
     assert target.read_text() == "old"
     assert list(tmp_path.iterdir()) == [target]
+
+
+def test_a_new_result_removes_the_figures_of_the_old_one(runner, tmp_path):
+    first = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path)])
+    assert first.exit_code == 0, first.output
+    folder = tmp_path / "paper-single-node"
+    (folder / "notes.txt").write_text("mine\n")
+    assert (folder / "node_U1.png").exists()
+    again = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path), "--no-plots",
+                                "--set", "nodes.U1.data=5 MB"])
+    assert again.exit_code == 0, again.output
+    assert sorted(path.name for path in folder.iterdir()) == ["notes.txt", "solution.h5", "summary.json"]
