@@ -390,8 +390,28 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     path = Path(path)
     raw = read_yaml_mapping(path)
     effective = resolve_overrides(raw, overrides, source=str(path))
-    scenario = scenario_from_dict(effective, source=str(path), default_name=path.stem)
+    try:
+        scenario = scenario_from_dict(effective, source=str(path), default_name=path.stem)
+    except ScenarioError as error:
+        raise _blame_node_defaults(error, raw, overrides) from None
     return scenario, dump_yaml(effective)
+
+
+def _blame_node_defaults(error: ScenarioError, raw: dict[str, Any], overrides: list[str] | tuple[str, ...]
+                         ) -> ScenarioError:
+    """An error at ``nodes.<id>.<key>...`` whose key the file wrote only under ``node_defaults``
+    (and no override set) is reported there: that is the line to fix."""
+    parts = error.key_path.split(".")
+    defaults, nodes = raw.get("node_defaults"), raw.get("nodes")
+    if len(parts) < 3 or parts[0] != "nodes" or not isinstance(defaults, dict) or parts[2] not in defaults:
+        return error
+    own = next((node for node in nodes if isinstance(node, dict) and str(node.get("id")) == parts[1]), None) \
+        if isinstance(nodes, list) else None
+    overridden = any(text.split("=", 1)[0].strip().startswith(f"nodes.{parts[1]}.{parts[2]}") for text in overrides)
+    if own is None or parts[2] in own or overridden:
+        return error
+    return ScenarioError(".".join(["node_defaults", *parts[2:]]), f"{error.message} (merged into nodes.{parts[1]})",
+                         error.source)
 
 
 def resolve_overrides(raw: dict[str, Any], overrides: list[str] | tuple[str, ...], source: str) -> dict[str, Any]:

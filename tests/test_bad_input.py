@@ -318,7 +318,7 @@ def test_not_a_number(tmp_path, override, key_path, expected):
         pytest.param("altitude: 1000 m", "altitude: nan", "nodes.U1.altitude", "'nan'", id="plain-nan"),
         pytest.param("horizon: 20 min", "horizon: .inf", "horizon", "inf", id="yaml-inf"),
         pytest.param("horizon: 20 min", "horizon: -.inf", "horizon", "-inf", id="yaml-minus-inf"),
-        pytest.param("mass: 3 kg", 'mass: "inf"', "nodes.U1.mass", "'inf'", id="string-inf"),
+        pytest.param("mass: 3 kg", 'mass: "inf"', "node_defaults.mass", "'inf'", id="string-inf"),
         pytest.param("altitude: 1000 m", "altitude: 1e400", "nodes.U1.altitude", "'1e400'", id="1e400"),
         pytest.param("altitude: 1000 m", "altitude: 1.0e+400", "nodes.U1.altitude", "inf", id="yaml-float-1e400"),
         pytest.param("altitude: 1000 m", "altitude: 1e400 m", "nodes.U1.altitude", "'1e400 m'", id="1e400-metres"),
@@ -329,7 +329,7 @@ def test_nan_inf_and_overflowing_numbers(tmp_path, old, new, key_path, shown):
     line, _ = bad_file(tmp_path, mutate(old, new))
     assert names_key(line, key_path), line
     assert "expected a finite" in line
-    assert line.endswith(f"got {shown}")
+    assert line.removesuffix(" (merged into nodes.U1)").endswith(f"got {shown}")
 
 
 def test_a_number_that_overflows_only_in_si_is_bounded(tmp_path):
@@ -350,7 +350,7 @@ def test_a_huge_finite_distance_is_bad_input_not_a_traceback(tmp_path, override)
         pytest.param("horizon=0", "horizon", "expected a positive duration", id="horizon-zero"),
         pytest.param("horizon=-5 min", "horizon", "expected a positive duration", id="horizon-negative"),
         pytest.param("nodes.U1.mass=0", "nodes.U1.mass", "expected a positive mass", id="mass-zero"),
-        pytest.param("node_defaults.mass=-3 kg", "nodes.U1.mass", "expected a positive mass", id="mass-negative"),
+        pytest.param("node_defaults.mass=-3 kg", "node_defaults.mass", "expected a positive mass", id="mass-negative"),
         pytest.param("nodes.U1.max_power=0 W", "nodes.U1.max_power", "expected a positive power", id="max-power-zero"),
         pytest.param("nodes.U1.max_power=-100 W", "nodes.U1.max_power", "expected a positive power",
                      id="max-power-negative"),
@@ -671,3 +671,17 @@ def test_solve_json_of_an_infeasible_scenario_prints_its_status_and_numbers(tmp_
     assert summary["limit_bits"] / 8e6 == pytest.approx(55.97, abs=0.005)
     assert "at most 55.97 MB" in result.stderr
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key_path", "expected"),
+    [
+        pytest.param("  drag: {parasitic: 9.26e-4, induced: 2250}", "  drag: {parasitic: 9.26e-4, induce: 2250}",
+                     "node_defaults.drag.induce", "unknown key; did you mean 'induced'?", id="misspelt"),
+        pytest.param("  mass: 3 kg", "  mass: 3 km", "node_defaults.mass", "expected a mass", id="unit"),
+    ],
+)
+def test_a_mistake_in_node_defaults_is_reported_where_it_was_written(tmp_path, old, new, key_path, expected):
+    line, _ = bad_file(tmp_path, mutate(old, new))
+    assert names_key(line, key_path), line
+    assert expected in line and line.endswith("(merged into nodes.U1)"), line
