@@ -154,8 +154,8 @@ def _speed_range(value: object) -> object:
 
 
 def _drag_kind(value: object) -> str:
-    """Which drag model a mapping describes: by its keys."""
-    if isinstance(value, dict) and not {"parasitic", "induced"} & set(value):
+    """Which drag model a mapping describes (by its keys), or a model is (when serializing)."""
+    if isinstance(value, DragPhysical) or (isinstance(value, dict) and not {"parasitic", "induced"} & set(value)):
         return "physical"
     return "coefficients"
 

@@ -124,3 +124,14 @@ def test_the_default_path_is_symmetric_about_the_access_point():
 def test_sweeping_the_top_speed_of_the_paper_case_keeps_its_path():
     slow, fast = (problem_of(PAPER_SINGLE, f"nodes.U1.speed.max={v} km/h").nodes[0] for v in (80, 120))
     assert (slow.path_start_m, slow.path_end_m) == (fast.path_start_m, fast.path_end_m)
+
+
+def test_physical_drag_serializes_without_pydantic_warnings():
+    import warnings
+
+    scenario, _ = load_scenario(PAPER_SINGLE, ["node_defaults.drag={air_density: 1.225 kg/m^3, zero_lift_drag: "
+                                               "0.02, wing_area: 0.5 m^2, oswald_efficiency: 0.8, aspect_ratio: 8}"])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        dumped = scenario.model_dump(mode="json")
+    assert dumped["nodes"][0]["drag"]["wing_area"] == 0.5

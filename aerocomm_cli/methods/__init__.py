@@ -112,7 +112,11 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
         verification = verify.verify(problem, result, tolerance=problem.tolerance)
         error_rel = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"])
         finer = problem.intervals * 2
-        if not problem.refine or error_rel <= problem.tolerance or finer > MAX_REFINED_INTERVALS:
+        if not problem.refine or error_rel <= problem.tolerance:
+            break
+        if finer > MAX_REFINED_INTERVALS:
+            verification = replace(verification, failures=verification.failures + (
+                f"solver.refine stopped at {problem.intervals} intervals, the most it uses: loosen solver.tolerance",))
             break
         problem = replace(problem, intervals=finer)
     result = replace(result, stats=replace(result.stats, grids=tuple(grids)),
