@@ -325,8 +325,24 @@ def read_yaml_mapping(path: Path) -> dict[str, Any]:
     return parse_yaml_mapping(text, source)
 
 
+_MAX_ALIASES = 100
+"""A scenario needs a few YAML aliases at most; nested ones expand exponentially (a 'billion laughs')."""
+
+
 class _UniqueKeyLoader(yaml.SafeLoader):
-    """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last)."""
+    """A safe loader that rejects a key given twice in one mapping (PyYAML keeps the last) and
+    more than :data:`_MAX_ALIASES` aliases."""
+
+    aliases = 0
+
+    def compose_node(self, parent: yaml.Node | None, index: object) -> yaml.Node | None:
+        if self.check_event(yaml.AliasEvent):
+            self.aliases += 1
+            if self.aliases > _MAX_ALIASES:
+                raise yaml.composer.ComposerError(
+                    None, None, f"more than {_MAX_ALIASES} aliases: a scenario needs only a few",
+                    self.peek_event().start_mark)
+        return super().compose_node(parent, index)
 
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen = set()

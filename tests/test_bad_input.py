@@ -685,3 +685,11 @@ def test_a_mistake_in_node_defaults_is_reported_where_it_was_written(tmp_path, o
     line, _ = bad_file(tmp_path, mutate(old, new))
     assert names_key(line, key_path), line
     assert expected in line and line.endswith("(merged into nodes.U1)"), line
+
+
+def test_a_billion_laughs_is_refused_quickly(tmp_path):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * 10) + "]" for i in range(1, 12)]
+    line, _ = bad_file(tmp_path, "\n".join(lines) + "\n" + GOOD)
+    assert "more than 100 aliases: a scenario needs only a few" in line
+    assert "line " in line
