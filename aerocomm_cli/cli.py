@@ -39,7 +39,7 @@ from aerocomm_cli.errors import (
 )
 from aerocomm_cli.files import folder_name, write_json
 from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
-from aerocomm_cli.plots import FORMATS, figure_files, write_figures
+from aerocomm_cli.plots import FORMATS, capacity_region_receivers, figure_files, write_figures
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.solution import Solution, summary
@@ -252,6 +252,8 @@ def plot(
     outside = [minute for minute in at if not 0 <= minute <= horizon_min]
     if outside:
         raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
+    if at and not capacity_region_receivers(solution):
+        raise ScenarioError("--at", "this result has no capacity-region figure (no receiver hears two transmitters)")
     figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at))
     for path in figures:
         stdout.print(f"wrote {path}", markup=False, highlight=False)

@@ -153,7 +153,8 @@ def _read(source: Path) -> tuple[Solution, str]:
             for name, group in ((str(n), file["decoding"][str(n)]) for n in file.attrs["decoding_receivers"])
         )
         solver = file["solver"].attrs
-        stats = SolverStats(**{name: cast(solver[name]) for name, cast in _STATS.items()})
+        # A field added after a file was written takes its default (files of format 1 stay readable).
+        stats = SolverStats(**{name: cast(solver[name]) for name, cast in _STATS.items() if name in solver})
         solution = Solution(
             scenario=str(file.attrs["scenario"]),
             status=str(file.attrs["status"]),

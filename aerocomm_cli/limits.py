@@ -23,8 +23,9 @@ scale of the loads is ``min_S f(S) / D(S)``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +35,10 @@ from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.solution import subset_masks
 from aerocomm_cli.units import distinct_digits, format_data, format_duration, format_speed
 
-_SUBSETS_PER_CHUNK = 4096
+_CELLS_PER_CHUNK = 2**21
+"""Subsets times intervals evaluated at once: bounds the memory of 16 fixed-speed nodes."""
+_JOINT_CELL_BUDGET = 2**27
+"""Subsets times intervals a mission's joint limit may be refined to (about a second)."""
 _MISSION_CONVERGED_REL = 1e-6
 _MISSION_MAX_CELLS = 2**21
 """The mission's own limit: the grid is doubled until the limit changes by less than this, or up to so many cells."""
@@ -92,37 +96,59 @@ def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_
     return float(np.sum(times_s * full_power_bps)), times_s
 
 
-def mission_max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> float:
-    """The limit of :func:`max_data_bits` [bit] for the mission itself, not the problem's grid.
+def _refined(problem: Problem, compute: Callable[[Problem], Any], largest_cells: int = _MISSION_MAX_CELLS) -> Any:
+    """``compute`` on the problem's grid doubled until its result converges (to 1e-6), or up
+    to ``largest_cells`` intervals: a limit of the mission itself, not of the grid.
 
-    On a coarse grid (a long mission) the cells average the channel's peak away; the
-    grid is doubled from ``problem.intervals`` until the limit converges.
+    On a coarse grid (a long mission) the cells average the channel's peak away.
     """
     cells = problem.intervals
-    bits, _ = max_data_bits(problem, node, speed_min_mps, speed_max_mps)
-    while cells < _MISSION_MAX_CELLS:
+    value = np.asarray(compute(problem), dtype=float)
+    while 2 * cells <= largest_cells:
         cells *= 2
-        finer, _ = max_data_bits(replace(problem, intervals=cells), node, speed_min_mps, speed_max_mps)
-        converged = abs(finer - bits) <= _MISSION_CONVERGED_REL * abs(finer)
-        bits = finer
+        finer = np.asarray(compute(replace(problem, intervals=cells)), dtype=float)
+        converged = np.all(np.abs(finer - value) <= _MISSION_CONVERGED_REL * np.abs(finer))
+        value = finer
         if converged:
             break
-    return bits
+    return value
 
 
-def intervals_to_hold(problem: Problem) -> int:
-    """The fewest intervals (``problem.intervals`` doubled) on which every node's data fits its solo limit.
+def mission_max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> float:
+    """The limit of :func:`max_data_bits` [bit] for the mission, not the problem's grid (:func:`_refined`)."""
+    return float(_refined(problem, lambda on: max_data_bits(on, node, speed_min_mps, speed_max_mps)[0]))
 
-    ``problem.intervals`` itself where the data fits or the mission cannot hold it anyway.
-    """
-    intervals = problem.intervals
+
+def mission_joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`joint_limits_bits` for the mission, not the problem's grid (refined as far as memory allows)."""
+    largest = max(problem.intervals, min(_MISSION_MAX_CELLS, _JOINT_CELL_BUDGET // (2 ** len(nodes))))
+    return subset_masks(len(nodes)), _refined(problem, lambda on: joint_limits_bits(on, nodes)[1], largest)
+
+
+def _holds(problem: Problem) -> bool:
+    """Do the loads fit the problem's grid: each node alone, and the fixed-speed nodes together?"""
+    if problem.relaying:
+        return True
     for node in problem.nodes:
-        cells = problem.intervals
-        while cells < _MISSION_MAX_CELLS and node.data_bits > max_data_bits(
-                replace(problem, intervals=cells), node, node.speed_min_mps, node.speed_max_mps)[0] * (1 + _RELATIVE_SLACK):
-            cells *= 2
-        intervals = max(intervals, cells if cells < _MISSION_MAX_CELLS else problem.intervals)
-    return intervals
+        if node.data_bits > max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)[0] * (
+                1 + _RELATIVE_SLACK):
+            return False
+    fixed = [node for node in problem.nodes if node.fixed_speed]
+    if len(fixed) < 2:
+        return True
+    masks, limit_bits = joint_limits_bits(problem, fixed)
+    return bool(np.all(masks @ np.array([node.data_bits for node in fixed]) <= limit_bits * (1 + _RELATIVE_SLACK)))
+
+
+def intervals_to_hold(problem: Problem, largest: int = _MISSION_MAX_CELLS) -> int | None:
+    """The fewest intervals (``problem.intervals`` doubled, at most ``largest``) on which the loads fit
+    (:func:`_holds`); None if even ``largest`` is not enough."""
+    cells = problem.intervals
+    while not _holds(replace(problem, intervals=cells)):
+        if 2 * cells > largest:
+            return None
+        cells *= 2
+    return cells
 
 
 def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.ndarray, np.ndarray]:
@@ -149,23 +175,26 @@ def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.n
         for node in nodes
     ])  # N x K
     masks = subset_masks(len(nodes))
-    bits = np.concatenate([
-        dt_s * physics.capacity_bps(chunk.astype(float) @ full_power_snr, problem.bandwidth_Hz).sum(axis=1)
-        for chunk in np.array_split(masks, max(1, len(masks) // _SUBSETS_PER_CHUNK))
-    ])
+    weights = masks.astype(float)
+    step = max(1, _CELLS_PER_CHUNK // len(masks))  # (subsets x intervals) arrays stay small
+    bits = np.zeros(len(masks))
+    for first in range(0, K, step):
+        bits += dt_s * physics.capacity_bps(weights @ full_power_snr[:, first:first + step],
+                                            problem.bandwidth_Hz).sum(axis=1)
     return masks, bits
 
 
-def fixed_speed_load_scale(problem: Problem) -> float | None:
+def fixed_speed_load_scale(problem: Problem, *, mission: bool = True) -> float | None:
     """The largest factor by which every load can be scaled with every node at cruise speed [-].
 
     Exact (module docstring) without relaying and thrust bounds; None otherwise, where
-    only an NLP can tell. Infinite if no node has data.
+    only an NLP can tell. Infinite if no node has data. ``mission``: of the mission (the
+    grid refined until it converges), else of the problem's grid.
     """
     if problem.relaying or any(node.thrust_bounded for node in problem.nodes):
         return None
     demand_bits = np.array([node.data_bits for node in problem.nodes])
-    masks, limit_bits = joint_limits_bits(problem, problem.nodes)
+    masks, limit_bits = (mission_joint_limits_bits if mission else joint_limits_bits)(problem, problem.nodes)
     subset_demand_bits = masks @ demand_bits
     loaded = subset_demand_bits > 0
     buffers = np.array([node.buffer_bits for node in problem.nodes])
@@ -174,13 +203,21 @@ def fixed_speed_load_scale(problem: Problem) -> float | None:
 
 
 def check_demand(problem: Problem) -> None:
-    """Raise :class:`InfeasibleError` if the loads exceed what can be offloaded, provably.
+    """Raise :class:`InfeasibleError` if the loads exceed what the mission can offload, provably.
 
     Without relaying, each node's solo limit with its own speed range bounds what it
     can offload in any network, and every set of nodes at fixed speeds is bounded by
     its face of the capacity region (exact when every node flies a fixed speed). With
     relaying another node may carry a node's data, so nothing is checked. The message
-    gives the demand and the limit.
+    gives the demand and the limit, both of the mission (the grid refined until they
+    converge).
+
+    Raises
+    ------
+    InfeasibleError
+        If the mission cannot hold the loads.
+    ScenarioError
+        At ``solver.intervals``, if the mission holds them but the problem's grid does not.
     """
     if problem.relaying:
         return
@@ -192,13 +229,8 @@ def check_demand(problem: Problem) -> None:
         mission_bits = mission_max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
         digits = distinct_digits(node.data_bits, max(mission_bits, grid_bits))
         if node.data_bits <= mission_bits * (1 + _RELATIVE_SLACK):
-            raise ScenarioError(
-                "solver.intervals",
-                f"{node.id}'s {format_data(node.data_bits, digits)} fit in the mission (at most "
-                f"{format_data(mission_bits, digits)}) but not on {problem.intervals} intervals (at most "
-                f"{format_data(grid_bits, digits)}): use at least {intervals_to_hold(problem)} intervals, "
-                "or solver.refine: true",
-            )
+            raise _grid_too_coarse(problem, f"{node.id}'s {format_data(node.data_bits, digits)}",
+                                   format_data(mission_bits, digits), format_data(grid_bits, digits))
         if node.fixed_speed:
             how = f"at a fixed {format_speed(node.speed_min_mps)}"
         else:
@@ -212,15 +244,32 @@ def check_demand(problem: Problem) -> None:
     fixed = [node for node in problem.nodes if node.fixed_speed]
     if len(fixed) < 2:
         return
-    masks, limit_bits = joint_limits_bits(problem, fixed)
+    masks, grid_bits = joint_limits_bits(problem, fixed)
     demand_bits = masks @ np.array([node.data_bits for node in fixed])
-    excess = (demand_bits - limit_bits * (1 + _RELATIVE_SLACK)) / np.maximum(demand_bits, 1.0)
+    if np.all(demand_bits <= grid_bits * (1 + _RELATIVE_SLACK)):
+        return
+    _, mission_bits = mission_joint_limits_bits(problem, fixed)
+    excess = (demand_bits - mission_bits * (1 + _RELATIVE_SLACK)) / np.maximum(demand_bits, 1.0)
     worst = int(np.argmax(excess))
-    if excess[worst] > 0:
+    ids = " and ".join(node.id for node, chosen in zip(fixed, masks[worst], strict=True) if chosen)
+    if excess[worst] <= 0:
+        worst = int(np.argmax(demand_bits - grid_bits))
         ids = " and ".join(node.id for node, chosen in zip(fixed, masks[worst], strict=True) if chosen)
-        raise InfeasibleError(
-            f"{ids} must offload {format_data(demand_bits[worst])} together but at their fixed speeds on the "
-            f"access point's band at most {format_data(limit_bits[worst])} can be offloaded in {horizon} "
-            f"(short by {format_data(demand_bits[worst] - limit_bits[worst])})",
-            demand_bits=float(demand_bits[worst]), limit_bits=float(limit_bits[worst]),
-        )
+        raise _grid_too_coarse(problem, f"the {format_data(demand_bits[worst])} of {ids}",
+                               format_data(mission_bits[worst]), format_data(grid_bits[worst]))
+    raise InfeasibleError(
+        f"{ids} must offload {format_data(demand_bits[worst])} together but at their fixed speeds on the "
+        f"access point's band at most {format_data(mission_bits[worst])} can be offloaded in {horizon} "
+        f"(short by {format_data(demand_bits[worst] - mission_bits[worst])})",
+        demand_bits=float(demand_bits[worst]), limit_bits=float(mission_bits[worst]),
+    )
+
+
+def _grid_too_coarse(problem: Problem, demand: str, mission: str, grid: str) -> ScenarioError:
+    needed = intervals_to_hold(problem)
+    advice = f"use at least {needed} intervals" if needed else f"more than {_MISSION_MAX_CELLS} intervals would be needed"
+    return ScenarioError(
+        "solver.intervals",
+        f"{demand} fit in the mission (at most {mission}) but not on {problem.intervals} intervals (at most "
+        f"{grid}): {advice}, or solver.refine: true",
+    )

@@ -87,11 +87,9 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     figures["buffers"] = lambda: buffers_figure(solution, problem)
     figures["geometry"] = lambda: geometry_figure(solution, problem)
     figures["energy"] = lambda: energy_figure(solution, problem)
-    for order in solution.decoding:
-        if np.sum(np.any(np.isfinite(order.rank), axis=0)) < 2:  # at most one transmitter ever sends: no MAC
-            continue
+    for order in _multiple_access(solution):
         figures[f"mac_{order.receiver}"] = lambda receiver=order.receiver: mac_figure(solution, problem, receiver)
-        if len(order.transmitters) == 2:
+        if order.receiver in capacity_region_receivers(solution):
             figures[f"capacity_region_{order.receiver}"] = (
                 lambda receiver=order.receiver: capacity_region_figure(solution, problem, receiver,
                                                                        minutes=region_minutes)
@@ -105,6 +103,16 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
                 figure.savefig(temporary, format=fmt, bbox_inches="tight")
             written.append(target)
     return written
+
+
+def _multiple_access(solution: Solution) -> list:
+    """The decoding orders of receivers where two or more transmitters ever send."""
+    return [order for order in solution.decoding if np.sum(np.any(np.isfinite(order.rank), axis=0)) >= 2]
+
+
+def capacity_region_receivers(solution: Solution) -> list[str]:
+    """Receivers with a capacity-region figure: exactly two transmitters, both sending at times."""
+    return [order.receiver for order in _multiple_access(solution) if len(order.transmitters) == 2]
 
 
 def _minutes(solution: Solution) -> np.ndarray:
@@ -368,7 +376,7 @@ def sweep_figure(axes, rows: list[dict[str, str]]) -> Figure:
     """Each energy against the first swept key; one line per combination of the other keys, in the
     order the sweep file gives their values. A categorical first key gets markers, not lines."""
     first, others = axes[0], axes[1:]
-    numeric = all(isinstance(value, (int, float)) for value in first.shown)
+    numeric = all(isinstance(value, (int, float)) and not isinstance(value, bool) for value in first.shown)
     position = {str(value): index for index, value in enumerate(first.shown)}
 
     def x_of(row: dict[str, str]) -> float:

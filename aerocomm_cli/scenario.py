@@ -423,7 +423,8 @@ def _blame_node_defaults(error: ScenarioError, raw: dict[str, Any], overrides: l
         return error
     own = next((node for node in nodes if isinstance(node, dict) and str(node.get("id")) == parts[1]), None) \
         if isinstance(nodes, list) else None
-    overridden = any(text.split("=", 1)[0].strip().startswith(f"nodes.{parts[1]}.{parts[2]}") for text in overrides)
+    overridden = any(text.split("=", 1)[0].strip() in ("nodes", f"nodes.{parts[1]}")
+                     or text.split("=", 1)[0].strip().startswith(f"nodes.{parts[1]}.{parts[2]}") for text in overrides)
     if own is None or parts[2] in own or overridden:
         return error
     return ScenarioError(".".join(["node_defaults", *parts[2:]]), f"{error.message} (merged into nodes.{parts[1]})",

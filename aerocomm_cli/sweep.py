@@ -173,19 +173,21 @@ def load_sweep(path: str | Path) -> Sweep:
     for axis in axes:  # each key alone first, so an error names the key that caused it
         for value in (axis.values[0], axis.values[-1]):
             _validate(base_raw, ((axis.key, value),), str(base_path), source, f"vary.{axis.key}")
-    points = []
+    points: list[Point] = []
+    seen: dict[str, Point] = {}
     for index, combo in enumerate(combos):
         settings = tuple((axis.key, axis.values[i]) for axis, i in zip(axes, combo, strict=True))
         shown = tuple(axis.shown[i] for axis, i in zip(axes, combo, strict=True))
         where = "vary (point " + ", ".join(f"{axis.key}={value}" for axis, value in zip(axes, shown, strict=True)) + ")"
         scenario = _validate(base_raw, settings, str(base_path), source, where)
         digest = hashlib.sha256(json.dumps(scenario.model_dump(mode="json"), sort_keys=True).encode()).hexdigest()
-        twin = next((point for point in points if point.key == digest[:16]), None)
+        twin = seen.get(digest[:16])
         if twin is not None:
             raise ScenarioError("vary", f"points {twin.index} and {index} are the same scenario "
                                 f"({', '.join(map(str, twin.shown))} and {', '.join(map(str, shown))}): "
                                 "remove the repeated value", source)
         points.append(Point(index, digest[:16], settings, shown))
+        seen[digest[:16]] = points[-1]
     return Sweep(spec.name or path.stem, source, str(base_path), base_raw, axes, tuple(points),
                  spec.outputs.solutions)
 
@@ -388,7 +390,8 @@ def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm
             temporary.write_text(_csv_line(sweep.columns), encoding="utf-8")
     # A point with a row but without the solution file asked for (outputs.solutions switched on
     # after it ran) is solved again for its file; its row stays the one it has.
-    unfiled = {point.key for point in sweep.points if point.key in done and sweep.keep_solutions
+    solved = {row["key"] for row in read_rows(table) if row["method"]} if sweep.keep_solutions else set()
+    unfiled = {point.key for point in sweep.points if point.key in done and point.key in solved
                and not Path(_task(sweep, folder, point)[3]).exists()}
     pending = [point for point in sweep.points if point.key not in done or point.key in unfiled]
     progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending))

@@ -291,7 +291,7 @@ def test_fixed_speed_network_capacity_in_closed_form_equals_the_transcription_ma
 
     for overrides in ((), ("nodes.U2.data=5 MB",), ("nodes.U1.data=0",), ("node_defaults.buffer=30 MB",)):
         problem = problem_of(MAC, "solver.intervals=200", *overrides)
-        exact = fixed_speed_load_scale(problem)
+        exact = fixed_speed_load_scale(problem, mission=False)  # on the transcription's grid
         by_nlp, _ = transcription.fixed_speed_load_scale(problem)
         assert exact == pytest.approx(by_nlp, rel=1e-6), overrides
     # The paper's MAC: U2's own limit alone would allow 1.34 x 25 MB; together 67.08 MB for both.

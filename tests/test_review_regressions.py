@@ -135,3 +135,65 @@ def test_physical_drag_serializes_without_pydantic_warnings():
         warnings.simplefilter("error")
         dumped = scenario.model_dump(mode="json")
     assert dumped["nodes"][0]["drag"]["wing_area"] == 0.5
+
+
+def test_fixed_speed_nodes_together_are_judged_by_the_mission_not_a_coarse_grid(runner, tmp_path):
+    long = ["--set", "horizon=200 min", "--set", "solver.intervals=10"]
+    coarse = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path), "--no-plots", *long])
+    assert coarse.exit_code == 1, coarse.output
+    assert "the 50.00 MB of U1 and U2 fit in the mission (at most 80.44 MB) but not on 10 intervals" in coarse.stderr
+    refined = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path), "--no-plots", "--json", *long,
+                                  "--set", "solver.refine=true"])
+    assert refined.exit_code == 0, refined.output
+    assert json.loads(refined.stdout)["status"] == "optimal"
+    limits = runner.invoke(app, ["capacity", str(MAC), "--json", *long])
+    assert json.loads(limits.stdout)["network"]["fixed_speed_scale"] * 50 == pytest.approx(80.44, abs=0.01)
+
+
+def test_resuming_a_sweep_that_keeps_solutions_does_not_solve_infeasible_points_again(tmp_path):
+    from conftest import PAPER_FIXED
+
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"base: {PAPER_FIXED}\nset: {{solver.intervals: 100}}\nvary:\n  nodes.U1.data: [20 MB, 60 MB]\n"
+                    "outputs: {solutions: true}\n")
+    seen = []
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1, on_progress=lambda progress: seen.append(progress.done))
+    assert seen == [0]  # nothing solved again: the infeasible 60 MB point has its row and no file, rightly
+    assert len(read_rows(tmp_path / "out" / "sweep" / "sweep.csv")) == 2
+
+
+def test_a_result_file_without_newer_solver_fields_is_still_read(runner, tmp_path):
+    import h5py
+
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    path = tmp_path / "paper-single-node" / "solution.h5"
+    with h5py.File(path, "r+") as file:
+        for name in ("face_constraints", "inner_iterations"):
+            del file["solver"].attrs[name]
+    shown = runner.invoke(app, ["show", str(path)])
+    assert shown.exit_code == 0, shown.output
+
+
+def test_a_replaced_node_list_is_blamed_for_its_own_mistakes(runner):
+    result = runner.invoke(app, ["validate", str(MAC), "--set", "nodes=[{id: U1, speed: -5 km/h}]"])
+    assert result.exit_code == 1
+    assert ": nodes.U1.speed: " in result.stderr and "node_defaults" not in result.stderr
+
+
+def test_plot_at_on_a_result_without_a_capacity_region_is_bad_input_and_writes_nothing(runner, tmp_path):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--no-plots"])
+    assert result.exit_code == 0
+    out = tmp_path / "figures"
+    plotted = runner.invoke(app, ["plot", str(tmp_path / "paper-single-node" / "solution.h5"), "-o", str(out),
+                                  "--at", "5"])
+    assert plotted.exit_code == 1 and "no capacity-region figure" in plotted.stderr
+    assert not out.exists()
+
+
+def test_a_sweep_over_a_boolean_draws_its_figure(tmp_path):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"base: {MAC}\nset: {{solver.intervals: 40}}\nvary:\n  relaying: [false, true]\n")
+    folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    assert (folder / "sweep.png").stat().st_size > 10_000

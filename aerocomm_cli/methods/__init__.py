@@ -99,7 +99,8 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
     """
     method = choose(problem)
     if problem.refine:  # start on a grid that can hold the data (a long mission needs more than the default)
-        problem = replace(problem, intervals=limits.intervals_to_hold(problem))
+        problem = replace(problem, intervals=limits.intervals_to_hold(problem, MAX_REFINED_INTERVALS)
+                          or problem.intervals)
     limits.check_demand(problem)
     grids: list[int] = []
     while True:
@@ -157,7 +158,7 @@ def _explain_infeasibility(problem: Problem, error: LocalInfeasibilityError) -> 
     """
     try:
         capacity = network_capacity(problem)
-    except (SolverError, ScenarioError):
+    except (LocalInfeasibilityError, ScenarioError):
         return InfeasibleError(
             "no feasible trajectory was found even for smaller loads (Ipopt: locally infeasible, not a proof): "
             "the speed and thrust bounds may not allow flying the paths in the horizon"
