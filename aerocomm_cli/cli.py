@@ -43,7 +43,7 @@ from aerocomm_cli.plots import FORMATS, capacity_region_receivers, figure_files,
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.solution import Solution, summary
-from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
+from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ, format_data, format_duration, format_speed
 
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
 """Click's UsageError, from whichever click typer uses (recent typers vendor their own)."""
@@ -271,53 +271,52 @@ def capacity(
     with _about(file):
         problem = build_problem(scenario)
         if len(problem.nodes) > 1:
-            _network_capacity(scenario, network_capacity(problem), as_json)
+            _network_capacity(problem, network_capacity(problem), as_json)
             return
         limits = single_node_capacity(problem)
     if as_json:
         typer.echo(json.dumps(capacity_summary(limits), indent=2))
         return
     table = Table(
-        title=f"{scenario.name}: feasibility limits in {scenario.horizon / 60:g} min",
+        title=f"{problem.name}: feasibility limits in {format_duration(problem.horizon_s)}",
         caption=("both limits are exact (certified global): full power all the way, time spent where the channel "
                  "is best" if limits.variable_speed_certified_global else "with thrust bounds the variable-speed "
                  "limit is a local optimum of the transcription; the fixed-speed limit is exact"),
     )
     for header in ("node", "speed", "max data [MB]", "transmit energy [kJ]"):
         table.add_column(escape(header), justify="left" if header in ("node", "speed") else "right")
-    node = scenario.nodes[0]
-    speeds = f"fixed {node.speed.min * KMH_PER_MPS:g}" if node.speed.fixed else f"{node.speed.min * KMH_PER_MPS:g}..{node.speed.max * KMH_PER_MPS:g}"
-    table.add_row(
-        limits.node_id, f"{speeds} km/h",
-        f"{limits.variable_speed_bits / BITS_PER_MB:.2f}", f"{limits.variable_speed_transmit_J / 1e3:.2f}",
-    )
-    table.add_row(
-        "", f"fixed {limits.fixed_speed_mps * KMH_PER_MPS:g} km/h",
-        f"{limits.fixed_speed_bits / BITS_PER_MB:.2f}", f"{limits.fixed_speed_transmit_J / 1e3:.2f}",
-    )
+    node = problem.nodes[0]
+    speeds = f"fixed {format_speed(node.speed_min_mps)}" if node.fixed_speed else (
+        f"{format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}")
+    table.add_row(limits.node_id, speeds, _MB(limits.variable_speed_bits, 2), _kJ(limits.variable_speed_transmit_J, 2))
+    table.add_row("", f"fixed {format_speed(limits.fixed_speed_mps)}", _MB(limits.fixed_speed_bits, 2),
+                  _kJ(limits.fixed_speed_transmit_J, 2))
     stdout.print(table)
     stdout.print(
         f"a free speed profile offloads {limits.gain_percent:.1f}% more than the fixed speed; "
-        f"{limits.node_id} is asked for {node.data / BITS_PER_MB:.2f} MB",
+        f"{limits.node_id} is asked for {format_data(node.data_bits)}",
         markup=False, highlight=False,
     )
 
 
-def _network_capacity(scenario: Scenario, limits: NetworkCapacity, as_json: bool) -> None:
+def _network_capacity(problem: Problem, limits: NetworkCapacity, as_json: bool) -> None:
     if as_json:
         typer.echo(json.dumps(network_capacity_summary(limits), indent=2))
         return
     table = Table(
-        title=f"{scenario.name}: largest feasible scale of all data loads in {scenario.horizon / 60:g} min",
+        title=f"{problem.name}: largest feasible scale of all data loads in {format_duration(problem.horizon_s)}",
         caption="at fixed (cruise) speeds the problem is convex: certified global",
     )
     for header in ("speeds", "scale", "optimum"):
         table.add_column(header, justify="right" if header == "scale" else "left")
-    table.add_row("scenario's ranges", f"{limits.variable_speed_scale:.4f}",
-                  "certified global" if limits.variable_speed_certified_global else "local")
-    table.add_row("fixed cruise speeds", f"{limits.fixed_speed_scale:.4f}", "certified global")
-    for node in scenario.nodes:
-        table.add_row(f"  {node.id}: {node.data / BITS_PER_MB:.2f} MB", f"{node.data * limits.variable_speed_scale / BITS_PER_MB:.2f} MB", "")
+    for label, scale, certified in (
+        ("scenario's ranges", limits.variable_speed_scale, limits.variable_speed_certified_global),
+        ("fixed cruise speeds", limits.fixed_speed_scale, limits.fixed_speed_certified_global),
+    ):
+        table.add_row(label, f"{scale:.4f}", "certified global" if certified else "local")
+    for node in problem.nodes:
+        table.add_row(f"  {node.id}: {format_data(node.data_bits)}",
+                      format_data(node.data_bits * limits.variable_speed_scale), "")
     stdout.print(table)
 
 
@@ -386,13 +385,13 @@ def reproduce(
         raise ReproductionError(f"outside tolerance: {'; '.join(off)}")
 
 
-def _kJ(energy_J: float) -> str:
+def _kJ(energy_J: float, decimals: int = 3) -> str:
     """Energy in kJ for tables; round-off below a microjoule shows as 0."""
-    return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / 1e3:.3f}"
+    return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / J_PER_KJ:.{decimals}f}"
 
 
-def _MB(bits: float) -> str:
-    return f"{bits / BITS_PER_MB:.3f}"
+def _MB(bits: float, decimals: int = 3) -> str:
+    return f"{bits / BITS_PER_MB:.{decimals}f}"
 
 
 def _summary_table(solution: Solution) -> Table:

@@ -352,3 +352,11 @@ def test_relaying_with_free_speeds_never_costs_more_than_without():
     assert relayed.total_J <= direct.total_J * (1 + 1e-9)
     assert relayed.total_J / 1e3 == pytest.approx(353.03, rel=1e-3)
     assert relayed.stats.starts == 2 and not relayed.failures
+
+
+def test_capacity_table_for_networks(runner):
+    result = runner.invoke(app, ["capacity", str(MAC)])
+    assert result.exit_code == 0, result.output
+    assert "largest feasible scale of all data loads in 20 min" in result.stdout
+    assert "fixed cruise speeds" in result.stdout and "1.3416" in result.stdout
+    assert "U1: 25.00 MB" in result.stdout and "33.54 MB" in result.stdout
