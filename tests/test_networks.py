@@ -360,3 +360,15 @@ def test_capacity_table_for_networks(runner):
     assert "largest feasible scale of all data loads in 20 min" in result.stdout
     assert "fixed cruise speeds" in result.stdout and "1.3416" in result.stdout
     assert "U1: 25.00 MB" in result.stdout and "33.54 MB" in result.stdout
+
+
+def test_lazy_faces_seeded_weakest_first_need_one_round_on_a_many_node_mac():
+    """Without relaying the faces that bind are the chains of the weakest transmitters (the
+    least-energy point decodes the weakest last): seeded with them, the lazy NLP needs no
+    second round, and it equals the NLP with every one of the 63 faces."""
+    lazy = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="lazy"))
+    everything = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="all"))
+    assert lazy.stats.rounds == 1
+    assert lazy.stats.face_constraints < everything.stats.face_constraints / 3
+    assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-7)
+    assert lazy.check["face_violation_rel"] < 1e-6 and not lazy.failures

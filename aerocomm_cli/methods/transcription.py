@@ -245,23 +245,47 @@ Faces = dict[str, dict[tuple[int, ...], np.ndarray]]
 
 
 def initial_faces(problem: Problem) -> Faces:
-    """Faces of each receiver's capacity region to start with, each at every interval.
+    """Faces of each receiver's capacity region to start with.
 
-    Lazy: the singletons and the full set; otherwise all 2^n - 1 faces.
+    Lazy: at every interval the singletons and the full set; without relaying also the
+    chain of the weakest j transmitters at cruise positions (j = 2 .. n-1): without
+    binding power limits the least-energy point decodes the weakest last (the cost of
+    interference falls on the strongest), so those are the faces that bind and the
+    rest are rarely violated. Otherwise all 2^n - 1 faces at every interval.
     """
     everywhere = np.ones(problem.intervals, dtype=bool)
     faces: Faces = {}
     for receiver in problem.receivers:
-        count = sum(1 for link in problem.links if link[1] == receiver)
+        incoming = [link for link in problem.links if link[1] == receiver]
+        count = len(incoming)
         lazy = problem.subset_constraints == "lazy" or (
             problem.subset_constraints == "auto" and count > _LAZY_ABOVE_TRANSMITTERS
         )
         if lazy:
             chosen = {(i,) for i in range(count)} | ({tuple(range(count))} if count else set())
+            faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
+            if not problem.relaying:  # measured: with relaying the chains add more faces than they save
+                for face, where in _weakest_first_chains(problem, receiver, incoming).items():
+                    faces[receiver][face] = faces[receiver].get(face, np.zeros_like(everywhere)) | where
         else:
             chosen = {tuple(int(i) for i in np.flatnonzero(mask)) for mask in subset_masks(count)}
-        faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
+            faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
     return faces
+
+
+def _weakest_first_chains(problem: Problem, receiver: str, incoming: list[tuple[str, str]]) -> dict:
+    """Per interval, the sets of the j weakest transmitters (by channel gain at cruise positions)."""
+    K = problem.intervals
+    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
+    gains = np.array([problem.link_gain(problem.node(source), receiver, along[source], along.get(receiver, 0.0))
+                      for source, _ in incoming])  # n x K
+    weakest_first = np.argsort(gains, axis=0, kind="stable")  # n x K
+    chains: dict[tuple[int, ...], np.ndarray] = {}
+    for k in range(K):
+        for j in range(2, len(incoming)):
+            face = tuple(sorted(int(i) for i in weakest_first[:j, k]))
+            chains.setdefault(face, np.zeros(K, dtype=bool))[k] = True
+    return chains
 
 
 def _face_constraints(faces: Faces) -> int:
