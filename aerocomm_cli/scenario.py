@@ -288,6 +288,12 @@ class Scenario(_Model):
     relaying: bool = Field(False, description="may nodes relay each other's data (decode-and-forward)")
     solver: SolverOptions = SolverOptions()
 
+    @field_validator("name", "description", mode="before")
+    @classmethod
+    def _numbers_are_text(cls, value: object) -> object:
+        """``--set name=2024`` means the text 2024 (YAML reads it as a number)."""
+        return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+
 
 # --------------------------------------------------------------------------- loading
 
@@ -649,6 +655,8 @@ def _parse_override(override: str) -> tuple[str, Any]:
         value = yaml.safe_load(text) if text.strip() else ""
     except yaml.YAMLError:
         value = text
+    if value is None and text.strip() not in ("null", "Null", "NULL", "~"):
+        value = text  # YAML read it as a comment ('# note'): the user meant the text
     return key_path, value
 
 
@@ -673,8 +681,14 @@ def set_by_path(raw: dict[str, Any], key_path: str, value: Any, source: str = "-
             cursor[part] = {}
         cursor = cursor[part]
     last = parts[-1]
-    if isinstance(cursor, list):
+    if isinstance(cursor, list) and parts[0] == "nodes" and len(parts) == 2:
         raise ScenarioError(key_path, "cannot replace a whole node; set its keys (nodes.<id>.<key>)", source)
+    if isinstance(cursor, list):  # an element of a list such as access_point.position
+        if not (last.isdigit() and int(last) < len(cursor)):
+            raise ScenarioError(key_path, f"expected an index 0..{len(cursor) - 1} into the list, got {last!r}",
+                                source)
+        cursor[int(last)] = value
+        return
     if not isinstance(cursor, dict):
         raise ScenarioError(".".join(parts[:-1]), "is not a mapping, cannot set a key inside it", source)
     cursor[last] = value

@@ -197,3 +197,12 @@ def test_a_sweep_over_a_boolean_draws_its_figure(tmp_path):
     path.write_text(f"base: {MAC}\nset: {{solver.intervals: 40}}\nvary:\n  relaying: [false, true]\n")
     folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
     assert (folder / "sweep.png").stat().st_size > 10_000
+
+
+def test_overrides_of_list_elements_texts_and_numbers_as_names():
+    problem = problem_of(PAPER_SINGLE, "access_point.position.0=1 km")
+    assert problem.access_point_m == (1000.0, 0.0, 0.0)
+    scenario, _ = load_scenario(PAPER_SINGLE, ["description=# a note", "name=2024"])
+    assert (scenario.description, scenario.name) == ("# a note", "2024")
+    with pytest.raises(ScenarioError, match=r"access_point.position.5: expected an index 0..2 into the list"):
+        problem_of(PAPER_SINGLE, "access_point.position.5=1 km")
