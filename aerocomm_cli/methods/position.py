@@ -23,7 +23,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods._ipopt import solve_nlp
+from aerocomm_cli.methods._ipopt import ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import ACCESS_POINT, Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution
@@ -54,47 +54,37 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     gain = problem.gain_to_access_point(node, midpoint_m)
     time_scale_s = problem.horizon_s / cells
     energy_scale_J = node.max_power_W * time_scale_s
-    data_scale_bits = max(node.data_bits, 1.0)
+    shortest_s, longest_s = cell_m / node.speed_max_mps, cell_m / node.speed_min_mps
+    if warm_start is not None:
+        previous_tau_s = np.diff(warm_start.time_s)
+        tau_guess_s = np.clip(previous_tau_s, shortest_s, longest_s)
+        energy_guess_J = warm_start.nodes[0].power_W * previous_tau_s
+    else:  # constant speed and the water-filling powers of that trajectory
+        tau_guess_s = np.full(cells, time_scale_s)
+        energy_guess_J = optimal_powers_W(problem, node, gain, time_scale_s)[0] * time_scale_s
 
-    x = casadi.MX.sym("x", 2 * cells)
-    tau_s = x[:cells] * time_scale_s
-    energy_J = x[cells:] * energy_scale_J
+    nlp = ScaledNlp()
+    tau_s = nlp.variable("cell_time", cells, scale=time_scale_s, lower=shortest_s, upper=longest_s,
+                         guess=tau_guess_s)
+    energy_J = nlp.variable("energy", cells, scale=energy_scale_J, lower=0.0, upper=np.inf, guess=energy_guess_J)
     bits = physics.bits_in_interval(tau_s, energy_J, gain, problem.noise_power_W, problem.bandwidth_Hz)
     drag_J = cell_m * physics.drag_energy_per_metre_J(tau_s / cell_m, node.parasitic_drag, node.induced_drag)
     kinetic_J = physics.kinetic_energy_J(node.mass_kg, cell_m / tau_s[cells - 1]) - physics.kinetic_energy_J(
         node.mass_kg, node.initial_speed_mps
     )
     objective = (casadi.sum1(energy_J) + casadi.sum1(drag_J) + kinetic_J) / _ENERGY_SCALE_J
-    constraints = casadi.vertcat(
-        casadi.sum1(tau_s) / problem.horizon_s,
-        casadi.sum1(bits) / data_scale_bits,
-        (energy_J - node.max_power_W * tau_s) / energy_scale_J,
-    )
-    lbg = np.concatenate(([1.0, node.data_bits / data_scale_bits], np.full(cells, -np.inf)))
-    ubg = np.concatenate(([1.0, np.inf], np.zeros(cells)))
-    lbx = np.concatenate((np.full(cells, cell_m / node.speed_max_mps / time_scale_s), np.zeros(cells)))
-    ubx = np.concatenate((np.full(cells, cell_m / node.speed_min_mps / time_scale_s), np.full(cells, np.inf)))
-    if warm_start is not None:
-        previous_tau_s = np.diff(warm_start.time_s)
-        x0 = np.concatenate((
-            np.clip(previous_tau_s / time_scale_s, lbx[:cells], ubx[:cells]),
-            warm_start.nodes[0].power_W * previous_tau_s / energy_scale_J,
-        ))
-    else:
-        # Start from constant speed and the water-filling powers of that trajectory.
-        x0 = np.concatenate((np.ones(cells), optimal_powers_W(problem, node, gain, time_scale_s)[0] / node.max_power_W))
+    nlp.constrain(casadi.sum1(tau_s), problem.horizon_s, problem.horizon_s, scale=problem.horizon_s)
+    nlp.constrain(casadi.sum1(bits), node.data_bits, np.inf, scale=max(node.data_bits, 1.0))
+    nlp.constrain(energy_J - node.max_power_W * tau_s, -np.inf, 0.0, scale=energy_scale_J)
     build_time_s = time.perf_counter() - started
 
-    result = solve_nlp(
-        x, objective, constraints, x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg,
-        max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
-    )
+    result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance)
     if not result.converged:
         raise SolverError(
             f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations"
         )
-    tau_opt_s = np.clip(result.x[:cells] * time_scale_s, lbx[:cells] * time_scale_s, ubx[:cells] * time_scale_s)
-    energy_opt_J = np.clip(result.x[cells:] * energy_scale_J, 0.0, node.max_power_W * tau_opt_s)
+    tau_opt_s = np.clip(nlp.value(result, "cell_time"), shortest_s, longest_s)
+    energy_opt_J = np.clip(nlp.value(result, "energy"), 0.0, node.max_power_W * tau_opt_s)
     power_W = energy_opt_J / tau_opt_s
     rate_bps = problem.rate_to_access_point_bps(node, midpoint_m, power_W)
     time_s = np.concatenate(([0.0], np.cumsum(tau_opt_s)))
