@@ -51,7 +51,9 @@ class SolverStats:
     intervals : int
         Number of discretization intervals K.
     starts : int
-        Initial guesses tried (``solver.multistart``).
+        Initial guesses tried (``solver.multistart``, and the optimum without relaying).
+    starts_converged : int
+        Of those, how many Ipopt solved (the spread is over these).
     objective_spread_J : float
         Largest minus smallest objective over the starts that converged [J].
     rounds : int
@@ -73,6 +75,7 @@ class SolverStats:
     solve_time_s: float
     intervals: int
     starts: int = 1
+    starts_converged: int = 1
     objective_spread_J: float = 0.0
     rounds: int = 1
     face_constraints: int = 0

@@ -210,7 +210,7 @@ def test_a_one_node_network_equals_the_single_node_methods():
 def test_variable_speed_network_is_local_and_no_worse_than_fixed_speeds(mac):
     free = solve(MAC, "node_defaults.speed={min: 30 km/h, max: 100 km/h}", "solver.multistart=2")
     assert not free.certified_global
-    assert free.stats.starts == 2
+    assert free.stats.starts == 2 and 1 <= free.stats.starts_converged <= 2
     assert free.stats.objective_spread_J >= 0.0
     fixed_start = solve(MAC, "node_defaults.speed={min: 30 km/h, max: 100 km/h}")
     assert free.total_J <= fixed_start.total_J * (1 + 1e-9)

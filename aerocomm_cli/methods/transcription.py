@@ -134,7 +134,8 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     stats = SolverStats(
         "ipopt", outcome.result.return_status, iterations, outcome.build_time_s,
         time.perf_counter() - started - outcome.build_time_s, problem.intervals,
-        starts=len(outcomes), objective_spread_J=spread_J, rounds=outcome.rounds,
+        starts=len(outcomes), starts_converged=sum(o.result.converged for o in outcomes),
+        objective_spread_J=spread_J, rounds=outcome.rounds,
         face_constraints=outcome.faces,
     )
     free = any(not node.fixed_speed for node in problem.nodes)
