@@ -122,6 +122,6 @@ def network_capacity_summary(limits: NetworkCapacity) -> dict[str, object]:
             "variable_speed_scale": limits.variable_speed_scale,
             "fixed_speed_scale": limits.fixed_speed_scale,
             "variable_speed_certified_global": limits.variable_speed_certified_global,
-            "fixed_speed_certified_global": limits.fixed_speed_certified_global,
+            "fixed_speed_certified_global": True,
         }
     }

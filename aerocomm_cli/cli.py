@@ -311,7 +311,7 @@ def _network_capacity(problem: Problem, limits: NetworkCapacity, as_json: bool) 
         table.add_column(header, justify="right" if header == "scale" else "left")
     for label, scale, certified in (
         ("scenario's ranges", limits.variable_speed_scale, limits.variable_speed_certified_global),
-        ("fixed cruise speeds", limits.fixed_speed_scale, limits.fixed_speed_certified_global),
+        ("fixed cruise speeds", limits.fixed_speed_scale, True),
     ):
         table.add_row(label, f"{scale:.4f}", "certified global" if certified else "local")
     for node in problem.nodes:

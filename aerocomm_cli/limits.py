@@ -56,14 +56,14 @@ class NetworkCapacity:
         With the scenario's speed ranges [-] (a local optimum if any speed is free).
     fixed_speed_scale : float
         With every node at its cruise speed [-].
-    variable_speed_certified_global, fixed_speed_certified_global : bool
-        Whether each is a proven limit: fixed speeds make the problem convex.
+    variable_speed_certified_global : bool
+        Whether the first is a proven limit (the second always is: fixed speeds make
+        the problem convex).
     """
 
     variable_speed_scale: float
     fixed_speed_scale: float
     variable_speed_certified_global: bool
-    fixed_speed_certified_global: bool = True
 
 
 def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> tuple[float, np.ndarray]:
@@ -251,10 +251,11 @@ def check_demand(problem: Problem) -> None:
     _, mission_bits = mission_joint_limits_bits(problem, fixed)
     excess = (demand_bits - mission_bits * (1 + _RELATIVE_SLACK)) / np.maximum(demand_bits, 1.0)
     worst = int(np.argmax(excess))
-    ids = " and ".join(node.id for node, chosen in zip(fixed, masks[worst], strict=True) if chosen)
-    if excess[worst] <= 0:
+    fits_mission = excess[worst] <= 0
+    if fits_mission:  # name the subset the grid fails worst
         worst = int(np.argmax(demand_bits - grid_bits))
-        ids = " and ".join(node.id for node, chosen in zip(fixed, masks[worst], strict=True) if chosen)
+    ids = " and ".join(node.id for node, chosen in zip(fixed, masks[worst], strict=True) if chosen)
+    if fits_mission:
         raise _grid_too_coarse(problem, f"the {format_data(demand_bits[worst])} of {ids}",
                                format_data(mission_bits[worst]), format_data(grid_bits[worst]))
     raise InfeasibleError(

@@ -87,9 +87,10 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     figures["buffers"] = lambda: buffers_figure(solution, problem)
     figures["geometry"] = lambda: geometry_figure(solution, problem)
     figures["energy"] = lambda: energy_figure(solution, problem)
+    with_region = capacity_region_receivers(solution)
     for order in _multiple_access(solution):
         figures[f"mac_{order.receiver}"] = lambda receiver=order.receiver: mac_figure(solution, problem, receiver)
-        if order.receiver in capacity_region_receivers(solution):
+        if order.receiver in with_region:
             figures[f"capacity_region_{order.receiver}"] = (
                 lambda receiver=order.receiver: capacity_region_figure(solution, problem, receiver,
                                                                        minutes=region_minutes)

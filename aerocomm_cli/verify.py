@@ -241,6 +241,8 @@ def _non_finite(solution: Solution) -> list[str]:
 
 def _decoding_mismatch(problem: Problem, solution: Solution) -> float:
     """1 if the stored decoding orders are not those the rates imply, else 0."""
+    if not solution.decoding:  # nothing stored (yet: a solve attaches the orders after verifying)
+        return 0.0
     implied = {order.receiver: order for order in decoding_orders(problem, solution)}
     for stored in solution.decoding:
         again = implied.get(stored.receiver)

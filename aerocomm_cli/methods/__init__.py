@@ -170,8 +170,7 @@ def _explain_infeasibility(problem: Problem, error: LocalInfeasibilityError) -> 
     how = "with the scenario's speed ranges" if free else "at the scenario's fixed speeds"
     if any(node.thrust_bounded for node in problem.nodes):
         how += " and thrust bounds"
-    proof = "" if (capacity.variable_speed_certified_global if free else capacity.fixed_speed_certified_global) else (
-        " (a local optimum of a non-convex problem: not a proof)")
+    proof = " (a local optimum of a non-convex problem: not a proof)" if free else ""
     horizon = format_duration(problem.horizon_s)
     if len(problem.nodes) == 1:
         node = problem.nodes[0]

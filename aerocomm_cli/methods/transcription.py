@@ -108,17 +108,12 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     warm = decisions_of(problem, warm_start) if warm_start is not None else None
     if all(node.fixed_speed for node in problem.nodes):
         outcome = optimize(problem, free_speed=False, guess=warm or cruise_guess(problem))
-        if not outcome.result.converged:
-            _raise_failure(outcome)
+        _require_converged(outcome)
         outcomes, iterations, spread_J = [outcome], outcome.iterations, 0.0
     else:
-        iterations = 0
-        first = warm
-        if first is None and _cruise_can_deliver(problem):  # the fixed-speed optimum (convex) is the first guess
-            fixed = optimize(problem, free_speed=False, guess=cruise_guess(problem))
-            iterations += fixed.iterations
-            first = fixed.decisions if fixed.result.converged else None
-        first = first or cruise_guess(problem)
+        fixed = None if warm is not None else _fixed_speed_optimum(problem)  # (convex) the first guess
+        iterations = fixed.iterations if fixed is not None else 0
+        first = warm or (fixed.decisions if fixed is not None and fixed.result.converged else cruise_guess(problem))
         starts = [first] + [perturbed_guess(problem, first, seed) for seed in range(1, problem.multistart)]
         outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
         if problem.relaying and warm is None:
@@ -128,7 +123,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         iterations += sum(o.iterations for o in outcomes)
         converged = [o for o in outcomes if o.result.converged]
         if not converged:
-            _raise_failure(outcomes[0])
+            _require_converged(outcomes[0])
         outcome = min(converged, key=lambda o: o.result.objective)
         spread_J = (max(o.result.objective for o in converged) - outcome.result.objective) * _ENERGY_SCALE_J
     stats = SolverStats(
@@ -147,10 +142,8 @@ def _without_relaying(problem: Problem) -> list[Outcome]:
     """The local optimum of ``problem`` with relaying switched off, in ``problem``'s links (idle relay
     links), as a one-element list; empty if that problem is infeasible or Ipopt fails on it."""
     direct = replace(problem, relaying=False)
-    if not _cruise_can_deliver(direct):
-        return []
-    fixed = optimize(direct, free_speed=False, guess=cruise_guess(direct))
-    if not fixed.result.converged:
+    fixed = _fixed_speed_optimum(direct)
+    if fixed is None or not fixed.result.converged:
         return []
     free = optimize(direct, free_speed=True, guess=fixed.decisions)
     if not free.result.converged:
@@ -160,6 +153,14 @@ def _without_relaying(problem: Problem) -> list[Outcome]:
                         power_W={link: free.decisions.power_W.get(link, idle) for link in problem.links},
                         rate_bps={link: free.decisions.rate_bps.get(link, idle) for link in problem.links})
     return [replace(free, decisions=decisions, iterations=fixed.iterations + free.iterations)]
+
+
+def _fixed_speed_optimum(problem: Problem) -> Outcome | None:
+    """The optimum with every node at cruise speed (convex): the first guess with free speeds.
+    None where it is not worth a solve (:func:`_cruise_can_deliver`)."""
+    if not _cruise_can_deliver(problem):
+        return None
+    return optimize(problem, free_speed=False, guess=cruise_guess(problem))
 
 
 def _cruise_can_deliver(problem: Problem) -> bool:
@@ -172,12 +173,6 @@ def _cruise_can_deliver(problem: Problem) -> bool:
         if node.data_bits > max_data_bits(problem, node, cruise, cruise)[0]:
             return False
     return True
-
-
-def _raise_failure(outcome: Outcome) -> None:
-    result = outcome.result
-    error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-    raise error(f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations")
 
 
 def to_solution(problem: Problem, decisions: Decisions, *, certified_global: bool, stats: SolverStats) -> Solution:
@@ -512,7 +507,7 @@ def fixed_speed_load_scale(problem: Problem) -> tuple[float, Decisions]:
         If Ipopt fails.
     """
     outcome = optimize(problem, free_speed=False, guess=cruise_guess(problem), maximize_load_scale=True)
-    _require_optimal(outcome, "fixed-speed load scale")
+    _require_converged(outcome, "fixed-speed load scale")
     return outcome.decisions.load_scale, outcome.decisions
 
 
@@ -525,12 +520,14 @@ def free_speed_load_scale(problem: Problem, guess: Decisions | None = None) -> f
         If Ipopt fails.
     """
     outcome = optimize(problem, free_speed=True, guess=guess or cruise_guess(problem), maximize_load_scale=True)
-    _require_optimal(outcome, "variable-speed load scale")
+    _require_converged(outcome, "variable-speed load scale")
     return outcome.decisions.load_scale
 
 
-def _require_optimal(outcome: Outcome, what: str) -> None:
-    if not outcome.result.converged:
-        error = LocalInfeasibilityError if outcome.result.status == "infeasible" else SolverError
-        raise error(f"{NAME}: {what}: Ipopt stopped with {outcome.result.return_status} "
-                    f"after {outcome.result.iterations} iterations")
+def _require_converged(outcome: Outcome, what: str = "") -> None:
+    """Raise :class:`LocalInfeasibilityError` or :class:`SolverError` unless Ipopt converged."""
+    result = outcome.result
+    if not result.converged:
+        error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
+        raise error(f"{NAME}: {what + ': ' if what else ''}Ipopt stopped with {result.return_status} "
+                    f"after {result.iterations} iterations")
