@@ -1,0 +1,304 @@
+"""The scenario schema: the pydantic models and their field types.
+
+Every quantity is stored in SI (see :mod:`aerocomm_cli.units`), parsed from a
+number or a string with units; unknown keys are errors.
+"""
+
+from __future__ import annotations
+
+import re
+from typing import Annotated, Any, Literal
+
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    WithJsonSchema,
+    field_validator,
+    model_validator,
+)
+
+from aerocomm_cli import units
+from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
+
+MAX_NODES = 16
+"""Largest number of nodes a scenario may have: a receiver's capacity region has 2^n - 1
+faces for n transmitters, and every one is re-checked at every instant."""
+
+ACCESS_POINT = "AP"
+"""Receiver id of the access point; no node may take it."""
+
+MAX_INTERVALS = 200_000
+"""Largest number of discretization intervals a scenario may ask for."""
+
+
+def _quantity(dimension: units.Dimension, *, positive: bool = False, non_negative: bool = False):
+    """An annotated float field parsed from a number (SI) or a string with units."""
+
+    def parse(value: object) -> float:
+        magnitude = dimension.parse(value)
+        if positive and not magnitude > 0:
+            raise ValueError(f"expected a positive {dimension.name}, got {value!r}")
+        if non_negative and magnitude < 0:
+            raise ValueError(f"expected a non-negative {dimension.name}, got {value!r}")
+        return magnitude
+
+    schema = {
+        "anyOf": [{"type": "number"}, {"type": "string"}],
+        "description": f"{dimension.name}: a number in {dimension.si_unit} or a string with units, "
+        f"e.g. '{dimension.example}'",
+    }
+    return Annotated[float, BeforeValidator(parse), WithJsonSchema(schema)]
+
+
+Length = _quantity(units.LENGTH)
+PositiveTime = _quantity(units.TIME, positive=True)
+PositiveSpeed = _quantity(units.SPEED, positive=True)
+NonNegativeData = _quantity(units.DATA, non_negative=True)
+PositiveData = _quantity(units.DATA, positive=True)
+PositiveMass = _quantity(units.MASS, positive=True)
+PositivePower = _quantity(units.POWER, positive=True)
+PositiveFrequency = _quantity(units.FREQUENCY, positive=True)
+PositiveDensity = _quantity(units.DENSITY, positive=True)
+PositiveArea = _quantity(units.AREA, positive=True)
+NonNegativeParasitic = _quantity(units.PARASITIC_DRAG, non_negative=True)
+NonNegativeInduced = _quantity(units.INDUCED_DRAG, non_negative=True)
+Force = _quantity(units.FORCE)
+PositiveNumber = _quantity(units.DIMENSIONLESS, positive=True)
+Number = _quantity(units.DIMENSIONLESS)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Radio(_Model):
+    """Receiver noise, band and path loss, shared by every link."""
+
+    noise_power: PositivePower = Field(description="receiver noise power sigma^2 [W]")
+    bandwidth: PositiveFrequency = Field(description="band B of each receiver [Hz]")
+    antenna_gain: PositiveNumber = Field(1.0, description="combined antenna gain G [-]")
+    path_loss_exponent: Number = Field(description="alpha >= 1; the gain falls as d^(-2 alpha) [-]")
+
+    @field_validator("path_loss_exponent")
+    @classmethod
+    def _alpha_at_least_one(cls, alpha: float) -> float:
+        if alpha < 1:
+            raise ValueError(f"expected a path loss exponent alpha >= 1, got {alpha:g}")
+        return alpha
+
+
+class AccessPoint(_Model):
+    """The stationary receiver that absorbs all data."""
+
+    position: tuple[Length, Length, Length] = Field(
+        (0.0, 0.0, 0.0), description="[along-track, lateral, altitude] [m]"
+    )
+
+
+class DragCoefficients(_Model):
+    """Drag Omega(v) = parasitic * v^2 + induced / v^2."""
+
+    parasitic: NonNegativeParasitic = Field(description="C1 [kg/m]")
+    induced: NonNegativeInduced = Field(description="C2 [kg m^3/s^4]")
+
+
+class DragPhysical(_Model):
+    """Drag from airframe parameters: C1 = rho C_D0 S / 2, C2 = 2 (m g)^2 / (pi e0 AR rho S)."""
+
+    air_density: PositiveDensity = Field(description="rho [kg/m^3]")
+    zero_lift_drag: PositiveNumber = Field(description="C_D0 [-]")
+    wing_area: PositiveArea = Field(description="S [m^2]")
+    oswald_efficiency: PositiveNumber = Field(description="e0 [-]")
+    aspect_ratio: PositiveNumber = Field(description="AR [-]")
+
+
+class SpeedRange(_Model):
+    """Admissible speeds; ``min == max`` is a fixed speed."""
+
+    min: PositiveSpeed
+    max: PositiveSpeed
+
+    @model_validator(mode="after")
+    def _ordered(self) -> SpeedRange:
+        if self.min > self.max:
+            raise ValueError(
+                f"expected speed.min <= speed.max, got {self.min * KMH_PER_MPS:g} km/h > {self.max * KMH_PER_MPS:g} km/h"
+            )
+        return self
+
+    @property
+    def fixed(self) -> bool:
+        return self.min == self.max
+
+
+def _speed_range(value: object) -> object:
+    """A single value means a fixed speed."""
+    if isinstance(value, dict):
+        return value
+    fixed = units.SPEED.parse(value)
+    if not fixed > 0:
+        raise ValueError(f"expected a positive speed, got {value!r}")
+    return {"min": fixed, "max": fixed}
+
+
+def _drag_kind(value: object) -> str:
+    """Which drag model a mapping describes (by its keys), or a model is (when serializing)."""
+    if isinstance(value, DragPhysical) or (isinstance(value, dict) and not {"parasitic", "induced"} & set(value)):
+        return "physical"
+    return "coefficients"
+
+
+Drag = Annotated[
+    Annotated[DragCoefficients, Tag("coefficients")] | Annotated[DragPhysical, Tag("physical")],
+    Discriminator(_drag_kind),
+]
+
+
+class ThrustRange(_Model):
+    """Bounds on the propulsion force F = m dv/dt + Omega(v) [N]; bounded thrust is non-convex."""
+
+    min: Force
+    max: Force
+
+    @model_validator(mode="after")
+    def _ordered(self) -> ThrustRange:
+        if self.min >= self.max:
+            raise ValueError(f"expected thrust.min < thrust.max, got {self.min:g} N >= {self.max:g} N")
+        return self
+
+
+class PathSpec(_Model):
+    """The straight path, as along-track positions [m]."""
+
+    start: Length
+    end: Length
+
+
+_NODE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
+class Node(_Model):
+    """One UAV: geometry, speed limits, airframe, radio, and its data."""
+
+    id: str = Field(min_length=1, description="unique name, used in --set nodes.<id>.<key>")
+    altitude: Length = Field(description="a_n [m]")
+    lateral: Length = Field(0.0, description="lateral offset delta_n [m]")
+    speed: Annotated[SpeedRange, BeforeValidator(_speed_range)] = Field(
+        description="{min, max}, or a single value for a fixed speed [m/s]"
+    )
+    initial_speed: PositiveSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range")
+    path: PathSpec | None = Field(None, description="default: symmetric about the AP, length horizon * initial_speed")
+    data: NonNegativeData = Field(description="D_n, data to offload [bit]")
+    mass: PositiveMass = Field(description="m_n [kg]")
+    max_power: PositivePower = Field(description="P_max, summed over the node's links [W]")
+    buffer: PositiveData = Field(description="M, buffer capacity [bit]")
+    drag: Drag = Field(description="coefficients {parasitic, induced} or airframe parameters")
+    thrust: ThrustRange | None = Field(None, description="optional bounds on the propulsion force [N]")
+
+    @field_validator("id", mode="before")
+    @classmethod
+    def _id_is_text(cls, value: object) -> object:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return str(value)
+        return value
+
+    @field_validator("id")
+    @classmethod
+    def _id_is_a_safe_name(cls, value: str) -> str:
+        if not _NODE_ID.fullmatch(value):
+            raise ValueError(
+                f"expected at most 64 letters, digits, '_' or '-' (an id names files, HDF5 groups and "
+                f"--set paths), got {value!r}"
+            )
+        return value
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Node:
+        if self.initial_speed is not None and not (
+            self.speed.min * (1 - 1e-12) <= self.initial_speed <= self.speed.max * (1 + 1e-12)
+        ):
+            raise ValueError(
+                f"initial_speed {self.initial_speed * KMH_PER_MPS:g} km/h is outside speed "
+                f"{self.speed.min * KMH_PER_MPS:g}..{self.speed.max * KMH_PER_MPS:g} km/h"
+            )
+        if self.data > self.buffer:
+            raise ValueError(f"data {self.data / BITS_PER_MB:g} MB exceeds buffer {self.buffer / BITS_PER_MB:g} MB")
+        if self.path is not None and self.path.start == self.path.end:
+            raise ValueError("path.start equals path.end: the path has zero length")
+        return self
+
+    @property
+    def start_speed(self) -> float:
+        """v(0) [m/s]: ``initial_speed``, or the midpoint of the speed range."""
+        if self.initial_speed is not None:
+            return self.initial_speed
+        return 0.5 * (self.speed.min + self.speed.max)
+
+
+class SolverOptions(_Model):
+    """How to solve: the method and its discretization."""
+
+    method: Literal["auto", "waterfill", "dual", "mac", "position", "transcription"] = "auto"
+    intervals: int = Field(400, ge=2, le=MAX_INTERVALS, description="number of discretization intervals")
+    max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
+    tolerance: float = Field(
+        1e-3, gt=0, lt=1,
+        description="largest verified discretization error (energy and data, relative) a result may have",
+    )
+    refine: bool = Field(False, description="double the intervals until the verified discretization error is "
+                         "below tolerance")
+    ipopt_tolerance: float = Field(1e-9, gt=0, lt=1, description="Ipopt convergence tolerance (scaled units)")
+    multistart: int = Field(
+        1, ge=1, le=100, description="variable-speed networks: number of initial speed profiles, keep the best"
+    )
+    subset_constraints: Literal["auto", "all", "lazy"] = Field(
+        "auto",
+        description="capacity-region faces: all of them, or lazily only those violated (re-checked at the end); "
+        "auto: lazy when a receiver has more than 4 transmitters",
+    )
+
+    @field_validator("intervals", "max_iterations", "multistart", mode="before")
+    @classmethod
+    def _whole_number(cls, value: object) -> object:
+        if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
+            raise ValueError(f"expected a whole number, got {value!r}")
+        return value
+
+
+class Scenario(_Model):
+    """A validated scenario, every quantity in SI."""
+
+    name: str = Field(min_length=1, description="default: the file's stem")
+    description: str = ""
+    horizon: PositiveTime = Field(description="T [s]")
+    radio: Radio
+    access_point: AccessPoint = AccessPoint()
+    nodes: list[Node] = Field(min_length=1, max_length=MAX_NODES)
+    relaying: bool = Field(False, description="may nodes relay each other's data (decode-and-forward)")
+    solver: SolverOptions = SolverOptions()
+
+    @field_validator("name", "description", mode="before")
+    @classmethod
+    def _numbers_are_text(cls, value: object) -> object:
+        """``--set name=2024`` means the text 2024 (YAML reads it as a number)."""
+        return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+
+
+
+_TOP_KEYS = tuple(Scenario.model_fields) + ("node_defaults",)
+
+
+def scenario_json_schema() -> dict[str, Any]:
+    """The JSON Schema of scenario files (as written, before ``node_defaults`` merging)."""
+    schema = Scenario.model_json_schema()
+    schema["properties"]["node_defaults"] = {
+        "type": "object",
+        "description": "keys of a node, merged under every node (a node's own key wins, whole)",
+    }
+    schema["properties"]["name"]["description"] = "default: the file's stem"
+    schema["required"] = [key for key in schema.get("required", []) if key != "name"]
+    schema["title"] = "aerocomm scenario"
+    return schema
