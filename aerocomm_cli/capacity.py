@@ -99,7 +99,7 @@ def single_node_capacity(problem: Problem) -> NodeCapacity:
 
 
 def capacity_summary(limits: NodeCapacity) -> dict[str, object]:
-    """The ``capacity --json`` mapping (DESIGN section 4)."""
+    """The ``capacity --json`` mapping of one node."""
     return {
         "nodes": {
             limits.node_id: {
@@ -116,7 +116,7 @@ def capacity_summary(limits: NodeCapacity) -> dict[str, object]:
 
 
 def network_capacity_summary(limits: NetworkCapacity) -> dict[str, object]:
-    """The ``capacity --json`` mapping of a network (DESIGN section 4)."""
+    """The ``capacity --json`` mapping of a network."""
     return {
         "network": {
             "variable_speed_scale": limits.variable_speed_scale,

@@ -20,7 +20,7 @@ from rich.progress import Progress as RichProgress
 from rich.markup import escape
 from rich.table import Table
 
-from aerocomm_cli import __version__, methods, report, verify
+from aerocomm_cli import __version__, geometry, methods, report, verify
 from aerocomm_cli import sweep as sweeps
 from aerocomm_cli.capacity import (
     NetworkCapacity,
@@ -42,6 +42,7 @@ from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
 from aerocomm_cli.plots import FORMATS, capacity_region_receivers, figure_files, write_figures
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
+from aerocomm_cli.scenario.schema import STATIC_NODE_KEYS
 from aerocomm_cli.solution import Solution, summary
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ, format_data, format_duration, format_speed
 
@@ -140,11 +141,23 @@ def validate(
 
 
 def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
-    """The scenario with every default resolved, as plain SI numbers."""
-    data = scenario.model_dump(mode="json")
-    for node_data, spec in zip(data["nodes"], problem.nodes, strict=True):
+    """The scenario with every default resolved, as plain SI numbers (itself a valid scenario)."""
+    data = scenario.model_dump(mode="json", by_alias=True, exclude_none=True)
+    data.pop("access_point", None)
+    data["access_points"] = [{"id": ap_id, "position": list(point)} for ap_id, point in problem.access_points]
+    data["links"] = [list(link) for link in problem.links]
+    data.pop("relaying", None)
+    for index, spec in enumerate(problem.nodes):
+        node_data = data["nodes"][index]
+        if spec.static:
+            data["nodes"][index] = {key: value for key, value in node_data.items() if key in STATIC_NODE_KEYS}
+            continue
         node_data["initial_speed"] = spec.initial_speed_mps
-        node_data["path"] = {"start": spec.path_start_m, "end": spec.path_end_m}
+        if isinstance(spec.path, geometry.Polyline):
+            for key in ("altitude", "lateral"):
+                node_data.pop(key, None)
+            points = [list(point) for point in spec.path.waypoints]
+            node_data["path"] = {"from": points[0], "to": points[1]} if len(points) == 2 else {"waypoints": points}
         node_data["drag"] = {"parasitic": spec.parasitic_drag, "induced": spec.induced_drag}
     return data
 
@@ -172,7 +185,7 @@ def solve(
         try:
             solution = methods.solve(problem)
         except (InfeasibleError, SolverError) as error:
-            if as_json:  # a script still gets the summary's shape: status and why (DESIGN section 4)
+            if as_json:  # a script still gets the summary's shape: status and why
                 status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
                 typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
                                        **_limits_of(error)}, indent=2))
@@ -404,12 +417,13 @@ def _summary_table(solution: Solution) -> Table:
             f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals"
         ),
     )
-    relaying = len(solution.links) > len(solution.nodes)
+    relaying = any(node.relayed_bits > 0 for node in solution.nodes) or any(
+        link.receiver in {node.id for node in solution.nodes} for link in solution.links)
     columns = {
         "node": lambda n: n.id,
         "data\n[MB]": lambda n: _MB(n.data_bits),
         "relayed\n[MB]": lambda n: _MB(n.relayed_bits),
-        "to AP\n[MB]" if relaying else "delivered\n[MB]": lambda n: _MB(n.delivered_bits),
+        "to APs\n[MB]" if relaying else "delivered\n[MB]": lambda n: _MB(n.delivered_bits),
         "transmit\n[kJ]": lambda n: _kJ(n.transmit_J),
         "propulsion\n[kJ]": lambda n: _kJ(n.propulsion_J),
         "extra\nprop.\n[kJ]": lambda n: _kJ(n.extra_propulsion_J),
@@ -426,7 +440,7 @@ def _summary_table(solution: Solution) -> Table:
         totals = {
             "node": "all",
             "data\n[MB]": _MB(sum(n.data_bits for n in solution.nodes)),
-            "to AP\n[MB]" if relaying else "delivered\n[MB]": _MB(sum(n.delivered_bits for n in solution.nodes)),
+            "to APs\n[MB]" if relaying else "delivered\n[MB]": _MB(sum(n.delivered_bits for n in solution.nodes)),
             "transmit\n[kJ]": _kJ(solution.transmit_J),
             "propulsion\n[kJ]": _kJ(solution.propulsion_J),
             "extra\nprop.\n[kJ]": _kJ(sum(n.extra_propulsion_J for n in solution.nodes)),

@@ -6,7 +6,8 @@ Layout::
                              total_J, transmit_J, propulsion_J, node_ids (in order)
     /scenario_yaml    the effective scenario (after overrides), as text
     /time             K+1 grid points, attrs units="s"
-    /nodes/<id>/      position, speed, buffer (K+1), power, rate, thrust (K);
+    /nodes/<id>/      distance (flown along the path), speed, buffer (K+1), position (K+1 x 3: x, y, z),
+                      power, rate, thrust (K);
                       each with attrs units and grid ("nodes" or "intervals");
                       group attrs: data_bits, delivered_bits, transmit_J,
                       propulsion_J, extra_propulsion_J
@@ -31,10 +32,11 @@ from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import parse_yaml_mapping, scenario_from_dict
 from aerocomm_cli.solution import DecodingOrder, LinkTrajectory, NodeTrajectory, Solution, SolverStats
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 """Layout version of result files; bumped when the layout changes."""
 
 _ARRAYS = {
+    "distance": "distance_m",
     "position": "position_m",
     "speed": "speed_mps",
     "buffer": "buffer_bits",
@@ -153,7 +155,7 @@ def _read(source: Path) -> tuple[Solution, str]:
             for name, group in ((str(n), file["decoding"][str(n)]) for n in file.attrs["decoding_receivers"])
         )
         solver = file["solver"].attrs
-        # A field added after a file was written takes its default (files of format 1 stay readable).
+        # A field added after a file was written takes its default.
         stats = SolverStats(**{name: cast(solver[name]) for name, cast in _STATS.items() if name in solver})
         solution = Solution(
             scenario=str(file.attrs["scenario"]),

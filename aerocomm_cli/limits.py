@@ -31,6 +31,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
+from aerocomm_cli.methods.waterfill import band_powers_W
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.solution import subset_masks
 from aerocomm_cli.units import distinct_digits, format_data, format_duration, format_speed
@@ -66,15 +67,25 @@ class NetworkCapacity:
     variable_speed_certified_global: bool
 
 
+def full_power_rate_bps(problem: Problem, node: NodeSpec, distance_m: np.ndarray) -> np.ndarray:
+    """What ``node`` sends at full power to the access points it links to [bit/s], at ``distance_m`` [m]
+    along its path: with several, its power splits over their bands by water-filling."""
+    gain = problem.access_gains(node, distance_m)
+    if len(gain) == 0:
+        return np.zeros(np.shape(distance_m))
+    power_W = band_powers_W(np.inf, problem.noise_power_W / gain, node.max_power_W)
+    return np.sum(physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz), axis=0)
+
+
 def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_max_mps: float) -> tuple[float, np.ndarray]:
-    """The most data [bit] ``node`` can offload within the horizon, alone on the AP's band.
+    """The most data [bit] ``node`` can offload within the horizon, alone on the access points' bands.
 
     Parameters
     ----------
     problem, node
-        Radio, horizon and the node's path and power.
+        Radio, horizon and the node's path, power and final speed.
     speed_min_mps, speed_max_mps
-        Speed range to plan with [m/s]; equal values mean a fixed speed.
+        Speed range to plan with [m/s]; equal values mean a fixed speed (ignored for a static node).
 
     Returns
     -------
@@ -83,14 +94,19 @@ def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_
         ``intervals`` cells [s].
     """
     cells = problem.intervals
+    full_power_bps = full_power_rate_bps(problem, node, node.cell_midpoints_m(cells))
+    if node.static or speed_min_mps == speed_max_mps:  # the trajectory is given: equal times
+        times_s = np.full(cells, problem.horizon_s / cells)
+        return float(np.sum(times_s * full_power_bps)), times_s
     cell_length_m = node.path_length_m / cells
-    full_power_bps = problem.rate_to_access_point_bps(node, node.cell_midpoints_m(cells), node.max_power_W)
-    shortest_s = cell_length_m / speed_max_mps
-    longest_s = cell_length_m / speed_min_mps
-    times_s = np.full(cells, shortest_s)
-    spare_s = problem.horizon_s - cells * shortest_s
+    shortest_s = np.full(cells, cell_length_m / speed_max_mps)
+    longest_s = np.full(cells, cell_length_m / speed_min_mps)
+    if node.final_speed_mps is not None:  # the last cell is flown at the final speed
+        shortest_s[-1] = longest_s[-1] = cell_length_m / node.final_speed_mps
+    times_s = shortest_s.copy()
+    spare_s = problem.horizon_s - float(np.sum(shortest_s))
     best_first = np.argsort(-full_power_bps, kind="stable")
-    room_s = np.full(cells, longest_s - shortest_s)
+    room_s = (longest_s - shortest_s)[best_first]
     taken_before_s = np.concatenate(([0.0], np.cumsum(room_s)[:-1]))
     times_s[best_first] += np.clip(spare_s - taken_before_s, 0.0, room_s)
     return float(np.sum(times_s * full_power_bps)), times_s
@@ -125,15 +141,29 @@ def mission_joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tu
     return subset_masks(len(nodes)), _refined(problem, lambda on: joint_limits_bits(on, nodes)[1], largest)
 
 
+def _sends_only_to_access_points(problem: Problem, node: NodeSpec) -> bool:
+    """True if every link out of ``node`` ends at an access point: then what it can send alone
+    bounds its data, whatever the other nodes do."""
+    return all(problem.is_access_point(receiver) for _, receiver in problem.outgoing(node.id))
+
+
+def _jointly_bounded(problem: Problem) -> list[NodeSpec]:
+    """The fixed-speed nodes that share the one access point's band and send nowhere else:
+    their capacity-region faces at full power bound what they deliver together."""
+    if len(problem.access_points) != 1:
+        return []
+    return [node for node in problem.nodes if node.fixed_speed and _sends_only_to_access_points(problem, node)]
+
+
 def _holds(problem: Problem) -> bool:
     """Do the loads fit the problem's grid: each node alone, and the fixed-speed nodes together?"""
-    if problem.relaying:
-        return True
     for node in problem.nodes:
+        if not _sends_only_to_access_points(problem, node):
+            continue
         if node.data_bits > max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)[0] * (
                 1 + _RELATIVE_SLACK):
             return False
-    fixed = [node for node in problem.nodes if node.fixed_speed]
+    fixed = _jointly_bounded(problem)
     if len(fixed) < 2:
         return True
     masks, limit_bits = joint_limits_bits(problem, fixed)
@@ -170,9 +200,10 @@ def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.n
     """
     K = problem.intervals
     dt_s = problem.horizon_s / K
+    (access_point,) = problem.access_point_ids
     full_power_snr = np.array([
-        problem.gain_to_access_point(node, node.cell_midpoints_m(K)) * node.max_power_W / problem.noise_power_W
-        for node in nodes
+        problem.link_gain(node.id, access_point, node.cell_midpoints_m(K)) * node.max_power_W / problem.noise_power_W
+        + np.zeros(K) for node in nodes
     ])  # N x K
     masks = subset_masks(len(nodes))
     weights = masks.astype(float)
@@ -187,11 +218,11 @@ def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.n
 def fixed_speed_load_scale(problem: Problem, *, mission: bool = True) -> float | None:
     """The largest factor by which every load can be scaled with every node at cruise speed [-].
 
-    Exact (module docstring) without relaying and thrust bounds; None otherwise, where
+    Exact (module docstring) with one access point, without relaying and thrust bounds; None otherwise, where
     only an NLP can tell. Infinite if no node has data. ``mission``: of the mission (the
     grid refined until it converges), else of the problem's grid.
     """
-    if problem.relaying or any(node.thrust_bounded for node in problem.nodes):
+    if problem.relaying or len(problem.access_points) != 1 or any(node.thrust_bounded for node in problem.nodes):
         return None
     demand_bits = np.array([node.data_bits for node in problem.nodes])
     masks, limit_bits = (mission_joint_limits_bits if mission else joint_limits_bits)(problem, problem.nodes)
@@ -205,10 +236,11 @@ def fixed_speed_load_scale(problem: Problem, *, mission: bool = True) -> float |
 def check_demand(problem: Problem) -> None:
     """Raise :class:`InfeasibleError` if the loads exceed what the mission can offload, provably.
 
-    Without relaying, each node's solo limit with its own speed range bounds what it
-    can offload in any network, and every set of nodes at fixed speeds is bounded by
-    its face of the capacity region (exact when every node flies a fixed speed). With
-    relaying another node may carry a node's data, so nothing is checked. The message
+    A node that sends only to access points can offload at most its solo limit with its
+    own speed range, in any network; with one access point, every set of such nodes at
+    fixed speeds is bounded by its face of the capacity region (exact when every node
+    flies a fixed speed without relaying). A node that may send to another node can hand
+    its data on, so it is not checked. The message
     gives the demand and the limit, both of the mission (the grid refined until they
     converge).
 
@@ -219,10 +251,10 @@ def check_demand(problem: Problem) -> None:
     ScenarioError
         At ``solver.intervals``, if the mission holds them but the problem's grid does not.
     """
-    if problem.relaying:
-        return
     horizon = format_duration(problem.horizon_s)
     for node in problem.nodes:
+        if not _sends_only_to_access_points(problem, node):
+            continue
         grid_bits, _ = max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
         if node.data_bits <= grid_bits * (1 + _RELATIVE_SLACK):
             continue
@@ -231,7 +263,9 @@ def check_demand(problem: Problem) -> None:
         if node.data_bits <= mission_bits * (1 + _RELATIVE_SLACK):
             raise _grid_too_coarse(problem, f"{node.id}'s {format_data(node.data_bits, digits)}",
                                    format_data(mission_bits, digits), format_data(grid_bits, digits))
-        if node.fixed_speed:
+        if node.static:
+            how = "from where it stands"
+        elif node.fixed_speed:
             how = f"at a fixed {format_speed(node.speed_min_mps)}"
         else:
             how = f"with speeds {format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}"
@@ -241,7 +275,7 @@ def check_demand(problem: Problem) -> None:
             f"(short by {format_data(node.data_bits - mission_bits, digits)})",
             demand_bits=node.data_bits, limit_bits=mission_bits,
         )
-    fixed = [node for node in problem.nodes if node.fixed_speed]
+    fixed = _jointly_bounded(problem)
     if len(fixed) < 2:
         return
     masks, grid_bits = joint_limits_bits(problem, fixed)

@@ -25,21 +25,6 @@ def _backend(*values: Any) -> ModuleType:
     return casadi if any(isinstance(value, _CASADI_TYPES) for value in values) else numpy
 
 
-def squared_distance_m2(along_m: Any, lateral_m: Any, altitude_m: Any) -> Any:
-    """Squared 3-D distance between two points from their coordinate differences.
-
-    Parameters
-    ----------
-    along_m, lateral_m, altitude_m
-        Differences in along-track position, lateral offset and altitude [m].
-
-    Returns
-    -------
-    Squared distance [m^2].
-    """
-    return along_m**2 + lateral_m**2 + altitude_m**2
-
-
 def channel_gain(squared_distance: Any, antenna_gain: float, path_loss_exponent: float) -> Any:
     """Channel power gain ``eta = G / d^(2 alpha)`` of a line-of-sight link (paper eq. 1).
 

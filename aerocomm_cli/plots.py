@@ -6,7 +6,7 @@ file by :func:`aerocomm_cli.hdf5.read_solution`), never solver objects. It uses
 matplotlib's object API (no pyplot), so it runs headless. Styling lives in
 :data:`STYLE` and the colour helpers below, and nowhere else.
 
-Units on the axes are the ones a reader of the paper expects: minutes, km/h,
+Units on the axes are the ones a reader of the paper expects: minutes, km, km/h,
 MB, Mbit/s, kJ.
 """
 
@@ -18,12 +18,15 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
 from aerocomm_cli.files import atomic_path
-from aerocomm_cli.problem import ACCESS_POINT, Problem
-from aerocomm_cli.solution import Solution, received_snr
+from aerocomm_cli.problem import Problem
+from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution, received_snr
 from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT, KMH_PER_MPS, S_PER_MIN
 
 FORMATS = ("png", "pdf", "svg")
@@ -41,7 +44,7 @@ STYLE = {
     "axes.spines.top": False,
 }
 SIZES = {
-    "node": (7.5, 6.2), "buffers": (7.5, 3.8), "geometry": (8.5, 7.0), "energy": (6.5, 3.8), "mac": (7.5, 8.0),
+    "node": (7.5, 6.2), "buffers": (7.5, 3.8), "geometry": (8.5, 8.0), "energy": (6.5, 3.8), "mac": (7.5, 8.0),
     "capacity_region": (7.8, 5.4), "sweep": (8.5, 8.0),
 }
 """Figure sizes [inch] by figure."""
@@ -51,6 +54,35 @@ BOUND = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
 _LEGEND_HEADROOM = 0.3
 """Fraction of a panel's height added above its data for an in-panel legend."""
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
+LINK_COLORS = ("tab:cyan", "tab:olive", "tab:pink", "tab:brown", "tab:gray", "gold")
+"""Per-link curves in a node figure: none of the colours of its power, force, rate and speed."""
+TOTAL_UNDER_LINKS = {"linewidth": 3.2, "alpha": 0.45}
+"""A node's total power and rate, drawn under its per-link curves."""
+BUFFER_CAPACITY_SHOWN = 1.5
+"""The buffers figure draws a node's buffer capacity when it is below this multiple of the most data shown."""
+MARKERS = {
+    "access_point": {"marker": "^", "markersize": 11, "color": "black"},
+    "static": {"marker": "s", "markersize": 9, "markeredgecolor": "black"},
+    "snapshot": {"marker": "o", "markersize": 5},
+}
+"""Markers of the geometry figure; ``markersize`` [pt] also keeps labels off them."""
+PLANNED_PATH = {"linewidth": 6.0, "alpha": 0.25, "solid_capstyle": "round"}
+"""A planned path, under the thin line of the flown trajectory."""
+LABEL_BOX = {"boxstyle": "round", "facecolor": "white", "edgecolor": "none", "alpha": 0.8}
+LABEL_BOX_PAD_PT = 1.5
+LINE_CLEARANCE_PT = 2.0
+"""How far a label keeps from the lines of paths and links [pt], where it can."""
+GEOMETRY_HEIGHT_RATIOS = (3, 2)
+"""Top view : side view."""
+GEOMETRY_MIN_EXTENT_KM = 2.0
+"""Smallest span of a geometry view [km], each way: a straight track is no thin band."""
+GEOMETRY_MIN_HEIGHT_KM = 0.5
+"""Smallest height of the side view [km], from the ground up."""
+_SAME_SPOT_PT = 4.0
+"""Snapshots of one node closer than this in the top view [pt] share one time label."""
+_SHORTEST_ARROW = 0.01
+"""Links shorter than this fraction of a geometry view's span are not drawn in it (the other view shows them)."""
+"""Snapshots of one node closer than this in the top view [pt] share one time label."""
 
 
 
@@ -120,53 +152,108 @@ def _minutes(solution: Solution) -> np.ndarray:
     return solution.time_s / S_PER_MIN
 
 
+def _outgoing(solution: Solution, node_id: str) -> list[LinkTrajectory]:
+    return [link for link in solution.links if link.source == node_id]
+
+
+def _incoming(solution: Solution, node_id: str) -> list[LinkTrajectory]:
+    return [link for link in solution.links if link.receiver == node_id]
+
+
+def _carries_data(problem: Problem, link: LinkTrajectory) -> bool:
+    """True if the link ever sends (the threshold of the SIC order: solvers leave a few bit/s on idle links)."""
+    return bool(np.any(link.rate_bps > SENDING_THRESHOLD_REL * problem.bandwidth_Hz))
+
+
+def _link_style(index: int, received: bool = False) -> dict:
+    """Line style of one link's curve in a node figure: its own colour; dash-dotted if received."""
+    return {"color": LINK_COLORS[index % len(LINK_COLORS)], "linewidth": 1.1, "linestyle": "-." if received else "-"}
+
+
 def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
-    """The paper's Fig. 3 for one node: (a) power and thrust, (b) rate and speed, bounds dashed."""
+    """The paper's Fig. 3 for one node: (a) power and thrust, (b) rate and speed, bounds dashed.
+
+    A node with several outgoing links (a relay, a node that reaches two access points) also
+    shows each link's power and rate, and a node with incoming links the rate it receives on
+    each; links that never carry data are counted in the legend, not drawn. A static node has
+    no propulsion force or speed to show.
+    """
     node = solution.node(node_id)
     spec = problem.node(node_id)
     minutes = _minutes(solution)
+    every_outgoing, every_incoming = _outgoing(solution, node_id), _incoming(solution, node_id)
+    per_link = len(every_outgoing) > 1
+    outgoing = [link for link in every_outgoing if _carries_data(problem, link)] if per_link else every_outgoing
+    incoming = [link for link in every_incoming if _carries_data(problem, link)]
     figure = _figure("node")
     top, bottom = figure.subplots(2, 1, sharex=True)
-    force_axis = top.twinx()
-    top.stairs(node.power_W, minutes, baseline=None, color="tab:blue", label="transmit power")
-    top.axhline(spec.max_power_W, color="tab:blue", **BOUND, label="max power")
-    force_axis.stairs(node.thrust_N, minutes, baseline=None, color="tab:red", label="propulsion force")
-    bounds = [bound for bound in (spec.thrust_min_N, spec.thrust_max_N) if np.isfinite(bound)]
-    for index, bound in enumerate(bounds):
-        force_axis.axhline(bound, color="tab:red", **{**BOUND, "linestyle": ":"},
-                           label="thrust bounds" if index == 0 else None)
+    total = TOTAL_UNDER_LINKS if per_link else {}
+    top.stairs(node.power_W, minutes, baseline=None, color="tab:blue", **total,
+               label="transmit power (all links)" if per_link else "transmit power")
+    for index, link in enumerate(outgoing if per_link else ()):
+        top.stairs(link.power_W, minutes, baseline=None, **_link_style(index), label=link.name)
+    top.axhline(spec.max_power_W, color="tab:blue", **BOUND, label="max power (all links)" if per_link else "max power")
     top.set_ylabel("transmit power [W]", color="tab:blue")
-    force_axis.set_ylabel("propulsion force [N]", color="tab:red")
-    top.set_title(f"(a) {node_id}: transmit power and propulsion force")
     top.set_ylim(0, spec.max_power_W * 1.05)
-    force_axis.set_ylim(bottom=min(0.0, *force_axis.get_ylim()))
+    force_axis = None
+    if not spec.static:
+        force_axis = top.twinx()
+        force_axis.stairs(node.thrust_N, minutes, baseline=None, color="tab:red", label="propulsion force")
+        bounds = [bound for bound in (spec.thrust_min_N, spec.thrust_max_N) if np.isfinite(bound)]
+        for index, bound in enumerate(bounds):
+            force_axis.axhline(bound, color="tab:red", **{**BOUND, "linestyle": ":"},
+                               label="thrust bounds" if index == 0 else None)
+        force_axis.set_ylabel("propulsion force [N]", color="tab:red")
+        force_axis.set_ylim(bottom=min(0.0, *force_axis.get_ylim()))
+    what = " per link" if per_link else ""
+    top.set_title(f"(a) {node_id}: transmit power{what}" + ("" if spec.static else " and propulsion force"))
     _merged_legend(top, force_axis)
 
-    speed_axis = bottom.twinx()
-    bottom.stairs(node.rate_bps / BITS_PER_MBIT, minutes, baseline=None, color="tab:green", label="data rate (all links)")
-    speed_axis.stairs(node.speed_mps[1:] * KMH_PER_MPS, minutes, baseline=None, color="tab:purple", label="speed")
-    speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
-    speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
+    single = f" ({outgoing[0].name})" if len(every_outgoing) == 1 else ""
+    bottom.stairs(node.rate_bps / BITS_PER_MBIT, minutes, baseline=None, color="tab:green", **total,
+                  label="data rate (all links)" if per_link else f"data rate{single}")
+    for index, link in enumerate(outgoing if per_link else ()):
+        bottom.stairs(link.rate_bps / BITS_PER_MBIT, minutes, baseline=None, **_link_style(index), label=link.name)
+    first = len(outgoing) if per_link else 0
+    for index, link in enumerate(incoming, start=first):
+        bottom.stairs(link.rate_bps / BITS_PER_MBIT, minutes, baseline=None, **_link_style(index, received=True),
+                      label=f"{link.name} (received)")
+    idle = len(every_outgoing) - len(outgoing) if per_link else 0
+    idle += len(every_incoming) - len(incoming)
+    if idle:
+        bottom.plot([], [], linestyle="none", label=f"{idle} idle link{'s' if idle > 1 else ''} not drawn")
     bottom.set_ylabel("data rate [Mbit/s]", color="tab:green")
-    speed_axis.set_ylabel("speed [km/h]", color="tab:purple")
     bottom.set_xlabel("time [min]")
-    bottom.set_title(f"(b) {node_id}: data rate and speed")
     bottom.set_ylim(bottom=0)
-    speed_axis.set_ylim(0, spec.speed_max_mps * KMH_PER_MPS * 1.05)
+    speed_axis = None
+    if not spec.static:
+        speed_axis = bottom.twinx()
+        speed_axis.stairs(node.speed_mps[1:] * KMH_PER_MPS, minutes, baseline=None, color="tab:purple", label="speed")
+        speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
+        speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
+        speed_axis.set_ylabel("speed [km/h]", color="tab:purple")
+        speed_axis.set_ylim(0, spec.speed_max_mps * KMH_PER_MPS * 1.05)
+    what = " per link" if per_link or incoming else ""
+    bottom.set_title(f"(b) {node_id}: data rate{what}" + ("" if spec.static else " and speed"))
     _merged_legend(bottom, speed_axis)
-    figure.suptitle(f"{solution.scenario}: {node_id} ({solution.method}, "
+    kind = "static node, " if spec.static else ""
+    figure.suptitle(f"{solution.scenario}: {node_id} ({kind}{solution.method}, "
                     f"{'certified global' if solution.certified_global else 'local'} optimum)")
     return figure
 
 
-def _merged_legend(axis, twin) -> None:
+def _merged_legend(axis, twin=None, columns: int = 3) -> None:
     """One legend for an axis and its twin, in a band of headroom above the data, so it covers none."""
     handles, labels = axis.get_legend_handles_labels()
-    more_handles, more_labels = twin.get_legend_handles_labels()
-    for each in (axis, twin):
+    if twin is not None:
+        more_handles, more_labels = twin.get_legend_handles_labels()
+        handles, labels = handles + more_handles, labels + more_labels
+    rows = -(-len(labels) // columns)
+    headroom = _LEGEND_HEADROOM * max(1.0, rows / 2)  # two rows fit in the basic headroom
+    for each in (axis,) if twin is None else (axis, twin):
         low, high = each.get_ylim()
-        each.set_ylim(low, high + _LEGEND_HEADROOM * (high - low))
-    axis.legend(handles + more_handles, labels + more_labels, loc="upper center", ncols=3, framealpha=0.9)
+        each.set_ylim(low, high + headroom * (high - low))
+    axis.legend(handles, labels, loc="upper center", ncols=columns, framealpha=0.9)
 
 
 def _legend_outside(axis, **options) -> None:
@@ -175,18 +262,32 @@ def _legend_outside(axis, **options) -> None:
 
 
 def buffers_figure(solution: Solution, problem: Problem) -> Figure:
-    """Data held by every node over time; with relaying, what each has received from others."""
+    """Data held by every node over time, relays included (``NodeTrajectory.buffer_bits``); for a
+    node that receives on some link also what it has received (dotted), and a buffer capacity
+    that the data comes near (dashed)."""
     figure = _figure("buffers")
     axis = figure.subplots()
     minutes = _minutes(solution)
     dt = np.diff(solution.time_s)
+    received, senders = {}, {}
+    for node in solution.nodes:
+        incoming = [link for link in _incoming(solution, node.id) if _carries_data(problem, link)]
+        if incoming:
+            received[node.id] = np.concatenate(([0.0], np.cumsum(np.sum([link.rate_bps for link in incoming], axis=0)
+                                                                 * dt)))
+            senders[node.id] = [link.source for link in incoming]
+    peak_bits = max(max(float(np.max(node.buffer_bits)) for node in solution.nodes),
+                    max((float(received_bits[-1]) for received_bits in received.values()), default=0.0))
     for index, node in enumerate(solution.nodes):
         color = node_color(index)
         axis.plot(minutes, node.buffer_bits / BITS_PER_MB, color=color, label=f"{node.id}: in buffer")
-        incoming = [link.rate_bps for link in solution.links if link.receiver == node.id]
-        if incoming and node.relayed_bits > 1e-6 * max(node.data_bits, 1.0):
-            received = np.concatenate(([0.0], np.cumsum(np.sum(incoming, axis=0) * dt)))
-            axis.plot(minutes, received / BITS_PER_MB, color=color, linestyle=":", label=f"{node.id}: received from others")
+        if node.id in received:
+            origin = ", ".join(senders[node.id]) if len(senders[node.id]) <= 3 else "other nodes"
+            axis.plot(minutes, received[node.id] / BITS_PER_MB, color=color, linestyle=":",
+                      label=f"{node.id}: received from {origin}")
+        capacity = problem.node(node.id).buffer_bits
+        if capacity <= BUFFER_CAPACITY_SHOWN * peak_bits:
+            axis.axhline(capacity / BITS_PER_MB, color=color, **BOUND, label=f"{node.id}: buffer capacity")
     axis.set_xlabel("time [min]")
     axis.set_ylabel("data [MB]")
     axis.set_title(f"{solution.scenario}: buffers")
@@ -195,57 +296,228 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     return figure
 
 
-def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) -> Figure:
-    """Top and side views: paths, the AP, node positions at a few times, links as arrows coloured by rate.
+_KM = 1e3
+_LABEL_DIRECTIONS = ((0, 1), (0, -1), (1, 0), (-1, 0), (0.7, 0.7), (-0.7, 0.7), (0.7, -0.7), (-0.7, -0.7))
+"""Where a label may go from its point, in the order tried: above, below, right, left, diagonals."""
 
-    The side view (along-track position against altitude) shows the links of nodes whose
-    path passes over the AP, which the top view draws on the path itself.
+
+def _format_minutes(minutes: list[float], horizon_min: float) -> str:
+    digits = 0 if horizon_min >= 10 else 1
+    return ", ".join(f"{value:.{digits}f}" for value in minutes) + " min"
+
+
+def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) -> Figure:
+    """Top view (x-y, equal scale) and side view (altitude against x, or against y when the
+    paths extend further along y) [km].
+
+    Every moving node's planned path (``path.polyline()``, wide and light) and flown
+    trajectory (``position_m``, thin, arrowed at its end), static nodes (squares) and access
+    points (triangles) with their ids, the moving nodes at ``snapshots`` instants (dots,
+    with their times in the top view) and the links at those instants as arrows from the
+    source to the receiver, coloured by rate. Views span at least
+    :data:`GEOMETRY_MIN_EXTENT_KM`, so a straight track is no thin band; labels are placed
+    where they cover no marker and no other label.
     """
     figure = _figure("geometry")
-    top, side = figure.subplots(2, 1, sharex=True)
-    ap_along, ap_lateral, ap_altitude = (value / 1e3 for value in problem.access_point_m)
-    intervals = len(solution.time_s) - 1
-    instants = np.unique(np.linspace(0, intervals - 1, snapshots).round().astype(int))
-    peak_bps = max(float(np.max(link.rate_bps)) for link in solution.links) or 1.0
+    top, side = figure.subplots(2, 1, height_ratios=GEOMETRY_HEIGHT_RATIOS)
+    access_points = {ap_id: np.asarray(point, dtype=float) / _KM for ap_id, point in problem.access_points}
+    planned = {node.id: problem.node(node.id).path.polyline() / _KM for node in solution.nodes}
+    flown = {node.id: node.position_m / _KM for node in solution.nodes}
+    midpoint = {node_id: 0.5 * (track[1:] + track[:-1]) for node_id, track in flown.items()}
+    static = {node.id: problem.node(node.id).static for node in solution.nodes}
+    everything = np.vstack([*planned.values(), *flown.values(), *(point[None] for point in access_points.values())])
+    spans = np.ptp(everything, axis=0)
+    horizontal = 0 if spans[0] >= spans[1] else 1  # the side view's horizontal axis: x, or y
+    times_min = 0.5 * (solution.time_s[1:] + solution.time_s[:-1]) / S_PER_MIN
+    instants = np.unique(np.linspace(0, len(times_min) - 1, snapshots).round().astype(int))
+    peak_bps = max((float(np.max(link.rate_bps)) for link in solution.links), default=0.0) or 1.0
     colormap = matplotlib.colormaps["viridis"]
-    midpoint = {node.id: 0.5 * (node.position_m[1:] + node.position_m[:-1]) / 1e3 for node in solution.nodes}
-    for axis, height_of, ap_height in ((top, lambda spec: spec.lateral_m / 1e3, ap_lateral),
-                                       (side, lambda spec: spec.altitude_m / 1e3, ap_altitude)):
-        axis.plot(ap_along, ap_height, marker="^", markersize=11, color="black", linestyle="none",
-                  label="access point")
+    labels: dict = {top: [], side: []}  # (point, text, colour, clearance [pt])
+    markers: dict = {top: [], side: []}  # (point, radius [pt]): what labels must not cover
+    lines: dict = {top: [], side: []}  # (start, end): segments that labels should not cover
+    snapshots_at: dict = {}  # node id -> [(point in the top view, minute)]
+    for axis, (i, j) in ((top, (0, 1)), (side, (horizontal, 2))):
+        view = [i, j]
+        shortest = _SHORTEST_ARROW * max(spans[i], spans[j], GEOMETRY_MIN_EXTENT_KM)
         for index, node in enumerate(solution.nodes):
-            height = height_of(problem.node(node.id))
-            axis.plot(node.position_m / 1e3, np.full_like(node.position_m, height), color=node_color(index),
-                      label=f"{node.id} path")
-            axis.annotate("", xy=(node.position_m[-1] / 1e3, height), xytext=(node.position_m[-2] / 1e3, height),
-                          arrowprops={"arrowstyle": "-|>", "color": node_color(index)})
+            color = node_color(index)
+            if static[node.id]:
+                point = planned[node.id]
+                axis.plot(point[:, i], point[:, j], linestyle="none", color=color, **MARKERS["static"])
+                radius = MARKERS["static"]["markersize"] / 2
+                markers[axis].append((point[0, view], radius))
+                labels[axis].append((point[0, view], node.id, color, radius))
+                continue
+            axis.plot(planned[node.id][:, i], planned[node.id][:, j], color=color, **PLANNED_PATH)
+            axis.plot(flown[node.id][:, i], flown[node.id][:, j], color=color, linewidth=1.2)
+            track = flown[node.id][:, view]
+            lines[axis].extend(zip(track[:-1], track[1:], strict=True))
+            _arrow(axis, track[-2], track[-1], {"arrowstyle": "-|>", "color": color, "shrinkA": 0, "shrinkB": 0},
+                   shortest=0.0)
+        for ap_id, point in access_points.items():
+            axis.plot(point[i], point[j], linestyle="none", **MARKERS["access_point"])
+            radius = MARKERS["access_point"]["markersize"] / 2
+            markers[axis].append((point[view], radius))
+            labels[axis].insert(0, (point[view], ap_id, "black", radius))
         for k in instants:
             for link in solution.links:
                 if link.rate_bps[k] <= 1e-3 * peak_bps:
                     continue
-                start = (midpoint[link.source][k], height_of(problem.node(link.source)))
-                end = (ap_along, ap_height) if link.receiver == ACCESS_POINT else (
-                    midpoint[link.receiver][k], height_of(problem.node(link.receiver)))
-                axis.annotate("", xy=end, xytext=start, arrowprops={
+                end = access_points[link.receiver] if link.receiver in access_points else midpoint[link.receiver][k]
+                lines[axis].append((midpoint[link.source][k][view], end[view]))
+                _arrow(axis, midpoint[link.source][k][view], end[view], {
                     "arrowstyle": "-|>", "color": colormap(link.rate_bps[k] / peak_bps), "linewidth": 1.2,
-                    "shrinkA": 0, "shrinkB": 5})
+                    "shrinkA": 0, "shrinkB": 5}, shortest)
             for index, node in enumerate(solution.nodes):
-                where = (midpoint[node.id][k], height_of(problem.node(node.id)))
-                axis.plot(*where, marker="o", color=node_color(index), linestyle="none")
+                if static[node.id]:
+                    continue
+                where = midpoint[node.id][k][view]
+                axis.plot(*where, linestyle="none", color=node_color(index), **MARKERS["snapshot"])
+                markers[axis].append((where, MARKERS["snapshot"]["markersize"] / 2))
                 if axis is top:
-                    axis.annotate(f"{solution.time_s[k] / S_PER_MIN:.0f} min", where, textcoords="offset points",
-                                  xytext=(0, 6), ha="center", fontsize=SMALL_FONT)
-        _legend_outside(axis, fontsize=SMALL_FONT)
+                    snapshots_at.setdefault(node.id, []).append((where, times_min[k]))
+    _geometry_limits(top, everything[:, [0, 1]], ground=False)
+    _geometry_limits(side, everything[:, [horizontal, 2]], ground=True)
+    top.set_aspect("equal", adjustable="datalim")
+    names = "xy"
+    top.set_xlabel("x [km]")
+    top.set_ylabel("y [km]")
+    top.set_title(f"(a) top view, links at {len(instants)} instants")
+    side.set_xlabel(f"{names[horizontal]} [km]")
+    side.set_ylabel("altitude z [km]")
+    side.set_title(f"(b) side view: altitude against {names[horizontal]}")
+    _legend_outside(top, handles=_geometry_legend(solution, static), fontsize=SMALL_FONT)
     scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / BITS_PER_MBIT), cmap=colormap)
     figure.colorbar(scale, ax=[top, side], label="link rate [Mbit/s]", location="bottom", shrink=0.6)
-    top.set_ylabel("lateral offset [km]")
-    top.set_title(f"(a) top view, links at {len(instants)} instants")
-    side.set_ylabel("altitude [km]")
-    side.set_xlabel("along-track position [km]")
-    side.set_title("(b) side view")
-    side.set_ylim(bottom=min(0.0, ap_altitude) - 0.05)
     figure.suptitle(f"{solution.scenario}: geometry")
+
+    # Labels go where they cover nothing, which needs the final layout and limits.
+    canvas = FigureCanvasAgg(figure)
+    canvas.draw()
+    if horizontal == 0:  # the same x scale in both views, so they line up
+        side.set_xlim(top.get_xlim())
+        canvas.draw()
+    horizon_min = solution.time_s[-1] / S_PER_MIN
+    snapshot_radius = MARKERS["snapshot"]["markersize"] / 2
+    for node_id, seen in snapshots_at.items():
+        color = node_color([node.id for node in solution.nodes].index(node_id))
+        for where, minutes in _merge_close(top, seen):
+            labels[top].append((where, _format_minutes(minutes, horizon_min), color, snapshot_radius))
+    renderer = canvas.get_renderer()
+    for axis in (top, side):
+        _place_labels(axis, renderer, labels[axis], markers[axis], lines[axis])
     return figure
+
+
+def _arrow(axis, start: np.ndarray, end: np.ndarray, style: dict, shortest: float) -> None:
+    """An arrow from ``start`` to ``end`` (data coordinates), unless shorter than ``shortest``:
+    ends that (nearly) coincide in this view, as a static node and a UAV above it."""
+    if np.hypot(*(np.asarray(end) - np.asarray(start))) > shortest:
+        axis.annotate("", xy=tuple(end), xytext=tuple(start), arrowprops=style)
+
+
+def _geometry_limits(axis, points: np.ndarray, ground: bool) -> None:
+    """Let a view span at least :data:`GEOMETRY_MIN_EXTENT_KM` each way (a side view's height at
+    least :data:`GEOMETRY_MIN_HEIGHT_KM`, from the ground up)."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    if ground:
+        low[1] = min(low[1], 0.0)
+    smallest = np.array([GEOMETRY_MIN_EXTENT_KM, GEOMETRY_MIN_HEIGHT_KM if ground else GEOMETRY_MIN_EXTENT_KM])
+    middle, half = 0.5 * (low + high), 0.5 * np.maximum(high - low, smallest)
+    if ground and low[1] >= 0.0:  # grow upwards from the ground, not below it
+        middle[1], half[1] = low[1] + half[1], half[1]
+    axis.update_datalim(np.array([middle - half, middle + half]))
+    axis.autoscale_view()
+
+
+def _geometry_legend(solution: Solution, static: dict[str, bool]) -> list:
+    handles = [Line2D([], [], color=node_color(index), linestyle="none", **MARKERS["static"],
+                      label=f"{node.id} (static)") if static[node.id]
+               else Line2D([], [], color=node_color(index), linewidth=1.2, label=f"{node.id} (flown)")
+               for index, node in enumerate(solution.nodes)]
+    if not all(static.values()):
+        handles.append(Line2D([], [], color="gray", **PLANNED_PATH, label="planned path"))
+        handles.append(Line2D([], [], color="gray", linestyle="none", **MARKERS["snapshot"],
+                              label="at the labelled times"))
+    handles.append(Line2D([], [], linestyle="none", **MARKERS["access_point"], label="access point"))
+    return handles
+
+
+def _merge_close(axis, seen: list[tuple[np.ndarray, float]]) -> list[tuple[np.ndarray, list[float]]]:
+    """One label for a node's snapshots that fall on the same spot of the view (a loiter circle)."""
+    groups: list[tuple[np.ndarray, np.ndarray, list[float]]] = []
+    for where, minute in seen:
+        pixels = axis.transData.transform(where)
+        for anchor, anchor_pixels, minutes in groups:
+            if np.hypot(*(pixels - anchor_pixels)) < _SAME_SPOT_PT * axis.figure.dpi / 72:
+                minutes.append(minute)
+                break
+        else:
+            groups.append((where, pixels, [minute]))
+    return [(where, minutes) for where, _, minutes in groups]
+
+
+def _place_labels(axis, renderer, requests: list, markers: list, lines: list) -> None:
+    """Annotate each ``(point, text, colour, clearance)`` next to its point.
+
+    The :data:`_LABEL_DIRECTIONS` are tried at growing distances; the first spot inside the
+    axes that covers no marker (``(point, radius [pt])``), no label placed before and no
+    line (``(start, end)`` segments) wins, else the one that covers the fewest (a marker or
+    a label counts as ten lines).
+    """
+    to_pixels = axis.figure.dpi / 72
+    pad = LABEL_BOX_PAD_PT * to_pixels
+    taken = []
+    for point, radius in markers:
+        x, y = axis.transData.transform(point)
+        half = radius * to_pixels
+        taken.append(Bbox.from_extents(x - half, y - half, x + half, y + half))
+    segments = (axis.transData.transform(np.reshape(lines, (-1, 2))).reshape(-1, 2, 2) if lines
+                else np.zeros((0, 2, 2)))
+    frame = axis.get_window_extent(renderer)
+    for point, text, color, clearance in requests:
+        label = axis.annotate(text, tuple(point), textcoords="offset points", xytext=(0, 0), fontsize=SMALL_FONT,
+                              color=color, bbox={**LABEL_BOX, "pad": LABEL_BOX_PAD_PT / SMALL_FONT},
+                              in_layout=False, annotation_clip=False)
+        best = None
+        for distance in (clearance + 2, clearance + 7, clearance + 14):
+            for dx, dy in _LABEL_DIRECTIONS:
+                label.xyann = (dx * distance, dy * distance)
+                label.set_horizontalalignment("center" if dx == 0 else "left" if dx > 0 else "right")
+                label.set_verticalalignment("center" if dy == 0 else "bottom" if dy > 0 else "top")
+                extent = label.get_window_extent(renderer)
+                box = Bbox.from_extents(extent.x0 - pad, extent.y0 - pad, extent.x1 + pad, extent.y1 + pad)
+                inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
+                cost = (0 if inside else 1000) + 10 * sum(box.overlaps(other) for other in taken) \
+                    + _crossings(segments, box, LINE_CLEARANCE_PT * to_pixels)
+                if best is None or cost < best[0]:
+                    best = (cost, label.xyann, label.get_horizontalalignment(), label.get_verticalalignment(), box)
+                if cost == 0:
+                    break
+            if best[0] == 0:
+                break
+        _, label.xyann, horizontal, vertical, box = best
+        label.set_horizontalalignment(horizontal)
+        label.set_verticalalignment(vertical)
+        taken.append(box)
+
+
+def _crossings(segments: np.ndarray, box: Bbox, margin: float) -> int:
+    """How many of the segments (n x 2 x 2, display coordinates) pass through ``box`` grown by
+    ``margin`` (Liang-Barsky clipping)."""
+    if not len(segments):
+        return 0
+    start, step = segments[:, 0], segments[:, 1] - segments[:, 0]
+    low, high = np.zeros(len(segments)), np.ones(len(segments))
+    hit = np.ones(len(segments), dtype=bool)
+    for p, q in ((-step[:, 0], start[:, 0] - (box.x0 - margin)), (step[:, 0], (box.x1 + margin) - start[:, 0]),
+                 (-step[:, 1], start[:, 1] - (box.y0 - margin)), (step[:, 1], (box.y1 + margin) - start[:, 1])):
+        parallel = p == 0
+        hit &= ~(parallel & (q < 0))
+        ratio = np.divide(q, p, out=np.zeros_like(q), where=~parallel)
+        low = np.where(~parallel & (p < 0), np.maximum(low, ratio), low)
+        high = np.where(~parallel & (p > 0), np.minimum(high, ratio), high)
+    return int(np.sum(hit & (low <= high)))
 
 
 def energy_figure(solution: Solution, problem: Problem) -> Figure:

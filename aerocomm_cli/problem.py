@@ -11,31 +11,36 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import geometry, physics
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.scenario import ACCESS_POINT, DragPhysical, Node, Scenario
-from aerocomm_cli.units import KMH_PER_MPS
+from aerocomm_cli.scenario import ACCESS_POINT, CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
+from aerocomm_cli.units import KMH_PER_MPS, format_data, format_speed
 
 _PATH_TOLERANCE = 1e-9
+_FIXED_SPEED_TOLERANCE = 1e-9
+"""A fixed speed must fly its path in the horizon to this relative precision."""
 
 
 @dataclass(frozen=True)
 class NodeSpec:
-    """One UAV in SI units.
+    """One node in SI units: a UAV flying its path, or a static node (ground sensor, mast).
 
     Attributes
     ----------
     id : str
-    altitude_m, lateral_m : float
-        Fixed altitude ``a_n`` and lateral offset ``delta_n`` [m].
-    path_start_m, path_end_m : float
-        Along-track positions at t = 0 and t = T [m].
+    path : geometry.Path
+        Where the node is after flying a distance ``s`` along it (:mod:`aerocomm_cli.geometry`);
+        a :class:`~aerocomm_cli.geometry.Static` point for a static node.
     speed_min_mps, speed_max_mps, initial_speed_mps : float
-        Speed bounds and the fixed initial speed ``v(0)`` [m/s].
+        Speed bounds along the path and the given initial speed ``v(0)`` [m/s]; 0 for a static node.
+    final_speed_mps : float or None
+        ``v(T)`` [m/s] if the scenario fixes it, None if it is free (the paper's convention).
     data_bits, buffer_bits : float
         Initial load ``D_n`` and buffer capacity ``M`` [bit].
     mass_kg : float
+        0 for a static node.
     max_power_W : float
+        Summed over the node's links [W].
     parasitic_drag : float
         ``C1`` [kg/m].
     induced_drag : float
@@ -45,10 +50,7 @@ class NodeSpec:
     """
 
     id: str
-    altitude_m: float
-    lateral_m: float
-    path_start_m: float
-    path_end_m: float
+    path: geometry.Path
     speed_min_mps: float
     speed_max_mps: float
     initial_speed_mps: float
@@ -60,6 +62,12 @@ class NodeSpec:
     induced_drag: float
     thrust_min_N: float = -np.inf
     thrust_max_N: float = np.inf
+    final_speed_mps: float | None = None
+
+    @property
+    def static(self) -> bool:
+        """True for a node that does not move: no speed, no propulsion."""
+        return isinstance(self.path, geometry.Static)
 
     @property
     def thrust_bounded(self) -> bool:
@@ -67,28 +75,31 @@ class NodeSpec:
 
     @property
     def fixed_speed(self) -> bool:
+        """True when the trajectory is given (a fixed speed, or a static node)."""
         return self.speed_min_mps == self.speed_max_mps
 
     @property
     def path_length_m(self) -> float:
-        return abs(self.path_end_m - self.path_start_m)
-
-    @property
-    def direction(self) -> float:
-        """``zeta``: +1 if the node flies towards increasing along-track position, else -1."""
-        return 1.0 if self.path_end_m >= self.path_start_m else -1.0
+        return self.path.length_m
 
     def cell_midpoints_m(self, cells: int) -> np.ndarray:
-        """Along-track midpoints of ``cells`` equal cells of the path [m]."""
-        fractions = (np.arange(cells) + 0.5) / cells
-        return self.path_start_m + (self.path_end_m - self.path_start_m) * fractions
+        """Distances along the path [m] of the midpoints of ``cells`` equal cells (0 for a static node)."""
+        return self.path_length_m * (np.arange(cells) + 0.5) / cells
+
+    def coordinates(self, distance_m: Any) -> tuple[Any, Any, Any]:
+        """``(x, y, z)`` [m] after flying ``distance_m`` [m] (numpy or CasADi)."""
+        return self.path.coordinates(distance_m)
 
     def drag_power_W(self, speed_mps: Any) -> Any:
-        """``v Omega(v)`` [W] at speed ``speed_mps`` [m/s] (:func:`physics.drag_power_W`)."""
+        """``v Omega(v)`` [W] at speed ``speed_mps`` [m/s] (:func:`physics.drag_power_W`); 0 when static."""
+        if self.static:
+            return 0.0 * speed_mps
         return physics.drag_power_W(speed_mps, self.parasitic_drag, self.induced_drag)
 
     def thrust_N(self, speed_mps: Any, previous_speed_mps: Any, duration_s: Any) -> Any:
-        """The force balance over an interval [N] (:func:`physics.thrust_N`)."""
+        """The force balance over an interval [N] (:func:`physics.thrust_N`); 0 when static."""
+        if self.static:
+            return 0.0 * speed_mps
         return physics.thrust_N(speed_mps, previous_speed_mps, duration_s, self.mass_kg, self.parasitic_drag,
                                 self.induced_drag)
 
@@ -97,7 +108,7 @@ class NodeSpec:
         return self.path_length_m / horizon_s
 
     def cruise_propulsion_J(self, horizon_s: float) -> float:
-        """Propulsion energy of flying the whole path at cruise speed [J]."""
+        """Propulsion energy of flying the whole path at cruise speed [J] (0 for a static node)."""
         return horizon_s * float(self.drag_power_W(self.cruise_speed_mps(horizon_s)))
 
 
@@ -111,11 +122,13 @@ class Problem:
     horizon_s : float
         ``T`` [s].
     noise_power_W, bandwidth_Hz, antenna_gain, path_loss_exponent : float
-        Radio: ``sigma^2`` [W], ``B`` [Hz], ``G`` [-], ``alpha`` [-].
-    access_point_m : tuple[float, float, float]
-        AP position (along-track, lateral, altitude) [m].
+        Radio: ``sigma^2`` [W], ``B`` [Hz] of every receiver, ``G`` [-], ``alpha`` [-].
+    access_points : tuple[tuple[str, Point], ...]
+        Id and ``(x, y, z)`` [m] of every access point; data counts as delivered when it
+        reaches any of them.
     nodes : tuple[NodeSpec, ...]
-    relaying : bool
+    links : tuple[tuple[str, str], ...]
+        Every (source id, receiver id) pair that may carry data; a receiver is a node or an AP.
     method : str
         Requested method (``auto`` lets :func:`aerocomm_cli.methods.choose` decide).
     intervals : int
@@ -136,9 +149,9 @@ class Problem:
     bandwidth_Hz: float
     antenna_gain: float
     path_loss_exponent: float
-    access_point_m: tuple[float, float, float]
+    access_points: tuple[tuple[str, geometry.Point], ...]
     nodes: tuple[NodeSpec, ...]
-    relaying: bool
+    links: tuple[tuple[str, str], ...]
     method: str
     intervals: int
     max_iterations: int
@@ -149,73 +162,106 @@ class Problem:
     subset_constraints: str = "auto"
 
     @property
-    def receivers(self) -> tuple[str, ...]:
-        """Receiver ids: the access point (``AP``), then every node if relaying is allowed."""
-        return (ACCESS_POINT,) + (tuple(node.id for node in self.nodes) if self.relaying else ())
+    def access_point_ids(self) -> tuple[str, ...]:
+        return tuple(ap_id for ap_id, _ in self.access_points)
+
+    def is_access_point(self, receiver: str) -> bool:
+        return receiver in self.access_point_ids
 
     @property
-    def links(self) -> tuple[tuple[str, str], ...]:
-        """Every (source id, receiver id) pair that may carry data."""
-        return tuple(
-            (node.id, receiver) for node in self.nodes for receiver in self.receivers if receiver != node.id
-        )
+    def relaying(self) -> bool:
+        """True if some link ends at a node (decode-and-forward relaying)."""
+        return any(not self.is_access_point(receiver) for _, receiver in self.links)
+
+    @property
+    def receivers(self) -> tuple[str, ...]:
+        """Ids of everything that receives on some link: access points first, then nodes, in order."""
+        ends = {receiver for _, receiver in self.links}
+        return tuple(r for r in self.access_point_ids if r in ends) + tuple(n.id for n in self.nodes if n.id in ends)
+
+    def incoming(self, receiver: str) -> tuple[tuple[str, str], ...]:
+        """The links into ``receiver``, in link order."""
+        return tuple(link for link in self.links if link[1] == receiver)
+
+    def outgoing(self, source: str) -> tuple[tuple[str, str], ...]:
+        """The links out of ``source``, in link order."""
+        return tuple(link for link in self.links if link[0] == source)
 
     def node(self, node_id: str) -> NodeSpec:
         return next(node for node in self.nodes if node.id == node_id)
 
-    def link_gain(self, source: NodeSpec, receiver: str, source_along_m: Any, receiver_along_m: Any = 0.0) -> Any:
-        """Channel gain of link ``source -> receiver`` [-] at the given along-track positions [m].
+    @property
+    def moving_nodes(self) -> tuple[NodeSpec, ...]:
+        return tuple(node for node in self.nodes if not node.static)
 
-        ``receiver`` is :data:`ACCESS_POINT` (then ``receiver_along_m`` is ignored) or a node id.
+    def receiver_coordinates(self, receiver: str, distance_m: Any = 0.0) -> tuple[Any, Any, Any]:
+        """``(x, y, z)`` [m] of an access point, or of node ``receiver`` after ``distance_m`` [m]."""
+        for ap_id, point in self.access_points:
+            if ap_id == receiver:
+                return geometry.Static(point).coordinates(distance_m)
+        return self.node(receiver).coordinates(distance_m)
+
+    def link_gain(self, source: str, receiver: str, source_distance_m: Any, receiver_distance_m: Any = 0.0) -> Any:
+        """Channel gain of link ``source -> receiver`` [-] with both at the given distances along their paths [m].
+
+        ``receiver_distance_m`` is ignored for an access point (and a static node).
         """
-        if receiver == ACCESS_POINT:
-            return self.gain_to_access_point(source, source_along_m)
-        other = self.node(receiver)
-        squared = physics.squared_distance_m2(
-            source_along_m - receiver_along_m, source.lateral_m - other.lateral_m, source.altitude_m - other.altitude_m
-        )
+        squared = geometry.squared_distance_m2(self.node(source).coordinates(source_distance_m),
+                                               self.receiver_coordinates(receiver, receiver_distance_m))
         return physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
 
-    def gain_to_access_point(self, node: NodeSpec, along_m: Any) -> Any:
-        """Channel gain from ``node`` at along-track position ``along_m`` [m] to the AP [-]."""
-        ap_along, ap_lateral, ap_altitude = self.access_point_m
-        squared = physics.squared_distance_m2(along_m - ap_along, node.lateral_m - ap_lateral, node.altitude_m - ap_altitude)
-        return physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
+    def access_gains(self, node: NodeSpec, distance_m: Any) -> np.ndarray:
+        """Gains of ``node``'s links to access points [-], one row per such link, at ``distance_m`` [m]."""
+        return np.array([np.broadcast_to(self.link_gain(node.id, receiver, distance_m), np.shape(distance_m))
+                         for _, receiver in self.outgoing(node.id) if self.is_access_point(receiver)])
 
-    def rate_to_access_point_bps(self, node: NodeSpec, along_m: Any, power_W: Any) -> Any:
-        """Single-link capacity from ``node`` at ``along_m`` [m] with ``power_W`` [W] [bit/s]."""
-        gain = self.gain_to_access_point(node, along_m)
-        return physics.shannon_rate_bps(power_W, gain, self.noise_power_W, self.bandwidth_Hz)
+    def at_cruise_speeds(self) -> Problem:
+        """The same problem with every flying node at the one constant speed that flies its path
+        in the horizon (and so ending at it)."""
+        return replace(self, nodes=tuple(node if node.static else _fly_cruise_speed(node, self.horizon_s)
+                                         for node in self.nodes))
+
+    def without_relaying(self) -> Problem | None:
+        """The same problem with only the links to access points, or None if a node with data
+        would then have no link to any access point."""
+        direct = tuple(link for link in self.links if self.is_access_point(link[1]))
+        if any(node.data_bits > 0 and not any(link[0] == node.id for link in direct) for node in self.nodes):
+            return None
+        return replace(self, links=direct)
 
 
 def build_problem(scenario: Scenario) -> Problem:
-    """Resolve defaults and derived quantities, and check that every path can be flown.
+    """Resolve defaults, paths and links, and check that every path can be flown.
 
     Raises
     ------
     ScenarioError
-        If a node's path cannot be flown in the horizon within its speed limits, or
-        a fixed speed's drag lies outside the node's thrust bounds.
+        If a node's path cannot be flown in the horizon within its speed limits (or a
+        fixed speed does not fly it in the horizon), a fixed speed's drag lies outside
+        the node's thrust bounds, a node with data has no route to an access point, or
+        a node comes to zero distance of one of its link partners (infinite gain).
     """
-    ap_along_m = scenario.access_point.position[0]
-    nodes = tuple(_node_spec(node, scenario.horizon, ap_along_m) for node in scenario.nodes)
+    access_points = tuple((ap.id, tuple(ap.position)) for ap in scenario.access_point_list())
+    nodes = tuple(_node_spec(node, scenario.horizon, access_points[0][1]) for node in scenario.nodes)
     for node in nodes:
         _check_path(node, scenario.horizon)
-    # A fixed speed is the cruise speed exactly (they agree to 1e-6 by the check above),
+    # A fixed speed is the cruise speed exactly (they agree to 1e-9 by the check above),
     # so every method flies the path to its end.
-    nodes = tuple(_fly_cruise_speed(node, scenario.horizon) if node.fixed_speed else node for node in nodes)
+    nodes = tuple(_fly_cruise_speed(node, scenario.horizon) if node.fixed_speed and not node.static else node
+                  for node in nodes)
     for node in nodes:
         _check_thrust(node)
-    return Problem(
+    links = _links(scenario, nodes, tuple(ap_id for ap_id, _ in access_points))
+    problem = Problem(
         name=scenario.name,
         horizon_s=scenario.horizon,
         noise_power_W=scenario.radio.noise_power,
         bandwidth_Hz=scenario.radio.bandwidth,
         antenna_gain=scenario.radio.antenna_gain,
         path_loss_exponent=scenario.radio.path_loss_exponent,
-        access_point_m=tuple(scenario.access_point.position),
+        access_points=access_points,
         nodes=nodes,
-        relaying=scenario.relaying,
+        links=links,
         method=scenario.solver.method,
         intervals=scenario.solver.intervals,
         max_iterations=scenario.solver.max_iterations,
@@ -225,15 +271,17 @@ def build_problem(scenario: Scenario) -> Problem:
         multistart=scenario.solver.multistart,
         subset_constraints=scenario.solver.subset_constraints,
     )
+    _check_routes(problem, explicit=scenario.links is not None)
+    _check_separation(problem)
+    return problem
 
 
-def _node_spec(node: Node, horizon_s: float, ap_along_m: float) -> NodeSpec:
+def _node_spec(node: Node, horizon_s: float, default_center: geometry.Point) -> NodeSpec:
+    if node.position is not None:
+        return NodeSpec(id=node.id, path=geometry.Static(tuple(node.position)), speed_min_mps=0.0, speed_max_mps=0.0,
+                        initial_speed_mps=0.0, data_bits=node.data, buffer_bits=node.buffer, mass_kg=0.0,
+                        max_power_W=node.max_power, parasitic_drag=0.0, induced_drag=0.0)
     initial_speed = node.start_speed
-    if node.path is None:  # symmetric about the AP, horizon * initial speed long
-        half_length = 0.5 * horizon_s * initial_speed
-        start, end = ap_along_m - half_length, ap_along_m + half_length
-    else:
-        start, end = node.path.start, node.path.end
     if isinstance(node.drag, DragPhysical):
         drag = node.drag
         parasitic = physics.parasitic_drag_coefficient(drag.air_density, drag.zero_lift_drag, drag.wing_area)
@@ -242,15 +290,14 @@ def _node_spec(node: Node, horizon_s: float, ap_along_m: float) -> NodeSpec:
         )
     else:
         parasitic, induced = node.drag.parasitic, node.drag.induced
+    final = {"free": None, "initial": initial_speed}.get(node.final_speed, node.final_speed)  # type: ignore[arg-type]
     return NodeSpec(
         id=node.id,
-        altitude_m=node.altitude,
-        lateral_m=node.lateral,
-        path_start_m=start,
-        path_end_m=end,
+        path=_path(node, horizon_s, initial_speed, default_center),
         speed_min_mps=node.speed.min,
         speed_max_mps=node.speed.max,
         initial_speed_mps=initial_speed,
+        final_speed_mps=final,
         data_bits=node.data,
         buffer_bits=node.buffer,
         mass_kg=node.mass,
@@ -262,14 +309,111 @@ def _node_spec(node: Node, horizon_s: float, ap_along_m: float) -> NodeSpec:
     )
 
 
+def _path(node: Node, horizon_s: float, initial_speed_mps: float, center: geometry.Point) -> geometry.Path:
+    """The node's path; the along-track forms run parallel to x at y = lateral, z = altitude."""
+    spec = node.path
+    if isinstance(spec, CirclePath):
+        circle = spec.circle
+        return geometry.Circle(tuple(circle.center), circle.radius, circle.altitude, circle.start_angle,
+                               circle.turns, 1 if circle.direction == "ccw" else -1)
+    if isinstance(spec, SegmentPath):
+        return geometry.Polyline((tuple(spec.from_), tuple(spec.to)))
+    if isinstance(spec, WaypointsPath):
+        return geometry.Polyline(tuple(tuple(point) for point in spec.waypoints))
+    if spec is None:  # symmetric about the (first) AP, horizon * initial speed long
+        half_length = 0.5 * horizon_s * initial_speed_mps
+        start, end = center[0] - half_length, center[0] + half_length
+    else:
+        start, end = spec.start, spec.end
+    lateral = node.lateral or 0.0
+    return geometry.Polyline(((start, lateral, node.altitude), (end, lateral, node.altitude)))
+
+
+def _links(scenario: Scenario, nodes: tuple[NodeSpec, ...], access_point_ids: tuple[str, ...]
+           ) -> tuple[tuple[str, str], ...]:
+    """The links in one canonical order: by source node, then receiver (APs first, then nodes)."""
+    receivers = access_point_ids + tuple(node.id for node in nodes)
+    if scenario.links is not None:
+        chosen = {tuple(link) for link in scenario.links}
+    elif scenario.relaying:
+        chosen = {(node.id, receiver) for node in nodes for receiver in receivers if receiver != node.id}
+    else:
+        chosen = {(node.id, ap_id) for node in nodes for ap_id in access_point_ids}
+    return tuple((node.id, receiver) for node in nodes for receiver in receivers if (node.id, receiver) in chosen)
+
+
+def _check_routes(problem: Problem, explicit: bool) -> None:
+    """Every node with data must reach an access point over the links."""
+    reaches = set(problem.access_point_ids)
+    grew = True
+    while grew:
+        grew = False
+        for source, receiver in problem.links:
+            if receiver in reaches and source not in reaches:
+                reaches.add(source)
+                grew = True
+    for node in problem.nodes:
+        if node.data_bits > 0 and node.id not in reaches:
+            raise ScenarioError(
+                "links" if explicit else f"nodes.{node.id}",
+                f"node {node.id!r} has {format_data(node.data_bits)} of data but no route to an access point",
+            )
+
+
+_SEPARATION_TOLERANCE_M = 1e-6
+"""Two link partners closer than this [m] have an infinite channel gain."""
+
+_SEPARATION_SAMPLES = 20_001
+"""Instants at which fixed trajectories are compared (and every path's vertices)."""
+
+
+def _check_separation(problem: Problem) -> None:
+    """No link's ends may come to zero distance: the gain would be infinite.
+
+    Two given trajectories (static or at fixed speeds) are compared instant by instant;
+    where a node may vary its speed, anywhere on its path can be reached at some instant,
+    so its whole path is compared with the other's.
+    """
+    times_s = _separation_times(problem)
+    for source, receiver in problem.links:
+        first = problem.node(source)
+        other = None if problem.is_access_point(receiver) else problem.node(receiver)
+        partner = geometry.Static(dict(problem.access_points)[receiver]) if other is None else other.path
+        if first.fixed_speed and (other is None or other.fixed_speed):
+            distance = geometry.closest_approach_in_time_m(
+                geometry.points(first.path, first.cruise_speed_mps(problem.horizon_s) * times_s),
+                geometry.points(partner, (0.0 if other is None else other.cruise_speed_mps(problem.horizon_s))
+                                * times_s))
+            when = "at some instant"
+        else:
+            distance = geometry.closest_approach_m(first.path.polyline(), partner.polyline())
+            when = "where their paths meet (free to vary its speed, it may be there at any instant)"
+        if distance < _SEPARATION_TOLERANCE_M:
+            key = f"nodes.{source}.position" if first.static else f"nodes.{source}.path"
+            raise ScenarioError(key, f"node {source!r} comes to zero distance of {receiver!r} {when}, "
+                                     f"so the gain of link {source}->{receiver} would be infinite")
+
+
+def _separation_times(problem: Problem) -> np.ndarray:
+    """A fine time grid that contains every instant a fixed-speed node passes a vertex of its path [s]."""
+    times = [np.linspace(0.0, problem.horizon_s, _SEPARATION_SAMPLES)]
+    for node in problem.nodes:
+        if isinstance(node.path, geometry.Polyline) and node.fixed_speed:
+            vertex_m = np.concatenate(([0.0], np.cumsum(node.path.segment_lengths_m)))
+            times.append(vertex_m / node.cruise_speed_mps(problem.horizon_s))
+    return np.unique(np.clip(np.concatenate(times), 0.0, problem.horizon_s))
+
+
 def _fly_cruise_speed(node: NodeSpec, horizon_s: float) -> NodeSpec:
     cruise_mps = node.cruise_speed_mps(horizon_s)
-    return replace(node, speed_min_mps=cruise_mps, speed_max_mps=cruise_mps, initial_speed_mps=cruise_mps)
+    final = None if node.final_speed_mps is None else cruise_mps
+    return replace(node, speed_min_mps=cruise_mps, speed_max_mps=cruise_mps, initial_speed_mps=cruise_mps,
+                   final_speed_mps=final)
 
 
 def _check_thrust(node: NodeSpec) -> None:
     """At a fixed speed the thrust is the drag, so it must lie within the bounds."""
-    if not (node.fixed_speed and node.thrust_bounded):
+    if not (node.fixed_speed and node.thrust_bounded) or node.static:
         return
     drag_N = float(physics.drag_force_N(node.speed_min_mps, node.parasitic_drag, node.induced_drag))
     if not node.thrust_min_N <= drag_N <= node.thrust_max_N:
@@ -281,16 +425,31 @@ def _check_thrust(node: NodeSpec) -> None:
 
 
 def _check_path(node: NodeSpec, horizon_s: float) -> None:
+    if node.static:
+        return
     length_km = node.path_length_m / 1e3
     minutes = horizon_s / 60
+    if node.fixed_speed:
+        if not abs(node.path_length_m / node.speed_min_mps - horizon_s) <= _FIXED_SPEED_TOLERANCE * horizon_s:
+            raise ScenarioError(
+                f"nodes.{node.id}.speed",
+                f"at a fixed {format_speed(node.speed_min_mps)} the {length_km:.6g} km path takes "
+                f"{node.path_length_m / node.speed_min_mps / 60:.6g} min, not the {minutes:g} min horizon: "
+                f"the speed that flies it in the horizon is {node.path_length_m / horizon_s:.10g} m/s "
+                f"({format_speed(node.path_length_m / horizon_s)})"
+            )
+        if node.final_speed_mps is not None and node.final_speed_mps != node.speed_min_mps:
+            raise ScenarioError(f"nodes.{node.id}.final_speed",
+                                f"{format_speed(node.final_speed_mps)} differs from the fixed speed "
+                                f"{format_speed(node.speed_min_mps)}")
+        return
+    if node.final_speed_mps is not None and not (
+            node.speed_min_mps * (1 - 1e-12) <= node.final_speed_mps <= node.speed_max_mps * (1 + 1e-12)):
+        raise ScenarioError(f"nodes.{node.id}.final_speed",
+                            f"{format_speed(node.final_speed_mps)} is outside speed "
+                            f"{format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}")
     shortest_s = node.path_length_m / node.speed_max_mps
     longest_s = node.path_length_m / node.speed_min_mps
-    if node.fixed_speed and not np.isclose(shortest_s, horizon_s, rtol=1e-6, atol=0):
-        raise ScenarioError(
-            f"nodes.{node.id}.path",
-            f"the path is {length_km:.3f} km but at a fixed {node.speed_min_mps * KMH_PER_MPS:g} km/h "
-            f"the node flies {node.speed_min_mps * horizon_s / 1e3:.3f} km in {minutes:g} min"
-        )
     if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
         raise ScenarioError(
             f"nodes.{node.id}.path",

@@ -7,8 +7,8 @@ arrays and the physics, never from the solver's internal variables.
 
 Grid convention
 ---------------
-``time_s`` has K+1 points. Node arrays (``position_m``, ``speed_mps``,
-``buffer_bits``) hold K+1 values; ``speed_mps[0]`` is the given initial speed
+``time_s`` has K+1 points. Node arrays (``distance_m``, ``position_m`` with its
+three coordinates, ``speed_mps``, ``buffer_bits``) hold K+1 values; ``speed_mps[0]`` is the given initial speed
 v(0) and interval k is flown at the constant speed ``speed_mps[k + 1]``.
 Interval arrays (``power_W``, ``rate_bps``, ``thrust_N``) hold K values, constant
 on each interval. ``thrust_N`` is the force whose work over the interval equals
@@ -24,8 +24,8 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import physics
-from aerocomm_cli.problem import ACCESS_POINT, NodeSpec, Problem
+from aerocomm_cli import geometry, physics
+from aerocomm_cli.problem import NodeSpec, Problem
 
 STATUSES = ("optimal", "infeasible", "failed")
 
@@ -102,12 +102,15 @@ class NodeTrajectory:
     """One node's trajectory and energies (see the module's grid convention).
 
     ``power_W`` and ``rate_bps`` are summed over the node's outgoing links;
-    ``delivered_bits`` is what it sent to the AP (own and relayed data),
+    ``delivered_bits`` is what it sent to access points (own and relayed data),
     ``relayed_bits`` what it received from other nodes.
     """
 
     id: str
+    distance_m: np.ndarray
+    """Distance flown along the path (K+1) [m]; 0 throughout for a static node."""
     position_m: np.ndarray
+    """``(x, y, z)`` at every grid point, (K+1) x 3 [m]."""
     speed_mps: np.ndarray
     buffer_bits: np.ndarray
     power_W: np.ndarray
@@ -122,6 +125,7 @@ class NodeTrajectory:
     """Propulsion above flying the same path at the one constant speed that fits the horizon [J]."""
 
     ARRAY_UNITS = {
+        "distance_m": ("m", "nodes"),
         "position_m": ("m", "nodes"),
         "speed_mps": ("m/s", "nodes"),
         "buffer_bits": ("bit", "nodes"),
@@ -255,8 +259,8 @@ def _node_trajectory(
     power_W = np.sum([link.power_W for link in outgoing], axis=0)
     out_bps = np.sum([link.rate_bps for link in outgoing], axis=0)
     in_bps = np.sum([link.rate_bps for link in incoming], axis=0) if incoming else np.zeros_like(out_bps)
-    to_ap_bps = next(link.rate_bps for link in outgoing if link.receiver == ACCESS_POINT)
-    position_m = node.path_start_m + node.direction * np.concatenate(([0.0], np.cumsum(flown_mps * durations_s)))
+    to_ap_bps = [link.rate_bps for link in outgoing if problem.is_access_point(link.receiver)]
+    distance_m = np.concatenate(([0.0], np.cumsum(flown_mps * durations_s)))
     buffer_bits = node.data_bits + np.concatenate(([0.0], np.cumsum((in_bps - out_bps) * durations_s)))
     kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(
         node.mass_kg, speed_mps[:-1]
@@ -265,14 +269,15 @@ def _node_trajectory(
     propulsion_J = float(np.sum(drag_W * durations_s) + np.sum(kinetic_step_J))
     return NodeTrajectory(
         id=node.id,
-        position_m=position_m,
+        distance_m=distance_m,
+        position_m=geometry.points(node.path, distance_m),
         speed_mps=speed_mps,
         buffer_bits=buffer_bits,
         power_W=power_W,
         rate_bps=out_bps,
         thrust_N=node.thrust_N(flown_mps, speed_mps[:-1], durations_s),
         data_bits=node.data_bits,
-        delivered_bits=float(np.sum(to_ap_bps * durations_s)),
+        delivered_bits=float(np.sum(np.sum(to_ap_bps, axis=0) * durations_s)) if to_ap_bps else 0.0,
         relayed_bits=float(np.sum(in_bps * durations_s)),
         transmit_J=float(np.sum(power_W * durations_s)),
         propulsion_J=propulsion_J,
@@ -281,8 +286,8 @@ def _node_trajectory(
 
 
 def midpoints_m(solution: Solution) -> dict[str, np.ndarray]:
-    """Each node's along-track position at the middle of each interval [m]."""
-    return {node.id: 0.5 * (node.position_m[1:] + node.position_m[:-1]) for node in solution.nodes}
+    """Each node's distance along its path at the middle of each interval [m]."""
+    return {node.id: 0.5 * (node.distance_m[1:] + node.distance_m[:-1]) for node in solution.nodes}
 
 
 def received_snr(problem: Problem, solution: Solution, receiver: str) -> tuple[list[LinkTrajectory], np.ndarray]:
@@ -290,7 +295,7 @@ def received_snr(problem: Problem, solution: Solution, receiver: str) -> tuple[l
     along = midpoints_m(solution)
     incoming = [link for link in solution.links if link.receiver == receiver]
     snr = np.array([
-        problem.link_gain(problem.node(link.source), receiver, along[link.source], along.get(receiver, 0.0))
+        problem.link_gain(link.source, receiver, along[link.source], along.get(receiver, 0.0))
         * link.power_W / problem.noise_power_W
         for link in incoming
     ])
@@ -353,7 +358,8 @@ def _two_user_priority(snr: np.ndarray, rates: np.ndarray, sending: np.ndarray, 
 
 
 def summary(solution: Solution) -> dict[str, Any]:
-    """The ``summary.json`` mapping (DESIGN section 4), plus the re-check and the SIC order."""
+    """The ``summary.json`` mapping (docs/outputs.md): energies, per-node amounts, the SIC order, solver
+    statistics and the independent verification."""
     from aerocomm_cli import __version__
 
     return {

@@ -119,6 +119,7 @@ DENSITY = Dimension("density", "kg/m^3", "1.225 kg/m^3", 1e4)
 AREA = Dimension("area", "m^2", "0.5 m^2", 1e6)
 PARASITIC_DRAG = Dimension("parasitic drag coefficient C1", "kg/m", "9.26e-4 kg/m", 1e6)
 INDUCED_DRAG = Dimension("induced drag coefficient C2", "kg*m^3/s^4", "2250 kg*m^3/s^4", 1e12)
+ANGLE = Dimension("angle", "radian", "90 deg", 1e6)
 DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5", 1e6)
 
 

@@ -27,8 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import physics
-from aerocomm_cli.problem import ACCESS_POINT, Problem
+from aerocomm_cli import geometry, physics
+from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, decoding_orders, subset_masks
 from aerocomm_cli.units import BITS_PER_MB
 
@@ -98,18 +98,19 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
     for spec in problem.nodes:
         node = solution.node(spec.id)
         flown = node.speed_mps[1:]
-        ends = spec.path_start_m + spec.direction * np.concatenate(([0.0], np.cumsum(flown * durations)))
-        coarse_along[spec.id] = ends[:-1] + spec.direction * flown * durations / 2
-        fine_along[spec.id] = (ends[:-1, None] + spec.direction * (flown * durations)[:, None] * fraction).ravel()
-        path_error = max(path_error, abs(ends[-1] - spec.path_end_m) / spec.path_length_m)
+        # Distances flown, integrated from the speeds; positions from the path's own geometry.
+        ends = np.concatenate(([0.0], np.cumsum(flown * durations)))
+        coarse_along[spec.id] = ends[:-1] + flown * durations / 2
+        fine_along[spec.id] = (ends[:-1, None] + (flown * durations)[:, None] * fraction).ravel()
+        path_error = max(path_error, abs(ends[-1] - spec.path_length_m) / max(spec.path_length_m, 1.0))
         outgoing = [link for link in solution.links if link.source == spec.id]
         incoming = [link for link in solution.links if link.receiver == spec.id]
-        power = np.sum([link.power_W for link in outgoing], axis=0)
-        net_bps = sum((link.rate_bps for link in incoming), np.zeros_like(durations)) - np.sum(
-            [link.rate_bps for link in outgoing], axis=0)
+        power = sum((link.power_W for link in outgoing), np.zeros_like(durations))
+        net_bps = sum((link.rate_bps for link in incoming), np.zeros_like(durations)) - sum(
+            (link.rate_bps for link in outgoing), np.zeros_like(durations))
         buffer = spec.data_bits + np.concatenate(([0.0], np.cumsum(net_bps * durations)))
         delivered_bits = float(sum(np.sum(link.rate_bps * durations) for link in outgoing
-                                   if link.receiver == ACCESS_POINT))
+                                   if problem.is_access_point(link.receiver)))
         relayed_bits = float(sum(np.sum(link.rate_bps * durations) for link in incoming))
         delivered_to_ap += delivered_bits
         kinetic = physics.kinetic_energy_J(spec.mass_kg, flown) - physics.kinetic_energy_J(
@@ -121,7 +122,8 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         thrust = spec.thrust_N(flown, node.speed_mps[:-1], durations)
         derived_mismatch = max(
             derived_mismatch,
-            float(np.max(np.abs(ends - node.position_m))) / max(spec.path_length_m, 1.0),
+            float(np.max(np.abs(ends - node.distance_m))) / max(spec.path_length_m, 1.0),
+            float(np.max(np.abs(geometry.points(spec.path, ends) - node.position_m))) / max(spec.path_length_m, 1.0),
             float(np.max(np.abs(thrust - node.thrust_N))) / max(float(np.max(np.abs(thrust))), 1.0),
             max(abs(delivered_bits - node.delivered_bits), abs(relayed_bits - node.relayed_bits),
                 abs(spec.data_bits - node.data_bits)) / data_scale,
@@ -136,8 +138,12 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
              f"a link power of {spec.id} negative"),
             (_over(-np.array([link.rate_bps for link in outgoing]), 0.0, problem.bandwidth_Hz),
              f"a link rate of {spec.id} negative"),
-            (_over(node.speed_mps, spec.speed_max_mps, spec.speed_max_mps), f"speed of {spec.id} above speed.max"),
-            (_over(-node.speed_mps, -spec.speed_min_mps, spec.speed_min_mps), f"speed of {spec.id} below speed.min"),
+            (_over(node.speed_mps, spec.speed_max_mps, max(spec.speed_max_mps, 1.0)),
+             f"speed of {spec.id} above speed.max"),
+            (_over(-node.speed_mps, -spec.speed_min_mps, max(spec.speed_min_mps, 1.0)),
+             f"speed of {spec.id} below speed.min"),
+            (_over(abs(node.speed_mps[-1] - spec.final_speed_mps), 0.0, spec.final_speed_mps)
+             if spec.final_speed_mps is not None else 0.0, f"final speed of {spec.id} not final_speed"),
             (_over(buffer, spec.buffer_bits, spec.buffer_bits), f"buffer of {spec.id} above its capacity"),
             (_over(-buffer, 0.0, min(spec.buffer_bits, data_scale)), f"buffer of {spec.id} negative"),
             (_over(thrust, spec.thrust_max_N, max(abs(spec.thrust_max_N), 1.0)), f"thrust of {spec.id} above thrust.max"),
@@ -165,8 +171,9 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         masks = subset_masks(len(links))
         for along, label in ((coarse_along, "coarse"), (fine_along, "fine")):
             repeat = 1 if label == "coarse" else refinement
-            gains_all = np.array([problem.link_gain(problem.node(link.source), receiver, along[link.source],
-                                                    along.get(receiver, 0.0)) for link in links])
+            gains_all = np.array([problem.link_gain(link.source, receiver, along[link.source],
+                                                    along.get(receiver, 0.0)) + np.zeros_like(along[link.source])
+                                  for link in links])
             columns = gains_all.shape[1]
             step = max(1, _CELLS_PER_CHUNK // len(masks))  # (faces x instants) arrays stay small
             for first in range(0, columns, step):

@@ -415,7 +415,7 @@ def test_inconsistent_node_values(tmp_path, override, key_path, expected):
 
 def test_a_zero_length_path(tmp_path):
     line = bad_override(tmp_path, "nodes.U1.path.start=1 km", "nodes.U1.path.end=1000 m")
-    assert names_key(line, "nodes.U1")
+    assert names_key(line, "nodes.U1.path")
     assert "zero length" in line
 
 
@@ -427,7 +427,7 @@ DUPLICATE = mutate(
 
 def test_duplicate_node_ids(tmp_path):
     line, _ = bad_file(tmp_path, DUPLICATE)
-    assert "duplicate node id 'U1'" in line
+    assert "duplicate id 'U1'" in line
 
 
 def test_duplicate_node_ids_names_the_key_path(tmp_path):
@@ -445,7 +445,7 @@ THROUGH_AP = [
 @pytest.mark.parametrize("overrides", THROUGH_AP)
 def test_a_path_through_the_access_point(tmp_path, overrides):
     line = bad_override(tmp_path, *overrides)
-    assert "'U1' flies through the access point" in line
+    assert "node 'U1' comes to zero distance of 'AP'" in line and "infinite" in line
 
 
 @pytest.mark.parametrize("overrides", THROUGH_AP)
@@ -566,9 +566,9 @@ def test_a_path_too_short_for_the_horizon(tmp_path):
 
 def test_a_fixed_speed_whose_path_does_not_match_the_horizon(tmp_path):
     line = bad_override(tmp_path, "nodes.U1.path.start=-5 km", "nodes.U1.path.end=5 km", scenario=PAPER_FIXED)
-    assert names_key(line, "nodes.U1.path")
-    assert "the path is 10.000 km" in line
-    assert "at a fixed 65 km/h the node flies 21.667 km in 20 min" in line
+    assert names_key(line, "nodes.U1.speed")
+    assert "at a fixed 65 km/h the 10 km path takes 9.23077 min, not the 20 min horizon" in line
+    assert "the speed that flies it in the horizon is 8.333333333 m/s (30 km/h)" in line
 
 
 # --------------------------------------------------------------------------- validate

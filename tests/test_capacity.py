@@ -57,7 +57,7 @@ def test_variable_speed_limit_agrees_with_an_ipopt_maximization(paper_limits):
     node = problem.nodes[0]
     cells = problem.intervals
     cell_m = node.path_length_m / cells
-    gain = problem.gain_to_access_point(node, node.cell_midpoints_m(cells))
+    gain = problem.link_gain(node.id, "AP", node.cell_midpoints_m(cells))
     scale = problem.horizon_s / cells
     x = casadi.MX.sym("x", 2 * cells)
     tau, energy = x[:cells] * scale, x[cells:] * scale * node.max_power_W

@@ -121,21 +121,16 @@ def test_rho_is_recomputed_from_the_corner_points(mac):
 def test_every_face_of_the_capacity_region_holds(mac, relay):
     """Re-check with itertools, gains from positions in the solution, independent of the solver."""
     for solution, problem in ((mac, problem_of(MAC)), (relay, problem_of(RELAY))):
+        # Positions (x, y, z) at the interval midpoints: the paths are straight lines along x.
         mid = {n.id: 0.5 * (n.position_m[1:] + n.position_m[:-1]) for n in solution.nodes}
-        spec = {n.id: n for n in problem.nodes}
         for receiver in problem.receivers:
             incoming = [link for link in solution.links if link.receiver == receiver]
             for size in range(1, len(incoming) + 1):
                 for subset in itertools.combinations(incoming, size):
                     received = 0.0
                     for link in subset:
-                        source = spec[link.source]
-                        if receiver == "AP":
-                            d2 = mid[link.source] ** 2 + source.lateral_m**2 + source.altitude_m**2
-                        else:
-                            other = spec[receiver]
-                            d2 = ((mid[link.source] - mid[receiver]) ** 2 + (source.lateral_m - other.lateral_m) ** 2
-                                  + (source.altitude_m - other.altitude_m) ** 2)
+                        end = np.zeros(3) if receiver == "AP" else mid[receiver]
+                        d2 = np.sum((mid[link.source] - end) ** 2, axis=-1)
                         received = received + d2**-1.5 * link.power_W
                     bound = 1e5 * np.log2(1 + received / 1e-10)
                     total = sum(link.rate_bps for link in subset)
@@ -185,7 +180,8 @@ def test_buffers_start_full_stay_in_bounds_and_end_empty(relay):
 
 def test_a_node_flying_the_other_way_gives_the_mirrored_answer(mac):
     mirrored = solve(MAC, "nodes.U2.path={start: 10833.333333333334, end: -10833.333333333334}")
-    np.testing.assert_allclose(mirrored.node("U2").position_m, mac.node("U2").position_m[::-1] * 1, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(mirrored.node("U2").position_m[:, 0], mac.node("U2").position_m[::-1, 0], rtol=0,
+                               atol=1e-6)
     assert mirrored.total_J == pytest.approx(mac.total_J, rel=1e-6)
 
 
@@ -366,8 +362,12 @@ def test_lazy_faces_seeded_weakest_first_need_one_round_on_a_many_node_mac():
     """Without relaying the faces that bind are the chains of the weakest transmitters (the
     least-energy point decodes the weakest last): seeded with them, the lazy NLP needs no
     second round, and it equals the NLP with every one of the 63 faces."""
-    lazy = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="lazy"))
-    everything = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="all"))
+    lazy = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="lazy", method="transcription"))
+    everything = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="all",
+                                       method="transcription"))
+    exact = methods.solve(network(6, relaying=False, intervals=150))
+    assert exact.method == "mac"  # the price search converges on six equal nodes now
+    assert exact.total_J == pytest.approx(everything.total_J, rel=1e-7)
     assert lazy.stats.rounds == 1
     assert lazy.stats.face_constraints < everything.stats.face_constraints / 3
     assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-7)

@@ -66,11 +66,12 @@ def test_hdf5_is_self_describing(solved):
         assert file["time"].attrs["units"] == "s"
         assert file["time"].shape == (401,)
         group = file["nodes/U1"]
-        expected = {"position": ("m", 401), "speed": ("m/s", 401), "buffer": ("bit", 401),
-                    "power": ("W", 400), "rate": ("bit/s", 400), "thrust": ("N", 400)}
-        for name, (units, length) in expected.items():
+        expected = {"distance": ("m", (401,)), "position": ("m", (401, 3)), "speed": ("m/s", (401,)),
+                    "buffer": ("bit", (401,)), "power": ("W", (400,)), "rate": ("bit/s", (400,)),
+                    "thrust": ("N", (400,))}
+        for name, (units, shape) in expected.items():
             assert group[name].attrs["units"] == units
-            assert group[name].shape == (length,)
+            assert group[name].shape == shape
         assert file["solver"].attrs["solver"] == "newton-multipliers"
         scenario = yaml.safe_load(file["scenario_yaml"][()].decode())
     assert scenario["nodes"][0]["data"] == "75 MB"
@@ -86,7 +87,7 @@ def test_hdf5_round_trip_is_exact(solved):
     fresh = methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
     assert read.method == fresh.method and read.status == fresh.status
     np.testing.assert_allclose(read.time_s, fresh.time_s, rtol=1e-9)
-    for name in ("position_m", "speed_mps", "buffer_bits", "power_W", "rate_bps", "thrust_N"):
+    for name in ("distance_m", "position_m", "speed_mps", "buffer_bits", "power_W", "rate_bps", "thrust_N"):
         np.testing.assert_allclose(getattr(read.node("U1"), name), getattr(fresh.node("U1"), name), rtol=1e-6, atol=1e-6)
     assert read.total_J == pytest.approx(fresh.total_J, rel=1e-9)
 
@@ -121,8 +122,23 @@ def test_validate_prints_the_normalized_scenario_in_si(runner):
     assert node["data"] == 6e8
     assert node["speed"] == {"min": pytest.approx(30 / 3.6), "max": pytest.approx(100 / 3.6)}
     assert node["initial_speed"] == pytest.approx(65 / 3.6)
-    assert node["path"]["end"] == pytest.approx(600 * 65 / 3.6)
+    assert node["path"]["to"] == pytest.approx([600 * 65 / 3.6, 0.0, 1000.0])
     assert node["mass"] == 3.0  # merged from node_defaults
+    assert normalized["links"] == [["U1", "AP"]]
+    assert normalized["access_points"] == [{"id": "AP", "position": [0.0, 0.0, 0.0]}]
+
+
+def test_the_normalized_scenario_is_itself_a_valid_scenario_with_the_same_optimum(runner, tmp_path):
+    from aerocomm_cli import methods
+    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.scenario import load_scenario
+
+    result = runner.invoke(app, ["validate", str(PAPER_SINGLE)])
+    normalized = tmp_path / "normalized.yaml"
+    normalized.write_text(result.stdout.split("\n", 1)[1])
+    again = methods.solve(build_problem(load_scenario(normalized)[0]))
+    first = methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
+    assert again.total_J == pytest.approx(first.total_J, rel=1e-12)
 
 
 def test_schema_describes_scenario_files(runner):

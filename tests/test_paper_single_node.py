@@ -55,14 +55,15 @@ def test_all_data_is_delivered_within_the_horizon(paper):
     assert node.buffer_bits[0] == 75 * ref.MB
     assert node.buffer_bits[-1] == pytest.approx(0.0, abs=1e-6 * 75 * ref.MB)
     assert paper.time_s[-1] == pytest.approx(1200.0, rel=1e-8)
-    assert node.position_m[-1] == pytest.approx(1200 * 65 / 3.6 / 2, rel=1e-8)
+    assert node.position_m[-1, 0] == pytest.approx(1200 * 65 / 3.6 / 2, rel=1e-8)
+    assert node.distance_m[-1] == pytest.approx(1200 * 65 / 3.6, rel=1e-8)
 
 
 def test_speed_stays_in_range_and_slows_near_the_access_point(paper):
     node = paper.node("U1")
     assert node.speed_mps.min() >= 30 / 3.6 * (1 - 1e-9)
     assert node.speed_mps.max() <= 100 / 3.6 * (1 + 1e-9)
-    nearest = np.argmin(np.abs(node.position_m[1:]))
+    nearest = np.argmin(np.abs(node.position_m[1:, 0]))
     assert node.speed_mps[1 + nearest] == pytest.approx(30 / 3.6, rel=1e-3)
     assert node.speed_mps[1] == pytest.approx(100 / 3.6, rel=1e-3)
 
@@ -130,7 +131,7 @@ def test_waterfilling_satisfies_its_optimality_conditions():
     """Independent check: where 0 < p < P_max, p + sigma^2/eta is one constant water level."""
     result = solve(PAPER_FIXED)
     node = result.node("U1")
-    midpoint = 0.5 * (node.position_m[1:] + node.position_m[:-1])
+    midpoint = 0.5 * (node.position_m[1:, 0] + node.position_m[:-1, 0])
     noise_over_gain = 1e-10 * (1000.0**2 + midpoint**2) ** 1.5
     interior = (node.power_W > 1e-6) & (node.power_W < 100 - 1e-6)
     levels = node.power_W[interior] + noise_over_gain[interior]

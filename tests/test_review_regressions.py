@@ -88,7 +88,7 @@ def test_an_override_of_a_key_from_node_defaults_changes_that_node_only():
 def test_a_new_node_list_gets_the_node_defaults():
     problem = problem_of(MAC, "nodes=[{id: A, lateral: 0 m}, {id: B, lateral: 500 m}]")
     assert [node.id for node in problem.nodes] == ["A", "B"]
-    assert all(node.altitude_m == 1000 and node.max_power_W == 100 for node in problem.nodes)
+    assert all(node.path.waypoints[0][2] == 1000 and node.max_power_W == 100 for node in problem.nodes)
 
 
 @pytest.mark.parametrize(
@@ -117,13 +117,14 @@ def test_command_line_usage_errors_exit_1_not_the_infeasible_code(runner, args):
 
 def test_the_default_path_is_symmetric_about_the_access_point():
     node = problem_of(PAPER_SINGLE, "access_point.position=[5 km, 0 m, 0 m]").nodes[0]
-    assert (node.path_start_m + node.path_end_m) / 2 == pytest.approx(5000.0)
+    (start, end) = node.path.waypoints
+    assert (start[0] + end[0]) / 2 == pytest.approx(5000.0)
     assert node.path_length_m == pytest.approx(1200 * 65 / 3.6)
 
 
 def test_sweeping_the_top_speed_of_the_paper_case_keeps_its_path():
     slow, fast = (problem_of(PAPER_SINGLE, f"nodes.U1.speed.max={v} km/h").nodes[0] for v in (80, 120))
-    assert (slow.path_start_m, slow.path_end_m) == (fast.path_start_m, fast.path_end_m)
+    assert slow.path == fast.path
 
 
 def test_physical_drag_serializes_without_pydantic_warnings():
@@ -201,7 +202,7 @@ def test_a_sweep_over_a_boolean_draws_its_figure(tmp_path):
 
 def test_overrides_of_list_elements_texts_and_numbers_as_names():
     problem = problem_of(PAPER_SINGLE, "access_point.position.0=1 km")
-    assert problem.access_point_m == (1000.0, 0.0, 0.0)
+    assert problem.access_points == (("AP", (1000.0, 0.0, 0.0)),)
     scenario, _ = load_scenario(PAPER_SINGLE, ["description=# a note", "name=2024"])
     assert (scenario.description, scenario.name) == ("# a note", "2024")
     with pytest.raises(ScenarioError, match=r"access_point.position.5: expected an index 0..2 into the list"):

@@ -129,8 +129,9 @@ def network_capacity(problem: Problem) -> limits.NetworkCapacity:
     """The largest common scale of all data loads that stays feasible.
 
     At fixed speeds without relaying and thrust bounds it is exact in closed form
-    (:func:`aerocomm_cli.limits.fixed_speed_load_scale`); otherwise the transcription
-    maximizes it, globally at fixed speeds and locally with free speeds.
+    (:func:`aerocomm_cli.limits.fixed_speed_load_scale`). With one moving node among static
+    ones the position-domain form maximizes it, globally with free speeds too; otherwise the
+    transcription maximizes it, globally at fixed speeds and locally with free speeds.
 
     Raises
     ------
@@ -142,10 +143,15 @@ def network_capacity(problem: Problem) -> limits.NetworkCapacity:
     if not any(node.data_bits > 0 for node in problem.nodes):
         raise ScenarioError("nodes", "no node has data, so there is no load to scale")
     fixed_scale, guess = limits.fixed_speed_load_scale(problem), None
+    one_mover = position.unsuitable(problem) is None
+    if fixed_scale is None and one_mover:
+        fixed_scale = position.load_scale(problem.at_cruise_speeds())
     if fixed_scale is None:
         fixed_scale, guess = transcription.fixed_speed_load_scale(problem)
     if all(node.fixed_speed for node in problem.nodes):
         return limits.NetworkCapacity(fixed_scale, fixed_scale, True)
+    if one_mover:
+        return limits.NetworkCapacity(max(position.load_scale(problem), fixed_scale), fixed_scale, True)
     free_scale = transcription.free_speed_load_scale(problem, guess)
     return limits.NetworkCapacity(max(free_scale, fixed_scale), fixed_scale, False)
 

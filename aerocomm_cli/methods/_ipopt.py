@@ -10,6 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass
+from typing import Any
 
 import casadi
 import numpy as np
@@ -73,6 +74,7 @@ def solve_nlp(
     max_iterations: int,
     tolerance: float,
     cache_key: Hashable | None = None,
+    ipopt_options: dict[str, Any] | None = None,
 ) -> NlpResult:
     """Solve ``min f(x) s.t. lbg <= g(x) <= ubg, lbx <= x <= ubx`` with Ipopt (MUMPS).
 
@@ -90,6 +92,7 @@ def solve_nlp(
             "mumps_pivot_order": 6,
             "tol": tolerance,
             "max_iter": max_iterations,
+            **(ipopt_options or {}),
         },
     }
     solver = _SOLVERS.pop(cache_key, None) if cache_key is not None else None
@@ -163,9 +166,10 @@ class ScaledNlp:
         return result.x[block] * scale
 
     def solve(self, objective, *, max_iterations: int, tolerance: float,
-              cache_key: Hashable | None = None) -> NlpResult:
+              cache_key: Hashable | None = None, ipopt_options: dict[str, Any] | None = None) -> NlpResult:
         """Solve with Ipopt; ``cache_key`` names the NLP's structure (everything but the bounds and
-        the initial guess), so a later NLP with the same key reuses the built solver."""
+        the initial guess), so a later NLP with the same key reuses the built solver;
+        ``ipopt_options`` are added to (or replace) the defaults."""
         return solve_nlp(
             self.x,
             objective,
@@ -177,5 +181,7 @@ class ScaledNlp:
             ubg=np.concatenate(self._constraint_upper) if self._constraints else np.zeros(0),
             max_iterations=max_iterations,
             tolerance=tolerance,
-            cache_key=None if cache_key is None else (cache_key, max_iterations, tolerance),
+            cache_key=None if cache_key is None else (cache_key, max_iterations, tolerance,
+                                                      tuple(sorted((ipopt_options or {}).items()))),
+            ipopt_options=ipopt_options,
         )

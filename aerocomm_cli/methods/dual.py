@@ -9,12 +9,15 @@ cell k it is::
     u p + C1/u^2 + C2 u^2 + lambda u - mu u r(p),   r(p) = B log2(1 + c_k p)
 
 * the power is water-filling, independent of u:
-  ``p_k = clip(mu B / ln 2 - 1/c_k, 0, P_max)``;
+  ``p_k = clip(mu B / ln 2 - 1/c_k, 0, P_max)``; with several access points the
+  power of a cell splits over their bands at the same level, capped at P_max in all
+  (:func:`~aerocomm_cli.methods.waterfill.band_powers_W`), and r is the sum of the rates;
 * the slowness solves a one-dimensional convex problem,
   ``min C1/u^2 + C2 u^2 + g_k u`` over ``[1/v_max, 1/v_min]`` with
   ``g_k = p_k + lambda - mu r_k``: the root of ``2 C2 u^4 + g u^3 - 2 C1``,
   found for all cells at once by safeguarded Newton steps;
-* the kinetic term ``m/2 v_K^2`` adds ``m / (2 dq)`` to the last cell's C1.
+* the kinetic term ``m/2 v_K^2`` adds ``m / (2 dq)`` to the last cell's C1 (with
+  ``final_speed`` given, the last cell's slowness is fixed instead and the term is constant).
 
 An outer Newton iteration (2 x 2, with backtracking) finds lambda and mu that
 meet both coupling constraints. The problem is convex, so the point that meets
@@ -30,8 +33,8 @@ import time
 import numpy as np
 
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import ACCESS_POINT, Problem
+from aerocomm_cli.methods.waterfill import band_powers_W, full_power_levels_W, optimal_powers_W
+from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution
 from aerocomm_cli.units import BITS_PER_MB
 
@@ -61,23 +64,32 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     node = problem.nodes[0]
     cells = problem.intervals
     cell_m = node.path_length_m / cells
-    midpoint_m = node.cell_midpoints_m(cells)
-    gain = problem.gain_to_access_point(node, midpoint_m)
+    gain = problem.access_gains(node, node.cell_midpoints_m(cells))  # A x K: one row per access point
     snr_per_W = gain / problem.noise_power_W
     bits_per_s = problem.bandwidth_Hz / math.log(2)
+    full_level_W = full_power_levels_W(1 / snr_per_W, node.max_power_W)
     parasitic = np.full(cells, node.parasitic_drag)
-    parasitic[-1] += node.mass_kg / (2 * cell_m)  # m/2 v_K^2 = dq * (m / (2 dq)) / u_K^2
     induced = node.induced_drag
-    slow_min, slow_max = 1 / node.speed_max_mps, 1 / node.speed_min_mps
+    slow_min, slow_max = np.full(cells, 1 / node.speed_max_mps), np.full(cells, 1 / node.speed_min_mps)
+    if node.final_speed_mps is None:
+        parasitic[-1] += node.mass_kg / (2 * cell_m)  # m/2 v_K^2 = dq * (m / (2 dq)) / u_K^2
+    else:  # v(T) given: the last cell is flown at it, and the kinetic term is a constant
+        slow_min[-1] = slow_max[-1] = 1 / node.final_speed_mps
     horizon, demand = problem.horizon_s, node.data_bits
 
+    def band_powers(mu: float) -> np.ndarray:
+        return band_powers_W(mu * bits_per_s, 1 / snr_per_W, node.max_power_W)
+
     def powers(mu: float) -> np.ndarray:
-        return np.clip(mu * bits_per_s - 1 / snr_per_W, 0.0, node.max_power_W)
+        return np.sum(band_powers(mu), axis=0)
+
+    def rates(mu: float) -> np.ndarray:
+        return bits_per_s * np.sum(np.log1p(snr_per_W * band_powers(mu)), axis=0)
 
     def slowness(g: np.ndarray, start: np.ndarray) -> np.ndarray:
         """Root of phi'(u) = -2 C1/u^3 + 2 C2 u + g on [u_min, u_max], clamped (phi' increases)."""
-        low = np.full(cells, slow_min)
-        high = np.full(cells, slow_max)
+        low = slow_min.copy()
+        high = slow_max.copy()
         u = np.clip(start, slow_min, slow_max)
         for _ in range(_SLOWNESS_STEPS):
             slope = -2 * parasitic / u**3 + 2 * induced * u + g
@@ -86,7 +98,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
             step = u - slope / (6 * parasitic / u**4 + 2 * induced)
             outside = (step <= low) | (step >= high)
             nxt = np.where(outside, 0.5 * (low + high), step)
-            if np.max(np.abs(nxt - u)) <= 1e-13 * slow_min:
+            if np.max(np.abs(nxt - u)) <= 1e-13 * slow_min[0]:
                 u = nxt
                 break
             u = nxt
@@ -95,8 +107,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         return np.where(at_min, slow_min, np.where(at_max, slow_max, u))
 
     def evaluate(lam: float, mu: float, start: np.ndarray):
-        p = powers(mu)
-        r = bits_per_s * np.log1p(snr_per_W * p)
+        p, r = powers(mu), rates(mu)
         u = slowness(p + lam - mu * r, start)
         residual = np.array([(np.sum(u) * cell_m - horizon) / horizon,
                              (np.sum(u * r) * cell_m - demand) / max(demand, 1.0)])
@@ -104,9 +115,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
     def time_price(mu: float, start: np.ndarray) -> tuple[float, np.ndarray]:
         """lambda(mu) meeting the time constraint: time falls as lambda rises (bisection + secant)."""
-        p = powers(mu)
-        r = bits_per_s * np.log1p(snr_per_W * p)
-        base = p - mu * r
+        base = powers(mu) - mu * rates(mu)
         drag_slope_min = -2 * parasitic / slow_min**3 + 2 * induced * slow_min
         drag_slope_max = -2 * parasitic / slow_max**3 + 2 * induced * slow_max
         low = float(np.min(-drag_slope_max - base)) - 1.0  # every cell at u_max: the most time
@@ -127,8 +136,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
     def data_residual(mu: float, start: np.ndarray):
         lam, u = time_price(mu, start)
-        p = powers(mu)
-        r = bits_per_s * np.log1p(snr_per_W * p)
+        p, r = powers(mu), rates(mu)
         return lam, p, r, u, (np.sum(u * r) * cell_m - demand) / max(demand, 1.0)
 
     # Start: the cruise trajectory's water level, with the time price that fits the horizon.
@@ -145,8 +153,9 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
             break
         free_u = (u > slow_min) & (u < slow_max)
         du_dg = np.where(free_u, -1 / (6 * parasitic / u**4 + 2 * induced), 0.0)
-        free_p = (p > 0) & (p < node.max_power_W)
-        dr_dmu = np.where(free_p, bits_per_s * snr_per_W / (1 + snr_per_W * p) * bits_per_s, 0.0)
+        split = band_powers(mu)
+        free_p = (split > 0) & (mu * bits_per_s < full_level_W)  # below the cap, each band follows the level
+        dr_dmu = bits_per_s**2 * np.sum(np.where(free_p, snr_per_W / (1 + snr_per_W * split), 0.0), axis=0)
         jacobian = np.array([
             [np.sum(du_dg) * cell_m / horizon, np.sum(-r * du_dg) * cell_m / horizon],
             [np.sum(r * du_dg) * cell_m / max(demand, 1.0),
@@ -194,9 +203,11 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     tau_s = u * cell_m
     time_s = np.concatenate(([0.0], np.cumsum(tau_s)))
     speed_mps = np.concatenate(([node.initial_speed_mps], 1 / u))
+    links = problem.outgoing(node.id)
     elapsed = time.perf_counter() - started
     return build_solution(
         problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
-        link_power_W={(node.id, ACCESS_POINT): p}, link_rate_bps={(node.id, ACCESS_POINT): r},
+        link_power_W=dict(zip(links, band_powers(mu), strict=True)),
+        link_rate_bps=dict(zip(links, bits_per_s * np.log1p(snr_per_W * band_powers(mu)), strict=True)),
         stats=SolverStats("newton-multipliers", "converged", iterations, 0.0, elapsed, cells),
     )

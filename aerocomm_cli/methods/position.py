@@ -1,17 +1,29 @@
-"""``position``: one node, variable speed, no thrust bounds. Convex; certified global.
+"""``position``: one moving node, any number of static nodes, in the moving node's position domain.
 
-Change the independent variable from time to along-track position. The path is
-cut into K cells of length ``dq``; in cell k the node spends ``tau_k = u_k dq``
-seconds (``u`` the slowness) and ``e_k`` joules of transmit energy. Then
+Convex; certified global. This covers a single UAV free to vary its speed (one or
+several access points) and a data ferry or relay flying among ground sensors.
 
-* data: ``sum_k tau_k B log2(1 + c_k e_k / tau_k) >= D`` is a sum of perspectives
-  of a concave function (a convex set);
-* time: ``sum_k tau_k = T`` is linear; power: ``e_k <= P_max tau_k`` is linear;
+Change the independent variable from time to the distance the moving node has flown.
+Its path is cut into K cells of length ``dq``; in cell k it spends ``tau_k = u_k dq``
+seconds (``u`` the slowness), and every node, static ones included, spends that time
+there too: every channel gain of cell k is a function of where the moving node is.
+Per link l and cell k the unknowns are the transmit energy ``e_lk`` and the bits
+``b_lk``. Then
+
+* capacity regions: for every receiver and every non-empty set S of its links,
+  ``sum_{l in S} b_lk <= tau_k B log2(1 + sum_{l in S} eta_lk e_lk / (tau_k sigma^2))``,
+  the perspective of a concave function (a convex set); where a node receives nothing and
+  every receiver of its links hears it alone (one UAV and its access points) the bits are
+  that bound itself and its data constraint is ``sum b >= D`` (tight at the optimum);
+* time: ``sum_k tau_k = T`` is linear; power: ``sum_{l out of n} e_lk <= P_max tau_k`` is linear;
+* buffers (decode-and-forward): ``0 <= D_n + sum_{j <= k} (received - sent) <= M``,
+  empty after the last cell, linear in the bits;
 * drag work ``dq Omega(dq / tau_k) = C1 dq^3 / tau_k^2 + C2 tau_k^2 / dq`` is convex;
-* the kinetic term ``m/2 (v_K^2 - v(0)^2)`` with ``v_K = dq / tau_K`` is convex.
+* the kinetic term ``m/2 (v_K^2 - v(0)^2)`` with ``v_K = dq / tau_K`` is convex (constant
+  when ``final_speed`` fixes ``tau_K``).
 
 Ipopt's KKT point is therefore the global optimum. Unknowns are scaled to O(1):
-``tau / (T/K)`` and ``e / (P_max T/K)``; the objective is in kJ.
+``tau / (T/K)``, ``e / (P_max T/K)``, ``b / (B T/K)``; the objective is in kJ.
 """
 
 from __future__ import annotations
@@ -22,75 +34,210 @@ import casadi
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.errors import SolverError
+from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import ACCESS_POINT, Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.problem import Problem
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
+_MAX_TRANSMITTERS = 6
+"""A receiver with more transmitters has too many capacity-region faces for this form."""
 
 
 def unsuitable(problem: Problem) -> str | None:
     """Why this method cannot solve ``problem``, or None if it can."""
-    if len(problem.nodes) != 1:
-        return f"it solves one node, the scenario has {len(problem.nodes)}"
-    if problem.nodes[0].thrust_bounded:
-        return f"{problem.nodes[0].id} has thrust bounds (non-convex; use transcription)"
+    moving = problem.moving_nodes
+    if len(moving) != 1:
+        return f"it solves one moving node (the others static), the scenario has {len(moving)}"
+    if moving[0].thrust_bounded:
+        return f"{moving[0].id} has thrust bounds (non-convex; use transcription)"
+    crowded = [r for r in problem.receivers if len(problem.incoming(r)) > _MAX_TRANSMITTERS]
+    if crowded:
+        return f"{crowded[0]} hears more than {_MAX_TRANSMITTERS} transmitters (use transcription)"
     return None
 
 
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
-    """Minimum total energy of a single node free to vary its speed.
+    """Minimum total energy with one node free to vary its speed and every other node static.
 
-    ``warm_start``: a solution on the same grid whose cell times and energies start Ipopt.
+    ``warm_start``: a solution on the same grid whose cell times, energies and bits start Ipopt.
     """
     started = time.perf_counter()
-    node = problem.nodes[0]
-    cells = problem.intervals
-    cell_m = node.path_length_m / cells
-    midpoint_m = node.cell_midpoints_m(cells)
-    gain = problem.gain_to_access_point(node, midpoint_m)
-    time_scale_s = problem.horizon_s / cells
-    energy_scale_J = node.max_power_W * time_scale_s
-    shortest_s, longest_s = cell_m / node.speed_max_mps, cell_m / node.speed_min_mps
-    if warm_start is not None:
-        previous_tau_s = np.diff(warm_start.time_s)
-        tau_guess_s = np.clip(previous_tau_s, shortest_s, longest_s)
-        energy_guess_J = warm_start.nodes[0].power_W * previous_tau_s
-    else:  # constant speed and the water-filling powers of that trajectory
-        tau_guess_s = np.full(cells, time_scale_s)
-        energy_guess_J = optimal_powers_W(problem, node, gain, time_scale_s)[0] * time_scale_s
-
-    nlp = ScaledNlp()
-    tau_s = nlp.variable("cell_time", cells, scale=time_scale_s, lower=shortest_s, upper=longest_s,
-                         guess=tau_guess_s)
-    energy_J = nlp.variable("energy", cells, scale=energy_scale_J, lower=0.0, upper=np.inf, guess=energy_guess_J)
-    bits = physics.bits_in_interval(tau_s, energy_J, gain, problem.noise_power_W, problem.bandwidth_Hz)
-    drag_J = cell_m * physics.drag_energy_per_metre_J(tau_s / cell_m, node.parasitic_drag, node.induced_drag)
-    kinetic_J = physics.kinetic_energy_J(node.mass_kg, cell_m / tau_s[cells - 1]) - physics.kinetic_energy_J(
-        node.mass_kg, node.initial_speed_mps
-    )
-    objective = (casadi.sum1(energy_J) + casadi.sum1(drag_J) + kinetic_J) / _ENERGY_SCALE_J
-    nlp.constrain(casadi.sum1(tau_s), problem.horizon_s, problem.horizon_s, scale=problem.horizon_s)
-    nlp.constrain(casadi.sum1(bits), node.data_bits, np.inf, scale=max(node.data_bits, 1.0))
-    nlp.constrain(energy_J - node.max_power_W * tau_s, -np.inf, 0.0, scale=energy_scale_J)
+    form = _PositionForm(problem, warm_start, maximize_load_scale=False)
     build_time_s = time.perf_counter() - started
-
-    result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance)
+    result = form.nlp.solve(form.objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance)
     if not result.converged:
-        raise SolverError(
-            f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations"
-        )
-    tau_opt_s = np.clip(nlp.value(result, "cell_time"), shortest_s, longest_s)
-    energy_opt_J = np.clip(nlp.value(result, "energy"), 0.0, node.max_power_W * tau_opt_s)
-    power_W = energy_opt_J / tau_opt_s
-    rate_bps = problem.rate_to_access_point_bps(node, midpoint_m, power_W)
-    time_s = np.concatenate(([0.0], np.cumsum(tau_opt_s)))
-    speed_mps = np.concatenate(([node.initial_speed_mps], cell_m / tau_opt_s))
+        raise SolverError(f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations")
+    tau_s, power_W, rate_bps = form.decisions(result)
+    time_s = np.concatenate(([0.0], np.cumsum(tau_s)))
+    speeds = {node.id: (np.concatenate(([node.initial_speed_mps], form.cell_m / tau_s)) if node is form.mover
+                        else np.zeros(problem.intervals + 1)) for node in problem.nodes}
     return build_solution(
-        problem, method=NAME, certified_global=result.status == "optimal", time_s=time_s, speeds_mps={node.id: speed_mps},
-        link_power_W={(node.id, ACCESS_POINT): power_W}, link_rate_bps={(node.id, ACCESS_POINT): rate_bps},
-        stats=SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s, cells),
+        problem, method=NAME, certified_global=result.status == "optimal", time_s=time_s, speeds_mps=speeds,
+        link_power_W=power_W, link_rate_bps=rate_bps,
+        stats=SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s,
+                          problem.intervals, face_constraints=form.faces),
     )
+
+
+def load_scale(problem: Problem) -> float:
+    """The largest factor by which every data load can be scaled (convex: a global optimum) [-].
+
+    Raises
+    ------
+    LocalInfeasibilityError
+        If no trajectory within the speed limits exists (Ipopt: infeasible).
+    SolverError
+        If Ipopt fails otherwise.
+    """
+    form = _PositionForm(problem, None, maximize_load_scale=True)
+    # Measured on the ferry: with QAMD ordering MUMPS takes 14x longer on this (linear-objective)
+    # NLP than with METIS; the energy NLP is faster with QAMD.
+    result = form.nlp.solve(form.objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
+                            ipopt_options={"mumps_pivot_order": 5})
+    if not result.converged:
+        error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
+        raise error(f"{NAME}: load scale: Ipopt stopped with {result.return_status} after {result.iterations} "
+                    "iterations")
+    return float(form.nlp.value(result, "load_scale")[0])
+
+
+class _PositionForm:
+    """The position-domain NLP of ``problem`` (module docstring): minimum energy, or the largest
+    common scale of the loads."""
+
+    def __init__(self, problem: Problem, warm_start: Solution | None, *, maximize_load_scale: bool):
+        (mover,) = problem.moving_nodes
+        self.problem, self.mover = problem, mover
+        cells = problem.intervals
+        self.cell_m = cell_m = mover.path_length_m / cells
+        distance_m = {node.id: (mover.cell_midpoints_m(cells) if node is mover else np.zeros(cells))
+                      for node in problem.nodes}
+        gain = {link: np.broadcast_to(problem.link_gain(link[0], link[1], distance_m[link[0]],
+                                                        distance_m.get(link[1], 0.0)), (cells,))
+                for link in problem.links}
+        time_scale_s = problem.horizon_s / cells
+        bits_scale = problem.bandwidth_Hz * time_scale_s
+        self.shortest_s = np.full(cells, cell_m / mover.speed_max_mps)
+        self.longest_s = np.full(cells, cell_m / mover.speed_min_mps)
+        if mover.final_speed_mps is not None:
+            self.shortest_s[-1] = self.longest_s[-1] = cell_m / mover.final_speed_mps
+        tau_guess_s, energy_guess_J, bits_guess = _guess(problem, warm_start, gain, time_scale_s, self.shortest_s,
+                                                         self.longest_s)
+
+        self.nlp = nlp = ScaledNlp()
+        tau_s = nlp.variable("cell_time", cells, scale=time_scale_s, lower=self.shortest_s, upper=self.longest_s,
+                             guess=tau_guess_s)
+        self.gain = gain
+        self.implicit = {link for node in problem.nodes if _sends_alone(problem, node.id)
+                         for link in problem.outgoing(node.id)}
+        energy_J, bits = {}, {}
+        for link in problem.links:
+            source = problem.node(link[0])
+            energy_J[link] = nlp.variable(f"energy:{link}", cells, scale=source.max_power_W * time_scale_s,
+                                          lower=0.0, upper=np.inf, guess=energy_guess_J[link])
+            if link in self.implicit:  # the link's capacity itself: no variable, no face
+                bits[link] = physics.bits_in_interval(tau_s, gain[link] * energy_J[link], 1.0, problem.noise_power_W,
+                                                      problem.bandwidth_Hz)
+            else:
+                bits[link] = nlp.variable(f"bits:{link}", cells, scale=bits_scale, lower=0.0, upper=np.inf,
+                                          guess=bits_guess[link])
+        largest_scale = min((node.buffer_bits / node.data_bits for node in problem.nodes if node.data_bits > 0),
+                            default=np.inf)  # a load cannot exceed its buffer
+        scale = nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=largest_scale,
+                             guess=min(1.0, largest_scale)) if maximize_load_scale else 1.0
+        nlp.constrain(casadi.sum1(tau_s), problem.horizon_s, problem.horizon_s, scale=problem.horizon_s)
+        for node in problem.nodes:
+            outgoing = problem.outgoing(node.id)
+            if outgoing:
+                nlp.constrain(sum(energy_J[link] for link in outgoing) - node.max_power_W * tau_s, -np.inf, 0.0,
+                              scale=node.max_power_W * time_scale_s)
+        self.faces = 0
+        for receiver in problem.receivers:
+            incoming = problem.incoming(receiver)
+            if set(incoming) <= self.implicit:
+                continue
+            for mask in subset_masks(len(incoming)):
+                members = [link for link, chosen in zip(incoming, mask, strict=True) if chosen]
+                received_J = sum(gain[link] * energy_J[link] for link in members)
+                bound = physics.bits_in_interval(tau_s, received_J, 1.0, problem.noise_power_W, problem.bandwidth_Hz)
+                nlp.constrain(sum(bits[link] for link in members) - bound, -np.inf, 0.0, scale=bits_scale)
+                self.faces += cells
+        data_scale = problem.bandwidth_Hz * problem.horizon_s
+        for node in problem.nodes:
+            sent = sum((bits[link] for link in problem.outgoing(node.id)), casadi.MX.zeros(cells))
+            incoming = problem.incoming(node.id)
+            if not incoming:  # a buffer that only drains: 0 <= s <= M holds once it is empty at the end
+                # (at least the data where the bits are the capacity itself: the optimum sends no more)
+                upper = np.inf if _sends_alone(problem, node.id) else 0.0
+                nlp.constrain(casadi.sum1(sent) - node.data_bits * scale, 0.0, upper, scale=data_scale)
+                continue
+            # The buffer after each cell, a variable with a sparse recursion (a cumulative sum would
+            # make the constraint Jacobian dense): s_k = s_{k-1} + received_k - sent_k, s_0 = D, s_K = 0.
+            upper = np.full(cells, node.buffer_bits)
+            upper[-1] = 0.0
+            received_guess = sum((bits_guess[link] for link in incoming), np.zeros(cells))
+            sent_guess = sum((bits_guess[link] for link in problem.outgoing(node.id)), np.zeros(cells))
+            held = nlp.variable(f"buffer:{node.id}", cells, scale=data_scale, lower=0.0, upper=upper,
+                                guess=np.clip(node.data_bits + np.cumsum(received_guess - sent_guess), 0.0,
+                                              node.buffer_bits))
+            previous = casadi.vertcat(node.data_bits * scale, held[: cells - 1])
+            nlp.constrain(held - previous - sum(bits[link] for link in incoming) + sent, 0.0, 0.0, scale=data_scale)
+
+        if maximize_load_scale:
+            self.objective = -scale
+        else:
+            drag_J = cell_m * physics.drag_energy_per_metre_J(tau_s / cell_m, mover.parasitic_drag,
+                                                              mover.induced_drag)
+            kinetic_J = physics.kinetic_energy_J(mover.mass_kg, cell_m / tau_s[cells - 1]) - (
+                physics.kinetic_energy_J(mover.mass_kg, mover.initial_speed_mps))
+            transmit_J = sum(casadi.sum1(energy) for energy in energy_J.values())
+            self.objective = (transmit_J + casadi.sum1(drag_J) + kinetic_J) / _ENERGY_SCALE_J
+
+    def decisions(self, result) -> tuple[np.ndarray, dict, dict]:
+        """Cell times [s], and powers [W] and rates [bit/s] per link, from Ipopt's point."""
+        tau_s = np.clip(self.nlp.value(result, "cell_time"), self.shortest_s, self.longest_s)
+        power_W, rate_bps = {}, {}
+        for link in self.problem.links:
+            cap = self.problem.node(link[0]).max_power_W
+            power_W[link] = np.clip(self.nlp.value(result, f"energy:{link}") / tau_s, 0.0, cap)
+            if link in self.implicit:
+                rate_bps[link] = physics.shannon_rate_bps(power_W[link], self.gain[link], self.problem.noise_power_W,
+                                                          self.problem.bandwidth_Hz)
+            else:
+                rate_bps[link] = np.maximum(self.nlp.value(result, f"bits:{link}"), 0.0) / tau_s
+        return tau_s, power_W, rate_bps
+
+
+def _sends_alone(problem: Problem, node_id: str) -> bool:
+    """True if ``node_id`` receives nothing and every receiver of its links hears it alone: then
+    each of its links carries its capacity, and its bits need no variables (the single node)."""
+    return not problem.incoming(node_id) and bool(problem.outgoing(node_id)) and all(
+        len(problem.incoming(receiver)) == 1 for _, receiver in problem.outgoing(node_id))
+
+
+def _guess(problem: Problem, warm_start: Solution | None, gain: dict, time_scale_s: float, shortest_s: np.ndarray,
+           longest_s: np.ndarray) -> tuple[np.ndarray, dict, dict]:
+    """Cell times, energies and bits to start from: a warm start's, or cruise and each node's own
+    water-filling over its links (as if each link were alone)."""
+    if warm_start is not None:
+        tau_s = np.diff(warm_start.time_s)
+        links = {(link.source, link.receiver): link for link in warm_start.links}
+        return (np.clip(tau_s, shortest_s, longest_s),
+                {key: link.power_W * tau_s for key, link in links.items()},
+                {key: link.rate_bps * tau_s for key, link in links.items()})
+    tau_s = np.clip(np.full(problem.intervals, time_scale_s), shortest_s, longest_s)
+    energy_J, bits = {}, {}
+    for node in problem.nodes:
+        outgoing = problem.outgoing(node.id)
+        if not outgoing:
+            continue
+        gains = np.array([gain[link] for link in outgoing])
+        power_W = optimal_powers_W(problem, node, gains, tau_s)[0]
+        for link, power, link_gain in zip(outgoing, power_W, gains, strict=True):
+            energy_J[link] = power * tau_s
+            bits[link] = tau_s * physics.shannon_rate_bps(power, link_gain, problem.noise_power_W,
+                                                          problem.bandwidth_Hz)
+    return tau_s, energy_J, bits

@@ -3,15 +3,17 @@
 K intervals of ``dt = T/K`` on one time grid. Unknowns per interval k:
 
 * per node with a free speed: the speed ``v_{k+1}`` the interval is flown at
-  (``v_0`` is the scenario's initial speed), the position ``q_{k+1}`` at its end,
+  (``v_0`` is the scenario's initial speed; ``v_K`` the final speed where the scenario
+  fixes it), the distance ``q_{k+1}`` flown along its path by the interval's end,
   and with thrust bounds the thrust ``F_k``;
-* per link n->m (to the AP, and with relaying to every other node): power ``p_nm``
+* per link n->m (to an access point or to a node): power ``p_nm``
   and rate ``r_nm``;
 * per node: the buffer ``s_{k+1}``.
 
 Constraints:
 
-* ``q_{k+1} = q_k + zeta dt v_{k+1}``, ``q_0`` and ``q_K`` the path's ends;
+* ``q_{k+1} = q_k + dt v_{k+1}``, ``q_0 = 0`` and ``q_K`` the path's length; positions are
+  the path's coordinates at ``q`` (:mod:`aerocomm_cli.geometry`), static nodes stay put;
 * thrust: ``F_k = Omega(v_{k+1}) + m (v_{k+1}^2 - v_k^2) / (2 v_{k+1} dt)``, the force
   balance discretized so that ``sum F v dt`` equals the thrust-eliminated energy;
 * ``sum_m p_nm <= P_max`` per node;
@@ -19,7 +21,8 @@ Constraints:
   the capacity region), at the interval's midpoint positions:
   ``sum_{n in S} r_nm <= B log2(1 + sum_{n in S} eta_nm p_nm / sigma^2)``;
 * ``s_{k+1} = s_k + dt (received - sent)``, ``0 <= s <= M``, ``s_0 = D``, ``s_K = 0``:
-  decode-and-forward, a node forwards only what it holds.
+  decode-and-forward, a node forwards only what it holds (a node that receives on no
+  link only drains: ``sum sent dt = D``).
 
 Objective: ``sum (p + v Omega(v)) dt + m/2 (v_K^2 - v_0^2)`` summed over nodes, or
 ``sum F v dt`` for thrust-bounded nodes. With every speed fixed the positions are
@@ -50,7 +53,7 @@ from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import ACCESS_POINT, Problem
+from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
 NAME = "transcription"
@@ -141,7 +144,9 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 def _without_relaying(problem: Problem) -> list[Outcome]:
     """The local optimum of ``problem`` with relaying switched off, in ``problem``'s links (idle relay
     links), as a one-element list; empty if that problem is infeasible or Ipopt fails on it."""
-    direct = replace(problem, relaying=False)
+    direct = problem.without_relaying()
+    if direct is None:
+        return []
     fixed = _fixed_speed_optimum(direct)
     if fixed is None or not fixed.result.converged:
         return []
@@ -192,21 +197,27 @@ def to_solution(problem: Problem, decisions: Decisions, *, certified_global: boo
 
 
 def cruise_guess(problem: Problem) -> Decisions:
-    """Constant cruise speeds; each node water-fills its own data to the AP, alone."""
+    """Constant cruise speeds; each node water-fills its own data over its links to access points
+    (over all its links if it has none), alone."""
     K = problem.intervals
     dt_s = problem.horizon_s / K
+    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
     speeds, power, rate = {}, {}, {}
     for node in problem.nodes:
         speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
-        gain = problem.gain_to_access_point(node, node.cell_midpoints_m(K))
-        for link in problem.links:
-            if link[0] == node.id:
-                power[link] = np.zeros(K)
-                rate[link] = np.zeros(K)
-        power[node.id, ACCESS_POINT], _, _ = optimal_powers_W(problem, node, gain, dt_s)
-        rate[node.id, ACCESS_POINT] = physics.shannon_rate_bps(
-            power[node.id, ACCESS_POINT], gain, problem.noise_power_W, problem.bandwidth_Hz
-        )
+        outgoing = problem.outgoing(node.id)
+        for link in outgoing:
+            power[link] = np.zeros(K)
+            rate[link] = np.zeros(K)
+        direct = [link for link in outgoing if problem.is_access_point(link[1])] or list(outgoing)
+        if not direct:
+            continue
+        gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
+                         for source, receiver in direct])
+        powers, _, _ = optimal_powers_W(problem, node, gain, dt_s)
+        for link, link_power, link_gain in zip(direct, powers, gain, strict=True):
+            power[link] = link_power
+            rate[link] = physics.shannon_rate_bps(link_power, link_gain, problem.noise_power_W, problem.bandwidth_Hz)
     return Decisions(speeds, power, rate)
 
 
@@ -252,7 +263,7 @@ def initial_faces(problem: Problem) -> Faces:
     everywhere = np.ones(problem.intervals, dtype=bool)
     faces: Faces = {}
     for receiver in problem.receivers:
-        incoming = [link for link in problem.links if link[1] == receiver]
+        incoming = list(problem.incoming(receiver))
         count = len(incoming)
         lazy = problem.subset_constraints == "lazy" or (
             problem.subset_constraints == "auto" and count > _LAZY_ABOVE_TRANSMITTERS
@@ -273,7 +284,7 @@ def _weakest_first_chains(problem: Problem, receiver: str, incoming: list[tuple[
     """Per interval, the sets of the j weakest transmitters (by channel gain at cruise positions)."""
     K = problem.intervals
     along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
-    gains = np.array([problem.link_gain(problem.node(source), receiver, along[source], along.get(receiver, 0.0))
+    gains = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
                       for source, _ in incoming])  # n x K
     weakest_first = np.argsort(gains, axis=0, kind="stable")  # n x K
     chains: dict[tuple[int, ...], np.ndarray] = {}
@@ -393,17 +404,22 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             continue
         v0 = node.initial_speed_mps
         guess_speed = guess.speeds_mps[node.id]
-        speed = nlp.variable(f"speed:{node.id}", K, scale=v0, lower=node.speed_min_mps, upper=node.speed_max_mps,
-                             guess=guess_speed)
-        position_lower = np.full(K, -np.inf)
-        position_upper = np.full(K, np.inf)
-        position_lower[-1] = position_upper[-1] = node.path_end_m
-        guess_position = node.path_start_m + node.direction * dt_s * np.cumsum(guess_speed)
-        position_end = nlp.variable(f"position:{node.id}", K, scale=max(node.path_length_m, 1.0),
-                                    lower=position_lower, upper=position_upper, guess=guess_position)
-        position_start = casadi.vertcat(node.path_start_m, position_end[: K - 1])
-        nlp.constrain(position_end - position_start - node.direction * dt_s * speed, 0.0, 0.0, scale=v0 * dt_s)
-        midpoint[node.id] = position_start + node.direction * dt_s * speed / 2
+        speed_lower = np.full(K, node.speed_min_mps)
+        speed_upper = np.full(K, node.speed_max_mps)
+        if node.final_speed_mps is not None:  # v(T) is the last interval's speed
+            speed_lower[-1] = speed_upper[-1] = node.final_speed_mps
+        speed = nlp.variable(f"speed:{node.id}", K, scale=v0, lower=speed_lower, upper=speed_upper,
+                             guess=np.clip(guess_speed, speed_lower, speed_upper))
+        # The distance flown by the end of each interval: 0 at t = 0, the path's length at T.
+        distance_lower = np.full(K, 0.0)
+        distance_upper = np.full(K, node.path_length_m)
+        distance_lower[-1] = node.path_length_m
+        distance_end = nlp.variable(f"distance:{node.id}", K, scale=max(node.path_length_m, 1.0),
+                                    lower=distance_lower, upper=distance_upper,
+                                    guess=np.clip(dt_s * np.cumsum(guess_speed), 0.0, node.path_length_m))
+        distance_start = casadi.vertcat(0.0, distance_end[: K - 1])
+        nlp.constrain(distance_end - distance_start - dt_s * speed, 0.0, 0.0, scale=v0 * dt_s)
+        midpoint[node.id] = distance_start + dt_s * speed / 2
         kinetic = physics.kinetic_energy_J(node.mass_kg, speed[K - 1]) - physics.kinetic_energy_J(node.mass_kg, v0)
         if node.thrust_bounded:
             previous = casadi.vertcat(v0, speed[: K - 1])
@@ -432,14 +448,14 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
                                    upper=source.max_power_W, guess=guess.power_W[link])
         rate[link] = nlp.variable(f"rate:{link}", K, scale=problem.bandwidth_Hz, lower=0.0, upper=np.inf,
                                   guess=guess.rate_bps[link])
-        gain = problem.link_gain(source, link[1], midpoint[link[0]], midpoint.get(link[1], 0.0))
+        gain = problem.link_gain(link[0], link[1], midpoint[link[0]], midpoint.get(link[1], 0.0))
         snr[link] = gain * power[link] / problem.noise_power_W
     for node in problem.nodes:
         outgoing = [link for link in problem.links if link[0] == node.id]
         if len(outgoing) > 1:
             nlp.constrain(sum(power[link] for link in outgoing), -np.inf, node.max_power_W, scale=node.max_power_W)
     for receiver in problem.receivers:
-        incoming = [link for link in problem.links if link[1] == receiver]
+        incoming = problem.incoming(receiver)
         for face, where in faces[receiver].items():
             members = [incoming[i] for i in face]
             bound = physics.capacity_bps(sum(snr[link] for link in members), problem.bandwidth_Hz)
@@ -449,18 +465,20 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             nlp.constrain(slack, 0.0, np.inf, scale=problem.bandwidth_Hz)
     data_scale = problem.bandwidth_Hz * problem.horizon_s  # what one band carries in the horizon [bit]
     for node in problem.nodes:
-        sent = sum(rate[link] for link in problem.links if link[0] == node.id)
-        if not problem.relaying:
-            # Without relaying a buffer only drains: 0 <= s <= M holds once it empties at T.
+        if not problem.outgoing(node.id):
+            continue  # no links at all: the routes check gave it no data
+        sent = sum(rate[link] for link in problem.outgoing(node.id))
+        if not problem.incoming(node.id):
+            # A buffer that receives nothing only drains: 0 <= s <= M holds once it empties at T.
             if maximize_load_scale:
                 nlp.constrain(dt_s * casadi.sum1(sent) - node.data_bits * load_scale, 0.0, 0.0, scale=data_scale)
             else:  # the load as a bound, not in the expression: see _structure_key
                 nlp.constrain(dt_s * casadi.sum1(sent), node.data_bits, node.data_bits, scale=data_scale)
             continue
-        received = sum(rate[link] for link in problem.links if link[1] == node.id)
+        received = sum(rate[link] for link in problem.incoming(node.id))
         upper = np.full(K, node.buffer_bits)
         upper[-1] = 0.0
-        guess_sent = sum(guess.rate_bps[link] for link in problem.links if link[0] == node.id)
+        guess_sent = sum(guess.rate_bps[link] for link in problem.outgoing(node.id))
         guess_buffer = np.clip(node.data_bits - dt_s * np.cumsum(guess_sent), 0.0, node.buffer_bits)
         buffer = nlp.variable(f"buffer:{node.id}", K, scale=data_scale, lower=0.0, upper=upper, guess=guess_buffer)
         initial = np.zeros(K)

@@ -28,6 +28,12 @@ from aerocomm_cli.scenario.overrides import (
 )
 from aerocomm_cli.scenario.schema import (
     ACCESS_POINT,
+    FLIGHT_KEYS,
+    AlongTrackPath,
+    CirclePath,
+    NamedAccessPoint,
+    SegmentPath,
+    WaypointsPath,
     MAX_INTERVALS,
     MAX_NODES,
     AccessPoint,
@@ -50,6 +56,11 @@ __all__ = [
     "MAX_INTERVALS",
     "MAX_NODES",
     "AccessPoint",
+    "AlongTrackPath",
+    "CirclePath",
+    "NamedAccessPoint",
+    "SegmentPath",
+    "WaypointsPath",
     "Drag",
     "DragCoefficients",
     "DragPhysical",
@@ -112,32 +123,66 @@ def scenario_from_dict(raw: dict[str, Any], source: str = "<scenario>", default_
 
 
 def _check_nodes(scenario: Scenario, source: str) -> None:
-    """Checks across nodes: unique ids, no path through the AP or (with relaying) another node."""
-    seen: set[str] = set()
+    """Checks across keys and nodes: what a static or a flying node must and must not have,
+    unique ids across nodes and access points, and links between known ids."""
+    for node in scenario.nodes:
+        _check_node_kind(node, source)
+    if scenario.access_point is not None and scenario.access_points is not None:
+        raise ScenarioError("access_points", "give access_point (one) or access_points (several), not both", source)
+    seen: dict[str, str] = {}
+    for index, ap in enumerate(scenario.access_points or ()):
+        if ap.id in seen:
+            raise ScenarioError(f"access_points[{index}].id", f"duplicate id {ap.id!r}", source)
+        seen[ap.id] = "access point"
+    if scenario.access_points is None:
+        seen[ACCESS_POINT] = "access point"
     for index, node in enumerate(scenario.nodes):
         if node.id in seen:
-            raise ScenarioError(f"nodes[{index}].id", f"duplicate node id {node.id!r}", source)
-        if node.id == ACCESS_POINT:
-            raise ScenarioError(f"nodes[{index}].id", f"node id {ACCESS_POINT!r} is reserved for the access point", source)
-        seen.add(node.id)
-    _, ap_lateral, ap_altitude = scenario.access_point.position
-    for node in scenario.nodes:
-        if node.lateral == ap_lateral and node.altitude == ap_altitude:
-            raise ScenarioError(
-                f"nodes.{node.id}",
-                f"node {node.id!r} flies through the access point (same lateral offset and altitude): "
-                "the channel gain would be infinite",
-                source,
-            )
+            reserved = " (the id of the access point)" if seen[node.id] == "access point" else ""
+            raise ScenarioError(f"nodes[{index}].id", f"duplicate id {node.id!r}{reserved}", source)
+        seen[node.id] = "node"
+    if scenario.links is None:
+        return
     if scenario.relaying:
-        lines: dict[tuple[float, float], str] = {}
-        for node in scenario.nodes:
-            line = (node.lateral, node.altitude)
-            if line in lines:
-                raise ScenarioError(
-                    f"nodes.{node.id}",
-                    f"nodes {lines[line]!r} and {node.id!r} fly on the same line (lateral offset and altitude); "
-                    "with relaying their link gain would be infinite where they meet",
-                    source,
-                )
-            lines[line] = node.id
+        raise ScenarioError("relaying", "give links (the links that exist) or relaying: true (every link), not both",
+                            source)
+    given: set[tuple[str, str]] = set()
+    for index, (sender, receiver) in enumerate(scenario.links):
+        for position, end in ((0, sender), (1, receiver)):
+            if end not in seen:
+                raise ScenarioError(f"links[{index}][{position}]", f"unknown id {end!r} (ids: {', '.join(seen)})",
+                                    source)
+        if seen[sender] == "access point":
+            raise ScenarioError(f"links[{index}][0]", f"{sender!r} is an access point: links start at nodes", source)
+        if sender == receiver:
+            raise ScenarioError(f"links[{index}]", f"a link from {sender!r} to itself", source)
+        if (sender, receiver) in given:
+            raise ScenarioError(f"links[{index}]", f"the link {sender} -> {receiver} is given twice", source)
+        given.add((sender, receiver))
+
+
+def _check_node_kind(node: Node, source: str) -> None:
+    """A static node has a position and none of a flying node's keys; a flying node needs them."""
+    given = node.model_fields_set
+    if node.static:
+        flying = [key for key in FLIGHT_KEYS if key in given and key not in ("speed", "mass", "drag", "thrust")]
+        if flying:
+            raise ScenarioError(f"nodes.{node.id}.position", f"a node with {flying[0]!r} flies: it has no position "
+                                "(give a path instead; a static node has only position, data, max_power and buffer)",
+                                source)
+        extra = [key for key in FLIGHT_KEYS if key in given]
+        if extra:
+            raise ScenarioError(f"nodes.{node.id}.{extra[0]}", f"a static node (it has a position) has no "
+                                f"{extra[0]}: it does not fly", source)
+        return
+    for key in ("speed", "mass", "drag"):
+        if getattr(node, key) is None:
+            raise ScenarioError(f"nodes.{node.id}.{key}", "required key is missing", source)
+    along_track = node.path is None or isinstance(node.path, AlongTrackPath)
+    if along_track and node.altitude is None:
+        raise ScenarioError(f"nodes.{node.id}.altitude", "required key is missing", source)
+    if not along_track:
+        for key in ("altitude", "lateral"):
+            if key in given:
+                raise ScenarioError(f"nodes.{node.id}.{key}", f"the path gives the coordinates: {key} applies only "
+                                    "to the along-track forms ({start, end} or the default path)", source)

@@ -13,7 +13,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.scenario.schema import _NODE_ID, MAX_NODES, DragCoefficients, DragPhysical, Scenario
+from aerocomm_cli.scenario.schema import _SAFE_ID, MAX_NODES, TAG_MODELS, Scenario
 
 
 def _unknown_key_message(key: str, allowed: tuple[str, ...]) -> str:
@@ -66,7 +66,7 @@ def _most_relevant(errors: list[dict[str, Any]]) -> dict[str, Any]:
     return min(errors, key=lambda err: _ERROR_PRIORITY.get(err["type"], 1))
 
 
-_LOCATION_TAGS = {"coefficients", "physical", "float", "none"}
+_LOCATION_TAGS = {"float", "none", "str", *TAG_MODELS}
 
 
 def _field_parts(loc: list[Any]) -> list[Any]:
@@ -83,7 +83,7 @@ def _key_path(loc: list[Any], raw: dict[str, Any]) -> str:
         if isinstance(part, int) and index == 1 and fields[0] == "nodes" and isinstance(nodes, list):
             node = nodes[part] if part < len(nodes) else None
             node_id = node.get("id") if isinstance(node, dict) else None
-            addressable = node_id is not None and _NODE_ID.fullmatch(str(node_id))
+            addressable = node_id is not None and _SAFE_ID.fullmatch(str(node_id))
             parts.append(str(node_id) if addressable else f"[{part}]")
         elif isinstance(part, int):
             parts.append(f"[{part}]")
@@ -96,8 +96,8 @@ def _model_at(loc: list[Any], raw: dict[str, Any]) -> type[BaseModel] | None:
     """The pydantic model class describing the mapping at ``loc``."""
     model: Any = Scenario
     for part in loc:
-        if part in {"coefficients", "physical"}:
-            model = DragCoefficients if part == "coefficients" else DragPhysical
+        if part in TAG_MODELS:
+            model = TAG_MODELS[part]
             continue
         if not isinstance(part, str) or part in _LOCATION_TAGS or "[" in part:
             continue

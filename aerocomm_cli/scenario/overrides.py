@@ -12,7 +12,7 @@ import yaml
 
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario.messages import _unknown_key_message
-from aerocomm_cli.scenario.schema import _TOP_KEYS, Node
+from aerocomm_cli.scenario.schema import _TOP_KEYS, STATIC_NODE_KEYS, Node
 from aerocomm_cli.scenario.yaml_io import _yaml_kind
 
 
@@ -81,7 +81,7 @@ def _merge_node_defaults(raw: dict[str, Any], source: str) -> dict[str, Any]:
     nodes = merged.get("nodes")
     if isinstance(nodes, list):
         # A copy of the defaults per node: an override of one node's nested key changes that node only.
-        merged["nodes"] = [{**copy.deepcopy(defaults), **node} if isinstance(node, dict) else node for node in nodes]
+        merged["nodes"] = [_with_defaults(node, defaults) if isinstance(node, dict) else node for node in nodes]
     return merged
 
 
@@ -142,3 +142,17 @@ def _node_entry(nodes: list[Any], part: str, prefix: str, source: str) -> dict[s
         return nodes[int(part)]
     ids = ", ".join(str(node.get("id")) for node in nodes if isinstance(node, dict))
     raise ScenarioError(prefix, f"no node with id {part!r} (ids: {ids})", source)
+
+
+def _with_defaults(node: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """``defaults`` under ``node``, each key only where it applies: a static node (one with a
+    ``position``) takes none of a flying node's keys, and a path given in coordinates takes
+    no along-track ``altitude`` or ``lateral``."""
+    applicable = dict(defaults)
+    if "position" in node:
+        applicable = {key: value for key, value in applicable.items() if key in STATIC_NODE_KEYS}
+    path = node.get("path", applicable.get("path"))
+    if isinstance(path, dict) and {"from", "to", "waypoints", "circle"} & set(path):
+        applicable = {key: value for key, value in applicable.items() if key not in ("altitude", "lateral")}
+    # A copy of the defaults per node: an override of one node's nested key changes that node only.
+    return {**copy.deepcopy(applicable), **node}

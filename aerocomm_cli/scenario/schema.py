@@ -71,6 +71,26 @@ PositiveNumber = _quantity(units.DIMENSIONLESS, positive=True)
 Number = _quantity(units.DIMENSIONLESS)
 
 
+PositiveLength = _quantity(units.LENGTH, positive=True)
+Angle = _quantity(units.ANGLE)
+
+_SAFE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
+
+def _id_text(value: object) -> object:
+    """``id: 1`` means the name 1; anything but letters, digits, '_' and '-' is refused."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        value = str(value)
+    if isinstance(value, str) and not _SAFE_ID.fullmatch(value):
+        raise ValueError(f"expected at most 64 letters, digits, '_' or '-' (an id names files, HDF5 groups and "
+                         f"--set paths), got {value!r}")
+    return value
+
+
+SafeId = Annotated[str, BeforeValidator(_id_text)]
+"""A node or access point id."""
+
+
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -91,12 +111,21 @@ class Radio(_Model):
         return alpha
 
 
-class AccessPoint(_Model):
-    """The stationary receiver that absorbs all data."""
+Point = tuple[Length, Length, Length]
+"""``[x, y, z]`` [m], z the altitude."""
 
-    position: tuple[Length, Length, Length] = Field(
-        (0.0, 0.0, 0.0), description="[along-track, lateral, altitude] [m]"
-    )
+
+class AccessPoint(_Model):
+    """The one-access-point form: its position; its id is ``AP``."""
+
+    position: Point = Field((0.0, 0.0, 0.0), description="[x, y, z] [m] (along-track, lateral, altitude)")
+
+
+class NamedAccessPoint(_Model):
+    """One of several access points; data counts as delivered when it reaches any of them."""
+
+    id: SafeId = Field(description="unique among nodes and access points; a receiver id in links")
+    position: Point = Field(description="[x, y, z] [m], z the altitude")
 
 
 class DragCoefficients(_Model):
@@ -171,53 +200,142 @@ class ThrustRange(_Model):
         return self
 
 
-class PathSpec(_Model):
-    """The straight path, as along-track positions [m]."""
+class AlongTrackPath(_Model):
+    """A straight path parallel to x, at the node's ``lateral`` (y) and ``altitude`` (z)."""
 
-    start: Length
-    end: Length
+    start: Length = Field(description="x at t = 0 [m]")
+    end: Length = Field(description="x at t = T [m]")
+
+    @model_validator(mode="after")
+    def _not_empty(self) -> AlongTrackPath:
+        if self.start == self.end:
+            raise ValueError("path.start equals path.end: the path has zero length")
+        return self
 
 
-_NODE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
+class SegmentPath(_Model):
+    """A straight segment in 3-D, in any direction."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
+
+    from_: Point = Field(alias="from", description="[x, y, z] at t = 0 [m]")
+    to: Point = Field(description="[x, y, z] at t = T [m]")
+
+    @model_validator(mode="after")
+    def _not_empty(self) -> SegmentPath:
+        if tuple(self.from_) == tuple(self.to):
+            raise ValueError("path.from equals path.to: the path has zero length")
+        return self
+
+
+class WaypointsPath(_Model):
+    """A polyline flown in order."""
+
+    waypoints: list[Point] = Field(min_length=2, description="at least two points [x, y, z] [m]; no point "
+                                   "right after itself (a path may come back to a point, as a loiter does)")
+
+    @field_validator("waypoints")
+    @classmethod
+    def _no_zero_length_leg(cls, waypoints: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
+        for index in range(1, len(waypoints)):
+            if tuple(waypoints[index]) == tuple(waypoints[index - 1]):
+                raise ValueError(f"waypoint {index} repeats waypoint {index - 1} ({list(waypoints[index])}): "
+                                 "a leg of zero length")
+        return waypoints
+
+
+class Circle(_Model):
+    """A loiter circle at constant altitude."""
+
+    center: tuple[Length, Length] = Field(description="[x, y] of the centre [m]")
+    radius: PositiveLength = Field(description="[m]")
+    altitude: Length = Field(description="z [m]")
+    start_angle: Angle = Field(0.0, description="where it starts: center + radius (cos a, sin a) [rad]")
+    turns: PositiveNumber = Field(1.0, description="how many times round (fractions allowed) [-]")
+    direction: Literal["ccw", "cw"] = Field("ccw", description="counter-clockwise or clockwise, seen from above")
+
+
+class CirclePath(_Model):
+    """A loiter circle."""
+
+    circle: Circle
+
+
+def _path_kind(value: object) -> str:
+    """Which path form a mapping describes (by its keys), or a model is (when serializing)."""
+    for tag, model in PATH_TAG_MODELS.items():
+        if type(value) is model:
+            return tag
+    keys = set(value) if isinstance(value, dict) else set()
+    for key, tag in (("circle", "circle-path"), ("waypoints", "waypoints-path"), ("from", "segment-path"),
+                     ("to", "segment-path")):
+        if key in keys:
+            return tag
+    return "along-track-path"
+
+
+PATH_TAG_MODELS = {"along-track-path": AlongTrackPath, "segment-path": SegmentPath, "waypoints-path": WaypointsPath,
+                   "circle-path": CirclePath}
+"""Union tags of path forms -> their models (tags must differ from field names: they appear in error locations)."""
+
+TAG_MODELS = {**PATH_TAG_MODELS, "coefficients": DragCoefficients, "physical": DragPhysical}
+"""Every union tag in pydantic error locations -> the model it stands for."""
+
+PathSpec = Annotated[
+    Annotated[AlongTrackPath, Tag("along-track-path")] | Annotated[SegmentPath, Tag("segment-path")]
+    | Annotated[WaypointsPath, Tag("waypoints-path")] | Annotated[CirclePath, Tag("circle-path")],
+    Discriminator(_path_kind),
+]
+"""``{start, end}``, ``{from, to}``, ``{waypoints}`` or ``{circle}``."""
+
+STATIC_NODE_KEYS = ("id", "position", "data", "max_power", "buffer")
+"""The keys a static node has: ``node_defaults`` supplies only these to it."""
+
+FLIGHT_KEYS = ("altitude", "lateral", "speed", "initial_speed", "final_speed", "path", "mass", "drag", "thrust")
+"""Keys of a flying node only."""
+
+
+def _final_speed(value: object) -> object:
+    if value in ("free", "initial"):
+        return value
+    speed = units.SPEED.parse(value)
+    if not speed > 0:
+        raise ValueError(f"expected free, initial or a positive speed, got {value!r}")
+    return speed
+
+
+FinalSpeed = Annotated[
+    str | float, BeforeValidator(_final_speed),
+    WithJsonSchema({"anyOf": [{"enum": ["free", "initial"]}, {"type": "number"}, {"type": "string"}],
+                    "description": "free, initial, or a speed such as '65 km/h'"}),
+]
+
 
 class Node(_Model):
-    """One UAV: geometry, speed limits, airframe, radio, and its data."""
+    """One node: a UAV (a path, speed limits, an airframe) or a static node (a position), its radio and data."""
 
-    id: str = Field(min_length=1, description="unique name, used in --set nodes.<id>.<key>")
-    altitude: Length = Field(description="a_n [m]")
-    lateral: Length = Field(0.0, description="lateral offset delta_n [m]")
-    speed: Annotated[SpeedRange, BeforeValidator(_speed_range)] = Field(
-        description="{min, max}, or a single value for a fixed speed [m/s]"
+    id: SafeId = Field(description="unique name, used in --set nodes.<id>.<key>")
+    position: Point | None = Field(None, description="[x, y, z] [m]: a static node (ground sensor, mast)")
+    altitude: Length | None = Field(None, description="z of an along-track path [m]")
+    lateral: Length | None = Field(None, description="y of an along-track path [m]; default 0")
+    speed: Annotated[SpeedRange, BeforeValidator(_speed_range)] | None = Field(
+        None, description="{min, max} along the path, or a single value for a fixed speed [m/s]"
     )
     initial_speed: PositiveSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range")
-    path: PathSpec | None = Field(None, description="default: symmetric about the AP, length horizon * initial_speed")
+    final_speed: FinalSpeed = Field("free", description="v(T): free (the paper), initial (v(T) = v(0)), or a speed")
+    path: PathSpec | None = Field(
+        None, description="{start, end} along x, {from, to}, {waypoints} or {circle}; default: along x, symmetric "
+        "about the (first) access point, horizon * initial_speed long")
     data: NonNegativeData = Field(description="D_n, data to offload [bit]")
-    mass: PositiveMass = Field(description="m_n [kg]")
+    mass: PositiveMass | None = Field(None, description="m_n [kg] (flying nodes)")
     max_power: PositivePower = Field(description="P_max, summed over the node's links [W]")
     buffer: PositiveData = Field(description="M, buffer capacity [bit]")
-    drag: Drag = Field(description="coefficients {parasitic, induced} or airframe parameters")
+    drag: Drag | None = Field(None, description="coefficients {parasitic, induced} or airframe parameters (flying nodes)")
     thrust: ThrustRange | None = Field(None, description="optional bounds on the propulsion force [N]")
-
-    @field_validator("id", mode="before")
-    @classmethod
-    def _id_is_text(cls, value: object) -> object:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return str(value)
-        return value
-
-    @field_validator("id")
-    @classmethod
-    def _id_is_a_safe_name(cls, value: str) -> str:
-        if not _NODE_ID.fullmatch(value):
-            raise ValueError(
-                f"expected at most 64 letters, digits, '_' or '-' (an id names files, HDF5 groups and "
-                f"--set paths), got {value!r}"
-            )
-        return value
 
     @model_validator(mode="after")
     def _consistent(self) -> Node:
-        if self.initial_speed is not None and not (
+        if self.speed is not None and self.initial_speed is not None and not (
             self.speed.min * (1 - 1e-12) <= self.initial_speed <= self.speed.max * (1 + 1e-12)
         ):
             raise ValueError(
@@ -226,16 +344,18 @@ class Node(_Model):
             )
         if self.data > self.buffer:
             raise ValueError(f"data {self.data / BITS_PER_MB:g} MB exceeds buffer {self.buffer / BITS_PER_MB:g} MB")
-        if self.path is not None and self.path.start == self.path.end:
-            raise ValueError("path.start equals path.end: the path has zero length")
         return self
+
+    @property
+    def static(self) -> bool:
+        return self.position is not None
 
     @property
     def start_speed(self) -> float:
         """v(0) [m/s]: ``initial_speed``, or the midpoint of the speed range."""
         if self.initial_speed is not None:
             return self.initial_speed
-        return 0.5 * (self.speed.min + self.speed.max)
+        return 0.5 * (self.speed.min + self.speed.max)  # type: ignore[union-attr]
 
 
 class SolverOptions(_Model):
@@ -275,9 +395,14 @@ class Scenario(_Model):
     description: str = ""
     horizon: PositiveTime = Field(description="T [s]")
     radio: Radio
-    access_point: AccessPoint = AccessPoint()
+    access_point: AccessPoint | None = Field(None, description="the one-access-point form (id AP); default at the origin")
+    access_points: list[NamedAccessPoint] | None = Field(None, min_length=1, description="several access points")
     nodes: list[Node] = Field(min_length=1, max_length=MAX_NODES)
-    relaying: bool = Field(False, description="may nodes relay each other's data (decode-and-forward)")
+    links: list[tuple[SafeId, SafeId]] | None = Field(
+        None, description="[source, receiver] pairs: the only links that exist (receivers are node or AP ids); "
+        "default: every node to every access point")
+    relaying: bool = Field(False, description="every node to every other node and to every access point "
+                           "(decode-and-forward); the shorthand for the full links")
     solver: SolverOptions = SolverOptions()
 
     @field_validator("name", "description", mode="before")
@@ -286,6 +411,12 @@ class Scenario(_Model):
         """``--set name=2024`` means the text 2024 (YAML reads it as a number)."""
         return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
 
+    def access_point_list(self) -> list[NamedAccessPoint]:
+        """Every access point with its id (the one-AP form is ``AP``)."""
+        if self.access_points is not None:
+            return list(self.access_points)
+        position = self.access_point.position if self.access_point is not None else (0.0, 0.0, 0.0)
+        return [NamedAccessPoint(id=ACCESS_POINT, position=position)]
 
 
 _TOP_KEYS = tuple(Scenario.model_fields) + ("node_defaults",)
