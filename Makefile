@@ -29,8 +29,9 @@ check-limits: $(STAMP)
 reproduce: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/aerocomm reproduce --output results
 
-## bench: time every method against a plain Opti baseline (and CVXPY + Clarabel if installed)
+## bench: install the bench extra (CVXPY + Clarabel), time every method against a plain Opti baseline and that peer
 bench: $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	MPLBACKEND=Agg $(BIN)/python tests/bench.py
 
 ## sweep-data: energy vs data load, free speed vs fixed 65 km/h, up to the capacity

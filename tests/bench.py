@@ -1,9 +1,12 @@
 """``make bench``: build and solve times of every method, against a plain Opti baseline.
 
 Not a test: it measures, on this machine, in one run, the median of several
-repetitions, and prints a table with ratios to the baseline (and to a conic peer,
-CVXPY + Clarabel, where it is installed; it is not a dependency). Writes
-``results/bench.json``. Peak resident memory is measured in fresh subprocesses.
+repetitions, and prints a table with ratios to the baseline and to a conic peer,
+CVXPY + Clarabel on the same convex model (the ``bench`` extra, which ``make bench``
+installs; without it the peer rows are left out). Where one of ours solves the same
+discrete model as the peer, both optimal energies are printed and must agree to
+``AGREEMENT_REL``. Writes ``results/bench.json``. Peak resident memory is measured in
+fresh subprocesses.
 """
 
 from __future__ import annotations
@@ -22,18 +25,25 @@ from pathlib import Path
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from aerocomm_cli import __version__
-from aerocomm_cli.methods import METHODS
+from aerocomm_cli.methods import METHODS, choose
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
+from aerocomm_cli.solution import subset_masks
 from aerocomm_cli.sweep import load_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 SINGLE = SCENARIOS / "paper_single_node.yaml"
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
+FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
+TWO_APS = SCENARIOS / "two_access_points.yaml"
+CHAIN = SCENARIOS / "relay_chain.yaml"
+AGREEMENT_REL = 1e-4
+"""A peer and one of ours that solve the same discrete model must agree to this (relative)."""
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_baseline import opti_single_node  # noqa: E402
 
@@ -55,10 +65,12 @@ def median_run(run, repeats: int) -> dict:
 
 
 def ours(path: Path, method: str, intervals: int, repeats: int) -> dict:
+    """``method`` may be ``auto``: the method :func:`aerocomm_cli.methods.choose` picks."""
     problem = problem_of(path, f"solver.intervals={intervals}", f"solver.method={method}")
+    module = choose(problem)
 
     def run():
-        solution = METHODS[method].solve(problem)
+        solution = module.solve(problem)
         return {"build_s": solution.stats.build_time_s, "solve_s": solution.stats.solve_time_s,
                 "total_J": solution.total_J, "iterations": solution.stats.iterations}
 
@@ -122,14 +134,14 @@ def peer_available() -> bool:
     return True
 
 
-def peer_single_node(intervals: int) -> dict:
+def peer_single_node(problem) -> dict:
     import cvxpy as cp
 
     started = time.perf_counter()
-    problem = problem_of(SINGLE, f"solver.intervals={intervals}")
+    intervals = problem.intervals
     node = problem.nodes[0]
     dq = node.path_length_m / intervals
-    snr = problem.gain_to_access_point(node, node.cell_midpoints_m(intervals)) / problem.noise_power_W
+    snr = problem.link_gain(node.id, "AP", node.cell_midpoints_m(intervals)) / problem.noise_power_W
     tau = cp.Variable(intervals)
     energy_kJ = cp.Variable(intervals)
     mbit_per_s = problem.bandwidth_Hz / math.log(2) / 1e6
@@ -145,20 +157,20 @@ def peer_single_node(intervals: int) -> dict:
     conic.solve(solver=cp.CLARABEL)
     solved = time.perf_counter()
     total_J = (float(conic.value) - node.mass_kg / 2 * node.initial_speed_mps**2 / 1e3) * 1e3
-    return {"build_s": built - started, "solve_s": solved - built, "total_J": total_J, "iterations": 0,
-            "status": conic.status}
+    return {"build_s": built - started, "solve_s": solved - built, "total_J": total_J,
+            "iterations": int(conic.solver_stats.num_iters or 0), "status": conic.status}
 
 
-def peer_mac(intervals: int) -> dict:
+def peer_mac(problem) -> dict:
     import cvxpy as cp
 
     started = time.perf_counter()
-    problem = problem_of(MAC, f"solver.intervals={intervals}")
+    intervals = problem.intervals
     dt = problem.horizon_s / intervals
     mbit_per_s = problem.bandwidth_Hz / math.log(2) / 1e6
     powers, rates, snrs = [], [], []
     for node in problem.nodes:
-        snrs.append(problem.gain_to_access_point(node, node.cell_midpoints_m(intervals)) / problem.noise_power_W)
+        snrs.append(problem.link_gain(node.id, "AP", node.cell_midpoints_m(intervals)) / problem.noise_power_W)
         powers.append(cp.Variable(intervals))
         rates.append(cp.Variable(intervals))
     constraints = []
@@ -173,11 +185,104 @@ def peer_mac(intervals: int) -> dict:
     solved = time.perf_counter()
     propulsion_J = sum(node.cruise_propulsion_J(problem.horizon_s) for node in problem.nodes)  # fixed speeds
     return {"build_s": built - started, "solve_s": solved - built, "total_J": float(conic.value) + propulsion_J,
-            "iterations": 0, "status": conic.status}
+            "iterations": int(conic.solver_stats.num_iters or 0), "status": conic.status}
 
 
-def peer(run, repeats: int) -> dict:
-    return median_run(run, repeats)
+PEER_UNITS = {"time_s": 1.0, "energy_J": 1e3, "bits": 1e6}
+"""Units of the position-domain peer's unknowns: seconds, kJ and Mbit, as the single-node peer's.
+(In ours' O(1) units, ``tau / (T/K)`` etc., Clarabel 0.11 stops with InsufficientProgress on the
+two-access-point node at 400 cells; in these it reaches ``optimal`` on every case here.)"""
+
+
+def peer_position_domain(problem) -> dict:
+    """The position-domain model of :mod:`aerocomm_cli.methods.position`, term by term, in CVXPY.
+
+    One node free to vary its speed and the others static (cell times ``tau_k`` unknown), or
+    every node at a fixed speed or static (``tau_k = T/K``: then it is the transcription's
+    fixed-speed model). Gains at the cell midpoints of every node's path; per link and cell
+    the energy ``e`` and bits ``b``; every face of every receiver's capacity region as the
+    perspective ``tau B log2(1 + sum eta e / (tau sigma^2)) = B/ln2 * -rel_entr(tau, tau + x)``
+    (an exponential cone per cell); power caps; decode-and-forward buffers by the same sparse
+    recursion; drag ``C1 dq^3 / tau^2 + C2 tau^2 / dq``; kinetic ``m/2 (dq/tau_K)^2 - m/2 v0^2``.
+    """
+    import cvxpy as cp
+
+    started = time.perf_counter()
+    tu, eu, bu = PEER_UNITS["time_s"], PEER_UNITS["energy_J"], PEER_UNITS["bits"]
+    cells = problem.intervals
+    free = [node for node in problem.nodes if not node.fixed_speed]
+    if len(free) > 1 or (free and len(problem.moving_nodes) > 1):
+        raise ValueError("the position-domain peer solves one free node among static ones, or fixed speeds")
+    distance_m = {node.id: node.cell_midpoints_m(cells) for node in problem.nodes}  # zeros when static
+    snr_per_unit = {link: np.broadcast_to(problem.link_gain(link[0], link[1], distance_m[link[0]],
+                                                            distance_m.get(link[1], 0.0)), (cells,))
+                    * eu / tu / problem.noise_power_W for link in problem.links}
+    bits_per_unit_time = tu * problem.bandwidth_Hz / math.log(2) / bu
+    constraints = []
+    fixed_J = 0.0
+    if free:
+        (mover,) = free
+        cell_m = mover.path_length_m / cells
+        lower = np.full(cells, cell_m / mover.speed_max_mps / tu)
+        upper = np.full(cells, cell_m / mover.speed_min_mps / tu)
+        if mover.final_speed_mps is not None:
+            lower[-1] = upper[-1] = cell_m / mover.final_speed_mps / tu
+        tau = cp.Variable(cells)
+        constraints += [cp.sum(tau) == problem.horizon_s / tu, tau >= lower, tau <= upper]
+        propulsion_kJ = (mover.parasitic_drag * cell_m**3 / tu**2 * cp.sum(cp.power(tau, -2))
+                         + mover.induced_drag * tu**2 / cell_m * cp.sum_squares(tau)
+                         + mover.mass_kg / 2 * (cell_m / tu) ** 2 * cp.power(tau[cells - 1], -2)) / 1e3
+        fixed_J -= mover.mass_kg / 2 * mover.initial_speed_mps**2
+    else:
+        tau = np.full(cells, problem.horizon_s / cells / tu)
+        propulsion_kJ = 0.0
+    fixed_J += sum(node.cruise_propulsion_J(problem.horizon_s) for node in problem.moving_nodes if node.fixed_speed)
+    energy = {link: cp.Variable(cells, nonneg=True) for link in problem.links}
+    bits = {link: cp.Variable(cells, nonneg=True) for link in problem.links}
+    for node in problem.nodes:
+        outgoing = problem.outgoing(node.id)
+        if outgoing:
+            constraints.append(sum(energy[link] for link in outgoing) <= node.max_power_W * tu / eu * tau)
+    for receiver in problem.receivers:
+        incoming = problem.incoming(receiver)
+        for mask in subset_masks(len(incoming)):
+            members = [link for link, chosen in zip(incoming, mask, strict=True) if chosen]
+            received = sum(cp.multiply(snr_per_unit[link], energy[link]) for link in members)
+            constraints.append(sum(bits[link] for link in members)
+                               <= bits_per_unit_time * -cp.rel_entr(tau, tau + received))
+    for node in problem.nodes:
+        sent = sum((bits[link] for link in problem.outgoing(node.id)), np.zeros(cells))
+        incoming = problem.incoming(node.id)
+        if not incoming:
+            constraints.append(cp.sum(sent) == node.data_bits / bu)
+            continue
+        held = cp.Variable(cells)  # the buffer after each cell, by the recursion (not a dense cumsum)
+        previous = cp.hstack([np.array([node.data_bits / bu]), held[: cells - 1]])
+        constraints += [held == previous + sum(bits[link] for link in incoming) - sent,
+                        held >= 0, held <= node.buffer_bits / bu, held[cells - 1] == 0]
+    transmit_kJ = eu / 1e3 * sum(cp.sum(energy[link]) for link in problem.links)
+    conic = cp.Problem(cp.Minimize(transmit_kJ + propulsion_kJ), constraints)
+    built = time.perf_counter()
+    try:
+        conic.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:  # reported as a disagreement, not a crash of the whole bench
+        pass
+    solved = time.perf_counter()
+    stats = conic.solver_stats
+    clarabel_s = float(stats.solve_time or 0.0) if stats is not None else float("nan")
+    solved_ok = conic.status in cp.settings.SOLUTION_PRESENT
+    return {"build_s": built - started, "solve_s": solved - built,
+            "total_J": float(conic.value) * 1e3 + fixed_J if solved_ok else float("nan"),
+            "iterations": int(stats.num_iters or 0) if stats is not None else 0,
+            "status": conic.status or "solver_error", "clarabel_s": clarabel_s,
+            "canonicalize_s": (solved - built) - clarabel_s}
+
+
+def peer(path: Path, intervals: int, model, repeats: int) -> dict:
+    """Median wall time of ``model(problem)`` (CVXPY expressions, canonicalization, Clarabel);
+    the Problem is built outside the timed part, as for ours."""
+    problem = problem_of(path, f"solver.intervals={intervals}")
+    return median_run(lambda: model(problem), repeats)
 
 
 # --------------------------------------------------------------------------- memory
@@ -208,11 +313,12 @@ def peak_memory_MB(problem_expression: str) -> float:
 
 
 def main() -> int:
-    console = Console(width=150)
+    console = Console(width=176)
     rows: list[dict] = []
 
-    def add(case: str, who: str, measured: dict) -> None:
-        rows.append({"case": case, "method": who, **measured})
+    def add(case: str, who: str, measured: dict, same_model: bool = False) -> None:
+        """``same_model``: this method solves the same discrete model as the case's peer (energies must agree)."""
+        rows.append({"case": case, "method": who, "same_model_as_peer": same_model, **measured})
         console.print(f"  {case:28} {who:26} {measured['wall_s']:9.4f} s", highlight=False)
 
     console.print("measuring (median of repeats; the Opti baseline once per size)...")
@@ -221,17 +327,31 @@ def main() -> int:
     have_peer = peer_available()
     for intervals in (500, 2000, 8000):
         case = f"single node, {intervals}"
-        add(case, "dual (exact)", ours(SINGLE, "dual", intervals, 7))
-        add(case, "position (Ipopt)", ours(SINGLE, "position", intervals, 3))
+        add(case, "dual (exact)", ours(SINGLE, "dual", intervals, 7), same_model=True)
+        add(case, "position (Ipopt)", ours(SINGLE, "position", intervals, 3), same_model=True)
         add(case, "transcription (Ipopt)", ours(SINGLE, "transcription", intervals, 3 if intervals < 8000 else 1))
         if have_peer:
-            add(case, "peer: CVXPY + Clarabel", peer(lambda k=intervals: peer_single_node(k), 3))
+            add(case, "peer: CVXPY + Clarabel", peer(SINGLE, intervals, peer_single_node, 3))
     for intervals in (600, 2400):
         case = f"two-node MAC, {intervals}"
-        add(case, "mac (exact)", ours(MAC, "mac", intervals, 5))
-        add(case, "transcription (Ipopt)", ours(MAC, "transcription", intervals, 3))
+        add(case, "mac (exact)", ours(MAC, "mac", intervals, 5), same_model=True)
+        add(case, "transcription (Ipopt)", ours(MAC, "transcription", intervals, 3), same_model=True)
         if have_peer:
-            add(case, "peer: CVXPY + Clarabel", peer(lambda k=intervals: peer_mac(k), 3))
+            add(case, "peer: CVXPY + Clarabel", peer(MAC, intervals, peer_mac, 3))
+    for intervals in (400, 1600):  # two static sensors, one relay free to vary its speed
+        case = f"ferry, 2 sensors, {intervals}"
+        add(case, "position (Ipopt)", ours(FERRY, "position", intervals, 3), same_model=True)
+        if have_peer:
+            add(case, "peer: CVXPY + Clarabel", peer(FERRY, intervals, peer_position_domain, 3))
+    for intervals in (400, 2000):  # one node free to vary its speed, two bands
+        case = f"two access points, {intervals}"
+        add(case, "dual (exact)", ours(TWO_APS, "dual", intervals, 7), same_model=True)
+        if have_peer:
+            add(case, "peer: CVXPY + Clarabel", peer(TWO_APS, intervals, peer_position_domain, 3))
+    case = "relay chain (3 hops), 200"  # fixed speeds: auto picks the transcription
+    add(case, "auto = transcription", ours(CHAIN, "auto", 200, 3), same_model=True)
+    if have_peer:
+        add(case, "peer: CVXPY + Clarabel", peer(CHAIN, 200, peer_position_domain, 3))
     add("6-node relay network, 200", "transcription (Ipopt)", relay(3))
     add("18-point data sweep", "sweep, --jobs 2", sweep_wall(3))
 
@@ -242,36 +362,64 @@ def main() -> int:
     }
 
     reference = {row["case"]: row["wall_s"] for row in rows if row["method"].startswith("baseline")}
-    peers = {row["case"]: row["wall_s"] for row in rows if row["method"].startswith("peer")}
-    table = Table(title=f"aerocomm {__version__} on {os.cpu_count()} cores: build + solve, median wall time")
-    for header in ("case", "method", "build [s]", "solve [s]", "total [s]", "vs baseline", "vs peer",
-                   "energy [kJ]"):
-        table.add_column(header, justify="left" if header in ("case", "method") else "right")
+    peer_rows = {row["case"]: row for row in rows if row["method"].startswith("peer")}
+    table = Table(title=f"aerocomm {__version__} on {os.cpu_count()} cores: build + solve, median wall time",
+                  caption="peer: build = CVXPY expressions, solve = canonicalization + Clarabel (problem.solve); "
+                          "vs peer = peer time / ours; vs peer energy = (ours - peer) / peer")
+    for header in ("case", "method", "build [s]", "solve [s]", "total [s]", "iter", "vs baseline", "vs peer",
+                   "energy [kJ]", "vs peer energy"):
+        table.add_column(escape(header), justify="left" if header in ("case", "method") else "right")
     for row in rows:
         base = reference.get(row["case"])
-        other = peers.get(row["case"])
+        other = peer_rows.get(row["case"])
+        is_peer = row["method"].startswith("peer")
         row["speedup_vs_baseline"] = base / row["wall_s"] if base and not row["method"].startswith("baseline") else None
-        row["speedup_vs_peer"] = other / row["wall_s"] if other and not row["method"].startswith("peer") else None
+        row["speedup_vs_peer"] = other["wall_s"] / row["wall_s"] if other and not is_peer else None
+        row["energy_rel_vs_peer"] = ((row["total_J"] - other["total_J"]) / abs(other["total_J"])
+                                     if other and not is_peer and np.isfinite(row["total_J"]) else None)
         table.add_row(
             row["case"], row["method"], f"{row['build_s']:.4f}", f"{row['solve_s']:.4f}", f"{row['wall_s']:.4f}",
+            f"{row['iterations']:.0f}" if np.isfinite(row["iterations"]) else "",
             f"{row['speedup_vs_baseline']:.0f}x" if row["speedup_vs_baseline"] else "",
             f"{row['speedup_vs_peer']:.1f}x" if row["speedup_vs_peer"] else "",
             f"{row['total_J'] / 1e3:.3f}" if np.isfinite(row["total_J"]) else "",
+            f"{row['energy_rel_vs_peer']:+.1e}" if row["energy_rel_vs_peer"] is not None else "",
         )
     console.print(table)
+    disagreements = 0
+    if peer_rows:
+        console.print(f"agreement with the peer where both solve the same discrete model (tolerance {AGREEMENT_REL:g} "
+                      "relative); peer time split into CVXPY canonicalization + Clarabel:", highlight=False)
+    for row in rows:
+        other = peer_rows.get(row["case"])
+        if not (other and row["same_model_as_peer"]):
+            continue
+        relative = row["energy_rel_vs_peer"]
+        agree = relative is not None and abs(relative) <= AGREEMENT_REL  # NaN (a failed peer) disagrees
+        disagreements += not agree
+        split = (f" = {other['canonicalize_s']:.3f} + {other['clarabel_s']:.3f} s, {other['iterations']} iterations"
+                 if "clarabel_s" in other else "")
+        console.print(
+            f"  {row['case']:28} {row['method']:22} {row['total_J']:14.6f} J   peer {other['total_J']:14.6f} J "
+            f"({other['status']}{split})   {relative if relative is not None else float('nan'):+.2e}  "
+            + ("agree" if agree else "[bold red]DISAGREE[/]"), highlight=False)
     for what, megabytes in memory.items():
         console.print(f"peak resident memory, {what}: {megabytes:.0f} MB", highlight=False)
     if not have_peer:
-        console.print("(the conic peer is not installed: pip install cvxpy clarabel to time it too)")
+        console.print("(the conic peer is not installed: pip install -e '.[bench]' to time it too)")
     report = {
         "aerocomm_version": __version__, "python": platform.python_version(), "machine": platform.machine(),
         "cpu_count": os.cpu_count(), "rows": rows, "peak_memory_MB": memory,
-        "peer_installed": have_peer, "max_rss_of_this_run_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peer_installed": have_peer, "peer_disagreements": disagreements,
+        "max_rss_of_this_run_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
     target = ROOT / "results" / "bench.json"
     target.parent.mkdir(exist_ok=True)
     target.write_text(json.dumps(report, indent=2, default=float) + "\n")
     console.print(f"wrote {target}")
+    if disagreements:  # one of the two is wrong: a bug to find, not a timing to report
+        console.print(f"[bold red]{disagreements} result(s) disagree with the peer[/]")
+        return 1
     return 0
 
 
