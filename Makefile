@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test check-limits reproduce bench sweep-data sweep-speed sweeps clean
+.PHONY: run test check-limits reproduce bench sweep-data sweep-speed sweep-savings sweeps clean
 
 # (Re)install when the package metadata changes.
 $(STAMP): pyproject.toml
@@ -42,7 +42,11 @@ sweep-data: $(STAMP)
 sweep-speed: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/aerocomm sweep scenarios/sweeps/max_speed.yaml --output results
 
-sweeps: sweep-data sweep-speed
+## sweep-savings: what the optimum saves against today's policies (aerocomm compare) vs data load
+sweep-savings: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/aerocomm sweep scenarios/sweeps/savings.yaml --output results
+
+sweeps: sweep-data sweep-speed sweep-savings
 
 clean:
 	rm -rf $(VENV) .pytest_cache build *.egg-info

@@ -20,7 +20,9 @@ from rich.progress import Progress as RichProgress
 from rich.markup import escape
 from rich.table import Table
 
-from aerocomm_cli import __version__, geometry, methods, report, verify
+from aerocomm_cli import __version__, api, geometry, methods, report, verify
+from aerocomm_cli import compare as comparing
+from aerocomm_cli import examples as shipped
 from aerocomm_cli import sweep as sweeps
 from aerocomm_cli.capacity import (
     NetworkCapacity,
@@ -38,12 +40,18 @@ from aerocomm_cli.errors import (
     VerificationError,
 )
 from aerocomm_cli.files import folder_name, write_json
-from aerocomm_cli.hdf5 import load_result, read_solution, write_solution
-from aerocomm_cli.plots import FORMATS, capacity_region_receivers, figure_files, write_figures
+from aerocomm_cli.hdf5 import load_result, read_solution
+from aerocomm_cli.plots import (
+    FORMATS,
+    capacity_region_receivers,
+    figure_files,
+    write_comparison_figure,
+    write_figures,
+)
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.scenario.schema import STATIC_NODE_KEYS
-from aerocomm_cli.solution import Solution, summary
+from aerocomm_cli.solution import Solution
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ, format_data, format_duration, format_speed
 
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
@@ -163,9 +171,13 @@ def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
 
 
 @app.command()
-def schema() -> None:
-    """Print the JSON Schema of scenario files."""
-    typer.echo(json.dumps(scenario_json_schema(), indent=2))
+def schema(
+    summary: Annotated[bool, typer.Option("--summary", help="Print the JSON Schema of summary.json instead.")] = False,
+) -> None:
+    """Print the JSON Schema of scenario files (--summary: of summary.json)."""
+    from aerocomm_cli.schemas import summary_json_schema
+
+    typer.echo(json.dumps(summary_json_schema() if summary else scenario_json_schema(), indent=2))
 
 
 @app.command()
@@ -179,31 +191,110 @@ def solve(
     fmt: FormatOption = FigureFormat.png,
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
-    scenario, scenario_yaml = load_scenario(file, set_)
+    scenario = api.load(file, set_)
     with _about(file):
-        problem = build_problem(scenario)
         try:
-            solution = methods.solve(problem)
+            solution = api.solve(scenario)
         except (InfeasibleError, SolverError) as error:
             if as_json:  # a script still gets the summary's shape: status and why
                 status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
                 typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
                                        **_limits_of(error)}, indent=2))
             raise
-    folder = output / folder_name(scenario.name)
-    write_solution(folder / "solution.h5", solution, scenario_yaml)
-    summary_data = summary(solution)
-    write_json(folder / "summary.json", summary_data)
-    figures = [] if no_plots else write_figures(solution, problem, folder, fmt.value)
-    for stale in set(figure_files(folder)) - set(figures):  # from an earlier result: they would mislead
-        stale.unlink()
+    folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value)
     if as_json:
-        typer.echo(json.dumps(summary_data, indent=2))
+        typer.echo(json.dumps(solution.summary(), indent=2))
     else:
         stdout.print(_summary_table(solution))
-        stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {len(figures)} figures",
+        figures = len(figure_files(folder))
+        stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {figures} figures",
                      markup=False, highlight=False)
     _fail_unless_verified(solution, folder / "solution.h5")
+
+
+@app.command("compare")
+@_reports_errors
+def compare_command(
+    file: Annotated[Path, typer.Argument(help="Scenario file.", show_default=False)],
+    set_: SetOption = [],
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
+    as_json: Annotated[bool, typer.Option("--json", help="Print comparison.json, nothing else.")] = False,
+) -> None:
+    """Solve a scenario and today's policies on its grid: one table, comparison.json and comparison.png."""
+    scenario = api.load(file, set_)
+    with _about(file):
+        try:
+            optimum = api.solve(scenario)
+        except (InfeasibleError, SolverError) as error:
+            if as_json:
+                status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
+                typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
+                                       **_limits_of(error)}, indent=2))
+            raise
+        result = comparing.compare(optimum.problem, optimum)
+    folder = output / folder_name(scenario.name)
+    summary = result.summary()
+    write_json(folder / "comparison.json", summary)
+    write_comparison_figure(summary, folder / "comparison.png")
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+    else:
+        stdout.print(_comparison_table(result))
+        stdout.print(f"wrote {folder / 'comparison.json'} and {folder / 'comparison.png'}", markup=False,
+                     highlight=False)
+    _fail_unless_verified(optimum, folder / "comparison.json")
+
+
+def _comparison_table(result: comparing.Comparison) -> Table:
+    """One row per policy (and per node of a network): feasibility, data, energies, the optimum's savings."""
+    optimum = result.optimum
+    kind = "certified global optimum" if optimum.certified_global else "local optimum"
+    caption = [f"optimal: method {optimum.method} ({kind}), {len(optimum.time_s) - 1} intervals; the cruise "
+               "policies on the same grid. ok: delivers every node's data; data: delivered to access points; "
+               "tx: transmit; prop: propulsion; saves: what the optimum saves, of the policy's energy",
+               _prices_line(optimum)]
+    if result.optimum_above:
+        caption.append(f"the (local) optimum spends more than {', '.join(result.optimum_above)}")
+    caption += [f"{name}: {note}" for name, note in ((p.name, p.note) for p in result.policies)
+                if note and name in ("orthogonal", "no-relaying")]
+    table = Table(title=f"{result.scenario}: the optimum against today's policies", caption="\n".join(caption),
+                  show_edge=False, pad_edge=False)
+    for header in ("policy", "ok", "data\n[MB]", "tx\n[kJ]", "prop\n[kJ]", "total\n[kJ]", "saves\ntx",
+                   "saves\ntotal"):
+        table.add_column(escape(header), justify="left" if header in ("policy", "ok") else "right", no_wrap=True)
+
+    def energy(value: float | None) -> str:
+        return "-" if value is None else _kJ(value, 1)
+
+    def share(value: float | None) -> str:
+        return "" if value is None else f"{value:.1%}"
+
+    several = len(optimum.nodes) > 1
+    for index, policy in enumerate(result.policies):
+        if several and index:
+            table.add_section()
+        savings = result.savings(policy)
+        feasible = {True: "yes", False: "[bold red]no[/]", None: "n/a"}[policy.feasible]
+        table.add_row(escape(policy.name), feasible,
+                      "-" if policy.delivered_bits is None else _MB(policy.delivered_bits, 2),
+                      energy(policy.transmit_total_J), energy(policy.propulsion_total_J), energy(policy.total_J),
+                      share(savings["transmit"]) if policy.name != "optimal" else "",
+                      share(savings["total"]) if policy.name != "optimal" else "")
+        if several:
+            for node_id in policy.transmit_J:
+                table.add_row(escape(f"  {node_id}"), "", "", energy(policy.transmit_J[node_id]),
+                              energy(policy.propulsion_J[node_id]), energy(policy.node_total_J(node_id)), "", "")
+    return table
+
+
+def _prices_line(solution: Solution) -> str:
+    """The marginal prices of a summary, in words."""
+    prices = solution.summary()["prices"]
+    data = ", ".join(f"{node_id} {'-' if value is None else f'{value:.1f}'} J/MB"
+                     for node_id, value in prices["data_J_per_MB"].items())
+    horizon = prices["horizon_J_per_s"]
+    return (f"marginal prices ({prices['source'] or 'none'}): one more MB of data: {data}; one more second of "
+            f"horizon (paths fixed): {'-' if horizon is None else f'{horizon:.2f} J/s'}")
 
 
 def _limits_of(error: AerocommError) -> dict[str, float]:
@@ -368,7 +459,8 @@ def sweep(
     rows = sweeps.read_rows(folder / "sweep.csv")
     counts = {status: sum(row["status"] == status for row in rows) for status in ("optimal", "infeasible", "failed")}
     stdout.print(f"{len(rows)} points: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
-                 f"{counts['failed']} failed; wrote {folder / 'sweep.csv'} and {folder / 'sweep.png'}",
+                 f"{counts['failed']} failed; wrote {folder / 'sweep.csv'} and {folder / 'sweep.png'}"
+                 + (f" and {folder / 'sweep_savings.png'}" if definition.compare else ""),
                  markup=False, highlight=False)
     if counts["failed"]:
         raise SolverError(f"{counts['failed']} of {len(rows)} points failed; their rows in {folder / 'sweep.csv'} "
@@ -378,7 +470,9 @@ def sweep(
 @app.command()
 @_reports_errors
 def reproduce(
-    scenarios: Annotated[Path, typer.Option("--scenarios", help="Folder with the paper's scenarios.")] = Path("scenarios"),
+    scenarios: Annotated[Path | None, typer.Option(
+        "--scenarios", help="Folder with the paper's scenarios (default: the examples shipped with aerocomm).",
+        show_default=False)] = None,
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for reproduction.md and figures/.")] = Path(
         "results"),
 ) -> None:
@@ -398,6 +492,42 @@ def reproduce(
         raise ReproductionError(f"outside tolerance: {'; '.join(off)}")
 
 
+examples_app = typer.Typer(cls=_Commands, add_completion=False, pretty_exceptions_enable=False)
+app.add_typer(examples_app, name="examples")
+
+
+@examples_app.callback(invoke_without_command=True)
+@_reports_errors
+def examples_list(ctx: typer.Context) -> None:
+    """List the example scenarios and sweeps shipped with aerocomm; `examples copy NAME` copies one out."""
+    if ctx.invoked_subcommand is not None:
+        return
+    table = Table(title="Examples shipped with aerocomm", caption="copy one out: aerocomm examples copy NAME [DIR]")
+    table.add_column("name", no_wrap=True)
+    table.add_column("description")
+    for example in shipped.examples():
+        table.add_row(escape(example.name), escape(example.description))
+    stdout.print(table)
+
+
+@examples_app.command("copy")
+@_reports_errors
+def examples_copy(
+    name: Annotated[str, typer.Argument(metavar="NAME", help="The example's name, as `aerocomm examples` lists it.",
+                                        show_default=False)],
+    folder: Annotated[Path, typer.Argument(metavar="DIR", help="Folder to copy it into (created if needed).")] = Path(
+        "."),
+) -> None:
+    """Copy a shipped example into a folder, the current one by default; never overwrites a file.
+
+    A sweep goes to DIR/sweeps/, with the scenario its base: names next to that folder."""
+    example = shipped.find(name)
+    target = shipped.copy(example.name, folder)
+    base = f", with its base scenario {folder / example.base}" if example.base else ""
+    stdout.print(f"wrote {target}{base}; run it: aerocomm {'sweep' if example.is_sweep else 'solve'} {target}",
+                 markup=False, highlight=False)
+
+
 def _kJ(energy_J: float, decimals: int = 3) -> str:
     """Energy in kJ for tables; round-off below a microjoule shows as 0."""
     return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / J_PER_KJ:.{decimals}f}"
@@ -414,7 +544,8 @@ def _summary_table(solution: Solution) -> Table:
         title=f"{solution.scenario}: {solution.status}",
         caption=(
             f"method {solution.method} ({optimum}); {stats.solver} {stats.return_status}, "
-            f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals"
+            f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals\n"
+            + _prices_line(solution)
         ),
     )
     relaying = any(node.relayed_bits > 0 for node in solution.nodes) or any(

@@ -21,6 +21,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
@@ -82,7 +83,6 @@ _SAME_SPOT_PT = 4.0
 """Snapshots of one node closer than this in the top view [pt] share one time label."""
 _SHORTEST_ARROW = 0.01
 """Links shorter than this fraction of a geometry view's span are not drawn in it (the other view shows them)."""
-"""Snapshots of one node closer than this in the top view [pt] share one time label."""
 
 
 
@@ -103,16 +103,13 @@ def node_color(index: int) -> str:
     return COLORS[index % len(COLORS)]
 
 
-def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
-                  region_minutes: tuple[float, ...] = ()) -> list[Path]:
-    """Write every figure that applies to ``solution`` into ``folder``; returns the paths.
+def figure_makers(solution: Solution, problem: Problem,
+                  region_minutes: tuple[float, ...] = ()) -> dict[str, Callable[[], Figure]]:
+    """Every figure that applies to ``solution``, by name, as a function that draws it.
 
     ``region_minutes``: the instants [min] of the capacity-region figures (default: three
-    in the first half of the time both transmit). Each file is written atomically.
+    in the first half of the time both transmit).
     """
-    if fmt not in FORMATS:
-        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
-    folder = Path(folder)
     figures: dict[str, Callable[[], Figure]] = {}
     for node in solution.nodes:
         figures[f"node_{node.id}"] = lambda node_id=node.id: node_figure(solution, problem, node_id)
@@ -127,9 +124,27 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
                 lambda receiver=order.receiver: capacity_region_figure(solution, problem, receiver,
                                                                        minutes=region_minutes)
             )
+    return figures
+
+
+def draw(make: Callable[[], Figure]) -> Figure:
+    """One figure of :func:`figure_makers`, drawn in the project's style."""
+    with matplotlib.rc_context(STYLE):
+        return make()
+
+
+def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
+                  region_minutes: tuple[float, ...] = ()) -> list[Path]:
+    """Write every figure that applies to ``solution`` into ``folder``; returns the paths.
+
+    ``region_minutes`` as in :func:`figure_makers`. Each file is written atomically.
+    """
+    if fmt not in FORMATS:
+        raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
+    folder = Path(folder)
     written = []
     with matplotlib.rc_context(STYLE):
-        for name, make in figures.items():
+        for name, make in figure_makers(solution, problem, region_minutes).items():
             figure = make()
             target = folder / f"{name}.{fmt}"
             with atomic_path(target) as temporary:
@@ -714,3 +729,117 @@ def _shown_with_unit(axis, index: int) -> str:
     if isinstance(value, float):
         value = f"{value:g}"
     return f"{value} {axis.unit}".strip()
+
+
+COMPARISON_SIZE = (3.0, 1.35, 4.8)
+"""The comparison figure's width [inch]: the first plus the second per policy; its height."""
+INFEASIBLE_BAR = {"alpha": 0.35, "hatch": "//", "edgecolor": "black", "linewidth": 0.5}
+"""A policy that cannot deliver the data: what it spends trying, hatched."""
+
+
+def comparison_figure(comparison: dict) -> Figure:
+    """The optimum against each baseline (a ``comparison.json`` mapping, :mod:`aerocomm_cli.compare`):
+    transmit and propulsion energy stacked per policy [kJ]; over each feasible baseline what the optimum
+    saves of its total; infeasible ones hatched, with the data they would deliver."""
+    names = list(comparison["policies"])
+    base_in, per_policy_in, height_in = COMPARISON_SIZE
+    figure = Figure(figsize=(base_in + per_policy_in * len(names), height_in), layout="constrained")
+    axis = figure.subplots()
+    data_MB = comparison["data_bits"] / BITS_PER_MB
+    tops = []
+    for x, name in enumerate(names):
+        policy = comparison["policies"][name]
+        energy = policy["energy_J"]
+        transmit = (energy["transmit"] or 0.0) / 1e3
+        propulsion = (energy["propulsion"] or 0.0) / 1e3
+        style = {} if policy["feasible"] else INFEASIBLE_BAR
+        axis.bar(x, propulsion, color="tab:red", label="propulsion" if x == 0 else None, **style)
+        axis.bar(x, transmit, bottom=propulsion, color="tab:blue", label="transmit" if x == 0 else None, **style)
+        top = transmit + propulsion
+        tops.append(top)
+        if policy["feasible"]:
+            saving, transmit_saving = policy["savings"]["total"], policy["savings"]["transmit"]
+            text = f"{top:.1f} kJ" + (f"\noptimum saves {saving:.1%}\n(transmit: {transmit_saving:.1%})"
+                                      if saving is not None and name != "optimal" else "")
+        elif policy["feasible"] is None:
+            text = "not evaluated"
+        else:
+            delivered = policy["delivered_bits"]
+            shown = "?" if delivered is None else f"{delivered / BITS_PER_MB:.2f}"
+            text = f"infeasible:\ndelivers {shown}\nof {data_MB:.2f} MB"
+            if energy["transmit"] is None:
+                text += "\n(transmit energy\nnot computed)"
+        axis.annotate(text, (x, top), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
+                      fontsize=SMALL_FONT)
+    handles, labels = axis.get_legend_handles_labels()
+    handles.append(Patch(facecolor="lightgray", label="infeasible: what it spends trying", **INFEASIBLE_BAR))
+    axis.set_xticks(range(len(names)), names, rotation=15)
+    axis.set_ylim(top=max(tops, default=1.0) * 1.3 or 1.0)
+    axis.set_axisbelow(True)
+    axis.set_ylabel("energy [kJ]")
+    axis.set_title(f"{comparison['scenario']}: the optimum against today's policies ({data_MB:.2f} MB)")
+    _legend_outside(axis, handles=handles)
+    return figure
+
+
+def write_comparison_figure(comparison: dict, target: str | Path) -> Path:
+    """Draw :func:`comparison_figure` into ``target`` (its suffix the format), atomically."""
+    with matplotlib.rc_context(STYLE):
+        figure = comparison_figure(comparison)
+        with atomic_path(target) as temporary:
+            figure.savefig(temporary, format=Path(target).suffix.lstrip(".") or "png", bbox_inches="tight")
+    return Path(target)
+
+
+def write_sweep_savings_figure(axes, rows: list[dict[str, str]], target: str | Path) -> Path:
+    """Draw :func:`sweep_savings_figure` into ``target``, atomically."""
+    with matplotlib.rc_context(STYLE):
+        figure = sweep_savings_figure(axes, rows)
+        with atomic_path(target) as temporary:
+            figure.savefig(temporary, format=Path(target).suffix.lstrip(".") or "png", bbox_inches="tight")
+    return Path(target)
+
+
+def sweep_savings_figure(axes, rows: list[dict[str, str]]) -> Figure:
+    """What the optimum saves against each baseline (``outputs: {compare: true}``), of its total and of its
+    transmit energy [%], against the first swept key; one line per baseline and combination of the other
+    keys; a baseline that is infeasible at a point has no marker there (an x along the bottom)."""
+    first, others = axes[0], axes[1:]
+    numeric = all(isinstance(value, (int, float)) and not isinstance(value, bool) for value in first.shown)
+    position = {str(value): index for index, value in enumerate(first.shown)}
+
+    def x_of(row: dict[str, str]) -> float:
+        return float(row[first.column]) if numeric else float(position[row[first.column]])
+
+    policies = list(dict.fromkeys(column.removesuffix("_saves_total") for column in (rows[0] if rows else {})
+                                  if column.endswith("_saves_total")))
+    groups: dict[tuple[int, ...], list[dict[str, str]]] = {}
+    for row in rows:
+        groups.setdefault(tuple(_value_index(axis, row[axis.column]) for axis in others), []).append(row)
+    figure = _figure("sweep")
+    panels = figure.subplots(2, 1, sharex=True)
+    styles = ("-", "--", ":", "-.")
+    for (kind, label), panel in zip((("total", "optimum saves, of the total [%]"),
+                                     ("transmit", "optimum saves, of the transmit energy [%]")), panels, strict=True):
+        for p, policy in enumerate(policies):
+            for g, (group, members) in enumerate(groups.items()):
+                column = f"{policy}_saves_{kind}"
+                shown = sorted((r for r in members if r["status"] == "optimal" and r.get(column)), key=x_of)
+                if not shown and not any(r.get(f"{policy}_feasible") == "False" for r in members):
+                    continue  # the baseline does not apply here
+                name = policy + "".join(f", {axis.key} = {_shown_with_unit(axis, i)}"
+                                        for axis, i in zip(others, group, strict=True))
+                panel.plot([x_of(r) for r in shown], [100 * float(r[column]) for r in shown], marker="o",
+                           markersize=3, color=node_color(p), linestyle=styles[g % len(styles)] if numeric else "none",
+                           label=name if kind == "total" else None)
+                infeasible = [x_of(r) for r in members if r.get(f"{policy}_feasible") == "False"]
+                panel.plot(infeasible, [0.03 + 0.03 * p] * len(infeasible), marker="x", linestyle="none",
+                           color=node_color(p), transform=panel.get_xaxis_transform())
+        panel.set_ylabel(label)
+    panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="baseline infeasible (along the bottom)")
+    _legend_outside(panels[0])
+    panels[-1].set_xlabel(first.column)
+    if not numeric:
+        panels[-1].set_xticks(range(len(first.shown)), [str(v) for v in first.shown], rotation=20)
+    figure.suptitle(f"sweep over {first.key}: the optimum against today's policies")
+    return figure

@@ -13,7 +13,7 @@ import numpy as np
 
 from aerocomm_cli import geometry, physics
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.scenario import ACCESS_POINT, CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
+from aerocomm_cli.scenario import CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
 from aerocomm_cli.units import KMH_PER_MPS, format_data, format_speed
 
 _PATH_TOLERANCE = 1e-9

@@ -9,18 +9,17 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from aerocomm_cli import __version__, methods
+from aerocomm_cli import __version__, api, examples
 from aerocomm_cli.capacity import single_node_capacity
 from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.files import atomic_path, make_folder
-from aerocomm_cli.plots import write_figures
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario
+from aerocomm_cli.plots import write_comparison_figure, write_figures
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
 @dataclass(frozen=True)
@@ -58,13 +57,28 @@ def _compare(
                f"±{rtol:.1%}", abs(difference) <= rtol)
 
 
-def reproduce(scenarios: Path, output: Path) -> list[Row]:
-    """Solve the paper's cases from ``scenarios``; write ``output/reproduction.md`` and ``output/figures/``."""
-    single_path = scenarios / "paper_single_node.yaml"
-    mac_path = scenarios / "paper_two_node_mac.yaml"
+PAPER_SCENARIOS = ("paper_single_node", "paper_two_node_mac")
+"""The examples :func:`reproduce` solves: the paper's single node and its two-node MAC."""
+
+
+def reproduce(scenarios: Path | None, output: Path) -> list[Row]:
+    """Solve the paper's cases; write ``output/reproduction.md`` and ``output/figures/``.
+
+    ``scenarios`` is a folder holding :data:`PAPER_SCENARIOS` as ``.yaml`` files; ``None`` takes the
+    ones shipped with the package (:mod:`aerocomm_cli.examples`), so it runs from any folder.
+    """
+    with ExitStack() as stack:
+        if scenarios is None:
+            single_path, mac_path = (stack.enter_context(examples.example_path(name)) for name in PAPER_SCENARIOS)
+        else:
+            single_path, mac_path = (Path(scenarios) / f"{name}.yaml" for name in PAPER_SCENARIOS)
+        return _reproduce(single_path, mac_path, output)
+
+
+def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
     rows: list[Row] = []
 
-    single = methods.solve(build_problem(load_scenario(single_path)[0]))
+    single = api.solve(api.load(single_path))
     node = single.node("U1")
     case = "one node, 75 MB, 30..100 km/h"
     rows += [
@@ -74,14 +88,14 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
         _compare(case, "extra propulsion over 65 km/h cruise", 48.01, node.extra_propulsion_J / J_PER_KJ, 0.03, "kJ"),
     ]
     try:
-        methods.solve(build_problem(load_scenario(single_path, ["nodes.U1.speed=65 km/h"])[0]))
+        api.solve(api.load(single_path, ["nodes.U1.speed=65 km/h"]))
         rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible", "solved", None, "exact", False))
     except InfeasibleError as error:
         rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible",
                         f"infeasible (at most {error.limit_bits / BITS_PER_MB:.2f} MB)", None, "exact",
                         error.limit_bits is not None))
 
-    limits = single_node_capacity(build_problem(load_scenario(single_path)[0]))
+    limits = single_node_capacity(single.problem)
     rows += [
         _compare("most data, 30..100 km/h", "data", 78, limits.variable_speed_bits / BITS_PER_MB, 0.005, "MB",
                  paper_text="78 MB"),
@@ -93,7 +107,7 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
             ">= 30%", limits.gain_percent >= 30),
     ]
 
-    mac = methods.solve(build_problem(load_scenario(mac_path)[0]))
+    mac = api.solve(api.load(mac_path))
     case = "two nodes, 25 MB each, fixed 65 km/h"
     rows += [
         _compare(case, "U1 transmit energy", 52.707, mac.node("U1").transmit_J / J_PER_KJ, 0.005, "kJ", 3),
@@ -103,15 +117,25 @@ def reproduce(scenarios: Path, output: Path) -> list[Row]:
     largest_rho = float(np.nanmax(np.abs(rho)))
     rows.append(Row(case, "SIC priority rho(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
                     "≤ 0.01", largest_rho <= 0.01))
-    mac_ipopt = methods.solve(build_problem(load_scenario(mac_path, ["solver.method=transcription"])[0]))
+    mac_ipopt = api.solve(api.load(mac_path), method="transcription")
     rows.append(Row(case, "Ipopt iterations", "42", str(mac_ipopt.stats.iterations), None, "(for information)", True))
     for case, solution in (("one node, 75 MB, 30..100 km/h", single), ("two nodes, 25 MB each, fixed 65 km/h", mac),
                            ("two nodes, by transcription", mac_ipopt)):
         rows.append(Row(case, "independent verification (aerocomm's own)", "", _verdict(solution), None,
                         "passes, certified global", solution.status == "optimal" and solution.certified_global))
 
-    _write(output, rows, single, mac, mac_ipopt, single_path, mac_path)
+    comparisons = [(f"one node, {mb} MB, 30..100 km/h", f"comparison_single_node_{mb}MB.png",
+                    _compared(api.solve(api.load(single_path, [f"nodes.U1.data={mb} MB"])))) for mb in (30, 50)]
+    comparisons.append(("two nodes, 25 MB each, fixed 65 km/h", "comparison_two_node_mac.png", _compared(mac)))
+    _write(output, rows, single, mac, mac_ipopt, comparisons)
     return rows
+
+
+def _compared(solution):
+    """The optimum against today's policies (:mod:`aerocomm_cli.compare`), as ``comparison.json``'s mapping."""
+    from aerocomm_cli.compare import compare
+
+    return compare(solution.problem, solution).summary()
 
 
 def _verdict(solution) -> str:
@@ -129,13 +153,12 @@ def _how(solution) -> str:
             f"{stats.intervals} intervals, {stats.solve_time_s:.2f} s")
 
 
-def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, single_path: Path, mac_path: Path) -> None:
+def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, comparisons=()) -> None:
     figures = output / "figures"
     with tempfile.TemporaryDirectory() as scratch:
         written = {}
-        for solution, path in ((single, single_path), (mac, mac_path)):
-            problem = build_problem(load_scenario(path)[0])
-            for figure in write_figures(solution, problem, Path(scratch) / solution.scenario):
+        for solution in (single, mac):
+            for figure in write_figures(solution, solution.problem, Path(scratch) / solution.scenario):
                 written[solution.scenario, figure.stem] = figure
         chosen = {
             "fig3_single_node.png": written[single.scenario, "node_U1"],
@@ -147,11 +170,54 @@ def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, single_path: P
         for name, source in chosen.items():
             with atomic_path(figures / name) as temporary:
                 shutil.copyfile(source, temporary)
+    for _, name, summary in comparisons:
+        write_comparison_figure(summary, figures / name)
     with atomic_path(output / "reproduction.md") as temporary:
-        temporary.write_text(markdown(rows, single, mac, mac_ipopt, list(chosen)), encoding="utf-8")
+        temporary.write_text(markdown(rows, single, mac, mac_ipopt, list(chosen), comparisons), encoding="utf-8")
 
 
-def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str]) -> str:
+def comparison_markdown(comparisons) -> list[str]:
+    """The section on today's policies: per case, each policy's energies and what the optimum saves."""
+    lines = [
+        "",
+        "## Against today's policies",
+        "",
+        "`aerocomm compare` on the paper's cases: every baseline on the optimum's grid, exactly (the definitions "
+        "are in the README, *Comparing with today's policies*). Savings: what the optimum saves, as a share of the "
+        "policy's energy.",
+    ]
+    for case, figure, summary in comparisons:
+        lines += ["", f"**{case}** (optimum: method `{summary['optimum']['method']}`)", "",
+                  "| policy | delivers | transmit | propulsion | total | optimum saves (transmit) | "
+                  "optimum saves (total) |", "|---|---|---|---|---|---|---|"]
+        for name, policy in summary["policies"].items():
+            energy, savings = policy["energy_J"], policy["savings"]
+            delivered = policy["delivered_bits"]
+            shown = "?" if delivered is None else f"{delivered / BITS_PER_MB:.2f} MB"
+            lines.append(
+                f"| {name} | {shown if policy['feasible'] else f'no: {shown}'} | {_kJ(energy['transmit'])} | "
+                f"{_kJ(energy['propulsion'])} | {_kJ(energy['total'])} | "
+                f"{_share(savings['transmit']) if name != 'optimal' else ''} | "
+                f"{_share(savings['total']) if name != 'optimal' else ''} |")
+        prices = summary["prices"]
+        data = ", ".join(f"{node} {value:.1f} J/MB" for node, value in prices["data_J_per_MB"].items()
+                         if value is not None)
+        horizon = prices["horizon_J_per_s"]
+        lines += ["", f"Marginal prices of the optimum: {data}"
+                  + (f"; {horizon:.2f} J per second of horizon." if horizon is not None else "."), "",
+                  f"![{case}: the optimum against today's policies](figures/{figure})"]
+    return lines
+
+
+def _kJ(energy_J: float | None) -> str:
+    return "" if energy_J is None else f"{energy_J / J_PER_KJ:.2f} kJ"
+
+
+def _share(fraction: float | None) -> str:
+    return "" if fraction is None else f"{fraction:.1%}"
+
+
+def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str], comparisons=()) -> str:
     """The report as Markdown."""
     lines = [
         "# Reproduction of Faqir, Kerrigan and Gündüz (CDC 2017), Section V",
@@ -186,4 +252,6 @@ def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str]) -> str
     }
     for name in figures:
         lines += [f"![{captions[name]}](figures/{name})", "", f"*{captions[name]}*", ""]
+    if comparisons:
+        lines += comparison_markdown(comparisons) + [""]
     return "\n".join(lines)

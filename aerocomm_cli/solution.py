@@ -19,13 +19,18 @@ the force balance ``F = m dv/dt + Omega(v)`` discretized so that the energy
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from aerocomm_cli import geometry, physics
 from aerocomm_cli.problem import NodeSpec, Problem
+
+if TYPE_CHECKING:
+    from aerocomm_cli.verify import Verification
 
 STATUSES = ("optimal", "infeasible", "failed")
 
@@ -66,6 +71,9 @@ class SolverStats:
         intervals' powers); 0 where there is none.
     grids : tuple[int, ...]
         Interval counts solved, coarsest first (more than one with ``solver.refine``).
+    duality_gap_J : float or None
+        Objective minus a lower bound proven from the multipliers [J], where the method
+        certifies one (``ferry``); None where it does not.
     """
 
     solver: str
@@ -81,6 +89,7 @@ class SolverStats:
     face_constraints: int = 0
     inner_iterations: int = 0
     grids: tuple[int, ...] = ()
+    duality_gap_J: float | None = None
 
 
 @dataclass(frozen=True)
@@ -186,6 +195,9 @@ class Solution:
         The checks it failed; empty for a verified result.
     decoding : tuple[DecodingOrder, ...]
         For every receiver with two or more transmitters.
+    prices : dict
+        The optimum's marginal prices, from the method's multipliers (:func:`prices_summary`):
+        ``data_J_per_MB`` (per node) and ``horizon_J_per_s``; empty where the method gives none.
     """
 
     scenario: str
@@ -199,6 +211,11 @@ class Solution:
     check: dict[str, float] = field(default_factory=dict)
     failures: tuple[str, ...] = ()
     decoding: tuple[DecodingOrder, ...] = ()
+    prices: dict[str, Any] = field(default_factory=dict, compare=False)
+    problem: Problem | None = field(default=None, repr=False, compare=False)
+    """The problem it solves (set by :func:`aerocomm_cli.solve` and :func:`aerocomm_cli.read`)."""
+    scenario_yaml: str = field(default="", repr=False, compare=False)
+    """The effective scenario it was solved from, as YAML (stored in ``solution.h5``)."""
 
     @property
     def transmit_J(self) -> float:
@@ -218,6 +235,71 @@ class Solution:
     def link(self, source: str, receiver: str) -> LinkTrajectory:
         return next(link for link in self.links if (link.source, link.receiver) == (source, receiver))
 
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` mapping (:func:`summary`)."""
+        return summary(self)
+
+    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png") -> Path:
+        """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``.
+
+        Figures of an older result in the folder are removed: they would mislead. Every file
+        is written to a temporary name and renamed.
+
+        Returns
+        -------
+        The folder.
+        """
+        from aerocomm_cli.files import write_json
+        from aerocomm_cli.hdf5 import write_solution
+        from aerocomm_cli.plots import figure_files, write_figures
+
+        folder = Path(folder)
+        write_solution(folder / "solution.h5", self, self.scenario_yaml)
+        write_json(folder / "summary.json", self.summary())
+        figures = write_figures(self, self._problem(), folder, format) if plots else []
+        for stale in set(figure_files(folder)) - set(figures):
+            stale.unlink()
+        return folder
+
+    def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:
+        """Re-check against the problem on a grid ``refinement`` times finer (:func:`aerocomm_cli.verify.verify`);
+        ``tolerance`` defaults to the scenario's ``solver.tolerance``."""
+        from aerocomm_cli.verify import verify
+
+        problem = self._problem()
+        return verify(problem, self, refinement=refinement,
+                      tolerance=problem.tolerance if tolerance is None else tolerance)
+
+    def plot(self, name: str | None = None, *, at_min: Sequence[float] = ()) -> Any:
+        """The figures as matplotlib figures: a mapping name -> figure, or the one called ``name``
+        (``geometry``, ``buffers``, ``energy``, ``node_<id>``, ``mac_<receiver>``,
+        ``capacity_region_<receiver>``); ``at_min``: instants of the capacity-region figures [min]."""
+        from aerocomm_cli.plots import draw, figure_makers
+
+        makers = figure_makers(self, self._problem(), tuple(at_min))
+        if name is None:
+            return {figure: draw(make) for figure, make in makers.items()}
+        if name not in makers:
+            raise KeyError(f"no figure {name!r} for this solution (figures: {', '.join(makers)})")
+        return draw(makers[name])
+
+    def to_xarray(self) -> Any:
+        """An :class:`xarray.Dataset` (needs the ``xarray`` extra; :func:`aerocomm_cli.frames.to_xarray`)."""
+        from aerocomm_cli.frames import to_xarray
+
+        return to_xarray(self)
+
+    def to_dataframe(self) -> Any:
+        """A tidy :class:`pandas.DataFrame` (needs the ``xarray`` extra; :func:`aerocomm_cli.frames.to_dataframe`)."""
+        from aerocomm_cli.frames import to_dataframe
+
+        return to_dataframe(self)
+
+    def _problem(self) -> Problem:
+        if self.problem is None:
+            raise ValueError("this solution does not carry its problem: get it from aerocomm_cli.solve or read")
+        return self.problem
+
 
 def build_solution(
     problem: Problem,
@@ -229,6 +311,7 @@ def build_solution(
     link_power_W: dict[tuple[str, str], np.ndarray],
     link_rate_bps: dict[tuple[str, str], np.ndarray],
     stats: SolverStats,
+    prices: dict[str, Any] | None = None,
 ) -> Solution:
     """Assemble a :class:`Solution` from a method's decisions.
 
@@ -238,6 +321,8 @@ def build_solution(
         Per node, K+1 speeds: v(0), then the speed of each interval [m/s].
     link_power_W, link_rate_bps
         Per link of ``problem.links``, K powers [W] and rates [bit/s].
+    prices
+        The method's marginal prices (:func:`prices_summary`), if it has multipliers.
     """
     links = tuple(
         LinkTrajectory(source, receiver, np.asarray(link_power_W[source, receiver], dtype=float),
@@ -245,7 +330,34 @@ def build_solution(
         for source, receiver in problem.links
     )
     nodes = tuple(_node_trajectory(problem, node, time_s, speeds_mps[node.id], links) for node in problem.nodes)
-    return Solution(problem.name, "optimal", method, certified_global, np.asarray(time_s, dtype=float), nodes, links, stats)
+    return Solution(problem.name, "optimal", method, certified_global, np.asarray(time_s, dtype=float), nodes, links, stats,
+                    prices=prices or {})
+
+
+def propulsion_J(node: NodeSpec, durations_s: np.ndarray, speed_mps: np.ndarray) -> float:
+    """Propulsion energy of flying ``speed_mps[k + 1]`` on interval k after the initial ``speed_mps[0]`` [J]:
+    the drag work plus the change of kinetic energy (0 for a static node)."""
+    speed_mps = np.asarray(speed_mps, dtype=float)
+    flown_mps = speed_mps[1:]
+    kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(
+        node.mass_kg, speed_mps[:-1]
+    )
+    return float(np.sum(node.drag_power_W(flown_mps) * durations_s) + np.sum(kinetic_step_J))
+
+
+def prices_summary(problem: Problem, data_J_per_bit: dict[str, float] | None, horizon_J_per_s: float | None,
+                   source: str) -> dict[str, Any]:
+    """The ``prices`` mapping of a summary: the energy of one more megabyte of each node's data [J/MB] and
+    of one more second of horizon with the paths fixed [J/s]; None where the method has no multiplier."""
+    from aerocomm_cli.units import BITS_PER_MB
+
+    data = data_J_per_bit or {}
+    return {
+        "data_J_per_MB": {node.id: (None if data.get(node.id) is None else float(data[node.id]) * BITS_PER_MB)
+                          for node in problem.nodes},
+        "horizon_J_per_s": None if horizon_J_per_s is None else float(horizon_J_per_s),
+        "source": source,
+    }
 
 
 def _node_trajectory(
@@ -262,11 +374,7 @@ def _node_trajectory(
     to_ap_bps = [link.rate_bps for link in outgoing if problem.is_access_point(link.receiver)]
     distance_m = np.concatenate(([0.0], np.cumsum(flown_mps * durations_s)))
     buffer_bits = node.data_bits + np.concatenate(([0.0], np.cumsum((in_bps - out_bps) * durations_s)))
-    kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(
-        node.mass_kg, speed_mps[:-1]
-    )
-    drag_W = node.drag_power_W(flown_mps)
-    propulsion_J = float(np.sum(drag_W * durations_s) + np.sum(kinetic_step_J))
+    propulsion = propulsion_J(node, durations_s, speed_mps)
     return NodeTrajectory(
         id=node.id,
         distance_m=distance_m,
@@ -280,8 +388,8 @@ def _node_trajectory(
         delivered_bits=float(np.sum(np.sum(to_ap_bps, axis=0) * durations_s)) if to_ap_bps else 0.0,
         relayed_bits=float(np.sum(in_bps * durations_s)),
         transmit_J=float(np.sum(power_W * durations_s)),
-        propulsion_J=propulsion_J,
-        extra_propulsion_J=propulsion_J - node.cruise_propulsion_J(problem.horizon_s),
+        propulsion_J=propulsion,
+        extra_propulsion_J=propulsion - node.cruise_propulsion_J(problem.horizon_s),
     )
 
 
@@ -380,6 +488,8 @@ def summary(solution: Solution) -> dict[str, Any]:
             for node in solution.nodes
         },
         "decoding": {order.receiver: _decoding_summary(order) for order in solution.decoding},
+        "prices": solution.prices or {"data_J_per_MB": {node.id: None for node in solution.nodes},
+                                      "horizon_J_per_s": None, "source": None},
         "solver": {f.name: _plain(getattr(solution.stats, f.name)) for f in fields(solution.stats)},
         "verification": {"passed": not solution.failures, "failures": list(solution.failures), **solution.check},
         "aerocomm_version": __version__,

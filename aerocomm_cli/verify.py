@@ -18,6 +18,12 @@ differs, and that difference is the discretization error this module measures:
 A solution passes when every bound holds, the energies and buffers in the file
 are what its arrays imply, every face of every capacity region holds at the
 solver's grid, and both discretization errors are below ``tolerance``.
+
+:func:`verify` integrates each node's stored arrays once (:class:`_Flight`) and
+scans every capacity region once per grid, a chunk of instants at a time to bound
+the memory (:class:`_FaceScan`). Each check is then a function that computes its
+own figures and failures as a :class:`Check`; :func:`verify` runs them in a fixed
+order and assembles their metrics and failures into one :class:`Verification`.
 """
 
 from __future__ import annotations
@@ -28,8 +34,8 @@ from typing import Any
 import numpy as np
 
 from aerocomm_cli import geometry, physics
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, decoding_orders, subset_masks
+from aerocomm_cli.problem import NodeSpec, Problem
+from aerocomm_cli.solution import LinkTrajectory, NodeTrajectory, Solution, decoding_orders, subset_masks
 from aerocomm_cli.units import BITS_PER_MB
 
 REFINEMENT = 10
@@ -65,6 +71,15 @@ class Verification:
         return not self.failures
 
 
+@dataclass(frozen=True)
+class Check:
+    """One check: the figures it measured and one line per way it failed."""
+
+    name: str
+    metrics: dict[str, float]
+    failures: tuple[str, ...] = ()
+
+
 def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT,
            tolerance: float = DISCRETIZATION_TOLERANCE) -> Verification:
     """Re-check ``solution`` against ``problem`` on a grid ``refinement`` times finer.
@@ -80,58 +95,181 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         ``bound_violation_rel``; ``buffer_mismatch_rel``; ``energy_mismatch_rel``;
         ``path_end_error_rel``; ``horizon_error_rel``; ``refinement``.
     """
-    failures: list[str] = [f"non-finite values in {name}" for name in _non_finite(solution)]
-    if failures:  # nothing below can be trusted
-        return Verification({"refinement": float(refinement)}, tuple(failures))
+    finite = _finite(solution)
+    if finite.failures:  # nothing below can be trusted
+        return Verification({"refinement": float(refinement)}, finite.failures)
     durations = np.diff(solution.time_s)
-    metrics: dict[str, float] = {"refinement": float(refinement)}
-    fraction = (np.arange(refinement) + 0.5) / refinement
-    coarse_along, fine_along = {}, {}
+    flights = [_flight(problem, spec, solution.node(spec.id), solution.links, durations, refinement)
+               for spec in problem.nodes]
     total_data = sum(node.data_bits for node in problem.nodes)
     # Buffers are compared against the data, or against what the band carries in the horizon
     # when there is (almost) none, so that solver round-off of a few bits never fails a check.
     data_scale = max(total_data, problem.bandwidth_Hz * problem.horizon_s)
+    coarse = _scan_faces(problem, solution, {flight.spec.id: flight.coarse_along for flight in flights}, 1)
+    fine = _scan_faces(problem, solution, {flight.spec.id: flight.fine_along for flight in flights}, refinement,
+                       np.repeat(durations / refinement, refinement))
+    checks = (
+        _final_buffers(flights, data_scale),
+        _bounds(problem, flights, data_scale),
+        _path_ends(flights),
+        _stored_energies(flights),
+        _buffers(flights, data_scale),
+        _derived_arrays(problem, solution, flights, data_scale),
+        _horizon(problem, solution),
+        _demand(flights, total_data),
+        _capacity_regions(problem, coarse, "face_violation", fails=True),
+        _capacity_regions(problem, fine, "fine_face_violation", fails=False),
+        _discretization(fine, flights, total_data, tolerance),
+    )
+    metrics: dict[str, float] = {"refinement": float(refinement)}
+    for check in checks:
+        metrics.update(check.metrics)
+    return Verification(metrics, tuple(failure for check in checks for failure in check.failures))
+
+
+# --------------------------------------------------------------------------- what the arrays imply
+
+
+@dataclass(frozen=True)
+class _Flight:
+    """One node's figures as its stored speeds, powers and rates imply them."""
+
+    spec: NodeSpec
+    node: NodeTrajectory
+    outgoing: list[LinkTrajectory]
+    flown: np.ndarray
+    """Speed in each interval."""
+    ends: np.ndarray
+    """Distance flown at each instant of the solver's grid."""
+    coarse_along: np.ndarray
+    """Distance flown at each interval's midpoint."""
+    fine_along: np.ndarray
+    """Distance flown at each instant of the fine grid."""
+    power: np.ndarray
+    buffer: np.ndarray
+    delivered_bits: float
+    relayed_bits: float
+    drag_work_J: float
+    propulsion: float
+    transmit: float
+    thrust: np.ndarray
+
+
+def _flight(problem: Problem, spec: NodeSpec, node: NodeTrajectory, links: tuple[LinkTrajectory, ...],
+            durations: np.ndarray, refinement: int) -> _Flight:
+    """Integrate ``node``'s stored speeds and rates, independently of what the solver stored beside them."""
+    fraction = (np.arange(refinement) + 0.5) / refinement
+    flown = node.speed_mps[1:]
+    # Distances flown, integrated from the speeds; positions from the path's own geometry.
+    ends = np.concatenate(([0.0], np.cumsum(flown * durations)))
+    outgoing = [link for link in links if link.source == spec.id]
+    incoming = [link for link in links if link.receiver == spec.id]
+    power = sum((link.power_W for link in outgoing), np.zeros_like(durations))
+    net_bps = sum((link.rate_bps for link in incoming), np.zeros_like(durations)) - sum(
+        (link.rate_bps for link in outgoing), np.zeros_like(durations))
+    kinetic = physics.kinetic_energy_J(spec.mass_kg, flown) - physics.kinetic_energy_J(
+        spec.mass_kg, node.speed_mps[:-1])
+    drag_work_J = float(np.sum(spec.drag_power_W(flown) * durations))
+    return _Flight(
+        spec=spec, node=node, outgoing=outgoing, flown=flown, ends=ends,
+        coarse_along=ends[:-1] + flown * durations / 2,
+        fine_along=(ends[:-1, None] + (flown * durations)[:, None] * fraction).ravel(),
+        power=power,
+        buffer=spec.data_bits + np.concatenate(([0.0], np.cumsum(net_bps * durations))),
+        delivered_bits=float(sum(np.sum(link.rate_bps * durations) for link in outgoing
+                                 if problem.is_access_point(link.receiver))),
+        relayed_bits=float(sum(np.sum(link.rate_bps * durations) for link in incoming)),
+        drag_work_J=drag_work_J,
+        propulsion=drag_work_J + float(np.sum(kinetic)),
+        transmit=float(np.sum(power * durations)),
+        thrust=spec.thrust_N(flown, node.speed_mps[:-1], durations),
+    )
+
+
+@dataclass(frozen=True)
+class _FaceScan:
+    """The capacity regions of every receiver, evaluated at the instants of one grid."""
+
+    worst_bps: float
+    """Largest excess of a face's sum rate over its bound."""
+    where: str
+    """The face and instant of ``worst_bps``."""
+    missing_bits: float
+    """Data the rates claim beyond what the exact channel carries (fine grid only)."""
+    extra_J: float
+    """The transmit energy ``missing_bits`` is worth (fine grid only)."""
+
+
+def _scan_faces(problem: Problem, solution: Solution, along: dict[str, np.ndarray], repeat: int,
+                fine_durations: np.ndarray | None = None) -> _FaceScan:
+    """Every face of every capacity region at the ``along`` instants (``repeat`` per solver interval).
+
+    With ``fine_durations`` (the instants' durations), also the data each link cannot carry
+    there, each adapting its rate by the tightest face it belongs to, and its energy.
+    """
+    worst, worst_where = 0.0, ""
+    missing_bits = extra_J = 0.0
+    for receiver in problem.receivers:
+        links = [link for link in solution.links if link.receiver == receiver]
+        if not links:
+            continue
+        masks = subset_masks(len(links))
+        gains_all = np.array([problem.link_gain(link.source, receiver, along[link.source],
+                                                along.get(receiver, 0.0)) + np.zeros_like(along[link.source])
+                              for link in links])
+        columns = gains_all.shape[1]
+        step = max(1, _CELLS_PER_CHUNK // len(masks))  # (faces x instants) arrays stay small
+        for first in range(0, columns, step):
+            instants = slice(first, min(first + step, columns))
+            intervals = np.arange(columns)[instants] // repeat
+            gains = gains_all[:, instants]
+            snr = gains * np.array([link.power_W[intervals] for link in links]) / problem.noise_power_W
+            rates = np.array([link.rate_bps[intervals] for link in links])
+            bounds = physics.capacity_bps(masks @ snr, problem.bandwidth_Hz)
+            sums = masks @ rates
+            excess = sums - bounds
+            at = np.unravel_index(np.argmax(excess), excess.shape)
+            value = float(excess[at])
+            face = "+".join(links[i].source for i in np.flatnonzero(masks[at[0]]))
+            where = f"rate {face} -> {receiver} at t = {_time_of(solution, first + at[1], repeat):.4g} s"
+            if value > worst:
+                worst, worst_where = value, where
+            if fine_durations is not None:
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratio = np.where(sums > 0, bounds / sums, np.inf)
+                # Each link adapts its rate by the tightest face it belongs to: the scaled
+                # vector lies in the region (every face S: sum lambda_l r_l <= lambda_S sum r_l).
+                carried = np.array([np.min(ratio[masks[:, i]], axis=0) for i in range(len(links))])
+                lost_bps = rates * (1.0 - np.where(np.isfinite(carried), carried, 1.0))
+                lost_bits = lost_bps * fine_durations[instants]
+                missing_bits += float(np.sum(lost_bits))
+                marginal_J_per_bit = (problem.noise_power_W / gains + snr * problem.noise_power_W / gains) * (
+                    np.log(2) / problem.bandwidth_Hz)
+                extra_J += float(np.sum(lost_bits * marginal_J_per_bit))
+    return _FaceScan(worst, worst_where, missing_bits, extra_J)
+
+
+# --------------------------------------------------------------------------- the checks
+
+
+def _finite(solution: Solution) -> Check:
+    """Every stored array and amount is finite: nothing else can be trusted otherwise."""
+    return Check("finite values", {}, tuple(f"non-finite values in {name}" for name in _non_finite(solution)))
+
+
+def _final_buffers(flights: list[_Flight], data_scale: float) -> Check:
+    """Every buffer is empty at the horizon."""
+    return Check("final buffers", {}, tuple(
+        f"buffer of {flight.spec.id} not empty at T: {flight.buffer[-1] / BITS_PER_MB:.6g} MB left"
+        for flight in flights if abs(flight.buffer[-1]) > EXACT_TOLERANCE * data_scale))
+
+
+def _bounds(problem: Problem, flights: list[_Flight], data_scale: float) -> Check:
+    """Powers, rates, speeds, buffers and thrust within their bounds; the worst one named."""
     bound_violation, bound_where = 0.0, ""
-    path_error = energy_mismatch = buffer_mismatch = derived_mismatch = 0.0
-    spent_J = 0.0  # transmit energy and drag work: what the energy error is relative to
-    delivered_to_ap = 0.0
-    for spec in problem.nodes:
-        node = solution.node(spec.id)
-        flown = node.speed_mps[1:]
-        # Distances flown, integrated from the speeds; positions from the path's own geometry.
-        ends = np.concatenate(([0.0], np.cumsum(flown * durations)))
-        coarse_along[spec.id] = ends[:-1] + flown * durations / 2
-        fine_along[spec.id] = (ends[:-1, None] + (flown * durations)[:, None] * fraction).ravel()
-        path_error = max(path_error, abs(ends[-1] - spec.path_length_m) / max(spec.path_length_m, 1.0))
-        outgoing = [link for link in solution.links if link.source == spec.id]
-        incoming = [link for link in solution.links if link.receiver == spec.id]
-        power = sum((link.power_W for link in outgoing), np.zeros_like(durations))
-        net_bps = sum((link.rate_bps for link in incoming), np.zeros_like(durations)) - sum(
-            (link.rate_bps for link in outgoing), np.zeros_like(durations))
-        buffer = spec.data_bits + np.concatenate(([0.0], np.cumsum(net_bps * durations)))
-        delivered_bits = float(sum(np.sum(link.rate_bps * durations) for link in outgoing
-                                   if problem.is_access_point(link.receiver)))
-        relayed_bits = float(sum(np.sum(link.rate_bps * durations) for link in incoming))
-        delivered_to_ap += delivered_bits
-        kinetic = physics.kinetic_energy_J(spec.mass_kg, flown) - physics.kinetic_energy_J(
-            spec.mass_kg, node.speed_mps[:-1])
-        drag_work_J = float(np.sum(spec.drag_power_W(flown) * durations))
-        propulsion = drag_work_J + float(np.sum(kinetic))
-        transmit = float(np.sum(power * durations))
-        spent_J += transmit + drag_work_J
-        thrust = spec.thrust_N(flown, node.speed_mps[:-1], durations)
-        derived_mismatch = max(
-            derived_mismatch,
-            float(np.max(np.abs(ends - node.distance_m))) / max(spec.path_length_m, 1.0),
-            float(np.max(np.abs(geometry.points(spec.path, ends) - node.position_m))) / max(spec.path_length_m, 1.0),
-            float(np.max(np.abs(thrust - node.thrust_N))) / max(float(np.max(np.abs(thrust))), 1.0),
-            max(abs(delivered_bits - node.delivered_bits), abs(relayed_bits - node.relayed_bits),
-                abs(spec.data_bits - node.data_bits)) / data_scale,
-        )
-        scale_J = max(abs(propulsion) + transmit, 1.0)
-        energy_mismatch = max(energy_mismatch, abs(transmit - node.transmit_J) / scale_J,
-                              abs(propulsion - node.propulsion_J) / scale_J)
-        buffer_mismatch = max(buffer_mismatch, float(np.max(np.abs(buffer - node.buffer_bits))) / data_scale)
+    for flight in flights:
+        spec, node, outgoing, power, buffer, thrust = (flight.spec, flight.node, flight.outgoing, flight.power,
+                                                       flight.buffer, flight.thrust)
         for value, what in (
             (_over(power, spec.max_power_W, spec.max_power_W), f"transmit power of {spec.id} above max_power"),
             (_over(-np.array([link.power_W for link in outgoing]), 0.0, spec.max_power_W),
@@ -152,87 +290,107 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         ):
             if value > bound_violation:
                 bound_violation, bound_where = value, what
-        if abs(buffer[-1]) > EXACT_TOLERANCE * data_scale:
-            failures.append(f"buffer of {spec.id} not empty at T: {buffer[-1] / BITS_PER_MB:.6g} MB left")
-    metrics.update(bound_violation_rel=bound_violation, path_end_error_rel=path_error,
-                   energy_mismatch_rel=energy_mismatch, buffer_mismatch_rel=buffer_mismatch,
-                   derived_mismatch_rel=max(derived_mismatch, _decoding_mismatch(problem, solution)),
-                   horizon_error_rel=abs(float(solution.time_s[-1]) - problem.horizon_s) / problem.horizon_s,
-                   data_shortfall_rel=(total_data - delivered_to_ap) / total_data if total_data else 0.0)
+    return _exact("bounds", "bound_violation_rel", bound_violation, f"a bound ({bound_where or 'none'})")
 
-    coarse_worst = fine_worst = 0.0
-    coarse_where = fine_where = ""
-    missing_bits = extra_J = 0.0
-    fine_durations = np.repeat(durations / refinement, refinement)
-    for receiver in problem.receivers:
-        links = [link for link in solution.links if link.receiver == receiver]
-        if not links:
-            continue
-        masks = subset_masks(len(links))
-        for along, label in ((coarse_along, "coarse"), (fine_along, "fine")):
-            repeat = 1 if label == "coarse" else refinement
-            gains_all = np.array([problem.link_gain(link.source, receiver, along[link.source],
-                                                    along.get(receiver, 0.0)) + np.zeros_like(along[link.source])
-                                  for link in links])
-            columns = gains_all.shape[1]
-            step = max(1, _CELLS_PER_CHUNK // len(masks))  # (faces x instants) arrays stay small
-            for first in range(0, columns, step):
-                instants = slice(first, min(first + step, columns))
-                intervals = np.arange(columns)[instants] // repeat
-                gains = gains_all[:, instants]
-                snr = gains * np.array([link.power_W[intervals] for link in links]) / problem.noise_power_W
-                rates = np.array([link.rate_bps[intervals] for link in links])
-                bounds = physics.capacity_bps(masks @ snr, problem.bandwidth_Hz)
-                sums = masks @ rates
-                excess = sums - bounds
-                worst = np.unravel_index(np.argmax(excess), excess.shape)
-                value = float(excess[worst])
-                face = "+".join(links[i].source for i in np.flatnonzero(masks[worst[0]]))
-                where = f"rate {face} -> {receiver} at t = {_time_of(solution, first + worst[1], repeat):.4g} s"
-                if label == "coarse" and value > coarse_worst:
-                    coarse_worst, coarse_where = value, where
-                if label == "fine":
-                    if value > fine_worst:
-                        fine_worst, fine_where = value, where
-                    with np.errstate(divide="ignore", invalid="ignore"):
-                        ratio = np.where(sums > 0, bounds / sums, np.inf)
-                    # Each link adapts its rate by the tightest face it belongs to: the scaled
-                    # vector lies in the region (every face S: sum lambda_l r_l <= lambda_S sum r_l).
-                    carried = np.array([np.min(ratio[masks[:, i]], axis=0) for i in range(len(links))])
-                    lost_bps = rates * (1.0 - np.where(np.isfinite(carried), carried, 1.0))
-                    lost_bits = lost_bps * fine_durations[instants]
-                    missing_bits += float(np.sum(lost_bits))
-                    marginal_J_per_bit = (problem.noise_power_W / gains + snr * problem.noise_power_W / gains) * (
-                        np.log(2) / problem.bandwidth_Hz)
-                    extra_J += float(np.sum(lost_bits * marginal_J_per_bit))
-    metrics.update(
-        face_violation_bps=coarse_worst, face_violation_rel=coarse_worst / problem.bandwidth_Hz,
-        fine_face_violation_bps=fine_worst, fine_face_violation_rel=fine_worst / problem.bandwidth_Hz,
-        data_error_rel=missing_bits / total_data if total_data else 0.0,
-        energy_error_rel=abs(extra_J) / max(spent_J, 1.0),
-    )
 
-    exact = {
-        "bound_violation_rel": f"a bound ({bound_where or 'none'})",
-        "path_end_error_rel": "the path's end",
-        "energy_mismatch_rel": "the stored energies (they differ from what the arrays imply)",
-        "buffer_mismatch_rel": "the stored buffers (they differ from what the rates imply)",
-        "derived_mismatch_rel": "the stored positions, thrust, data amounts or decoding order (they differ from "
-                                "what the speeds and rates imply)",
-        "horizon_error_rel": "the horizon",
-        "data_shortfall_rel": "the data demand (less was delivered)",
-    }
-    for key, what in exact.items():
-        if not metrics[key] <= EXACT_TOLERANCE:  # NaN fails too
-            failures.append(f"{what}: {key} = {metrics[key]:.3g} > {EXACT_TOLERANCE:g}")
-    if metrics["face_violation_rel"] > EXACT_TOLERANCE:
-        failures.append(f"capacity region violated: {coarse_where} exceeds its bound by {coarse_worst:.4g} bit/s "
-                        f"({metrics['face_violation_rel']:.3g} of B)")
-    for key in ("data_error_rel", "energy_error_rel"):
-        if not metrics[key] <= tolerance:
-            failures.append(f"discretization error too large: {key} = {metrics[key]:.3g} > {tolerance:g} "
-                            f"(worst at {fine_where}); refine the grid (solver.intervals or solver.refine)")
-    return Verification(metrics, tuple(failures))
+def _path_ends(flights: list[_Flight]) -> Check:
+    """The integrated speeds cover each path exactly."""
+    path_error = 0.0
+    for flight in flights:
+        spec = flight.spec
+        path_error = max(path_error, abs(flight.ends[-1] - spec.path_length_m) / max(spec.path_length_m, 1.0))
+    return _exact("path ends", "path_end_error_rel", path_error, "the path's end")
+
+
+def _stored_energies(flights: list[_Flight]) -> Check:
+    """The stored transmit and propulsion energies are those the arrays imply."""
+    energy_mismatch = 0.0
+    for flight in flights:
+        node, propulsion, transmit = flight.node, flight.propulsion, flight.transmit
+        scale_J = max(abs(propulsion) + transmit, 1.0)
+        energy_mismatch = max(energy_mismatch, abs(transmit - node.transmit_J) / scale_J,
+                              abs(propulsion - node.propulsion_J) / scale_J)
+    return _exact("stored energies", "energy_mismatch_rel", energy_mismatch,
+                  "the stored energies (they differ from what the arrays imply)")
+
+
+def _buffers(flights: list[_Flight], data_scale: float) -> Check:
+    """The stored buffers are those the rates imply."""
+    buffer_mismatch = 0.0
+    for flight in flights:
+        buffer_mismatch = max(buffer_mismatch,
+                              float(np.max(np.abs(flight.buffer - flight.node.buffer_bits))) / data_scale)
+    return _exact("stored buffers", "buffer_mismatch_rel", buffer_mismatch,
+                  "the stored buffers (they differ from what the rates imply)")
+
+
+def _derived_arrays(problem: Problem, solution: Solution, flights: list[_Flight], data_scale: float) -> Check:
+    """The stored positions, thrust, data amounts and decoding orders are those the speeds and rates imply."""
+    derived_mismatch = 0.0
+    for flight in flights:
+        spec, node, ends, thrust = flight.spec, flight.node, flight.ends, flight.thrust
+        delivered_bits, relayed_bits = flight.delivered_bits, flight.relayed_bits
+        derived_mismatch = max(
+            derived_mismatch,
+            float(np.max(np.abs(ends - node.distance_m))) / max(spec.path_length_m, 1.0),
+            float(np.max(np.abs(geometry.points(spec.path, ends) - node.position_m))) / max(spec.path_length_m, 1.0),
+            float(np.max(np.abs(thrust - node.thrust_N))) / max(float(np.max(np.abs(thrust))), 1.0),
+            max(abs(delivered_bits - node.delivered_bits), abs(relayed_bits - node.relayed_bits),
+                abs(spec.data_bits - node.data_bits)) / data_scale,
+        )
+    return _exact("derived arrays", "derived_mismatch_rel",
+                  max(derived_mismatch, _decoding_mismatch(problem, solution)),
+                  "the stored positions, thrust, data amounts or decoding order (they differ from "
+                  "what the speeds and rates imply)")
+
+
+def _horizon(problem: Problem, solution: Solution) -> Check:
+    """The time grid ends at the horizon."""
+    return _exact("horizon", "horizon_error_rel",
+                  abs(float(solution.time_s[-1]) - problem.horizon_s) / problem.horizon_s, "the horizon")
+
+
+def _demand(flights: list[_Flight], total_data: float) -> Check:
+    """Every bit of data reaches an access point."""
+    delivered_to_ap = 0.0
+    for flight in flights:
+        delivered_to_ap += flight.delivered_bits
+    return _exact("data demand", "data_shortfall_rel",
+                  (total_data - delivered_to_ap) / total_data if total_data else 0.0,
+                  "the data demand (less was delivered)")
+
+
+def _capacity_regions(problem: Problem, scan: _FaceScan, key: str, *, fails: bool) -> Check:
+    """The worst face of any capacity region on one grid (``key_bps``, ``key_rel``).
+
+    Only the solver's grid ``fails``: between its midpoints the excess is discretization error.
+    """
+    relative = scan.worst_bps / problem.bandwidth_Hz
+    failures = ()
+    if fails and relative > EXACT_TOLERANCE:
+        failures = (f"capacity region violated: {scan.where} exceeds its bound by {scan.worst_bps:.4g} bit/s "
+                    f"({relative:.3g} of B)",)
+    return Check(f"capacity regions ({key})", {f"{key}_bps": scan.worst_bps, f"{key}_rel": relative}, failures)
+
+
+def _discretization(fine: _FaceScan, flights: list[_Flight], total_data: float, tolerance: float) -> Check:
+    """The data the exact channel does not carry on the fine grid, and its energy, within ``tolerance``."""
+    spent_J = 0.0  # transmit energy and drag work: what the energy error is relative to
+    for flight in flights:
+        spent_J += flight.transmit + flight.drag_work_J
+    metrics = {"data_error_rel": fine.missing_bits / total_data if total_data else 0.0,
+               "energy_error_rel": abs(fine.extra_J) / max(spent_J, 1.0)}
+    failures = tuple(f"discretization error too large: {key} = {metrics[key]:.3g} > {tolerance:g} "
+                     f"(worst at {fine.where}); refine the grid (solver.intervals or solver.refine)"
+                     for key in ("data_error_rel", "energy_error_rel") if not metrics[key] <= tolerance)
+    return Check("discretization", metrics, failures)
+
+
+def _exact(name: str, key: str, value: float, what: str) -> Check:
+    """A check the solver must meet up to its own accuracy: ``value`` at most :data:`EXACT_TOLERANCE`."""
+    failures = () if value <= EXACT_TOLERANCE else (  # NaN fails too
+        f"{what}: {key} = {value:.3g} > {EXACT_TOLERANCE:g}",)
+    return Check(name, {key: value}, failures)
 
 
 def _non_finite(solution: Solution) -> list[str]:

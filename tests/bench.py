@@ -340,6 +340,7 @@ def main() -> int:
             add(case, "peer: CVXPY + Clarabel", peer(MAC, intervals, peer_mac, 3))
     for intervals in (400, 1600):  # two static sensors, one relay free to vary its speed
         case = f"ferry, 2 sensors, {intervals}"
+        add(case, "ferry (interior point)", ours(FERRY, "ferry", intervals, 5), same_model=True)
         add(case, "position (Ipopt)", ours(FERRY, "position", intervals, 3), same_model=True)
         if have_peer:
             add(case, "peer: CVXPY + Clarabel", peer(FERRY, intervals, peer_position_domain, 3))

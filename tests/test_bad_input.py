@@ -461,7 +461,7 @@ def test_a_path_through_the_access_point_names_the_key_path(tmp_path, overrides)
     ("override", "key_path", "expected"),
     [
         pytest.param("solver.method=simplex", "solver.method",
-                     "input should be 'auto', 'waterfill', 'dual', 'mac', 'position' or 'transcription', got 'simplex'", id="method"),
+                     "input should be 'auto', 'waterfill', 'dual', 'mac', 'ferry', 'position' or 'transcription', got 'simplex'", id="method"),
         pytest.param("solver.intervals=2.5", "solver.intervals", "expected a whole number, got 2.5", id="intervals-2.5"),
         pytest.param("solver.intervals=many", "solver.intervals", "valid integer", id="intervals-word"),
         pytest.param("solver.intervals=true", "solver.intervals", "expected a whole number, got True",

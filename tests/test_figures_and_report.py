@@ -136,7 +136,12 @@ def test_reproduction_report_matches_the_tests_tolerances(tmp_path):
                       "26.77", "| 42 |"):
         assert published in text
     assert {p.name for p in (tmp_path / "figures").iterdir()} == {
-        "fig3_single_node.png", "fig4_two_node_mac.png", "single_node_energy.png", "two_node_capacity_region.png"}
+        "fig3_single_node.png", "fig4_two_node_mac.png", "single_node_energy.png", "two_node_capacity_region.png",
+        "comparison_single_node_30MB.png", "comparison_single_node_50MB.png", "comparison_two_node_mac.png"}
+    section = text[text.index("## Against today's policies"):]  # aerocomm compare on the paper's cases
+    for case in ("one node, 30 MB", "one node, 50 MB", "two nodes, 25 MB each"):
+        assert case in section
+    assert "| cruise-full-power | 50.00 MB | 136.93 kJ |" in section  # the MAC at full power from t = 0
 
 
 def test_the_committed_report_is_current():

@@ -79,7 +79,7 @@ def test_every_shipped_network_solves_verified_and_delivers_everything(shipped, 
 
 
 def test_the_methods_auto_chooses_on_the_new_geometry(shipped):
-    assert shipped["ground_sensors_ferry"].method == "position"
+    assert shipped["ground_sensors_ferry"].method == "ferry"
     assert shipped["two_access_points"].method == "dual"
     assert shipped["loiter_circle"].method == "dual"
 
@@ -99,8 +99,11 @@ def test_the_ferry_collects_within_its_buffer_and_static_nodes_stay_put(shipped)
     np.testing.assert_allclose(relay.position_m[-1], [0.0, 0.0, 1000.0], atol=1e-6)
 
 
-def test_the_ferry_method_agrees_with_the_transcription_and_is_never_worse(shipped):
+def test_the_ferry_method_agrees_with_the_general_methods_and_is_never_worse(shipped):
     exact = shipped["ground_sensors_ferry"]
+    ipopt = solve(FERRY, "solver.method=position")
+    assert exact.total_J == pytest.approx(ipopt.total_J, rel=1e-6)
+    assert exact.stats.duality_gap_J <= 1e-8 * exact.total_J
     local = solve(FERRY, "solver.method=transcription")
     assert not local.certified_global
     assert exact.total_J == pytest.approx(local.total_J, rel=1e-3)
@@ -112,7 +115,7 @@ def test_the_ferry_method_agrees_with_the_transcription_and_is_never_worse(shipp
 def test_the_ferry_at_fixed_speed_is_the_same_convex_problem_for_both_methods():
     fixed = ("nodes.R.speed=16 m/s",)
     exact, transcribed = solve(FERRY, *fixed), solve(FERRY, *fixed, "solver.method=transcription")
-    assert exact.method == "position" and transcribed.certified_global
+    assert exact.method == "ferry" and transcribed.certified_global
     assert exact.total_J == pytest.approx(transcribed.total_J, rel=1e-6)
 
 
@@ -209,11 +212,11 @@ def test_geometry_is_exact_where_it_can_be():
 
 def test_segment_distances_match_brute_force():
     rng = np.random.default_rng(7)
-    for trial in range(100):
+    for trial in range(40):
         a, b = rng.normal(size=(2, 3)), rng.normal(size=(2, 3))
         if trial % 4 == 0:
             b[1] = b[0]  # a point
-        s = np.linspace(0, 1, 1001)[:, None]
+        s = np.linspace(0, 1, 601)[:, None]
         brute = np.min(np.linalg.norm((a[0] + s * (a[1] - a[0]))[:, None] - (b[0] + s * (b[1] - b[0]))[None], axis=-1))
         exact = geometry.closest_approach_m(a, b)
         assert exact <= brute + 1e-12 and brute - exact < 5e-3

@@ -57,8 +57,10 @@ def test_no_drag_with_thrust_bounds_solves_cleanly():
 
 def test_no_drag_is_not_given_to_the_dual_method():
     solution = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}"))
-    assert solution.method == "position"
+    assert solution.method == "ferry"  # the general position-domain methods have no trouble with it
     assert solution.total_J / 1e3 == pytest.approx(96.93, rel=1e-3)
+    ipopt = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}", "solver.method=position"))
+    assert ipopt.total_J == pytest.approx(solution.total_J, rel=1e-6)
 
 
 def test_a_network_without_data_verifies():

@@ -171,7 +171,7 @@ vary:
         (("[{{min: 30 km/h, max: 100 km/h}}, 65 km/h]", "[65 km/h, 65.0 km/h]"), "vary",
          "are the same scenario"),
         (("name: small", "name: small\noutputs: {{solution: true}}"), "outputs.solution",
-         "unknown key (expected one of: solutions)"),
+         "unknown key (expected one of: solutions, compare)"),
     ],
 )
 def test_bad_sweep_files_exit_1_with_the_key_path(tmp_path, runner, change, key_path, expected):

@@ -13,25 +13,31 @@ from types import ModuleType
 
 from aerocomm_cli import limits, solution, verify
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
-from aerocomm_cli.methods import dual, mac, position, transcription, waterfill
+from aerocomm_cli.methods import dual, ferry, mac, position, transcription, waterfill
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.units import format_data, format_duration
 
-METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, mac, position, transcription)}
+METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, mac, ferry, position,
+                                                                   transcription)}
 """Every method, by name, in the order ``auto`` prefers them."""
 
 MAX_REFINED_INTERVALS = 25_600
 """``solver.refine`` stops doubling the grid beyond this many intervals."""
 
 
+_FALLBACKS = {mac: transcription, ferry: position}
+"""Where ``auto`` chose a structured method that fails, the general method that solves the same
+problem: ``mac``'s price search fails on exact price ties (an optimum inside a face of the
+capacity region), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt reports it)."""
+
+
 def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
-    """``method.solve``; where ``auto`` chose ``mac`` and its price search fails (an optimum
-    inside a face of the capacity region), the transcription solves the problem instead."""
-    if method is mac and problem.method == "auto":
+    """``method.solve``, or with ``auto`` its general twin where it fails (:data:`_FALLBACKS`)."""
+    if method in _FALLBACKS and problem.method == "auto":
         try:
-            return mac.solve(problem, warm_start=warm_start)
+            return method.solve(problem, warm_start=warm_start)
         except SolverError:
-            return transcription.solve(problem, warm_start=warm_start)
+            return _FALLBACKS[method].solve(problem, warm_start=warm_start)
     return method.solve(problem, warm_start=warm_start)
 
 

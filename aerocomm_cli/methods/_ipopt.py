@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Hashable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import casadi
@@ -46,6 +46,10 @@ class NlpResult:
     solve_time_s : float
     objective : float
         Objective value at ``x`` (scaled units).
+    lam_g : numpy.ndarray
+        Multipliers of the constraints (CasADi's sign: ``grad f + J^T lam_g = 0``, so the
+        objective grows by ``-lam_g`` per unit the bound of an active constraint rises),
+        in the scaled units of the objective and the constraints.
     """
 
     x: np.ndarray
@@ -54,6 +58,7 @@ class NlpResult:
     return_status: str
     iterations: int
     solve_time_s: float
+    lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
     def converged(self) -> bool:
@@ -114,7 +119,8 @@ def solve_nlp(
     if not np.all(np.isfinite(x_opt)):
         status = "failed"
     objective_value = float(result["f"])
-    return NlpResult(x_opt, objective_value, status, return_status, int(stats.get("iter_count", -1)), elapsed)
+    return NlpResult(x_opt, objective_value, status, return_status, int(stats.get("iter_count", -1)), elapsed,
+                     np.asarray(result["lam_g"], dtype=float).ravel())
 
 
 class ScaledNlp:
@@ -135,6 +141,8 @@ class ScaledNlp:
         self._constraints: list[casadi.MX] = []
         self._constraint_lower: list[np.ndarray] = []
         self._constraint_upper: list[np.ndarray] = []
+        self._constraint_blocks: dict[str, tuple[slice, float]] = {}
+        self._constraint_size = 0
 
     def variable(self, name: str, size: int, *, scale: float, lower, upper, guess) -> casadi.MX:
         """Declare ``size`` unknowns [physical units]; returns their expression in physical units."""
@@ -147,10 +155,14 @@ class ScaledNlp:
         self._guess.append(np.broadcast_to(np.asarray(guess, dtype=float) / scale, (size,)))
         return symbol * scale
 
-    def constrain(self, expression, lower, upper, *, scale: float) -> None:
-        """Require ``lower <= expression <= upper`` (all in physical units)."""
+    def constrain(self, expression, lower, upper, *, scale: float, name: str | None = None) -> None:
+        """Require ``lower <= expression <= upper`` (all in physical units); ``name`` it to read its
+        multipliers back (:meth:`multiplier`)."""
         expression = casadi.MX(expression) if not isinstance(expression, casadi.MX) else expression
         size = expression.numel()
+        if name is not None:
+            self._constraint_blocks[name] = (slice(self._constraint_size, self._constraint_size + size), scale)
+        self._constraint_size += size
         self._constraints.append(expression / scale)
         self._constraint_lower.append(np.broadcast_to(np.asarray(lower, dtype=float) / scale, (size,)))
         self._constraint_upper.append(np.broadcast_to(np.asarray(upper, dtype=float) / scale, (size,)))
@@ -164,6 +176,13 @@ class ScaledNlp:
         """Variable ``name`` of a solution, in physical units."""
         block, scale = self._blocks[name]
         return result.x[block] * scale
+
+    def multiplier(self, result: NlpResult, name: str) -> np.ndarray:
+        """The multipliers of constraint ``name`` per physical unit of it, in (scaled) objective units:
+        the objective changes by ``-multiplier`` per unit the constraint's bound rises (the scaling
+        of the constraint undone, not the objective's)."""
+        block, scale = self._constraint_blocks[name]
+        return result.lam_g[block] / scale
 
     def solve(self, objective, *, max_iterations: int, tolerance: float,
               cache_key: Hashable | None = None, ipopt_options: dict[str, Any] | None = None) -> NlpResult:

@@ -35,7 +35,7 @@ import numpy as np
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import band_powers_W, full_power_levels_W, optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
 from aerocomm_cli.units import BITS_PER_MB
 
 NAME = "dual"
@@ -210,4 +210,6 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         link_power_W=dict(zip(links, band_powers(mu), strict=True)),
         link_rate_bps=dict(zip(links, bits_per_s * np.log1p(snr_per_W * band_powers(mu)), strict=True)),
         stats=SolverStats("newton-multipliers", "converged", iterations, 0.0, elapsed, cells),
+        # The Lagrangian is E + lambda (sum tau - T) - mu (sum bits - D): dE/dD = mu, dE/dT = -lambda.
+        prices=prices_summary(problem, {node.id: mu}, -lam, "multipliers"),
     )

@@ -50,9 +50,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods.waterfill import full_power_levels_W
+from aerocomm_cli.methods.waterfill import full_power_levels_W, horizon_price_J_per_s
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
 
 NAME = "mac"
 _TOLERANCE = 1e-8
@@ -101,7 +101,20 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         link_rate_bps={(s, r): result.rate_bps[:, row[s], column[r]] for s, r in problem.links},
         stats=SolverStats("newton-multipliers", "converged", result.outer_iterations, 0.0, elapsed, K,
                           inner_iterations=result.inner_iterations),
+        prices=_prices(problem, result),
     )
+
+
+def _prices(problem: Problem, result: Offload) -> dict:
+    """dE/dD_n = mu_n (the Lagrangian is E - sum_n mu_n (delivered_n - D_n)); a node without data has
+    no price here (its first bit would interfere with the others: None); dE/dT by the envelope theorem
+    (:func:`aerocomm_cli.methods.waterfill.horizon_price_J_per_s`)."""
+    mu = result.price_J_per_bit
+    prices = {node.id: float(mu[i]) for i, node in enumerate(problem.nodes)}
+    horizon = horizon_price_J_per_s(problem, prices, result.power_W.transpose(1, 2, 0),
+                                    result.rate_bps.transpose(1, 2, 0))
+    return prices_summary(problem, {node_id: price for node_id, price in prices.items()
+                                    if problem.node(node_id).data_bits > 0}, horizon, "multipliers")
 
 
 @dataclass(frozen=True)

@@ -38,7 +38,7 @@ from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, subset_masks
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
@@ -79,6 +79,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         link_power_W=power_W, link_rate_bps=rate_bps,
         stats=SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s,
                           problem.intervals, face_constraints=form.faces),
+        prices=form.prices(result),
     )
 
 
@@ -148,7 +149,7 @@ class _PositionForm:
                             default=np.inf)  # a load cannot exceed its buffer
         scale = nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=largest_scale,
                              guess=min(1.0, largest_scale)) if maximize_load_scale else 1.0
-        nlp.constrain(casadi.sum1(tau_s), problem.horizon_s, problem.horizon_s, scale=problem.horizon_s)
+        nlp.constrain(casadi.sum1(tau_s), problem.horizon_s, problem.horizon_s, scale=problem.horizon_s, name="time")
         for node in problem.nodes:
             outgoing = problem.outgoing(node.id)
             if outgoing:
@@ -172,7 +173,8 @@ class _PositionForm:
             if not incoming:  # a buffer that only drains: 0 <= s <= M holds once it is empty at the end
                 # (at least the data where the bits are the capacity itself: the optimum sends no more)
                 upper = np.inf if _sends_alone(problem, node.id) else 0.0
-                nlp.constrain(casadi.sum1(sent) - node.data_bits * scale, 0.0, upper, scale=data_scale)
+                nlp.constrain(casadi.sum1(sent) - node.data_bits * scale, 0.0, upper, scale=data_scale,
+                              name=f"data:{node.id}")
                 continue
             # The buffer after each cell, a variable with a sparse recursion (a cumulative sum would
             # make the constraint Jacobian dense): s_k = s_{k-1} + received_k - sent_k, s_0 = D, s_K = 0.
@@ -184,7 +186,8 @@ class _PositionForm:
                                 guess=np.clip(node.data_bits + np.cumsum(received_guess - sent_guess), 0.0,
                                               node.buffer_bits))
             previous = casadi.vertcat(node.data_bits * scale, held[: cells - 1])
-            nlp.constrain(held - previous - sum(bits[link] for link in incoming) + sent, 0.0, 0.0, scale=data_scale)
+            nlp.constrain(held - previous - sum(bits[link] for link in incoming) + sent, 0.0, 0.0, scale=data_scale,
+                          name=f"buffer:{node.id}")  # the first row holds the load
 
         if maximize_load_scale:
             self.objective = -scale
@@ -195,6 +198,18 @@ class _PositionForm:
                 physics.kinetic_energy_J(mover.mass_kg, mover.initial_speed_mps))
             transmit_J = sum(casadi.sum1(energy) for energy in energy_J.values())
             self.objective = (transmit_J + casadi.sum1(drag_J) + kinetic_J) / _ENERGY_SCALE_J
+
+    def prices(self, result) -> dict:
+        """dE/dD per node and dE/dT from Ipopt's multipliers (the objective is in kJ; with the load in a
+        constraint as ``g(x) - D``, the objective grows by ``-lam`` per unit of D, and by ``-lam`` per
+        second of ``sum tau = T``)."""
+        data = {node.id: -_ENERGY_SCALE_J * float(self.nlp.multiplier(
+            result, f"data:{node.id}" if not self.problem.incoming(node.id) else f"buffer:{node.id}")[0])
+            for node in self.problem.nodes if self.problem.outgoing(node.id)}
+        # At a fixed speed every cell time is fixed, Ipopt drops the time row with them and its
+        # multiplier says nothing (it reads 0): no horizon price then (ferry and waterfill have one).
+        horizon = None if self.mover.fixed_speed else -_ENERGY_SCALE_J * float(self.nlp.multiplier(result, "time")[0])
+        return prices_summary(self.problem, data, horizon, "multipliers")
 
     def decisions(self, result) -> tuple[np.ndarray, dict, dict]:
         """Cell times [s], and powers [W] and rates [bit/s] per link, from Ipopt's point."""

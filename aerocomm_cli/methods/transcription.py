@@ -54,7 +54,7 @@ from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, received_snr, subset_masks
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3
@@ -81,12 +81,15 @@ class Decisions:
         Per link (source, receiver), K values [W], [bit/s].
     load_scale : float
         Factor applied to every data load (1 unless maximizing it).
+    data_price_J_per_bit : dict
+        Of a solution: per node with links, dE/dD from the multiplier of its data constraint [J/bit].
     """
 
     speeds_mps: dict[str, np.ndarray]
     power_W: dict[tuple[str, str], np.ndarray]
     rate_bps: dict[tuple[str, str], np.ndarray]
     load_scale: float = 1.0
+    data_price_J_per_bit: dict[str, float] | None = None
 
 
 @dataclass
@@ -190,6 +193,9 @@ def to_solution(problem: Problem, decisions: Decisions, *, certified_global: boo
         problem, method=NAME, certified_global=certified_global,
         time_s=np.linspace(0.0, problem.horizon_s, K + 1), speeds_mps=speeds,
         link_power_W=decisions.power_W, link_rate_bps=decisions.rate_bps, stats=stats,
+        # no multiplier for the horizon: the grid is in time (dt = T/K enters every constraint)
+        prices=prices_summary(problem, decisions.data_price_J_per_bit, None, "multipliers")
+        if decisions.data_price_J_per_bit is not None else None,
     )
 
 
@@ -473,7 +479,8 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             if maximize_load_scale:
                 nlp.constrain(dt_s * casadi.sum1(sent) - node.data_bits * load_scale, 0.0, 0.0, scale=data_scale)
             else:  # the load as a bound, not in the expression: see _structure_key
-                nlp.constrain(dt_s * casadi.sum1(sent), node.data_bits, node.data_bits, scale=data_scale)
+                nlp.constrain(dt_s * casadi.sum1(sent), node.data_bits, node.data_bits, scale=data_scale,
+                              name=f"data:{node.id}")
             continue
         received = sum(rate[link] for link in problem.incoming(node.id))
         upper = np.full(K, node.buffer_bits)
@@ -487,7 +494,8 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         else:  # s_1 - dt (received - sent) = D: the load as a bound
             previous = casadi.vertcat(0.0, buffer[: K - 1])
             initial[0] = node.data_bits
-        nlp.constrain(buffer - previous - dt_s * (received - sent), initial, initial, scale=data_scale)
+        nlp.constrain(buffer - previous - dt_s * (received - sent), initial, initial, scale=data_scale,
+                      name=f"buffer:{node.id}")  # the first row's bound is the load
 
     if maximize_load_scale:
         objective = -load_scale
@@ -506,7 +514,12 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
                   for link in problem.links}
         rates = {link: np.maximum(nlp.value(result, f"rate:{link}"), 0.0) for link in problem.links}
         scale = float(nlp.value(result, "load_scale")[0]) if maximize_load_scale else 1.0
-        return Decisions(speeds, powers, rates, scale)
+        prices = None
+        if not maximize_load_scale and len(result.lam_g):  # the objective is in kJ; it grows by -lam per unit bound
+            prices = {node.id: -_ENERGY_SCALE_J * float(nlp.multiplier(
+                result, f"data:{node.id}" if not problem.incoming(node.id) else f"buffer:{node.id}")[0])
+                for node in problem.nodes if problem.outgoing(node.id)}
+        return Decisions(speeds, powers, rates, scale, prices)
 
     return nlp, objective, extract
 

@@ -11,6 +11,7 @@ that the node's powers sum to at most ``P_max`` (:func:`band_powers_W`).
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -18,7 +19,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.problem import NodeSpec, Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
 
 NAME = "waterfill"
 _RELATIVE_TOLERANCE = 1e-12
@@ -134,14 +135,53 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     intervals = problem.intervals
     dt_s = problem.horizon_s / intervals
     gain = problem.access_gains(node, node.cell_midpoints_m(intervals))
-    power_W, _, bisections = optimal_powers_W(problem, node, gain, dt_s)
+    power_W, level_W, bisections = optimal_powers_W(problem, node, gain, dt_s)
     rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
     time_s = np.linspace(0.0, problem.horizon_s, intervals + 1)
     speed_mps = np.full(intervals + 1, node.cruise_speed_mps(problem.horizon_s))
     links = problem.outgoing(node.id)
+    price_J_per_bit = data_price_J_per_bit(problem, level_W, gain)
+    horizon_J_per_s = horizon_price_J_per_s(problem, {node.id: price_J_per_bit}, np.atleast_2d(power_W)[None],
+                                            np.atleast_2d(rate_bps)[None])
     elapsed = time.perf_counter() - started
     return build_solution(
         problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
         link_power_W=dict(zip(links, power_W, strict=True)), link_rate_bps=dict(zip(links, rate_bps, strict=True)),
         stats=SolverStats("bisection", "converged", bisections, 0.0, elapsed, intervals),
+        prices=prices_summary(problem, {node.id: price_J_per_bit}, horizon_J_per_s, "multipliers"),
     )
+
+
+def data_price_J_per_bit(problem: Problem, level_W: float, gain: np.ndarray) -> float:
+    """dE/dD of water-filling [J/bit]: the data constraint's multiplier ``mu = w ln 2 / B``.
+
+    Stationarity of ``p - mu B log2(1 + eta p / sigma^2)`` at ``p = w - sigma^2/eta`` gives
+    ``1 = mu B / (ln 2 (sigma^2/eta + p)) = mu B / (w ln 2)``. Without data (w = 0) it is the price
+    of the first bit, sent where the channel is best: ``w`` the lowest ``sigma^2/eta``.
+    """
+    if level_W <= 0:
+        level_W = float(np.min(problem.noise_power_W / np.atleast_2d(gain)))
+    return level_W * math.log(2) / problem.bandwidth_Hz
+
+
+def horizon_price_J_per_s(problem: Problem, price_J_per_bit: dict[str, float], power_W: np.ndarray,
+                          rate_bps: np.ndarray) -> float:
+    """dE/dT [J/s] of a fixed-trajectory optimum, every path fixed and each fixed speed following it
+    (``v = L/T``): by the envelope theorem, with the cells fixed in position and ``dt = T/K``,
+    ``(1/K) sum_k (sum p_k - sum_n mu_n r_nk) + sum_n d(L_n Omega_n(L_n/T))/dT``, the last term
+    ``-v^2 Omega'(v)`` per moving node.
+
+    Parameters
+    ----------
+    price_J_per_bit
+        ``mu_n`` per node id, in ``problem.nodes`` order.
+    power_W, rate_bps
+        N x A x K powers and rates of each node over its links (0 where none).
+    """
+    mu = np.array([price_J_per_bit.get(node.id, 0.0) for node in problem.nodes])
+    per_cell_W = np.sum(power_W, axis=(0, 1)) - np.einsum("n,nak->k", mu, rate_bps)
+    propulsion_W = 0.0
+    for node in problem.moving_nodes:
+        v = node.cruise_speed_mps(problem.horizon_s)
+        propulsion_W -= v**2 * (2 * node.parasitic_drag * v - 2 * node.induced_drag / v**3)
+    return float(np.mean(per_cell_W)) + propulsion_W

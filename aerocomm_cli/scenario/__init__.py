@@ -107,7 +107,9 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
         scenario = scenario_from_dict(effective, source=str(path), default_name=path.stem)
     except ScenarioError as error:
         raise _blame_node_defaults(error, raw, overrides) from None
-    return scenario, dump_yaml(effective)
+    yaml_text = dump_yaml(effective)
+    scenario._source_yaml = yaml_text
+    return scenario, yaml_text
 
 
 def scenario_from_dict(raw: dict[str, Any], source: str = "<scenario>", default_name: str = "scenario") -> Scenario:

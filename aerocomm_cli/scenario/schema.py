@@ -6,6 +6,7 @@ number or a string with units; unknown keys are errors.
 
 from __future__ import annotations
 
+import copy
 import re
 from typing import Annotated, Any, Literal
 
@@ -15,6 +16,7 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    PrivateAttr,
     Tag,
     WithJsonSchema,
     field_validator,
@@ -46,12 +48,27 @@ def _quantity(dimension: units.Dimension, *, positive: bool = False, non_negativ
             raise ValueError(f"expected a non-negative {dimension.name}, got {value!r}")
         return magnitude
 
-    schema = {
-        "anyOf": [{"type": "number"}, {"type": "string"}],
+    return Annotated[float, BeforeValidator(parse),
+                     WithJsonSchema(quantity_json_schema(dimension, positive=positive, non_negative=non_negative))]
+
+
+def quantity_json_schema(dimension: units.Dimension, *, positive: bool = False,
+                         non_negative: bool = False) -> dict[str, Any]:
+    """The JSON Schema of a quantity: a number in SI, or a string that starts with a number
+    and may name a unit (the unit's dimension is checked when the scenario is validated)."""
+    number: dict[str, Any] = {"type": "number", "description": f"{dimension.name} in {dimension.si_unit}"}
+    if positive:
+        number["exclusiveMinimum"] = 0
+    elif non_negative:
+        number["minimum"] = 0
+    text = {"type": "string", "pattern": units._NUMBER_THEN_UNIT.pattern,
+            "description": f"{dimension.name} with units, e.g. '{dimension.example}'"}
+    return {
+        "anyOf": [number, text],
         "description": f"{dimension.name}: a number in {dimension.si_unit} or a string with units, "
         f"e.g. '{dimension.example}'",
+        "examples": [dimension.example],
     }
-    return Annotated[float, BeforeValidator(parse), WithJsonSchema(schema)]
 
 
 Length = _quantity(units.LENGTH)
@@ -87,7 +104,13 @@ def _id_text(value: object) -> object:
     return value
 
 
-SafeId = Annotated[str, BeforeValidator(_id_text)]
+ID_JSON_SCHEMA: dict[str, Any] = {
+    "anyOf": [{"type": "string", "pattern": "^[A-Za-z0-9_-]{1,64}$"}, {"type": "integer"}],
+    "description": "an id: at most 64 letters, digits, '_' or '-' (a number is its text)",
+}
+"""The JSON Schema of an id (:data:`SafeId`)."""
+
+SafeId = Annotated[str, BeforeValidator(_id_text), WithJsonSchema(ID_JSON_SCHEMA)]
 """A node or access point id."""
 
 
@@ -148,8 +171,8 @@ class DragPhysical(_Model):
 class SpeedRange(_Model):
     """Admissible speeds; ``min == max`` is a fixed speed."""
 
-    min: PositiveSpeed
-    max: PositiveSpeed
+    min: PositiveSpeed = Field(description="lowest speed along the path [m/s]")
+    max: PositiveSpeed = Field(description="highest speed along the path [m/s]")
 
     @model_validator(mode="after")
     def _ordered(self) -> SpeedRange:
@@ -190,8 +213,8 @@ Drag = Annotated[
 class ThrustRange(_Model):
     """Bounds on the propulsion force F = m dv/dt + Omega(v) [N]; bounded thrust is non-convex."""
 
-    min: Force
-    max: Force
+    min: Force = Field(description="lowest propulsion force [N] (negative: braking)")
+    max: Force = Field(description="highest propulsion force [N]")
 
     @model_validator(mode="after")
     def _ordered(self) -> ThrustRange:
@@ -258,7 +281,7 @@ class Circle(_Model):
 class CirclePath(_Model):
     """A loiter circle."""
 
-    circle: Circle
+    circle: Circle = Field(description="the circle: center, radius, altitude, start_angle, turns, direction")
 
 
 def _path_kind(value: object) -> str:
@@ -306,7 +329,8 @@ def _final_speed(value: object) -> object:
 
 FinalSpeed = Annotated[
     str | float, BeforeValidator(_final_speed),
-    WithJsonSchema({"anyOf": [{"enum": ["free", "initial"]}, {"type": "number"}, {"type": "string"}],
+    WithJsonSchema({"anyOf": [{"enum": ["free", "initial"]},
+                              *quantity_json_schema(units.SPEED, positive=True)["anyOf"]],
                     "description": "free, initial, or a speed such as '65 km/h'"}),
 ]
 
@@ -361,7 +385,9 @@ class Node(_Model):
 class SolverOptions(_Model):
     """How to solve: the method and its discretization."""
 
-    method: Literal["auto", "waterfill", "dual", "mac", "position", "transcription"] = "auto"
+    method: Literal["auto", "waterfill", "dual", "mac", "ferry", "position", "transcription"] = Field(
+        "auto", description="the solution method; auto: the first that applies (waterfill, dual, mac, ferry, position, "
+        "transcription)")
     intervals: int = Field(400, ge=2, le=MAX_INTERVALS, description="number of discretization intervals")
     max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
     tolerance: float = Field(
@@ -392,24 +418,28 @@ class Scenario(_Model):
     """A validated scenario, every quantity in SI."""
 
     name: str = Field(min_length=1, description="default: the file's stem")
-    description: str = ""
+    description: str = Field("", description="free text about the scenario")
     horizon: PositiveTime = Field(description="T [s]")
-    radio: Radio
+    radio: Radio = Field(description="noise, band and path loss, shared by every link")
     access_point: AccessPoint | None = Field(None, description="the one-access-point form (id AP); default at the origin")
     access_points: list[NamedAccessPoint] | None = Field(None, min_length=1, description="several access points")
-    nodes: list[Node] = Field(min_length=1, max_length=MAX_NODES)
+    nodes: list[Node] = Field(min_length=1, max_length=MAX_NODES,
+                              description=f"the UAVs and static nodes, 1 to {MAX_NODES}")
     links: list[tuple[SafeId, SafeId]] | None = Field(
         None, description="[source, receiver] pairs: the only links that exist (receivers are node or AP ids); "
         "default: every node to every access point")
     relaying: bool = Field(False, description="every node to every other node and to every access point "
                            "(decode-and-forward); the shorthand for the full links")
-    solver: SolverOptions = SolverOptions()
+    solver: SolverOptions = Field(SolverOptions(), description="how to solve: method and discretization")
 
     @field_validator("name", "description", mode="before")
     @classmethod
     def _numbers_are_text(cls, value: object) -> object:
         """``--set name=2024`` means the text 2024 (YAML reads it as a number)."""
         return str(value) if isinstance(value, (int, float)) and not isinstance(value, bool) else value
+
+    _source_yaml: str = PrivateAttr("")
+    """The effective YAML it was loaded from (after overrides), for provenance; see ``aerocomm_cli.api``."""
 
     def access_point_list(self) -> list[NamedAccessPoint]:
         """Every access point with its id (the one-AP form is ``AP``)."""
@@ -422,14 +452,89 @@ class Scenario(_Model):
 _TOP_KEYS = tuple(Scenario.model_fields) + ("node_defaults",)
 
 
+JSON_SCHEMA_DIALECT = "https://json-schema.org/draft/2020-12/schema"
+"""The JSON Schema dialect of :func:`scenario_json_schema` (Draft 2020-12)."""
+
+SCENARIO_SCHEMA_FORM = (
+    "The schema of scenario files as written, before node_defaults is merged into the nodes: node_defaults "
+    "supplies keys, so within nodes only id is required, and node_defaults takes every key of a node but id, "
+    "none required. That every node ends up with what it needs (data, max_power and buffer; a flying node "
+    "speed, mass and drag, and altitude on an along-track path), and every check across keys and nodes "
+    "(unique ids, links between known ids, a route to an access point, paths that can be flown), is decided "
+    "on the merged scenario by aerocomm validate. Quantities are numbers in SI base units or strings with "
+    "units; their dimension and range are checked there too."
+)
+"""Which form :func:`scenario_json_schema` describes (its ``description``, and docs/scenarios.md)."""
+
+_FLYING_REQUIRED = ("speed", "mass", "drag")
+_NUMBER_TEXT = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$"
+
+
 def scenario_json_schema() -> dict[str, Any]:
-    """The JSON Schema of scenario files (as written, before ``node_defaults`` merging)."""
+    """The JSON Schema (Draft 2020-12) of scenario files as written, before ``node_defaults`` is
+    merged: :data:`SCENARIO_SCHEMA_FORM` says what that means.
+
+    Every shipped scenario validates against it; a file it rejects is rejected by
+    ``aerocomm validate`` too (the schema is the structure; the checks on the merged scenario
+    are more).
+    """
     schema = Scenario.model_json_schema()
-    schema["properties"]["node_defaults"] = {
+    defs = schema["$defs"]
+    node = defs["Node"]
+    required_by_merge = [key for key in node.get("required", []) if key != "id"]
+    node["required"] = ["id"]
+    properties = node["properties"]
+    for key in required_by_merge:
+        properties[key]["description"] = f"required (here or in node_defaults): {properties[key]['description']}"
+    for key in _FLYING_REQUIRED:
+        properties[key]["description"] = (f"required for a flying node (here or in node_defaults): "
+                                          f"{properties[key]['description']}")
+    properties["altitude"]["description"] = ("required for an along-track path ({start, end} or the default "
+                                             f"path): {properties['altitude']['description']}")
+    # A speed is a range {min, max} or one value (a fixed speed).
+    properties["speed"]["anyOf"] = [{"$ref": "#/$defs/SpeedRange"},
+                                    *quantity_json_schema(units.SPEED, positive=True)["anyOf"], {"type": "null"}]
+    # A node with a position is static: none of a flying node's keys (node_defaults gives it none).
+    node["if"] = {"required": ["position"], "properties": {"position": {"type": "array"}}}
+    node["then"] = {"properties": {key: False for key in FLIGHT_KEYS}}
+    node["description"] += (" A node with a position is static and has none of a flying node's keys "
+                            f"({', '.join(FLIGHT_KEYS)}).")
+    defaults = {key: value for key, value in properties.items() if key != "id"}
+    defs["NodeDefaults"] = {
+        "title": "NodeDefaults",
         "type": "object",
-        "description": "keys of a node, merged under every node (a node's own key wins, whole)",
+        "additionalProperties": False,
+        "properties": copy.deepcopy(defaults),
+        "description": "keys of a node (every key but id, none required), merged under every node: a node's own "
+        "key replaces the default whole; a static node takes only max_power, buffer and data, a node whose "
+        "path is given in coordinates no altitude or lateral",
     }
-    schema["properties"]["name"]["description"] = "default: the file's stem"
+    node_defaults = {"anyOf": [{"$ref": "#/$defs/NodeDefaults"}, {"type": "null"}], "default": None,
+                     "description": "keys merged under every node (a node's own key wins, whole)"}
+    top: dict[str, Any] = {}
+    for key, value in schema["properties"].items():  # node_defaults just before nodes, as files write them
+        if key == "nodes":
+            top["node_defaults"] = node_defaults
+        top[key] = value
+    schema["properties"] = top
+    for key in ("name", "description"):  # ``name: 2024`` is the text 2024
+        top[key]["type"] = ["string", "number"]
+    top["name"]["description"] = "default: the file's stem"
     schema["required"] = [key for key in schema.get("required", []) if key != "name"]
-    schema["title"] = "aerocomm scenario"
-    return schema
+    # YAML reads 1e-3 (no dot) as text, which the solver options accept as a number.
+    solver = defs["SolverOptions"]["properties"]
+    for key in ("tolerance", "ipopt_tolerance"):
+        number = {part: solver[key].pop(part) for part in ("type", "exclusiveMinimum", "exclusiveMaximum")
+                  if part in solver[key]}
+        solver[key]["anyOf"] = [number, {"type": "string", "pattern": _NUMBER_TEXT,
+                                         "description": "a number as YAML may read it: text such as 1e-3"}]
+    schema["allOf"] = [
+        {"not": {"required": ["access_point", "access_points"],
+                 "properties": {"access_point": {"type": "object"}, "access_points": {"type": "array"}}},
+         "description": "access_point (one) or access_points (several), not both"},
+        {"not": {"required": ["links", "relaying"],
+                 "properties": {"links": {"type": "array"}, "relaying": {"const": True}}},
+         "description": "links (the links that exist) or relaying: true (every link), not both"},
+    ]
+    return {"$schema": JSON_SCHEMA_DIALECT, "title": "aerocomm scenario", "description": SCENARIO_SCHEMA_FORM,
+            **{key: value for key, value in schema.items() if key not in ("title", "description")}}

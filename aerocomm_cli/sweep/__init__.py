@@ -1,0 +1,141 @@
+"""Batch parameter sweeps: grids of overrides, solved in parallel, resumable.
+
+A sweep file names a base scenario and the keys to vary::
+
+    base: ../paper_single_node.yaml        # relative to the sweep file
+    vary:
+      nodes.U1.data: {from: 10 MB, to: 78 MB, steps: 18}
+      nodes.U1.speed.max: [80 km/h, 100 km/h, 120 km/h]
+    mode: grid                             # grid (every combination) or zip
+    outputs: {solutions: false}            # also keep every point's solution.h5
+
+Every point is validated before anything runs. Points are keyed by a hash of
+their resolved scenario (SI, so "10 MB" and "80 Mbit" are one point). Each
+finished point is appended to ``sweep.csv`` as one line in one write, so a
+killed sweep loses no finished point, and a re-run skips the points already in
+the file. Infeasible and failed points are rows too.
+
+This module runs a sweep; the work is split over :mod:`.points` (the sweep
+file's schema, loading, axes, points and keys), :mod:`.executors` (solving one
+point, a process pool, Dask), :mod:`.store` (``sweep.csv``) and :mod:`.lock`
+(one writer per folder). Their public names are re-exported here.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from contextlib import ExitStack
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from aerocomm_cli.files import folder_name, make_folder
+from aerocomm_cli.plots import write_sweep_figure, write_sweep_savings_figure
+from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
+from aerocomm_cli.sweep.lock import _only_writer
+from aerocomm_cli.sweep.points import (
+    MAX_POINTS,
+    RESULT_COLUMNS,
+    Axis,
+    Outputs,
+    Point,
+    Range,
+    Sweep,
+    SweepFile,
+    load_sweep,
+)
+from aerocomm_cli.sweep.store import _append, _csv_line, _finished_keys, _write_header, read_rows
+
+__all__ = [
+    "MAX_POINTS", "RESULT_COLUMNS", "Axis", "Outputs", "Point", "Progress", "Range", "Sweep", "SweepFile",
+    "load_sweep", "read_rows", "run_sweep", "solve_point",
+]
+
+
+@dataclass
+class Progress:
+    """Counts reported to the caller after every finished point."""
+
+    total: int
+    skipped: int = 0
+    done: int = 0
+    infeasible: int = 0
+    failed: int = 0
+
+
+def run_sweep(
+    sweep: Sweep,
+    output: str | Path,
+    *,
+    jobs: int | None = None,
+    executor: Literal["local", "dask"] = "local",
+    address: str | None = None,
+    force: bool = False,
+    warm_start: bool = True,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> Path:
+    """Solve every point not yet in ``output/<name>/sweep.csv``; returns the sweep's folder.
+
+    Parameters
+    ----------
+    jobs
+        Worker processes (default: the CPU count); 1 solves in this process.
+    executor
+        ``local`` (a process pool) or ``dask`` (``address`` of a running scheduler,
+        or a local cluster of ``jobs`` workers when None).
+    force
+        Forget earlier rows and solve every point again.
+    """
+    with ExitStack() as stack:
+        client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
+        folder = make_folder(Path(output) / folder_name(sweep.name))
+        with _only_writer(folder):
+            _run(sweep, folder, client, jobs, force, warm_start, on_progress)
+    return folder
+
+
+def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm_start: bool,
+         on_progress: Callable[[Progress], None] | None) -> None:
+    table = folder / "sweep.csv"
+    done = set() if force else _finished_keys(table, sweep)
+    if force or not table.exists():
+        _write_header(table, sweep.columns)
+    # A point with a row but without the solution file asked for (outputs.solutions switched on
+    # after it ran) is solved again for its file; its row stays the one it has.
+    solved = {row["key"] for row in read_rows(table) if row["method"]} if sweep.keep_solutions else set()
+    unfiled = {point.key for point in sweep.points if point.key in done and point.key in solved
+               and not Path(_task(sweep, folder, point)[3]).exists()}
+    pending = [point for point in sweep.points if point.key not in done or point.key in unfiled]
+    progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending))
+    if on_progress:
+        on_progress(progress)
+
+    def record(point: Point, row: dict[str, Any]) -> None:
+        values = {"point": point.index, "key": point.key, **dict(zip((a.column for a in sweep.axes), point.shown,
+                                                                     strict=True)), **row}
+        if point.key not in unfiled:
+            _append(table, _csv_line([values.get(column, "") for column in sweep.columns]))
+        progress.done += 1
+        progress.infeasible += row["status"] == "infeasible"
+        progress.failed += row["status"] == "failed"
+        if on_progress:
+            on_progress(progress)
+
+    tasks = [(point, _task(sweep, folder, point)) for point in pending]
+    workers = jobs or os.cpu_count() or 1
+    if client is not None:
+        _run_dask(tasks, record, client, warm_start)
+    elif workers == 1 or len(tasks) <= 1:
+        for point, arguments in tasks:
+            record(point, solve_point(*arguments, warm_start=warm_start))
+    else:
+        _run_pool(tasks, record, workers, warm_start)
+    write_sweep_figure(sweep.axes, read_rows(table), folder / "sweep.png")
+    if sweep.compare:
+        write_sweep_savings_figure(sweep.axes, read_rows(table), folder / "sweep_savings.png")
+
+
+def _task(sweep: Sweep, folder: Path, point: Point) -> tuple:
+    solution = str(folder / "points" / point.key / "solution.h5") if sweep.keep_solutions else None
+    return (sweep.base_raw, sweep.base_source, point.settings, solution, sweep.compare)

@@ -1,0 +1,297 @@
+"""Solutions as xarray Datasets and pandas DataFrames; solution.h5 as a netCDF-4 file (xarray.open_datatree)."""
+
+from __future__ import annotations
+
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from aerocomm_cli import frames, hdf5, methods
+from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.problem import build_problem
+from aerocomm_cli.scenario import load_scenario
+
+from conftest import SCENARIOS
+
+xr = pytest.importorskip("xarray")
+pd = pytest.importorskip("pandas")
+pytest.importorskip("h5netcdf")
+
+MAC = SCENARIOS / "paper_two_node_mac.yaml"
+FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
+K = 60
+
+UNITS = {
+    "distance": "m", "position": "m", "speed": "m/s", "buffer": "bit", "power": "W", "rate": "bit/s", "thrust": "N",
+    "link_power": "W", "link_rate": "bit/s", "data": "bit", "delivered": "bit", "relayed": "bit",
+    "transmit_energy": "J", "propulsion_energy": "J", "extra_propulsion_energy": "J", "decoding_rank": "1",
+    "time": "s", "interval": "s", "duration": "s",
+}
+NODE_ARRAYS = {"distance": "distance_m", "position": "position_m", "speed": "speed_mps", "buffer": "buffer_bits",
+               "power": "power_W", "rate": "rate_bps", "thrust": "thrust_N"}
+NODE_SCALARS = {"data": "data_bits", "delivered": "delivered_bits", "relayed": "relayed_bits",
+                "transmit_energy": "transmit_J", "propulsion_energy": "propulsion_J",
+                "extra_propulsion_energy": "extra_propulsion_J"}
+
+
+def _solve(path):
+    scenario, text = load_scenario(path, [f"solver.intervals={K}"])
+    return methods.solve(build_problem(scenario)), text
+
+
+@pytest.fixture(scope="module")
+def mac():
+    return _solve(MAC)
+
+
+@pytest.fixture(scope="module")
+def ferry():
+    return _solve(FERRY)
+
+
+@pytest.fixture(scope="module", params=["mac", "ferry"])
+def solved(request):
+    return request.getfixturevalue(request.param)
+
+
+@pytest.fixture(scope="module")
+def written(solved, tmp_path_factory):
+    solution, text = solved
+    path = tmp_path_factory.mktemp("h5") / "solution.h5"
+    hdf5.write_solution(path, solution, text)
+    return path
+
+
+# --------------------------------------------------------------------------- to_xarray
+
+
+def test_to_xarray_of_the_two_node_mac_has_the_right_shapes_coordinates_and_units(mac):
+    solution, _ = mac
+    ds = frames.to_xarray(solution)
+    assert dict(ds.sizes) == {"node": 2, "time": K + 1, "interval": K, "link": 2, "xyz": 3}
+    assert list(ds.node.values) == ["U1", "U2"]
+    assert list(ds.link.values) == ["U1->AP", "U2->AP"]
+    assert list(ds.source.values) == ["U1", "U2"] and list(ds.receiver.values) == ["AP", "AP"]
+    assert ds.source.dims == ds.receiver.dims == ("link",)
+    assert list(ds.xyz.values) == ["x", "y", "z"]
+    np.testing.assert_array_equal(ds.time.values, solution.time_s)
+    np.testing.assert_allclose(ds.interval.values, (np.arange(K) + 0.5) * 1200.0 / K)  # 20 min, uniform
+    np.testing.assert_allclose(ds.duration.values, 1200.0 / K)
+    assert ds.position.dims == ("node", "time", "xyz")
+    assert ds.speed.dims == ("node", "time") and ds.power.dims == ("node", "interval")
+    assert ds.link_rate.dims == ("link", "interval") and ds.transmit_energy.dims == ("node",)
+    for name, units in UNITS.items():
+        assert ds[name].attrs["units"] == units, name
+    for name in [*ds.data_vars, *ds.coords]:
+        assert ds[name].attrs["units"] is not None and ds[name].attrs["long_name"], name
+    assert ds.attrs["scenario"] == "paper-two-node-mac" and ds.attrs["method"] == solution.method
+    assert ds.attrs["status"] == solution.status and ds.attrs["certified_global"] == 1
+    assert ds.attrs["total_J"] == pytest.approx(solution.total_J)
+    assert ds.attrs["transmit_J"] == pytest.approx(solution.transmit_J)
+    assert ds.attrs["propulsion_J"] == pytest.approx(solution.propulsion_J)
+    # U2 flies 1000 m to the side of U1, both at 1000 m altitude and the fixed 65 km/h
+    np.testing.assert_allclose(ds.position.sel(xyz="z"), 1000.0)
+    np.testing.assert_allclose(ds.position.sel(node="U2", xyz="y") - ds.position.sel(node="U1", xyz="y"), 1000.0)
+    np.testing.assert_allclose(ds.speed, 65 / 3.6)
+
+
+def test_to_xarray_holds_the_solutions_values(solved):
+    solution, _ = solved
+    ds = frames.to_xarray(solution)
+    for node in solution.nodes:
+        for name, attribute in NODE_ARRAYS.items():
+            np.testing.assert_array_equal(ds[name].sel(node=node.id).values, getattr(node, attribute))
+        for name, attribute in NODE_SCALARS.items():
+            assert float(ds[name].sel(node=node.id)) == getattr(node, attribute)
+    for link in solution.links:
+        np.testing.assert_array_equal(ds.link_power.sel(link=link.name).values, link.power_W)
+        np.testing.assert_array_equal(ds.link_rate.sel(link=link.name).values, link.rate_bps)
+        assert ds.source.sel(link=link.name) == link.source and ds.receiver.sel(link=link.name) == link.receiver
+    # energies from the arrays, on the (possibly non-uniform) grid
+    np.testing.assert_allclose((ds.power * ds.duration).sum("interval"), ds.transmit_energy, rtol=1e-12)
+    np.testing.assert_allclose(float(ds.transmit_energy.sum() + ds.propulsion_energy.sum()), solution.total_J)
+    for order in solution.decoding:
+        for column, transmitter in enumerate(order.transmitters):
+            np.testing.assert_array_equal(
+                ds.decoding_rank.sel(link=f"{transmitter}->{order.receiver}").values, order.rank[:, column]
+            )
+
+
+def test_to_xarray_of_the_ferry_has_static_sensors_a_relay_and_a_non_uniform_grid(ferry):
+    solution, _ = ferry
+    ds = frames.to_xarray(solution)
+    assert list(ds.node.values) == ["S1", "S2", "R"]
+    assert list(ds.link.values) == ["S1->R", "S2->R", "R->AP"]
+    durations = np.diff(solution.time_s)
+    assert np.ptp(durations) > 1.0  # non-uniform
+    np.testing.assert_allclose(ds.interval.values, solution.time_s[:-1] + durations / 2)
+    np.testing.assert_allclose(ds.duration.values, durations)
+    for sensor, x in (("S1", -19200.0), ("S2", -18200.0)):
+        np.testing.assert_array_equal(ds.distance.sel(node=sensor), 0.0)
+        np.testing.assert_allclose(ds.position.sel(node=sensor), np.tile([x, 0.0, 0.0], (K + 1, 1)))
+        assert float(ds.propulsion_energy.sel(node=sensor)) == 0.0
+    relay = ds.sel(node="R")
+    np.testing.assert_allclose(relay.position.isel(time=0), [-19200.0, 0.0, 1000.0])
+    np.testing.assert_allclose(relay.position.isel(time=-1), [0.0, 0.0, 1000.0], atol=1e-6)
+    assert float(relay.relayed) == pytest.approx(2 * 10 * 8e6, rel=1e-6)
+    assert float(relay.delivered) == pytest.approx(float(relay.relayed), rel=1e-6)
+    assert np.isnan(ds.decoding_rank.sel(link="R->AP")).all()  # a single transmitter: no SIC order
+    assert np.isfinite(ds.decoding_rank.sel(link="S1->R")).any()
+
+
+def test_to_xarray_writes_to_netcdf_and_reads_back_identical(mac, tmp_path):
+    ds = frames.to_xarray(mac[0])
+    ds.to_netcdf(tmp_path / "ds.nc", engine="h5netcdf")
+    with xr.open_dataset(tmp_path / "ds.nc", engine="h5netcdf") as back:
+        xr.testing.assert_identical(back.load(), ds)
+
+
+# --------------------------------------------------------------------------- to_dataframe
+
+
+def test_to_dataframe_is_tidy_one_row_per_node_or_link_and_sample(solved):
+    solution, _ = solved
+    df = frames.to_dataframe(solution)
+    nodes, links = len(solution.nodes), len(solution.links)
+    assert len(df) == nodes * (K + 1 + K) + links * K
+    assert list(df.columns) == ["kind", "id", "grid", "time_s", "distance_m", "x_m", "y_m", "z_m", "speed_mps",
+                                "buffer_bits", "power_W", "rate_bps", "thrust_N"]
+    assert set(df.kind) == {"node", "link"} and set(df.grid) == {"time", "interval"}
+    assert (df[df.kind == "link"].grid == "interval").all()
+    midtimes = 0.5 * (solution.time_s[1:] + solution.time_s[:-1])
+    for node in solution.nodes:
+        rows = df[(df.kind == "node") & (df.id == node.id)]
+        on_time, on_interval = rows[rows.grid == "time"], rows[rows.grid == "interval"]
+        assert len(on_time) == K + 1 and len(on_interval) == K
+        np.testing.assert_array_equal(on_time.time_s, solution.time_s)
+        np.testing.assert_array_equal(on_interval.time_s, midtimes)
+        np.testing.assert_array_equal(on_time.distance_m, node.distance_m)
+        np.testing.assert_array_equal(on_time[["x_m", "y_m", "z_m"]].to_numpy(), node.position_m)
+        np.testing.assert_array_equal(on_time.speed_mps, node.speed_mps)
+        np.testing.assert_array_equal(on_time.buffer_bits, node.buffer_bits)
+        np.testing.assert_array_equal(on_interval.power_W, node.power_W)
+        np.testing.assert_array_equal(on_interval.rate_bps, node.rate_bps)
+        np.testing.assert_array_equal(on_interval.thrust_N, node.thrust_N)
+        assert on_time[["power_W", "rate_bps", "thrust_N"]].isna().all().all()
+        assert on_interval[["distance_m", "x_m", "y_m", "z_m", "speed_mps", "buffer_bits"]].isna().all().all()
+    for link in solution.links:
+        rows = df[(df.kind == "link") & (df.id == link.name)]
+        assert len(rows) == K
+        np.testing.assert_array_equal(rows.time_s, midtimes)
+        np.testing.assert_array_equal(rows.power_W, link.power_W)
+        np.testing.assert_array_equal(rows.rate_bps, link.rate_bps)
+        assert rows.drop(columns=["kind", "id", "grid", "time_s", "power_W", "rate_bps"]).isna().all().all()
+
+
+def test_the_two_frames_agree(mac):
+    solution, _ = mac
+    ds, df = frames.to_xarray(solution), frames.to_dataframe(solution)
+    speeds = df[(df.kind == "node") & (df.grid == "time")].pivot(index="time_s", columns="id", values="speed_mps")
+    np.testing.assert_array_equal(speeds.to_numpy(), ds.speed.transpose("time", "node").to_numpy())
+    powers = df[df.kind == "link"].pivot(index="time_s", columns="id", values="power_W")[list(ds.link.values)]
+    np.testing.assert_array_equal(powers.to_numpy(), ds.link_power.transpose("interval", "link").to_numpy())
+
+
+@pytest.mark.parametrize(("function", "module", "message"), [
+    (frames.to_xarray, "xarray", "to_xarray needs xarray: pip install 'aerocomm_cli[xarray]'"),
+    (frames.to_dataframe, "pandas", "to_dataframe needs pandas: pip install 'aerocomm_cli[xarray]'"),
+])
+def test_without_the_optional_packages_the_frames_say_what_to_install(mac, monkeypatch, function, module, message):
+    monkeypatch.setitem(sys.modules, module, None)  # import raises ImportError
+    with pytest.raises(ImportError) as raised:
+        function(mac[0])
+    assert str(raised.value) == message
+
+
+# --------------------------------------------------------------------------- solution.h5
+
+
+def test_a_written_solution_round_trips_to_the_same_dataset(solved, written):
+    solution, text = solved
+    read, scenario_yaml = hdf5.read_solution(written)
+    assert scenario_yaml == text
+    assert read.certified_global is solution.certified_global and read.failures == solution.failures
+    xr.testing.assert_identical(frames.to_xarray(read), frames.to_xarray(solution))
+    pd.testing.assert_frame_equal(frames.to_dataframe(read), frames.to_dataframe(solution))
+
+
+def test_solution_h5_opens_as_a_datatree_with_real_coordinates(solved, written):
+    solution, _ = solved
+    ds = frames.to_xarray(solution)
+    with xr.open_datatree(written, engine="h5netcdf") as tree:
+        every_dim = {dim for node in tree.subtree for dim in node.dataset.dims}
+        assert not any(dim.startswith("phony_dim") for dim in every_dim), every_dim
+        assert {"time", "interval", "xyz"} <= every_dim
+        np.testing.assert_array_equal(tree["time"].values, solution.time_s)
+        np.testing.assert_allclose(tree["interval"].values, ds.interval.values)
+        assert list(tree["xyz"].values) == ["x", "y", "z"]
+        assert tree.attrs["format_version"] == hdf5.FORMAT_VERSION
+        for node in solution.nodes:
+            group = tree[f"nodes/{node.id}"]
+            assert group["speed"].dims == ("time",) and group["power"].dims == ("interval",)
+            assert group["position"].dims == ("time", "xyz")
+            for name in NODE_ARRAYS:
+                expected = ds[name].sel(node=node.id, drop=True)
+                xr.testing.assert_allclose(group[name].reset_coords(drop=True), expected.reset_coords(drop=True))
+                assert group[name].attrs["units"] == UNITS[name] and group[name].attrs["long_name"]
+            assert group.attrs["transmit_J"] == node.transmit_J
+        for link in solution.links:
+            group = tree[f"links/{link.name}"]
+            np.testing.assert_array_equal(group["rate"].values, link.rate_bps)
+            np.testing.assert_allclose(group["rate"].interval.values, ds.interval.values)
+            assert group["rate"].attrs["units"] == "bit/s" and group["power"].attrs["units"] == "W"
+        for order in solution.decoding:
+            group = tree[f"decoding/{order.receiver}"]
+            assert group["rank"].dims == ("interval", "transmitter")
+            assert list(group["transmitter"].values) == list(order.transmitters)
+            np.testing.assert_array_equal(group["rank"].values, order.rank)
+            if order.rho is not None:
+                assert group["rho"].dims == ("interval",)
+                np.testing.assert_array_equal(group["rho"].values, order.rho)
+
+
+def test_solution_h5_reads_with_h5py_as_before_with_scales_units_and_versions(solved, written):
+    solution, _ = solved
+    with h5py.File(written, "r") as file:
+        assert int(file.attrs["format_version"]) == 3
+        assert bool(file.attrs["certified_global"]) is solution.certified_global
+        for key in ("aerocomm_version", "numpy_version", "casadi_version", "ipopt_version", "h5py_version"):
+            assert file.attrs[key], key
+        assert file.attrs["numpy_version"] == np.__version__ and file.attrs["h5py_version"] == h5py.__version__
+        assert file.attrs["ipopt_version"].count(".") == 2  # e.g. 3.14.19, from casadi's libipopt
+        np.testing.assert_array_equal(file["time"][()], solution.time_s)
+        datasets = []
+        file.visititems(lambda name, item: datasets.append(item) if isinstance(item, h5py.Dataset) else None)
+        for dataset in datasets:
+            assert dataset.attrs["long_name"], dataset.name
+            if dataset.name == "/scenario_yaml":  # text: the one dataset without units
+                continue
+            assert "units" in dataset.attrs, dataset.name
+            if dataset.is_scale:
+                assert dataset.ndim == 1 and dataset.name.rsplit("/", 1)[-1] in {"time", "interval", "xyz", "transmitter"}
+                continue
+            for axis in dataset.dims:
+                assert len(axis) == 1, dataset.name  # one scale on every dimension
+        for node in solution.nodes:
+            group = file[f"nodes/{node.id}"]
+            np.testing.assert_array_equal(group["position"][()], node.position_m)
+            assert group["speed"].attrs["units"] == "m/s" and group["speed"].attrs["grid"] == "nodes"
+            assert group["thrust"].attrs["grid"] == "intervals"
+            assert group["position"].dims[0][0] == file["time"] and group["position"].dims[1][0] == file["xyz"]
+            assert group["rate"].dims[0][0] == file["interval"]
+
+
+def test_files_of_format_2_are_still_read_and_others_refused(mac, tmp_path):
+    old = tmp_path / "format2.h5"
+    hdf5.write_solution(old, *mac)
+    with h5py.File(old, "r+") as file:
+        file.attrs["format_version"] = 2
+        file.attrs["certified_global"] = bool(mac[0].certified_global)  # as format 2 stored it
+    solution, _ = hdf5.read_solution(old)
+    assert solution.certified_global is mac[0].certified_global
+    with h5py.File(old, "r+") as file:
+        file.attrs["format_version"] = 99
+    with pytest.raises(ScenarioError, match="not an aerocomm result file of format 2 or 3"):
+        hdf5.read_solution(old)
