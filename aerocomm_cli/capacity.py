@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 from aerocomm_cli.errors import InfeasibleError, LocalInfeasibilityError, ScenarioError
 from aerocomm_cli.limits import NetworkCapacity, mission_max_data_bits
-from aerocomm_cli.methods import network_capacity, transcription
+from aerocomm_cli.methods import METHODS, network_capacity
 from aerocomm_cli.problem import NodeSpec, Problem
 
 __all__ = ["NetworkCapacity", "NodeCapacity", "capacity_summary", "network_capacity", "network_capacity_summary",
@@ -74,6 +74,7 @@ def node_capacity(problem: Problem, node: NodeSpec) -> NodeCapacity:
     if node.thrust_bounded and not node.fixed_speed:
         reference = replace(problem, nodes=(replace(node, data_bits=fixed_bits),))
         try:
+            transcription = METHODS["transcription"]  # casadi: imported only here
             variable_bits, certified = transcription.free_speed_load_scale(reference) * fixed_bits, False
         except LocalInfeasibilityError:
             raise InfeasibleError(

@@ -20,10 +20,12 @@ from rich.progress import Progress as RichProgress
 from rich.markup import escape
 from rich.table import Table
 
-from aerocomm_cli import __version__, api, geometry, methods, report, verify
+# Start-up imports only what every command needs: matplotlib (plots, report), h5py (hdf5), the
+# sweep package and casadi (the Ipopt methods) are imported by the commands that use them
+# (tests/test_startup.py checks the import graph).
+from aerocomm_cli import __version__, api, geometry, methods, verify
 from aerocomm_cli import compare as comparing
 from aerocomm_cli import examples as shipped
-from aerocomm_cli import sweep as sweeps
 from aerocomm_cli.capacity import (
     NetworkCapacity,
     capacity_summary,
@@ -39,15 +41,7 @@ from aerocomm_cli.errors import (
     SolverError,
     VerificationError,
 )
-from aerocomm_cli.files import folder_name, write_json
-from aerocomm_cli.hdf5 import load_result, read_solution
-from aerocomm_cli.plots import (
-    FORMATS,
-    capacity_region_receivers,
-    figure_files,
-    write_comparison_figure,
-    write_figures,
-)
+from aerocomm_cli.files import FIGURE_FORMATS, figure_files, folder_name, write_json
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
 from aerocomm_cli.scenario.schema import STATIC_NODE_KEYS
@@ -80,14 +74,15 @@ class _Commands(typer.core.TyperGroup):
 app = typer.Typer(
     cls=_Commands,
     help="Plan energy-optimal data offloading for networks of UAVs.",
-    add_completion=False,
+    add_completion=True,
     no_args_is_help=True,
     pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 stdout = Console(soft_wrap=True)
 stderr = Console(stderr=True)
 
-FigureFormat = Enum("FigureFormat", {name: name for name in FORMATS}, type=str)
+FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
 SetOption = Annotated[
@@ -96,17 +91,40 @@ SetOption = Annotated[
 ]
 
 
+VerboseOption = Annotated[bool, typer.Option(
+    "--verbose", "-v", help="Tell what the method does, with the Ipopt log (on stderr: --json stays pure JSON).")]
+QuietOption = Annotated[bool, typer.Option(
+    "--quiet", "-q", help="Print nothing but errors (and what --json asks for).")]
+
+
 def _reports_errors(command: Callable[..., Any]) -> Callable[..., Any]:
-    """Turn an :class:`AerocommError` into a one-line message on stderr and its exit code."""
+    """Turn an :class:`AerocommError` into a one-line message on stderr and its exit code;
+    give the command ``-v/--verbose`` and ``-q/--quiet`` (:mod:`aerocomm_cli.verbosity`)."""
+    import inspect
+
+    from aerocomm_cli import verbosity
 
     @wraps(command)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
+    def wrapper(*args: Any, verbose: bool = False, quiet: bool = False, **kwargs: Any) -> Any:
+        was_quiet = stdout.quiet
         try:
-            return command(*args, **kwargs)
+            if verbose and quiet:
+                raise ScenarioError("--quiet", "give at most one of --verbose and --quiet")
+            stdout.quiet = quiet
+            with verbosity.telling(verbosity.VERBOSE if verbose else verbosity.QUIET if quiet else verbosity.NORMAL):
+                return command(*args, **kwargs)
         except AerocommError as error:
             typer.echo(f"error: {error}", err=True)
             raise typer.Exit(error.exit_code) from None
+        finally:
+            stdout.quiet = was_quiet
 
+    signature = inspect.signature(command, eval_str=True)  # typer reads the wrapper's: the command's and the two
+    extra = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=False, annotation=annotation)
+             for name, annotation in (("verbose", VerboseOption), ("quiet", QuietOption))]
+    wrapper.__signature__ = signature.replace(  # type: ignore[attr-defined]
+        parameters=[*signature.parameters.values(), *extra])
+    wrapper.__annotations__ = {**command.__annotations__, "verbose": VerboseOption, "quiet": QuietOption}
     return wrapper
 
 
@@ -117,6 +135,54 @@ def _about(file: Path) -> Iterator[None]:
         yield
     except ScenarioError as error:
         raise error.in_source(str(file)) from None
+
+
+@contextmanager
+def _live_status(what: str, delay_s: float = 1.0) -> Iterator[None]:
+    """A spinner on stderr with the elapsed time and the method's latest step (:func:`verbosity.latest`),
+    shown after ``delay_s`` and gone when the body ends; only on a terminal, and neither quiet nor verbose
+    (where the log itself is the progress)."""
+    import threading
+    import time
+
+    from aerocomm_cli import verbosity
+
+    if verbosity.level() != verbosity.NORMAL or not stderr.is_terminal:
+        yield
+        return
+    from rich.live import Live
+    from rich.spinner import Spinner
+    from rich.text import Text
+
+    started = time.monotonic()
+    spinner = Spinner("dots")
+
+    class _Line:
+        def __rich_console__(self, console: Any, options: Any) -> Iterator[Any]:
+            step = verbosity.latest()
+            spinner.text = Text(f"{what} ({time.monotonic() - started:.0f} s)" + (f": {step}" if step else ""))
+            yield spinner
+
+    live = Live(_Line(), console=stderr, transient=True, refresh_per_second=8)
+    lock = threading.Lock()
+    done = False
+
+    def start() -> None:
+        with lock:
+            if not done:
+                live.start()
+
+    timer = threading.Timer(delay_s, start)
+    timer.daemon = True
+    timer.start()
+    try:
+        yield
+    finally:
+        with lock:
+            done = True
+            timer.cancel()
+            if live.is_started:
+                live.stop()
 
 
 def _version(value: bool) -> None:
@@ -171,6 +237,7 @@ def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
 
 
 @app.command()
+@_reports_errors
 def schema(
     summary: Annotated[bool, typer.Option("--summary", help="Print the JSON Schema of summary.json instead.")] = False,
 ) -> None:
@@ -194,7 +261,8 @@ def solve(
     scenario = api.load(file, set_)
     with _about(file):
         try:
-            solution = api.solve(scenario)
+            with _live_status(f"solving {scenario.name}"):
+                solution = api.solve(scenario)
         except (InfeasibleError, SolverError) as error:
             if as_json:  # a script still gets the summary's shape: status and why
                 status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
@@ -224,17 +292,21 @@ def compare_command(
     scenario = api.load(file, set_)
     with _about(file):
         try:
-            optimum = api.solve(scenario)
+            with _live_status(f"solving {scenario.name}"):
+                optimum = api.solve(scenario)
         except (InfeasibleError, SolverError) as error:
             if as_json:
                 status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
                 typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
                                        **_limits_of(error)}, indent=2))
             raise
-        result = comparing.compare(optimum.problem, optimum)
+        with _live_status(f"solving today's policies for {scenario.name}"):
+            result = comparing.compare(optimum.problem, optimum)
     folder = output / folder_name(scenario.name)
     summary = result.summary()
     write_json(folder / "comparison.json", summary)
+    from aerocomm_cli.plots import write_comparison_figure
+
     write_comparison_figure(summary, folder / "comparison.png")
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
@@ -318,6 +390,8 @@ def verify_command(
     """Re-check a result independently of the solver, on a grid 10 times finer."""
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("--tolerance", f"expected a positive, finite tolerance, got {tolerance:g}")
+    from aerocomm_cli.hdf5 import load_result
+
     solution, problem = load_result(result)
     verification = verify.verify(problem, solution, refinement=refinement,
                                  tolerance=tolerance if tolerance is not None else problem.tolerance)
@@ -334,6 +408,8 @@ def verify_command(
 @_reports_errors
 def show(result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)]) -> None:
     """Print the summary table of a result file, without solving again."""
+    from aerocomm_cli.hdf5 import read_solution
+
     solution, _ = read_solution(result)
     stdout.print(_summary_table(solution))
     for failure in solution.failures:
@@ -347,15 +423,30 @@ def plot(
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Folder for the figures "
                                                 "(default: next to the file).")] = None,
     fmt: FormatOption = FigureFormat.png,
-    at: Annotated[list[float], typer.Option("--at", help="An instant [min] for the capacity-region figures "
-                                            "(repeatable; default: three where both transmit).")] = [],
+    at: Annotated[list[str], typer.Option("--at", help='An instant for the capacity-region figures, e.g. "10 min" '
+                                          'or "90 s"; a bare number is in minutes (repeatable; default: three '
+                                          'where both transmit).')] = [],
 ) -> None:
     """Draw the figures of a result file: trajectories, buffers, geometry, energy, MAC and capacity regions."""
+    from aerocomm_cli.units import TIME, split_number_unit
+
+    def minutes(text: str) -> float:
+        split = split_number_unit(text)
+        try:  # bare numbers stay minutes, as --at always took them
+            return TIME.parse(text) / 60 if split is None or split[1] else TIME.parse(split[0])
+        except ValueError as error:
+            raise ScenarioError("--at", str(error)) from None
+
+    at = [minutes(text) for text in at]
+    from aerocomm_cli.hdf5 import load_result
+
     solution, problem = load_result(result)
     horizon_min = solution.time_s[-1] / 60
     outside = [minute for minute in at if not 0 <= minute <= horizon_min]
     if outside:
         raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
+    from aerocomm_cli.plots import capacity_region_receivers, write_figures
+
     if at and not capacity_region_receivers(solution):
         raise ScenarioError("--at", "this result has no capacity-region figure (no receiver hears two transmitters)")
     figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at))
@@ -366,18 +457,22 @@ def plot(
 @app.command()
 @_reports_errors
 def capacity(
-    file: Annotated[Path, typer.Argument(help="One-node scenario file.", show_default=False)],
+    file: Annotated[Path, typer.Argument(help="Scenario file: one node, or a network.", show_default=False)],
     set_: SetOption = [],
     as_json: Annotated[bool, typer.Option("--json", help="Print the limits as JSON, nothing else.")] = False,
 ) -> None:
-    """The most data a node can offload in the horizon: with its speed range, and at a fixed speed."""
+    """The most data the horizon allows: for one node, with its speed range and at a fixed speed; for a
+    network, the largest scale of all data loads, with the speed ranges and at cruise speeds."""
     scenario, _ = load_scenario(file, set_)
     with _about(file):
         problem = build_problem(scenario)
         if len(problem.nodes) > 1:
-            _network_capacity(problem, network_capacity(problem), as_json)
+            with _live_status(f"finding the capacity of {problem.name}"):
+                limits = network_capacity(problem)
+            _network_capacity(problem, limits, as_json)
             return
-        limits = single_node_capacity(problem)
+        with _live_status(f"finding the capacity of {problem.name}"):
+            limits = single_node_capacity(problem)
     if as_json:
         typer.echo(json.dumps(capacity_summary(limits), indent=2))
         return
@@ -438,10 +533,14 @@ def sweep(
     """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
     if address is not None and executor is not Executor.dask:
         raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
+    from aerocomm_cli import sweep as sweeps
+
     definition = sweeps.load_sweep(file)
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
-    bar = RichProgress(*columns, console=stderr, transient=False)
+    from aerocomm_cli import verbosity
+
+    bar = RichProgress(*columns, console=stderr, transient=False, disable=verbosity.level() == verbosity.QUIET)
     task = bar.add_task(definition.name, total=len(definition.points), counts="")
 
     def update(progress: sweeps.Progress) -> None:
@@ -477,7 +576,10 @@ def reproduce(
         "results"),
 ) -> None:
     """Solve the paper's Section V and write reproduction.md: every published number next to ours."""
-    rows = report.reproduce(scenarios, output)
+    from aerocomm_cli import report
+
+    with _live_status("solving the paper's Section V"):
+        rows = report.reproduce(scenarios, output)
     table = Table(title="Faqir, Kerrigan, Gündüz (CDC 2017), Section V: paper vs aerocomm")
     for header in ("case: quantity", "paper", "aerocomm", "diff.", ""):
         table.add_column(header)

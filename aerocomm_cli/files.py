@@ -82,3 +82,16 @@ def write_json(target: str | Path, data: Any) -> None:
 def folder_name(name: str) -> str:
     """A scenario or sweep name as a safe folder name."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "unnamed"
+
+
+FIGURE_FORMATS = ("png", "pdf", "svg")
+"""File formats of figures (:func:`aerocomm_cli.plots.write_figures`); here, away from matplotlib,
+so that ``--help`` and ``solve --no-plots`` do not import it."""
+
+_FIGURE_NAMES = re.compile(r"(node_.+|buffers|geometry|energy|mac_.+|capacity_region_.+)\.(png|pdf|svg)")
+
+
+def figure_files(folder: str | Path) -> list[Path]:
+    """The figures :func:`aerocomm_cli.plots.write_figures` may have written into ``folder`` (by their names)."""
+    folder = Path(folder)
+    return sorted(path for path in folder.glob("*") if _FIGURE_NAMES.fullmatch(path.name)) if folder.is_dir() else []

@@ -183,13 +183,16 @@ def software_versions() -> dict[str, str]:
 
     ``ipopt_version`` is read from the Ipopt library that casadi ships (its C function
     ``GetIpoptVersion``); ``"unknown"`` where that library cannot be found or loaded.
+    casadi is found, not imported: a result of an exact method is written without loading it.
     """
-    import casadi
+    import importlib.metadata
+    import importlib.util
 
+    casadi = importlib.util.find_spec("casadi")
     return {
         "numpy_version": np.__version__,
-        "casadi_version": casadi.__version__,
-        "ipopt_version": _ipopt_version(Path(casadi.__file__).parent),
+        "casadi_version": importlib.metadata.version("casadi"),
+        "ipopt_version": _ipopt_version(Path(casadi.origin).parent) if casadi and casadi.origin else "unknown",
         "h5py_version": h5py.__version__,
         "hdf5_version": h5py.version.hdf5_version,
     }

@@ -11,18 +11,22 @@ import math
 from types import ModuleType
 from typing import Any
 
-import casadi
 import numpy
 
 STANDARD_GRAVITY_MPS2 = 9.80665
 """g [m/s^2], for the lift that induced drag supports."""
 
-_CASADI_TYPES = (casadi.MX, casadi.SX, casadi.DM)
-
 
 def _backend(*values: Any) -> ModuleType:
-    """``casadi`` if any value is symbolic, else ``numpy``."""
-    return casadi if any(isinstance(value, _CASADI_TYPES) for value in values) else numpy
+    """``casadi`` if any value is symbolic (MX, SX, DM), else ``numpy``.
+
+    Told apart by the type's module, so that numeric callers never import casadi.
+    """
+    if any(type(value).__module__.startswith("casadi") for value in values):
+        import casadi
+
+        return casadi
+    return numpy
 
 
 def channel_gain(squared_distance: Any, antenna_gain: float, path_loss_exponent: float) -> Any:

@@ -12,7 +12,6 @@ MB, Mbit/s, kJ.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Callable
 from pathlib import Path
 
@@ -25,12 +24,12 @@ from matplotlib.patches import Patch
 from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
-from aerocomm_cli.files import atomic_path
+from aerocomm_cli.files import FIGURE_FORMATS, atomic_path, figure_files  # noqa: F401 - figure_files re-exported
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution, received_snr
 from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT, KMH_PER_MPS, S_PER_MIN
 
-FORMATS = ("png", "pdf", "svg")
+FORMATS = FIGURE_FORMATS
 
 STYLE = {
     "figure.dpi": 110,
@@ -84,15 +83,6 @@ _SAME_SPOT_PT = 4.0
 _SHORTEST_ARROW = 0.01
 """Links shorter than this fraction of a geometry view's span are not drawn in it (the other view shows them)."""
 
-
-
-_FIGURE_NAMES = re.compile(r"(node_.+|buffers|geometry|energy|mac_.+|capacity_region_.+)\.(png|pdf|svg)")
-
-
-def figure_files(folder: str | Path) -> list[Path]:
-    """The figures :func:`write_figures` may have written into ``folder`` (by their names)."""
-    folder = Path(folder)
-    return sorted(path for path in folder.glob("*") if _FIGURE_NAMES.fullmatch(path.name)) if folder.is_dir() else []
 
 
 def _figure(kind: str) -> Figure:

@@ -249,14 +249,17 @@ class Solution:
         -------
         The folder.
         """
-        from aerocomm_cli.files import write_json
+        from aerocomm_cli.files import figure_files, write_json
         from aerocomm_cli.hdf5 import write_solution
-        from aerocomm_cli.plots import figure_files, write_figures
 
         folder = Path(folder)
         write_solution(folder / "solution.h5", self, self.scenario_yaml)
         write_json(folder / "summary.json", self.summary())
-        figures = write_figures(self, self._problem(), folder, format) if plots else []
+        figures = []
+        if plots:  # matplotlib is imported only to draw
+            from aerocomm_cli.plots import write_figures
+
+            figures = write_figures(self, self._problem(), folder, format)
         for stale in set(figure_files(folder)) - set(figures):
             stale.unlink()
         return folder

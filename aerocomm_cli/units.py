@@ -3,17 +3,38 @@
 A quantity is a number in SI base units, or a string with units such as
 ``"30 km/h"``, ``"75 MB"`` or ``"-70 dBm"``. MB and GB are decimal bytes
 (1 MB = 8e6 bit), as in the paper.
+
+The units scenarios use (:data:`_COMMON`) are converted without pint; any other unit
+goes to pint's registry, built on first use (:func:`registry`), as do all error messages.
+Importing pint and building its registry takes half a second (and pint imports dask
+where it is installed), which a command that only reads "75 MB" should not pay.
+``tests/test_startup.py`` checks every common unit against pint.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
-import pint
+if TYPE_CHECKING:
+    import pint
 
-ureg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+
+@functools.cache
+def registry() -> pint.UnitRegistry:
+    """pint's unit registry, built once on first use."""
+    import pint
+
+    return pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "ureg":  # ``units.ureg``, as before: the registry, built on first use
+        return registry()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 BITS_PER_MB = 8e6
 """Decimal megabytes, as in the paper [bit/MB]."""
@@ -87,8 +108,13 @@ def _parse_string(text: str, dimension: Dimension, expected: str) -> float:
     number, unit = split
     if not unit:
         return number
+    common = _COMMON.get(unit)
+    if common is not None and common[0] == dimension.si_unit:
+        return number * common[1] if common[1] is not None else _dbm_to_W(number)
+    import pint
+
     try:
-        quantity = ureg.Quantity(number, unit)
+        quantity = registry().Quantity(number, unit)
     except Exception:  # pint's parser raises many kinds (tokenize errors among them) on text it cannot read
         raise ValueError(f"{expected}, got {text!r} (unknown unit {unit!r})") from None
     try:
@@ -106,6 +132,34 @@ def _describe(quantity: pint.Quantity) -> str:
     dims = str(quantity.dimensionality)
     return "dimensionless number" if dims == "dimensionless" else f"quantity of {dims}"
 
+
+_DBM_W = 1e-3
+"""0 dBm [W]; ``x dBm`` is ``1e-3 * 10^(x/10)`` W."""
+
+
+def _dbm_to_W(level_dBm: float) -> float:
+    """As pint computes it (numpy's exp, to the last bit); beyond any float: inf, refused as not finite."""
+    import numpy
+
+    with numpy.errstate(over="ignore"):
+        return float(_DBM_W * numpy.exp(numpy.log(10.0) * (level_dBm / 10.0)))
+
+
+_COMMON: dict[str, tuple[str, float | None]] = {
+    "m": ("m", 1.0), "km": ("m", 1e3), "cm": ("m", 1e-2), "mm": ("m", 1e-3),
+    "s": ("s", 1.0), "ms": ("s", 1e-3), "min": ("s", S_PER_MIN), "h": ("s", 3600.0),
+    "m/s": ("m/s", 1.0), "km/h": ("m/s", 1 / KMH_PER_MPS),
+    "bit": ("bit", 1.0), "kbit": ("bit", 1e3), "Mbit": ("bit", BITS_PER_MBIT), "Gbit": ("bit", 1e9),
+    "B": ("bit", 8.0), "kB": ("bit", 8e3), "MB": ("bit", BITS_PER_MB), "GB": ("bit", 8e9),
+    "kg": ("kg", 1.0), "g": ("kg", 1e-3),
+    "W": ("W", 1.0), "mW": ("W", 1e-3), "kW": ("W", 1e3), "dBm": ("W", None),
+    "N": ("N", 1.0),
+    "Hz": ("Hz", 1.0), "kHz": ("Hz", 1e3), "MHz": ("Hz", 1e6), "GHz": ("Hz", 1e9),
+    "kg/m^3": ("kg/m^3", 1.0), "m^2": ("m^2", 1.0), "kg/m": ("kg/m", 1.0), "kg*m^3/s^4": ("kg*m^3/s^4", 1.0),
+    "rad": ("radian", 1.0), "radian": ("radian", 1.0), "deg": ("radian", math.pi / 180),
+}
+"""Units converted without pint: unit -> (the :attr:`Dimension.si_unit` it belongs to, factor to it;
+None for dBm, which is logarithmic). Any other unit, or one of these in the wrong dimension, goes to pint."""
 
 LENGTH = Dimension("length", "m", "10.83 km", 1e8)
 TIME = Dimension("duration", "s", "20 min", 1e8)

@@ -285,6 +285,30 @@ def peer(path: Path, intervals: int, model, repeats: int) -> dict:
     return median_run(lambda: model(problem), repeats)
 
 
+# --------------------------------------------------------------------------- whole processes
+
+
+def _aerocomm() -> list[str]:
+    """The ``aerocomm`` console script beside this interpreter, or ``python -m aerocomm_cli``."""
+    script = Path(sys.executable).with_name("aerocomm")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "aerocomm_cli"]
+
+
+def process_wall(arguments: list[str], repeats: int = 5) -> dict:
+    """Median wall time of a whole ``aerocomm`` process (interpreter start-up and imports included):
+    what a user waits for. Start-up targets: ``--help`` <= 0.2 s, ``solve --no-plots --json`` at
+    2000 intervals <= 0.4 s."""
+    command = [*_aerocomm(), *arguments]
+    environment = {**os.environ, "MPLBACKEND": "Agg"}
+
+    def run():
+        subprocess.run(command, capture_output=True, check=True, cwd=ROOT, env=environment)
+        return {"build_s": float("nan"), "solve_s": float("nan"), "total_J": float("nan"),
+                "iterations": float("nan")}
+
+    return median_run(run, repeats)
+
+
 # --------------------------------------------------------------------------- memory
 
 
@@ -355,6 +379,11 @@ def main() -> int:
         add(case, "peer: CVXPY + Clarabel", peer(CHAIN, 200, peer_position_domain, 3))
     add("6-node relay network, 200", "transcription (Ipopt)", relay(3))
     add("18-point data sweep", "sweep, --jobs 2", sweep_wall(3))
+    with tempfile.TemporaryDirectory() as scratch:  # whole processes, start-up included (median of 5)
+        solve = ["solve", str(SINGLE), "--set", "solver.intervals=2000", "--json", "-o", scratch]
+        add("process: aerocomm --help", "whole process", process_wall(["--help"]))
+        add("process: solve, 2000, no plots", "whole process, --json", process_wall([*solve, "--no-plots"]))
+        add("process: solve, 2000, figures", "whole process, --json", process_wall(solve))
 
     memory = {
         "single node, 8000, dual": peak_memory_MB(

@@ -8,24 +8,47 @@ sweep point), used as the initial guess where the method has one.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import replace
+from importlib import import_module
 from types import ModuleType
 
-from aerocomm_cli import limits, solution, verify
+from aerocomm_cli import limits, solution, verbosity, verify
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
-from aerocomm_cli.methods import dual, ferry, mac, position, transcription, waterfill
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.units import format_data, format_duration
 
-METHODS: dict[str, ModuleType] = {module.NAME: module for module in (waterfill, dual, mac, ferry, position,
-                                                                   transcription)}
-"""Every method, by name, in the order ``auto`` prefers them."""
+
+class _Methods(Mapping[str, ModuleType]):
+    """Method modules by name, each imported on first use: ``position``, ``transcription`` and
+    ``ferry`` need casadi or scipy, which a command that never runs them should not load."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self._names = names
+
+    def __getitem__(self, name: str) -> ModuleType:
+        if name not in self._names:
+            raise KeyError(name)
+        return import_module(f"{__name__}.{name}")
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __repr__(self) -> str:
+        return f"METHODS{self._names}"
+
+
+METHODS: Mapping[str, ModuleType] = _Methods(("waterfill", "dual", "mac", "ferry", "position", "transcription"))
+"""Every method, by name, in the order ``auto`` prefers them (modules imported on first use)."""
 
 MAX_REFINED_INTERVALS = 25_600
 """``solver.refine`` stops doubling the grid beyond this many intervals."""
 
 
-_FALLBACKS = {mac: transcription, ferry: position}
+_FALLBACKS = {"mac": "transcription", "ferry": "position"}
 """Where ``auto`` chose a structured method that fails, the general method that solves the same
 problem: ``mac``'s price search fails on exact price ties (an optimum inside a face of the
 capacity region), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt reports it)."""
@@ -33,11 +56,13 @@ capacity region), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt
 
 def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
     """``method.solve``, or with ``auto`` its general twin where it fails (:data:`_FALLBACKS`)."""
-    if method in _FALLBACKS and problem.method == "auto":
+    if method.NAME in _FALLBACKS and problem.method == "auto":
         try:
             return method.solve(problem, warm_start=warm_start)
-        except SolverError:
-            return _FALLBACKS[method].solve(problem, warm_start=warm_start)
+        except SolverError as error:
+            fallback = METHODS[_FALLBACKS[method.NAME]]
+            verbosity.say(f"{method.NAME} failed ({error}); solving by {fallback.NAME}")
+            return fallback.solve(problem, warm_start=warm_start)
     return method.solve(problem, warm_start=warm_start)
 
 
@@ -112,12 +137,18 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
     while True:
         grids.append(problem.intervals)
         usable = warm_start if warm_start is not None and same_shape(problem, warm_start) else None
+        verbosity.say(f"method {method.NAME}: {problem.intervals} intervals"
+                      + (f" (grid {len(grids)})" if len(grids) > 1 else ""))
         try:
             result = _solve_with_fallback(method, problem, usable)
         except LocalInfeasibilityError as error:
             raise _explain_infeasibility(problem, error) from None
+        verbosity.say(f"method {result.method}: {result.stats.return_status}, {result.stats.iterations} iterations, "
+                      f"{result.stats.solve_time_s:.3f} s; verifying on a grid 10 times finer")
         verification = verify.verify(problem, result, tolerance=problem.tolerance)
         error_rel = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"])
+        verbosity.say(f"verification: {'passed' if verification.passed else 'failed'}, "
+                      f"discretization error {error_rel:.2g} (tolerance {problem.tolerance:g})")
         finer = problem.intervals * 2
         if not problem.refine or error_rel <= problem.tolerance:
             break
@@ -146,6 +177,7 @@ def network_capacity(problem: Problem) -> limits.NetworkCapacity:
     SolverError
         If Ipopt fails on a maximization.
     """
+    position, transcription = METHODS["position"], METHODS["transcription"]
     if not any(node.data_bits > 0 for node in problem.nodes):
         raise ScenarioError("nodes", "no node has data, so there is no load to scale")
     fixed_scale, guess = limits.fixed_speed_load_scale(problem), None

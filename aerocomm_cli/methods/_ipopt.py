@@ -7,6 +7,8 @@ checked because ``nlpsol`` does not raise on, e.g., ``Invalid_Option``.
 
 from __future__ import annotations
 
+import contextlib
+import sys
 import time
 from collections.abc import Hashable
 from dataclasses import dataclass, field
@@ -14,6 +16,8 @@ from typing import Any
 
 import casadi
 import numpy as np
+
+from aerocomm_cli import verbosity
 
 _CACHE_SIZE = 8
 _SOLVERS: dict[Hashable, casadi.Function] = {}
@@ -84,8 +88,10 @@ def solve_nlp(
     """Solve ``min f(x) s.t. lbg <= g(x) <= ubg, lbx <= x <= ubx`` with Ipopt (MUMPS).
 
     Whole-vector MX expressions are passed as they are (no ``expand``); simple
-    bounds go in ``lbx``/``ubx`` so Ipopt treats them as variable bounds.
+    bounds go in ``lbx``/``ubx`` so Ipopt treats them as variable bounds. When
+    :func:`aerocomm_cli.verbosity.verbose`, Ipopt's log (``print_level`` 5) goes to stderr.
     """
+    verbose = verbosity.verbose()
     options = {
         "print_time": False,
         "error_on_fail": False,
@@ -98,8 +104,11 @@ def solve_nlp(
             "tol": tolerance,
             "max_iter": max_iterations,
             **(ipopt_options or {}),
+            **({"print_level": 5} if verbose else {}),
         },
     }
+    if cache_key is not None:
+        cache_key = (cache_key, verbose)  # the print level is built into the solver
     solver = _SOLVERS.pop(cache_key, None) if cache_key is not None else None
     if solver is None:
         solver = casadi.nlpsol("aerocomm", "ipopt", {"x": x, "f": objective, "g": constraints}, options)
@@ -108,7 +117,9 @@ def solve_nlp(
         while len(_SOLVERS) > _CACHE_SIZE:
             _SOLVERS.pop(next(iter(_SOLVERS)))
     started = time.perf_counter()
-    result = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    # casadi writes Ipopt's log to Python's sys.stdout: stderr keeps stdout for the results
+    with contextlib.redirect_stdout(sys.stderr) if verbose else contextlib.nullcontext():
+        result = solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     elapsed = time.perf_counter() - started
     stats = solver.stats()
     return_status = str(stats.get("return_status", "unknown"))

@@ -2,12 +2,45 @@
 
 from __future__ import annotations
 
-import fcntl
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import IO
 
 from aerocomm_cli.errors import OutputError
+
+
+def _try_lock(lock: IO[bytes]) -> None:
+    """Lock ``lock`` exclusively without waiting: ``fcntl.flock`` on POSIX, ``msvcrt.locking`` of
+    its first byte on Windows (chosen here, at call time: importing this module needs neither).
+
+    Raises
+    ------
+    OSError
+        If another process holds it.
+    """
+    if sys.platform == "win32":
+        import msvcrt
+
+        lock.seek(0)
+        msvcrt.locking(lock.fileno(), msvcrt.LK_NBLCK, 1)
+    else:
+        import fcntl
+
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+
+def _unlock(lock: IO[bytes]) -> None:
+    if sys.platform == "win32":
+        import msvcrt
+
+        lock.seek(0)
+        msvcrt.locking(lock.fileno(), msvcrt.LK_UNLCK, 1)
+    else:
+        import fcntl
+
+        fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 @contextmanager
@@ -21,10 +54,10 @@ def _only_writer(folder: Path) -> Iterator[None]:
     """
     with open(folder / ".lock", "a+b") as lock:
         try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            _try_lock(lock)
         except OSError:
             raise OutputError(f"another sweep is writing to {folder}: wait for it, or use another --output") from None
         try:
             yield
         finally:
-            fcntl.flock(lock, fcntl.LOCK_UN)
+            _unlock(lock)

@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario import apply_settings, read_yaml_mapping, scenario_from_dict, validation_error
-from aerocomm_cli.units import split_number_unit, ureg
+from aerocomm_cli.units import registry, split_number_unit
 
 
 MAX_POINTS = 100_000
@@ -255,7 +255,7 @@ def _number_and_unit(value: float | str, where: str, source: str) -> tuple[float
     number, unit = split
     if unit:
         try:
-            ureg.Quantity(1.0, unit)
+            registry().Quantity(1.0, unit)
         except Exception:  # noqa: BLE001 - pint raises several kinds for unknown units
             raise ScenarioError(where, f"unknown unit {unit!r}", source) from None
     return number, unit
@@ -269,6 +269,6 @@ def _in_unit(value: float | str, unit: str, where: str, source: str) -> float:
         raise ScenarioError(where, f"expected a value in {unit or 'SI (no unit)'}, like the first one, got {value!r}",
                             source)
     try:
-        return float(ureg.Quantity(number, own).to(unit).magnitude)
+        return float(registry().Quantity(number, own).to(unit).magnitude)
     except Exception:  # noqa: BLE001
         raise ScenarioError(where, f"{value!r} cannot be converted to {unit}", source) from None

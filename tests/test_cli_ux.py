@@ -1,0 +1,93 @@
+"""What the command line tells the user: -v/--verbose, -q/--quiet, -h, completion, help texts, plot --at."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from aerocomm_cli.cli import app
+from conftest import PAPER_SINGLE, SCENARIOS
+
+TWO_NODES = SCENARIOS / "paper_two_node_mac.yaml"
+runner = CliRunner()
+
+
+def _text(output: str) -> str:
+    """Help text as words: rich's box characters and line wrapping removed."""
+    return " ".join(output.replace("│", " ").split())
+
+
+def test_verbose_transcription_solve_shows_the_ipopt_iterations_on_stderr(tmp_path):
+    result = runner.invoke(app, ["solve", str(TWO_NODES), "--set", "solver.method=transcription", "--no-plots",
+                                 "-o", str(tmp_path), "--verbose"])
+    assert result.exit_code == 0, result.output
+    assert "This is Ipopt version" in result.stderr
+    assert "iter    objective" in result.stderr
+    assert "EXIT: Optimal Solution Found." in result.stderr
+    assert "method transcription: 400 intervals" in result.stderr  # the method's own progress
+    assert "verification: passed" in result.stderr
+    assert "Ipopt" not in result.stdout and "paper-two-node-mac: optimal" in result.stdout
+
+
+def test_verbose_json_stays_pure_json(tmp_path):
+    result = runner.invoke(app, ["solve", str(TWO_NODES), "--set", "solver.method=transcription", "--no-plots",
+                                 "-o", str(tmp_path), "--json", "-v"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["method"] == "transcription"
+    assert "iter    objective" in result.stderr
+
+
+def test_quiet_prints_nothing_but_errors(tmp_path):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--no-plots", "-o", str(tmp_path), "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert result.stdout == "" and result.stderr == ""
+    assert (tmp_path / "paper-single-node" / "solution.h5").exists()
+    failing = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "nodes.U1.data=\"500 MB\"", "--no-plots",
+                                  "-o", str(tmp_path), "-q"])
+    assert failing.exit_code == 2 and failing.stdout == ""
+    assert failing.stderr.startswith("error: ") and len(failing.stderr.splitlines()) == 1
+
+
+def test_quiet_and_verbose_together_are_refused():
+    result = runner.invoke(app, ["validate", str(PAPER_SINGLE), "-q", "-v"])
+    assert result.exit_code == 1 and "give at most one of --verbose and --quiet" in result.stderr
+
+
+@pytest.mark.parametrize("command", ["validate", "schema", "solve", "compare", "show", "plot", "verify", "capacity",
+                                     "sweep", "reproduce", "examples", "examples copy"])
+def test_every_command_has_short_help_verbose_and_quiet(command):
+    result = runner.invoke(app, [*command.split(), "-h"])
+    assert result.exit_code == 0, result.output
+    help_text = _text(result.stdout)
+    assert "--verbose -v" in help_text and "--quiet -q" in help_text and "--help -h" in help_text
+
+
+def test_completion_is_installable():
+    result = runner.invoke(app, ["-h"])
+    assert result.exit_code == 0
+    assert "--install-completion" in result.stdout and "--show-completion" in result.stdout
+
+
+def test_help_texts_show_what_they_say():
+    plot_help = _text(runner.invoke(app, ["plot", "--help"]).stdout)
+    assert 'An instant for the capacity-region figures, e.g. "10 min" or "90 s"; a bare number is in minutes' \
+        in plot_help
+    capacity_help = _text(runner.invoke(app, ["capacity", "--help"]).stdout)
+    assert "for a network" in capacity_help and "Scenario file: one node, or a network." in capacity_help
+
+
+def test_plot_at_takes_units(tmp_path):
+    solved = runner.invoke(app, ["solve", str(TWO_NODES), "--no-plots", "-o", str(tmp_path), "-q"])
+    assert solved.exit_code == 0, solved.output
+    result_file = tmp_path / "paper-two-node-mac" / "solution.h5"
+    figures = tmp_path / "figures"
+    result = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "8 min", "--at", "600 s",
+                                 "--at", "12"])
+    assert result.exit_code == 0, result.output
+    assert (figures / "capacity_region_AP.png").exists()
+    outside = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "0.5 h"])
+    assert outside.exit_code == 1 and "--at: expected instants within 0..20 min, got 30" in outside.stderr
+    wrong = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "10 kg"])
+    assert wrong.exit_code == 1 and wrong.stderr.startswith("error: --at: expected a duration")

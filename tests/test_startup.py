@@ -1,0 +1,131 @@
+"""Start-up: what ``import aerocomm_cli.cli`` loads, and the units parsed without pint.
+
+The import graph is asserted, not the time (``tests/bench.py`` times whole processes):
+casadi, scipy, matplotlib, h5py and dask are imported by the commands that use them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from aerocomm_cli import units
+
+ROOT = Path(__file__).resolve().parents[1]
+HEAVY = ("casadi", "scipy", "matplotlib", "h5py", "dask", "pint")
+
+
+def _loaded_after(code: str) -> dict[str, bool]:
+    """Which of :data:`HEAVY` a fresh interpreter has in ``sys.modules`` after running ``code``."""
+    probe = f"{code}\nimport json, sys\nprint(json.dumps({{name: name in sys.modules for name in {HEAVY!r}}}))"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT)
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+def test_importing_the_cli_loads_no_solver_plotting_file_or_cluster_library():
+    loaded = _loaded_after("import aerocomm_cli.cli")
+    assert not any(loaded.values()), [name for name, present in loaded.items() if present]
+
+
+def test_a_numeric_solve_loads_neither_casadi_nor_matplotlib(tmp_path):
+    """The paper's single node is solved exactly (``dual``); without figures nothing draws."""
+    loaded = _loaded_after(
+        "from pathlib import Path\n"
+        "from aerocomm_cli import api\n"
+        "solution = api.solve(api.load(Path('scenarios/paper_single_node.yaml'), ['solver.intervals=200']))\n"
+        f"solution.save(Path({str(tmp_path)!r}), plots=False)\n"
+    )
+    assert not loaded["casadi"] and not loaded["matplotlib"] and not loaded["dask"]
+
+
+def test_the_methods_load_on_demand_and_stay_listed_in_order():
+    from aerocomm_cli import methods
+
+    assert list(methods.METHODS) == ["waterfill", "dual", "mac", "ferry", "position", "transcription"]
+    assert all(methods.METHODS[name].NAME == name for name in methods.METHODS)
+    with pytest.raises(KeyError):
+        methods.METHODS["nonesuch"]
+
+
+def test_the_cli_imports_without_fcntl():
+    """Windows has no fcntl: the sweep lock picks msvcrt or fcntl when it locks."""
+    code = "import sys\nsys.modules['fcntl'] = None\nimport aerocomm_cli.cli\nimport aerocomm_cli.sweep\nprint('ok')"
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "ok"
+
+
+def test_the_figure_formats_the_cli_offers_are_the_ones_plots_writes():
+    from aerocomm_cli import cli, plots
+
+    assert tuple(member.value for member in cli.FigureFormat) == plots.FORMATS
+
+
+# ---- units without pint, against pint ----
+
+NUMBERS = (0.0, 1.0, 2.5, 3.0, 10.83, 30.0, 65.0, 75.0, 100.0, 12345.678, 1e-3, -70.0, -90.0, 0.1, 7e5)
+
+
+def _scenario_units() -> set[str]:
+    """Every unit written in a value of a shipped scenario or sweep file."""
+    found: set[str] = set()
+
+    def walk(value: object) -> None:
+        if isinstance(value, dict):
+            for item in value.values():
+                walk(item)
+        elif isinstance(value, list):
+            for item in value:
+                walk(item)
+        elif isinstance(value, str):
+            split = units.split_number_unit(value)
+            if split is not None and split[1]:
+                found.add(split[1])
+
+    for path in sorted((ROOT / "scenarios").rglob("*.yaml")):
+        walk(yaml.safe_load(path.read_text()))
+    return found
+
+
+def _dimension_of(si_unit: str) -> units.Dimension:
+    return next(value for value in vars(units).values()
+                if isinstance(value, units.Dimension) and value.si_unit == si_unit)
+
+
+def test_every_unit_the_shipped_scenarios_use_is_parsed_without_pint():
+    used = _scenario_units()
+    assert {"km/h", "MB", "min", "kHz", "W", "m", "km"} <= used  # the walk finds them
+    assert used <= set(units._COMMON), sorted(used - set(units._COMMON))
+
+
+@pytest.mark.parametrize("unit", sorted(units._COMMON))
+def test_the_unit_parser_agrees_with_pint(unit):
+    """To the last bit: a scenario means the same number with pint or without."""
+    si_unit, _ = units._COMMON[unit]
+    dimension = _dimension_of(si_unit)
+    registry = units.registry()
+    for number in NUMBERS:
+        if (number < 0 and unit != "dBm") or (unit == "dBm" and number > 300):  # 7e5 dBm: beyond any float
+            continue
+        expected = float(registry.Quantity(number, unit).to(si_unit).magnitude)
+        if not math.isfinite(expected) or abs(expected) > dimension.largest:
+            continue
+        assert dimension.parse(f"{number!r} {unit}") == expected, (number, unit)
+
+
+def test_a_common_unit_in_the_wrong_dimension_still_gets_pints_message():
+    with pytest.raises(ValueError, match="quantity of"):
+        units.SPEED.parse("5 km")
+    with pytest.raises(ValueError, match="unknown unit"):
+        units.SPEED.parse("5 blorps")
+    assert units.SPEED.parse("5 mile/hour") == pytest.approx(5 * 1609.344 / 3600, rel=1e-12)  # pint's, beyond _COMMON
+
+
+def test_the_registry_is_built_once():
+    assert units.registry() is units.registry() is units.ureg
