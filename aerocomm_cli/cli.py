@@ -258,17 +258,7 @@ def solve(
     fmt: FormatOption = FigureFormat.png,
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
-    scenario = api.load(file, set_)
-    with _about(file):
-        try:
-            with _live_status(f"solving {scenario.name}"):
-                solution = api.solve(scenario)
-        except (InfeasibleError, SolverError) as error:
-            if as_json:  # a script still gets the summary's shape: status and why
-                status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
-                typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
-                                       **_limits_of(error)}, indent=2))
-            raise
+    scenario, solution = _load_and_solve(file, set_, as_json)
     folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
@@ -289,17 +279,8 @@ def compare_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print comparison.json, nothing else.")] = False,
 ) -> None:
     """Solve a scenario and today's policies on its grid: one table, comparison.json and comparison.png."""
-    scenario = api.load(file, set_)
+    scenario, optimum = _load_and_solve(file, set_, as_json)
     with _about(file):
-        try:
-            with _live_status(f"solving {scenario.name}"):
-                optimum = api.solve(scenario)
-        except (InfeasibleError, SolverError) as error:
-            if as_json:
-                status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
-                typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
-                                       **_limits_of(error)}, indent=2))
-            raise
         with _live_status(f"solving today's policies for {scenario.name}"):
             result = comparing.compare(optimum.problem, optimum)
     folder = output / folder_name(scenario.name)
@@ -367,6 +348,22 @@ def _prices_line(solution: Solution) -> str:
     horizon = prices["horizon_J_per_s"]
     return (f"marginal prices ({prices['source'] or 'none'}): one more MB of data: {data}; one more second of "
             f"horizon (paths fixed): {'-' if horizon is None else f'{horizon:.2f} J/s'}")
+
+
+def _load_and_solve(file: Path, overrides: list[str], as_json: bool) -> tuple[Scenario, Solution]:
+    """Load and solve ``file``; where it is infeasible or the solver fails, ``--json`` still gets
+    the summary's shape (status and why) before the error is reported."""
+    scenario = api.load(file, overrides)
+    with _about(file):
+        try:
+            with _live_status(f"solving {scenario.name}"):
+                return scenario, api.solve(scenario)
+        except (InfeasibleError, SolverError) as error:
+            if as_json:
+                status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
+                typer.echo(json.dumps({"scenario": scenario.name, "status": status, "message": str(error),
+                                       **_limits_of(error)}, indent=2))
+            raise
 
 
 def _limits_of(error: AerocommError) -> dict[str, float]:
