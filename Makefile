@@ -49,4 +49,6 @@ sweep-savings: $(STAMP)
 sweeps: sweep-data sweep-speed sweep-savings
 
 clean:
-	rm -rf $(VENV) .pytest_cache build *.egg-info
+	rm -rf $(VENV) .pytest_cache .hypothesis build *.egg-info
+	# generated results; the curated ones (README, reproduction report and figures) are tracked
+	git clean -fdX results 2>/dev/null || true

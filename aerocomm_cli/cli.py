@@ -395,8 +395,12 @@ def verify_command(
     table = Table(title=f"{result}: {'verified' if verification.passed else 'FAILS verification'}")
     table.add_column("check")
     table.add_column("value", justify="right")
+    table.add_column("threshold", justify="right")
+    table.add_column("")
     for key, value in verification.metrics.items():
-        table.add_row(key, f"{value:.3g}")
+        limit = verification.thresholds.get(key)
+        table.add_row(key, f"{value:.3g}", "" if limit is None else f"{limit:.3g}",
+                      "FAIL" if verification.failed(key) else ("ok" if limit is not None else ""))
     stdout.print(table)
     _fail_unless_verified(replace(solution, failures=verification.failures), result)
 

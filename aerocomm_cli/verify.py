@@ -28,7 +28,7 @@ order and assembles their metrics and failures into one :class:`Verification`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -65,10 +65,27 @@ class Verification:
 
     metrics: dict[str, float]
     failures: tuple[str, ...]
+    thresholds: dict[str, float] = field(default_factory=dict)
+    """The largest value each metric with a limit may have (the others are for information)."""
 
     @property
     def passed(self) -> bool:
         return not self.failures
+
+    def failed(self, key: str) -> bool:
+        """Is metric ``key`` beyond its threshold (NaN is)?"""
+        return key in self.thresholds and not self.metrics.get(key, np.nan) <= self.thresholds[key]
+
+
+_EXACT_METRICS = ("bound_violation_rel", "path_end_error_rel", "energy_mismatch_rel", "buffer_mismatch_rel",
+                  "derived_mismatch_rel", "horizon_error_rel", "data_shortfall_rel", "face_violation_rel")
+"""Metrics the solver must meet up to its own accuracy (:data:`EXACT_TOLERANCE`)."""
+
+
+def thresholds(tolerance: float) -> dict[str, float]:
+    """The limit of every metric that has one, for a discretization ``tolerance``."""
+    return {**dict.fromkeys(_EXACT_METRICS, EXACT_TOLERANCE), "data_error_rel": tolerance,
+            "energy_error_rel": tolerance}
 
 
 @dataclass(frozen=True)
@@ -97,7 +114,7 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
     """
     finite = _finite(solution)
     if finite.failures:  # nothing below can be trusted
-        return Verification({"refinement": float(refinement)}, finite.failures)
+        return Verification({"refinement": float(refinement)}, finite.failures, thresholds(tolerance))
     durations = np.diff(solution.time_s)
     flights = [_flight(problem, spec, solution.node(spec.id), solution.links, durations, refinement)
                for spec in problem.nodes]
@@ -124,7 +141,8 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
     metrics: dict[str, float] = {"refinement": float(refinement)}
     for check in checks:
         metrics.update(check.metrics)
-    return Verification(metrics, tuple(failure for check in checks for failure in check.failures))
+    return Verification(metrics, tuple(failure for check in checks for failure in check.failures),
+                        thresholds(tolerance))
 
 
 # --------------------------------------------------------------------------- what the arrays imply

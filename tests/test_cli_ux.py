@@ -91,3 +91,35 @@ def test_plot_at_takes_units(tmp_path):
     assert outside.exit_code == 1 and "--at: expected instants within 0..20 min, got 30" in outside.stderr
     wrong = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "10 kg"])
     assert wrong.exit_code == 1 and wrong.stderr.startswith("error: --at: expected a duration")
+
+
+def test_verify_prints_each_metrics_threshold_and_marks_the_failed_rows(tmp_path):
+    from typer.testing import CliRunner
+
+    from aerocomm_cli.cli import app
+    from conftest import SCENARIOS
+
+    runner = CliRunner()
+    solved = runner.invoke(app, ["solve", str(SCENARIOS / "paper_two_node_mac.yaml"), "--set", "solver.intervals=120",
+                                 "--no-plots", "-o", str(tmp_path), "-q"])
+    assert solved.exit_code == 3  # 120 intervals: the discretization error is above 1e-3
+    result = runner.invoke(app, ["verify", str(tmp_path / "paper-two-node-mac" / "solution.h5")])
+    assert result.exit_code == 3
+    rows = {line.split("│")[1].strip(): [cell.strip() for cell in line.split("│")[2:-1]]
+            for line in result.stdout.splitlines() if line.startswith("│")}
+    assert rows["data_error_rel"][1:] == ["0.001", "FAIL"]
+    assert rows["energy_error_rel"][1:] == ["0.001", "ok"]
+    assert rows["face_violation_rel"][1:] == ["1e-06", "ok"]
+    assert rows["fine_face_violation_rel"][1:] == ["", ""]  # for information: no threshold
+
+
+def test_check_limits_prints_the_papers_published_figures():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parent / "check_limits.py"
+    output = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, check=True).stdout
+    lines = {line.split("  ")[0]: line for line in output.splitlines()}
+    assert " 78 " in lines["max data, 30..100 km/h [MB]"] and "78.10" in lines["max data, 30..100 km/h [MB]"]
+    assert "about 56" in lines["max data, fixed 65 km/h [MB]"]
