@@ -146,11 +146,12 @@ def _verdict(solution) -> str:
 
 
 def _how(solution) -> str:
-    """How a solution was computed, from the solution itself."""
+    """How a solution was computed, from the solution itself; no timings, so that the committed
+    report changes only when a result does (``make bench`` measures time)."""
     optimum = "certified global optimum" if solution.certified_global else "local optimum"
     stats = solution.stats
     return (f"method `{solution.method}` ({optimum}; {stats.solver}, {stats.iterations} iterations), "
-            f"{stats.intervals} intervals, {stats.solve_time_s:.2f} s")
+            f"{stats.intervals} intervals")
 
 
 def _write(output: Path, rows: list[Row], single, mac, mac_ipopt, comparisons=()) -> None:

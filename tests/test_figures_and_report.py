@@ -149,6 +149,9 @@ def test_the_committed_report_is_current():
     committed = (ROOT / "results" / "reproduction.md").read_text()
     assert "| one node, 75 MB, 30..100 km/h | total energy | 309.50 kJ | 309.57 kJ |" in committed
     assert "| two nodes, 25 MB each, fixed 65 km/h | U1 transmit energy | 52.707 kJ | 52.751 kJ |" in committed
+    import re
+
+    assert not re.search(r"\d\.\d+ s\b", committed), "timings would change the committed file on every run"
 
 
 def test_plot_draws_the_capacity_region_at_the_chosen_instants(solved, runner, tmp_path):
