@@ -204,14 +204,41 @@ def validate(
     files: Annotated[list[Path], typer.Argument(help="Scenario files.", show_default=False)],
     set_: SetOption = [],
 ) -> None:
-    """Check scenario files and print each normalized, in SI units."""
+    """Check scenario files and print each normalized, in SI units; sweep files: every point."""
     for path in files:
+        if _is_sweep_file(path):
+            if set_:
+                raise ScenarioError("--set", "applies to scenario files; a sweep file sets its points itself")
+            from aerocomm_cli import sweep as sweeps
+
+            definition = sweeps.load_sweep(path)
+            stdout.print(f"# {path}: a valid sweep of {len(definition.points)} points", markup=False, highlight=False)
+            stdout.print(_points_table(definition))
+            continue
         scenario, _ = load_scenario(path, set_)
         with _about(path):
             problem = build_problem(scenario)
             methods.choose(problem)
         stdout.print(f"# {path}: valid; SI units (m, s, m/s, bit, kg, W, Hz, N)", markup=False, highlight=False)
         stdout.print(yaml.safe_dump(_normalized(scenario, problem), sort_keys=False).rstrip(), markup=False, highlight=False)
+
+
+def _is_sweep_file(path: Path) -> bool:
+    """A sweep file names a ``base`` scenario and what to ``vary``; a scenario has neither."""
+    from aerocomm_cli.scenario import read_yaml_mapping
+
+    return {"base", "vary"} <= set(read_yaml_mapping(path))
+
+
+def _points_table(definition: Any) -> Table:
+    """The points of a sweep, one row each, with the swept values as the sweep file writes them."""
+    table = Table(title=f"{definition.name}: {len(definition.points)} points")
+    table.add_column("point", justify="right")
+    for axis in definition.axes:
+        table.add_column(escape(axis.column), justify="right")
+    for point in definition.points:
+        table.add_row(str(point.index), *(escape(str(value)) for value in point.shown))
+    return table
 
 
 def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
@@ -530,6 +557,8 @@ def sweep(
     address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
     force: Annotated[bool, typer.Option("--force", help="Solve every point again, forgetting earlier rows.")] = False,
     warm_start: Annotated[bool, typer.Option(help="Start each point from the worker's previous solution.")] = True,
+    dry_run: Annotated[bool, typer.Option("--dry-run", help="List and validate the points; solve and write nothing.")]
+    = False,
 ) -> None:
     """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
     if address is not None and executor is not Executor.dask:
@@ -537,6 +566,11 @@ def sweep(
     from aerocomm_cli import sweep as sweeps
 
     definition = sweeps.load_sweep(file)
+    if dry_run:  # load_sweep validated every point
+        stdout.print(_points_table(definition))
+        stdout.print(f"{len(definition.points)} points, every one valid; nothing solved or written",
+                     markup=False, highlight=False)
+        return
     columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
     from aerocomm_cli import verbosity

@@ -123,3 +123,34 @@ def test_check_limits_prints_the_papers_published_figures():
     lines = {line.split("  ")[0]: line for line in output.splitlines()}
     assert " 78 " in lines["max data, 30..100 km/h [MB]"] and "78.10" in lines["max data, 30..100 km/h [MB]"]
     assert "about 56" in lines["max data, fixed 65 km/h [MB]"]
+
+
+def test_sweep_dry_run_lists_and_validates_every_point_and_writes_nothing(tmp_path):
+    from typer.testing import CliRunner
+
+    from aerocomm_cli.cli import app
+    from conftest import SCENARIOS
+
+    runner = CliRunner()
+    result = runner.invoke(app, ["sweep", str(SCENARIOS / "sweeps" / "data_load.yaml"), "--dry-run",
+                                 "-o", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    assert "36 points, every one valid; nothing solved or written" in result.stdout
+    assert "nodes.U1.data [MB]" in result.stdout and "78.0" in result.stdout
+    assert not (tmp_path / "out").exists()
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(f"base: {SCENARIOS / 'paper_single_node.yaml'}\nvary:\n  nodes.U1.data: [10 MB, lots]\n")
+    refused = runner.invoke(app, ["sweep", str(bad), "--dry-run", "-o", str(tmp_path / "out")])
+    assert refused.exit_code == 1 and "nodes.U1.data" in refused.stderr and not (tmp_path / "out").exists()
+
+
+def test_validate_accepts_sweep_files_beside_scenarios():
+    from typer.testing import CliRunner
+
+    from aerocomm_cli.cli import app
+    from conftest import PAPER_SINGLE, SCENARIOS
+
+    result = CliRunner().invoke(app, ["validate", str(SCENARIOS / "sweeps" / "max_speed.yaml"), str(PAPER_SINGLE)])
+    assert result.exit_code == 0, result.output
+    assert "max_speed.yaml: a valid sweep of 27 points" in result.stdout
+    assert f"# {PAPER_SINGLE}: valid" in result.stdout
