@@ -313,7 +313,7 @@ def compare_command(
     folder = output / folder_name(scenario.name)
     summary = result.summary()
     write_json(folder / "comparison.json", summary)
-    from aerocomm_cli.plots import write_comparison_figure
+    from aerocomm_cli.overview_figures import write_comparison_figure
 
     write_comparison_figure(summary, folder / "comparison.png")
     if as_json:

@@ -19,7 +19,8 @@ from aerocomm_cli import __version__, api, examples
 from aerocomm_cli.capacity import single_node_capacity
 from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.files import atomic_path, make_folder
-from aerocomm_cli.plots import write_comparison_figure, write_figures
+from aerocomm_cli.overview_figures import write_comparison_figure
+from aerocomm_cli.plots import write_figures
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
 @dataclass(frozen=True)

@@ -53,8 +53,9 @@ def test_every_page_is_there_and_the_readme_links_them() -> None:
 @pytest.mark.parametrize("page", PAGES)
 def test_pages_name_only_what_is_in_the_repository(page: str) -> None:
     text = (DOCS / page).read_text(encoding="utf-8")
-    for outside in ("DESIGN", "../shared", "shared/", "http://", "https://"):
-        assert outside not in text, f"docs/{page} refers to {outside!r}"
+    assert not re.search(r"https?://", text), f"docs/{page} sends readers to the web"
+    for climb in re.findall(r"(?:\.\./)+[\w.-]+", text):  # a relative path must stay in the project
+        assert ROOT in (DOCS / climb).resolve().parents, f"docs/{page} names {climb}, outside the project"
     for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text):  # relative links
         assert (DOCS / target).resolve().exists(), f"docs/{page} links {target}, which does not exist"
     for named in re.findall(r"`((?:aerocomm_cli|docs|tests|scenarios)/[\w./-]*\.(?:py|md|yaml))`", text):

@@ -245,7 +245,7 @@ def test_an_unreachable_dask_scheduler_is_one_line_and_writes_nothing(runner, tm
 
 
 def test_the_sweep_plot_has_one_line_per_combination_of_the_other_keys_in_file_order(tmp_path):
-    from aerocomm_cli.plots import sweep_figure
+    from aerocomm_cli.overview_figures import sweep_figure
 
     text = SMALL + "  nodes.U1.altitude: [1000 m, 1200 m]\n"
     sweep = load_sweep(write(tmp_path, text))

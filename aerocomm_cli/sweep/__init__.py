@@ -31,7 +31,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from aerocomm_cli.files import folder_name, make_folder
-from aerocomm_cli.plots import write_sweep_figure, write_sweep_savings_figure
+from aerocomm_cli.overview_figures import write_sweep_figure, write_sweep_savings_figure
 from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
 from aerocomm_cli.sweep.lock import _only_writer
 from aerocomm_cli.sweep.points import (
