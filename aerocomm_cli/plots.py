@@ -14,18 +14,20 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
 from aerocomm_cli.files import FIGURE_FORMATS, atomic_path, figure_files  # noqa: F401 - figure_files re-exported
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution, received_snr
+from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution, midpoints_m, received_snr
 from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT, KMH_PER_MPS, S_PER_MIN
 
 FORMATS = FIGURE_FORMATS
@@ -43,22 +45,39 @@ STYLE = {
     "axes.spines.top": False,
 }
 SIZES = {
-    "node": (7.5, 6.2), "buffers": (7.5, 3.8), "geometry": (8.5, 8.0), "energy": (6.5, 3.8), "mac": (7.5, 8.0),
+    "node": (7.5, 7.0), "buffers": (7.5, 3.8), "geometry": (8.5, 8.0), "energy": (6.5, 2.4), "mac": (7.5, 8.0),
     "capacity_region": (7.8, 5.4), "sweep": (8.5, 8.0),
 }
-"""Figure sizes [inch] by figure."""
+"""Figure sizes [inch] by figure; the geometry figure's height is its largest, the energy
+figure's its smallest (both grow with what they show)."""
 SMALL_FONT = 7.5
 """Font size of annotations and of crowded legends [pt]."""
+ENERGY_ROW_INCH = 0.4
+"""Height of one node's row in the energy figure [inch]."""
+ENERGY_LABEL_HEADROOM = 1.3
+"""The energy axis reaches this multiple of the largest total: room for the totals' labels."""
 BOUND = {"linestyle": "--", "linewidth": 1.0, "alpha": 0.8}
 _LEGEND_HEADROOM = 0.3
 """Fraction of a panel's height added above its data for an in-panel legend."""
 COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:gray")
 LINK_COLORS = ("tab:cyan", "tab:olive", "tab:pink", "tab:brown", "tab:gray", "gold")
 """Per-link curves in a node figure: none of the colours of its power, force, rate and speed."""
+TWIN_BANDS = ((0.0, 0.46), (0.56, 1.0))
+"""Fractions of a node panel's height (below its legend) for the quantity on the left axis
+(power, rate) and for the one on its twin (force, speed), so that neither covers the other."""
 TOTAL_UNDER_LINKS = {"linewidth": 3.2, "alpha": 0.45}
 """A node's total power and rate, drawn under its per-link curves."""
 BUFFER_CAPACITY_SHOWN = 1.5
 """The buffers figure draws a node's buffer capacity when it is below this multiple of the most data shown."""
+REGION_MARKERS = {
+    "R(1)": {"marker": "s", "markersize": 12, "markerfacecolor": "none", "markeredgewidth": 1.5, "zorder": 4},
+    "R(2)": {"marker": "D", "markersize": 12, "markerfacecolor": "none", "markeredgewidth": 1.5, "zorder": 4},
+    "operating point": {"marker": "*", "markersize": 8, "markeredgecolor": "black", "markeredgewidth": 0.5,
+                        "zorder": 3},
+    "full_power": {"linestyle": ":", "linewidth": 1.2},
+}
+"""Capacity-region figure: the corners hollow, larger than and over the operating point, which
+often sits on one of them; the pentagon at full power dotted."""
 MARKERS = {
     "access_point": {"marker": "^", "markersize": 11, "color": "black"},
     "static": {"marker": "s", "markersize": 9, "markeredgecolor": "black"},
@@ -71,8 +90,19 @@ LABEL_BOX = {"boxstyle": "round", "facecolor": "white", "edgecolor": "none", "al
 LABEL_BOX_PAD_PT = 1.5
 LINE_CLEARANCE_PT = 2.0
 """How far a label keeps from the lines of paths and links [pt], where it can."""
-GEOMETRY_HEIGHT_RATIOS = (3, 2)
-"""Top view : side view."""
+AP_LABEL_GAP_PT = 6.0
+"""How far labels other than its id keep from an access point's marker [pt]: a time label is
+read as the snapshot's, not the access point's."""
+GEOMETRY_SIDE_VIEW_INCH = 2.2
+"""Height of the side view [inch]."""
+GEOMETRY_TOP_VIEW_INCH = (1.8, 3.2)
+"""Smallest and largest height of the top view [inch]: its height follows the shape of what it
+shows (at equal scale), between these, so a straight track is neither a thin band nor a strip
+in an empty square. The figure's height is both views' and its titles' and colour bar's."""
+GEOMETRY_DECORATION_WIDTH_INCH = 2.5
+"""What the geometry figure's width holds beside its views [inch]: axis labels and the legend."""
+GEOMETRY_MIN_ASPECT = 0.3
+"""Smallest height : width of what the top view shows: room for labels beside a straight track."""
 GEOMETRY_MIN_EXTENT_KM = 2.0
 """Smallest span of a geometry view [km], each way: a straight track is no thin band."""
 GEOMETRY_MIN_HEIGHT_KM = 0.5
@@ -208,7 +238,7 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
             force_axis.axhline(bound, color="tab:red", **{**BOUND, "linestyle": ":"},
                                label="thrust bounds" if index == 0 else None)
         force_axis.set_ylabel("propulsion force [N]", color="tab:red")
-        force_axis.set_ylim(bottom=min(0.0, *force_axis.get_ylim()))
+        _share_height(top, force_axis)
     what = " per link" if per_link else ""
     top.set_title(f"(a) {node_id}: transmit power{what}" + ("" if spec.static else " and propulsion force"))
     _merged_legend(top, force_axis)
@@ -232,11 +262,13 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     speed_axis = None
     if not spec.static:
         speed_axis = bottom.twinx()
-        speed_axis.stairs(node.speed_mps[1:] * KMH_PER_MPS, minutes, baseline=None, color="tab:purple", label="speed")
-        speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
-        speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
+        speed_axis.stairs(node.speed_mps[1:] * KMH_PER_MPS, minutes, baseline=None, color="tab:purple",
+                          label="speed (fixed)" if spec.fixed_speed else "speed")
+        if not spec.fixed_speed:
+            speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
+            speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
         speed_axis.set_ylabel("speed [km/h]", color="tab:purple")
-        speed_axis.set_ylim(0, spec.speed_max_mps * KMH_PER_MPS * 1.05)
+        _share_height(bottom, speed_axis)
     what = " per link" if per_link or incoming else ""
     bottom.set_title(f"(b) {node_id}: data rate{what}" + ("" if spec.static else " and speed"))
     _merged_legend(bottom, speed_axis)
@@ -244,6 +276,31 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     figure.suptitle(f"{solution.scenario}: {node_id} ({kind}{solution.method}, "
                     f"{'certified global' if solution.certified_global else 'local'} optimum)")
     return figure
+
+
+def _share_height(axis, twin) -> None:
+    """Give ``axis`` (from zero up) and its ``twin`` each a band of the height, :data:`TWIN_BANDS`,
+    with ticks and spine over the band alone: no curve or bound of one lies on the other's.
+
+    A quantity that does not change (the force at a fixed speed) sits in the middle of its band,
+    with its value as the one tick.
+    """
+    for each, band, side in ((axis, TWIN_BANDS[0], "left"), (twin, TWIN_BANDS[1], "right")):
+        low, high = each.dataLim.intervaly
+        low = min(low, 0.0) if each is axis else low
+        if high - low > 1e-9 * max(abs(high), 1.0):
+            tolerance = 1e-9 * (high - low)  # data limits carry rounding: 100.00000000000003 for 100 W
+            ticks = MaxNLocator(nbins=4).tick_values(low + tolerance, high - tolerance)
+            ticks = ticks[(ticks >= low - tolerance) & (ticks <= high + tolerance)]
+        else:
+            ticks, margin = [high], 0.1 * max(abs(high), 1.0)
+            low, high = high - margin, high + margin
+        scale = (high - low) / (band[1] - band[0])
+        each.set_ylim(low - band[0] * scale, high + (1.0 - band[1]) * scale)
+        each.set_yticks(ticks)
+        each.spines[side].set_bounds(low, high)
+    axis.spines["right"].set_visible(False)
+    twin.spines["left"].set_visible(False)
 
 
 def _merged_legend(axis, twin=None, columns: int = 3) -> None:
@@ -322,8 +379,6 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     :data:`GEOMETRY_MIN_EXTENT_KM`, so a straight track is no thin band; labels are placed
     where they cover no marker and no other label.
     """
-    figure = _figure("geometry")
-    top, side = figure.subplots(2, 1, height_ratios=GEOMETRY_HEIGHT_RATIOS)
     access_points = {ap_id: np.asarray(point, dtype=float) / _KM for ap_id, point in problem.access_points}
     planned = {node.id: problem.node(node.id).path.polyline() / _KM for node in solution.nodes}
     flown = {node.id: node.position_m / _KM for node in solution.nodes}
@@ -331,15 +386,19 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     static = {node.id: problem.node(node.id).static for node in solution.nodes}
     everything = np.vstack([*planned.values(), *flown.values(), *(point[None] for point in access_points.values())])
     spans = np.ptp(everything, axis=0)
+    top_height = _top_view_height(spans[:2])
+    width, height = SIZES["geometry"]
+    figure = Figure(figsize=(width, height - GEOMETRY_TOP_VIEW_INCH[1] + top_height), layout="constrained")
+    top, side = figure.subplots(2, 1, height_ratios=(top_height, GEOMETRY_SIDE_VIEW_INCH))
     horizontal = 0 if spans[0] >= spans[1] else 1  # the side view's horizontal axis: x, or y
     times_min = 0.5 * (solution.time_s[1:] + solution.time_s[:-1]) / S_PER_MIN
     instants = np.unique(np.linspace(0, len(times_min) - 1, snapshots).round().astype(int))
     peak_bps = max((float(np.max(link.rate_bps)) for link in solution.links), default=0.0) or 1.0
     colormap = matplotlib.colormaps["viridis"]
-    labels: dict = {top: [], side: []}  # (point, text, colour, clearance [pt])
+    labels: dict = {top: [], side: []}  # _Label requests
     markers: dict = {top: [], side: []}  # (point, radius [pt]): what labels must not cover
     lines: dict = {top: [], side: []}  # (start, end): segments that labels should not cover
-    snapshots_at: dict = {}  # node id -> [(point in the top view, minute)]
+    snapshots_at: dict = {}  # node id -> [(point in the top view, minute, heading, index of its marker)]
     for axis, (i, j) in ((top, (0, 1)), (side, (horizontal, 2))):
         view = [i, j]
         shortest = _SHORTEST_ARROW * max(spans[i], spans[j], GEOMETRY_MIN_EXTENT_KM)
@@ -349,8 +408,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
                 point = planned[node.id]
                 axis.plot(point[:, i], point[:, j], linestyle="none", color=color, **MARKERS["static"])
                 radius = MARKERS["static"]["markersize"] / 2
+                labels[axis].append(_Label(point[0, view], node.id, color, radius, owner=len(markers[axis])))
                 markers[axis].append((point[0, view], radius))
-                labels[axis].append((point[0, view], node.id, color, radius))
                 continue
             axis.plot(planned[node.id][:, i], planned[node.id][:, j], color=color, **PLANNED_PATH)
             axis.plot(flown[node.id][:, i], flown[node.id][:, j], color=color, linewidth=1.2)
@@ -361,8 +420,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
         for ap_id, point in access_points.items():
             axis.plot(point[i], point[j], linestyle="none", **MARKERS["access_point"])
             radius = MARKERS["access_point"]["markersize"] / 2
-            markers[axis].append((point[view], radius))
-            labels[axis].insert(0, (point[view], ap_id, "black", radius))
+            labels[axis].insert(0, _Label(point[view], ap_id, "black", radius, owner=len(markers[axis])))
+            markers[axis].append((point[view], radius + AP_LABEL_GAP_PT))
         for k in instants:
             for link in solution.links:
                 if link.rate_bps[k] <= 1e-3 * peak_bps:
@@ -377,9 +436,10 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
                     continue
                 where = midpoint[node.id][k][view]
                 axis.plot(*where, linestyle="none", color=node_color(index), **MARKERS["snapshot"])
-                markers[axis].append((where, MARKERS["snapshot"]["markersize"] / 2))
                 if axis is top:
-                    snapshots_at.setdefault(node.id, []).append((where, times_min[k]))
+                    heading = flown[node.id][k + 1, :2] - flown[node.id][k, :2]
+                    snapshots_at.setdefault(node.id, []).append((where, times_min[k], heading, len(markers[axis])))
+                markers[axis].append((where, MARKERS["snapshot"]["markersize"] / 2))
     _geometry_limits(top, everything[:, [0, 1]], ground=False)
     _geometry_limits(side, everything[:, [horizontal, 2]], ground=True)
     top.set_aspect("equal", adjustable="datalim")
@@ -405,8 +465,9 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     snapshot_radius = MARKERS["snapshot"]["markersize"] / 2
     for node_id, seen in snapshots_at.items():
         color = node_color([node.id for node in solution.nodes].index(node_id))
-        for where, minutes in _merge_close(top, seen):
-            labels[top].append((where, _format_minutes(minutes, horizon_min), color, snapshot_radius))
+        for (where, _, heading, owner), minutes in _merge_close(top, seen):
+            labels[top].append(_Label(where, _format_minutes(minutes, horizon_min), color, snapshot_radius, owner,
+                                      _beside_path(where, heading, access_points.values())))
     renderer = canvas.get_renderer()
     for axis in (top, side):
         _place_labels(axis, renderer, labels[axis], markers[axis], lines[axis])
@@ -418,6 +479,15 @@ def _arrow(axis, start: np.ndarray, end: np.ndarray, style: dict, shortest: floa
     ends that (nearly) coincide in this view, as a static node and a UAV above it."""
     if np.hypot(*(np.asarray(end) - np.asarray(start))) > shortest:
         axis.annotate("", xy=tuple(end), xytext=tuple(start), arrowprops=style)
+
+
+def _top_view_height(spans_km: np.ndarray) -> float:
+    """The top view's height [inch] for paths that span ``spans_km`` (x, y): at equal scale on
+    the view's width, between :data:`GEOMETRY_TOP_VIEW_INCH`."""
+    width_km, height_km = np.maximum(spans_km, GEOMETRY_MIN_EXTENT_KM)
+    aspect = max(height_km / width_km, GEOMETRY_MIN_ASPECT)
+    view_width_inch = SIZES["geometry"][0] - GEOMETRY_DECORATION_WIDTH_INCH
+    return float(np.clip(aspect * view_width_inch, *GEOMETRY_TOP_VIEW_INCH))
 
 
 def _geometry_limits(axis, points: np.ndarray, ground: bool) -> None:
@@ -447,48 +517,82 @@ def _geometry_legend(solution: Solution, static: dict[str, bool]) -> list:
     return handles
 
 
-def _merge_close(axis, seen: list[tuple[np.ndarray, float]]) -> list[tuple[np.ndarray, list[float]]]:
-    """One label for a node's snapshots that fall on the same spot of the view (a loiter circle)."""
-    groups: list[tuple[np.ndarray, np.ndarray, list[float]]] = []
-    for where, minute in seen:
-        pixels = axis.transData.transform(where)
-        for anchor, anchor_pixels, minutes in groups:
+def _merge_close(axis, seen: list[tuple]) -> list[tuple[tuple, list[float]]]:
+    """One label for a node's snapshots ``(point, minute, ...)`` that fall on the same spot of the
+    view (a loiter circle): the first snapshot of each spot, and the minutes of all."""
+    groups: list[tuple[tuple, np.ndarray, list[float]]] = []
+    for snapshot in seen:
+        pixels = axis.transData.transform(snapshot[0])
+        for _, anchor_pixels, minutes in groups:
             if np.hypot(*(pixels - anchor_pixels)) < _SAME_SPOT_PT * axis.figure.dpi / 72:
-                minutes.append(minute)
+                minutes.append(snapshot[1])
                 break
         else:
-            groups.append((where, pixels, [minute]))
-    return [(where, minutes) for where, _, minutes in groups]
+            groups.append((snapshot, pixels, [snapshot[1]]))
+    return [(first, minutes) for first, _, minutes in groups]
 
 
-def _place_labels(axis, renderer, requests: list, markers: list, lines: list) -> None:
-    """Annotate each ``(point, text, colour, clearance)`` next to its point.
+def _beside_path(point: np.ndarray, heading: np.ndarray, access_points) -> tuple[tuple[float, float], ...]:
+    """Directions for a time label at ``point`` on a path flown along ``heading`` (top view, equal
+    scale), in the order tried: across the path, first on the side away from the nearest access
+    point; then the diagonals, then along the path."""
+    if not np.hypot(*heading):  # hovering: no side of the path to prefer
+        return _LABEL_DIRECTIONS
+    along = heading / np.hypot(*heading)
+    across = np.array([-along[1], along[0]])
+    nearest = min(access_points, key=lambda ap: np.hypot(*(ap[:2] - point)), default=None)
+    if nearest is not None and np.dot(point - nearest[:2], across) < 0:
+        across = -across
+    diagonals = [np.sqrt(0.5) * (side * across + forward * along) for side in (1, -1) for forward in (1, -1)]
+    return tuple(tuple(direction) for direction in (across, -across, *diagonals, along, -along))
 
-    The :data:`_LABEL_DIRECTIONS` are tried at growing distances; the first spot inside the
-    axes that covers no marker (``(point, radius [pt])``), no label placed before and no
-    line (``(start, end)`` segments) wins, else the one that covers the fewest (a marker or
-    a label counts as ten lines).
+
+class _Label(NamedTuple):
+    """A label to place next to ``point`` (data coordinates), at least ``clearance`` [pt] away.
+
+    ``owner``: the index of the label's own marker, which it does not avoid (the clearance keeps
+    it off); ``directions``: where it may go from its point, in the order tried.
+    """
+
+    point: np.ndarray
+    text: str
+    color: str
+    clearance: float
+    owner: int | None = None
+    directions: tuple[tuple[float, float], ...] = _LABEL_DIRECTIONS
+
+
+def _place_labels(axis, renderer, requests: list[_Label], markers: list, lines: list) -> None:
+    """Annotate each label next to its point.
+
+    Its directions are tried at growing distances; the first spot inside the axes that covers
+    no marker other than its own (``(point, radius [pt])``), no label placed before and no line
+    (``(start, end)`` segments) wins, else the one that covers the fewest (a marker or a label
+    counts as ten lines).
     """
     to_pixels = axis.figure.dpi / 72
     pad = LABEL_BOX_PAD_PT * to_pixels
-    taken = []
+    marker_boxes = []
     for point, radius in markers:
         x, y = axis.transData.transform(point)
         half = radius * to_pixels
-        taken.append(Bbox.from_extents(x - half, y - half, x + half, y + half))
+        marker_boxes.append(Bbox.from_extents(x - half, y - half, x + half, y + half))
+    placed: list[Bbox] = []
     segments = (axis.transData.transform(np.reshape(lines, (-1, 2))).reshape(-1, 2, 2) if lines
                 else np.zeros((0, 2, 2)))
     frame = axis.get_window_extent(renderer)
-    for point, text, color, clearance in requests:
-        label = axis.annotate(text, tuple(point), textcoords="offset points", xytext=(0, 0), fontsize=SMALL_FONT,
-                              color=color, bbox={**LABEL_BOX, "pad": LABEL_BOX_PAD_PT / SMALL_FONT},
+    for request in requests:
+        label = axis.annotate(request.text, tuple(request.point), textcoords="offset points", xytext=(0, 0),
+                              fontsize=SMALL_FONT, color=request.color,
+                              bbox={**LABEL_BOX, "pad": LABEL_BOX_PAD_PT / SMALL_FONT},
                               in_layout=False, annotation_clip=False)
+        taken = placed + [box for index, box in enumerate(marker_boxes) if index != request.owner]
         best = None
-        for distance in (clearance + 2, clearance + 7, clearance + 14):
-            for dx, dy in _LABEL_DIRECTIONS:
+        for distance in (request.clearance + 2, request.clearance + 7, request.clearance + 14):
+            for dx, dy in request.directions:
                 label.xyann = (dx * distance, dy * distance)
-                label.set_horizontalalignment("center" if dx == 0 else "left" if dx > 0 else "right")
-                label.set_verticalalignment("center" if dy == 0 else "bottom" if dy > 0 else "top")
+                label.set_horizontalalignment("center" if abs(dx) < 0.3 else "left" if dx > 0 else "right")
+                label.set_verticalalignment("center" if abs(dy) < 0.3 else "bottom" if dy > 0 else "top")
                 extent = label.get_window_extent(renderer)
                 box = Bbox.from_extents(extent.x0 - pad, extent.y0 - pad, extent.x1 + pad, extent.y1 + pad)
                 inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
@@ -503,7 +607,7 @@ def _place_labels(axis, renderer, requests: list, markers: list, lines: list) ->
         _, label.xyann, horizontal, vertical, box = best
         label.set_horizontalalignment(horizontal)
         label.set_verticalalignment(vertical)
-        taken.append(box)
+        placed.append(box)
 
 
 def _crossings(segments: np.ndarray, box: Bbox, margin: float) -> int:
@@ -525,8 +629,10 @@ def _crossings(segments: np.ndarray, box: Bbox, margin: float) -> int:
 
 
 def energy_figure(solution: Solution, problem: Problem) -> Figure:
-    """Energy per node: transmit, drag work and kinetic energy change, as stacked bars [kJ]."""
-    figure = _figure("energy")
+    """Energy per node: transmit, drag work and kinetic energy change, as stacked horizontal bars
+    [kJ], one row a node (the figure grows with their number), its total at the end of its bar."""
+    width, height = SIZES["energy"]
+    figure = Figure(figsize=(width, max(height, ENERGY_ROW_INCH * (len(solution.nodes) + 4))), layout="constrained")
     axis = figure.subplots()
     ids = [node.id for node in solution.nodes]
     transmit = np.array([node.transmit_J for node in solution.nodes]) / 1e3
@@ -536,16 +642,17 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
         for node in solution.nodes
     ])
     drag = np.array([node.propulsion_J for node in solution.nodes]) / 1e3 - kinetic
-    axis.bar(ids, transmit, color="tab:blue", label="transmit")
-    axis.bar(ids, drag, bottom=transmit, color="tab:red", label="propulsion: drag work")
-    axis.bar(ids, kinetic, bottom=transmit + drag, color="tab:orange", label="propulsion: kinetic energy change")
+    axis.barh(ids, transmit, color="tab:blue", label="transmit")
+    axis.barh(ids, drag, left=transmit, color="tab:red", label="propulsion: drag work")
+    axis.barh(ids, kinetic, left=transmit + drag, color="tab:orange", label="propulsion: kinetic energy change")
     totals = transmit + drag + kinetic
-    for x, total in enumerate(totals):
-        axis.annotate(f"{total:.2f} kJ", (x, total), textcoords="offset points", xytext=(0, 3), ha="center")
-    axis.set_ylim(top=float(np.max(totals)) * 1.15)
+    for row, total in enumerate(totals):
+        axis.annotate(f"{total:.1f} kJ", (total, row), textcoords="offset points", xytext=(3, 0), va="center")
+    axis.set_xlim(right=float(np.max(totals)) * ENERGY_LABEL_HEADROOM)
+    axis.invert_yaxis()  # the first node on top
     axis.set_axisbelow(True)
-    axis.set_ylabel("energy [kJ]")
-    axis.set_title(f"{solution.scenario}: energy per node (total {solution.total_J / 1e3:.2f} kJ)")
+    axis.set_xlabel("energy [kJ]")
+    axis.set_title(f"{solution.scenario}: energy per node (total {solution.total_J / 1e3:.1f} kJ)")
     _legend_outside(axis)
     return figure
 
@@ -592,13 +699,24 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
 
 def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, instants: int = 3,
                            minutes: tuple[float, ...] = ()) -> Figure:
-    """The paper's Fig. 2 at a few instants: the pentagon, its corners R(1), R(2), the operating point.
+    """The paper's Fig. 2 at a few instants: the pentagon at the planned powers, its corners R(1),
+    R(2) and the operating point, and (dotted) the pentagon at both transmitters' full power.
+
+    The planned pentagon is a segment when a transmitter is silent (early on, before a node
+    comes near enough to send); the full-power one still shows what the channel allows then.
+    The corners are hollow and drawn over the operating point, which often sits on one of them.
 
     ``minutes``: the instants to draw [min]; by default ``instants`` of them in the first half
     of the time both transmitters send.
     """
     incoming, snr = received_snr(problem, solution, receiver)
     first, second = (link.source for link in incoming)
+    along = midpoints_m(solution)
+    full_power_snr = np.array([
+        problem.link_gain(link.source, receiver, along[link.source], along.get(receiver, 0.0))
+        * problem.node(link.source).max_power_W / problem.noise_power_W
+        for link in incoming
+    ])
     rates = np.array([link.rate_bps for link in incoming]) / BITS_PER_MBIT
     both = np.flatnonzero((rates[0] > 1e-3) & (rates[1] > 1e-3))
     # Instants in the first half of the shared window: a path symmetric about the AP mirrors
@@ -611,32 +729,44 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     figure = _figure("capacity_region")
     axis = figure.subplots()
     bandwidth = problem.bandwidth_Hz / BITS_PER_MBIT
+    drawn = [np.zeros((1, 2))]
     for index, k in enumerate(chosen):
         color = COLORS[index % len(COLORS)]
-        x1, x2 = snr[0, k], snr[1, k]
-        alone_1, alone_2 = bandwidth * np.log2(1 + x1), bandwidth * np.log2(1 + x2)
-        total = bandwidth * np.log2(1 + x1 + x2)
-        corner_1 = (alone_1, total - alone_1)  # R(1): first decoded last
-        corner_2 = (total - alone_2, alone_2)  # R(2): second decoded last
-        outline = np.array([(0, 0), (alone_1, 0), corner_1, corner_2, (0, alone_2), (0, 0)])
         minute = solution.time_s[k] / S_PER_MIN
-        axis.plot(outline[:, 0], outline[:, 1], color=color, label=f"t = {minute:.1f} min")
-        axis.plot(*corner_1, marker="s", color=color, linestyle="none")
-        axis.plot(*corner_2, marker="D", color=color, linestyle="none")
-        axis.plot(rates[0, k], rates[1, k], marker="*", markersize=12, color=color, linestyle="none",
-                  markeredgecolor="black")
-    axis.plot([], [], marker="s", linestyle="none", color="gray", label=f"R(1): {first} decoded last")
-    axis.plot([], [], marker="D", linestyle="none", color="gray", label=f"R(2): {second} decoded last")
-    axis.plot([], [], marker="*", markersize=10, linestyle="none", color="gray", markeredgecolor="black",
-              label="operating point")
+        planned, corner_1, corner_2 = _pentagon(bandwidth, snr[:, k])
+        full_power, _, _ = _pentagon(bandwidth, full_power_snr[:, k])
+        axis.plot(*full_power.T, color=color, **REGION_MARKERS["full_power"])
+        axis.plot(*planned.T, color=color, label=f"t = {minute:.1f} min")
+        axis.plot(*corner_1, color=color, linestyle="none", **REGION_MARKERS["R(1)"])
+        axis.plot(*corner_2, color=color, linestyle="none", **REGION_MARKERS["R(2)"])
+        axis.plot(rates[0, k], rates[1, k], color=color, linestyle="none", **REGION_MARKERS["operating point"])
+        drawn += [planned, full_power]
+    axis.plot([], [], color="gray", **REGION_MARKERS["full_power"], label="at full power")
+    axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["R(1)"], label=f"R(1): {first} decoded last")
+    axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["R(2)"], label=f"R(2): {second} decoded last")
+    axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["operating point"], label="operating point")
     axis.set_xlabel(f"rate of {first} [Mbit/s]")
     axis.set_ylabel(f"rate of {second} [Mbit/s]")
     axis.set_title(f"{solution.scenario}: capacity region at {receiver}")
     _legend_outside(axis)
-    # A small margin below zero, so the region's edges along the axes are not hidden by them.
-    axis.set_xlim(left=-0.02 * axis.get_xlim()[1])
-    axis.set_ylim(bottom=-0.02 * axis.get_ylim()[1])
+    # From a small margin below zero (the region's edges along the axes stay clear of them) to
+    # the largest rate drawn; a silent transmitter's axis takes the other's range.
+    highest = np.max(np.vstack(drawn), axis=0)
+    highest = np.where(highest > 0, highest, np.max(highest) or 1.0)
+    axis.set_xlim(-0.02 * highest[0], 1.05 * highest[0])
+    axis.set_ylim(-0.02 * highest[1], 1.05 * highest[1])
     return figure
+
+
+def _pentagon(bandwidth: float, snr: np.ndarray) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
+    """The two-user capacity region [Mbit/s] at received SNRs ``snr`` (2,) and ``bandwidth``
+    [MHz]: its closed outline and its corners R(1) (the first decoded last) and R(2) (the second
+    decoded last)."""
+    alone_1, alone_2 = bandwidth * np.log2(1 + snr)
+    total = bandwidth * np.log2(1 + np.sum(snr))
+    corner_1 = (alone_1, total - alone_1)
+    corner_2 = (total - alone_2, alone_2)
+    return np.array([(0, 0), (alone_1, 0), corner_1, corner_2, (0, alone_2), (0, 0)]), corner_1, corner_2
 
 
 def save_figure(make: Callable[[], Figure], target: str | Path) -> Path:
