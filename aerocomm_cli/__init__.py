@@ -10,17 +10,11 @@ API (``docs/api.md``)::
     solution.save("results/paper-single-node")
     dataset = ac.read("results/paper-single-node/solution.h5").to_xarray()
 
-Names are imported on first use, so ``import aerocomm_cli`` stays cheap.
+Names (and ``__version__``) are looked up on first use, so ``import aerocomm_cli`` stays cheap.
 """
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 from typing import Any
-
-try:
-    __version__ = version("aerocomm_cli")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
 
 _PUBLIC = {
     "load": "aerocomm_cli.api",
@@ -37,7 +31,24 @@ _PUBLIC = {
 __all__ = ["__version__", *_PUBLIC]
 
 
+def _installed_version() -> str:
+    """The version pip installed, or ``0.0.0+unknown`` in a source tree that was never installed.
+
+    Read on first use of ``__version__``: ``importlib.metadata`` costs tens of milliseconds at
+    start-up, which ``aerocomm --help`` should not pay.
+    """
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("aerocomm_cli")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "0.0.0+unknown"
+
+
 def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        globals()["__version__"] = found = _installed_version()  # looked up once
+        return found
     if name in _PUBLIC:
         return getattr(import_module(_PUBLIC[name]), name)
     raise AttributeError(f"module 'aerocomm_cli' has no attribute {name!r}")

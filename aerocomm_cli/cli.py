@@ -9,30 +9,16 @@ from dataclasses import replace
 from enum import Enum
 from functools import wraps
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
 import typer.core
-import yaml
-from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
-from rich.progress import Progress as RichProgress
-from rich.markup import escape
-from rich.table import Table
 
-# Start-up imports only what every command needs: matplotlib (plots, report), h5py (hdf5), the
-# sweep package and casadi (the Ipopt methods) are imported by the commands that use them
+# Start-up imports typer and what defines the options, no more: `aerocomm --help` pays for typer and
+# its rich help only. numpy, pydantic and yaml (scenarios, problems, methods), h5py (results),
+# matplotlib (figures), casadi (the Ipopt methods), the sweep package and rich's tables and consoles
+# (:class:`_DeferredConsole`, :func:`Table`) are imported by the commands that use them
 # (tests/test_startup.py checks the import graph).
-from aerocomm_cli import __version__, api, geometry, methods, verify
-from aerocomm_cli import compare as comparing
-from aerocomm_cli import examples as shipped
-from aerocomm_cli.capacity import (
-    NetworkCapacity,
-    capacity_summary,
-    network_capacity,
-    network_capacity_summary,
-    single_node_capacity,
-)
 from aerocomm_cli.errors import (
     AerocommError,
     InfeasibleError,
@@ -41,12 +27,76 @@ from aerocomm_cli.errors import (
     SolverError,
     VerificationError,
 )
-from aerocomm_cli.files import FIGURE_FORMATS, figure_files, folder_name, write_json
-from aerocomm_cli.problem import Problem, build_problem
-from aerocomm_cli.scenario import Scenario, load_scenario, scenario_json_schema
-from aerocomm_cli.scenario.schema import STATIC_NODE_KEYS
-from aerocomm_cli.solution import Solution
-from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ, format_data, format_duration, format_speed
+from aerocomm_cli.files import FIGURE_FORMATS
+
+if TYPE_CHECKING:
+    from rich.table import Table as RichTable
+
+    from aerocomm_cli import compare as comparing
+    from aerocomm_cli.capacity import NetworkCapacity
+    from aerocomm_cli.problem import Problem
+    from aerocomm_cli.scenario import Scenario
+    from aerocomm_cli.solution import Solution
+
+
+class _DeferredConsole:
+    """A :class:`rich.console.Console` built on first use, so that a command that prints no table
+    (``solve --json``, ``--version``) never imports rich's console.
+
+    Every attribute is the console's; ``quiet`` is held here until the console is built.
+
+    Parameters
+    ----------
+    **options
+        The keyword arguments of :class:`rich.console.Console`.
+    """
+
+    def __init__(self, **options: Any) -> None:
+        self.__dict__.update(_options={"quiet": False, **options}, _console=None)
+
+    @property
+    def console(self) -> Any:
+        """The rich console, built on first use."""
+        if self._console is None:
+            from rich.console import Console
+
+            self.__dict__["_console"] = Console(**self._options)
+        return self._console
+
+    @property
+    def quiet(self) -> bool:
+        """Whether the console prints nothing."""
+        return self._options["quiet"] if self._console is None else self._console.quiet
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.console, name)
+
+    def __enter__(self) -> Any:  # rich's Live and Progress hold their console with ``with console:``
+        return self.console.__enter__()
+
+    def __exit__(self, *exc_info: Any) -> None:
+        self.console.__exit__(*exc_info)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name == "quiet" and self._console is None:
+            self._options["quiet"] = value
+        else:
+            setattr(self.console, name, value)
+
+
+def Table(*args: Any, **kwargs: Any) -> RichTable:  # noqa: N802 - stands for rich's class, imported on first use
+    """A :class:`rich.table.Table`; rich's table module is imported by the first command that draws one."""
+    from rich.table import Table as RichTable
+
+    return RichTable(*args, **kwargs)
+
+
+def escape(text: str) -> str:
+    """``text`` with rich markup escaped (:func:`rich.markup.escape`, imported on first use)."""
+    from rich.markup import escape as escape_markup
+
+    return escape_markup(text)
+
 
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
 """Click's UsageError, from whichever click typer uses (recent typers vendor their own)."""
@@ -79,8 +129,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-stdout = Console(soft_wrap=True)
-stderr = Console(stderr=True)
+stdout = _DeferredConsole(soft_wrap=True)
+stderr = _DeferredConsole(stderr=True)
 
 FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
@@ -141,36 +191,40 @@ def _about(file: Path) -> Iterator[None]:
 def _live_status(what: str, delay_s: float = 1.0) -> Iterator[None]:
     """A spinner on stderr with the elapsed time and the method's latest step (:func:`verbosity.latest`),
     shown after ``delay_s`` and gone when the body ends; only on a terminal, and neither quiet nor verbose
-    (where the log itself is the progress)."""
+    (where the log itself is the progress). rich is imported when the spinner shows: a body done within
+    ``delay_s`` never loads it."""
     import threading
     import time
 
     from aerocomm_cli import verbosity
 
-    if verbosity.level() != verbosity.NORMAL or not stderr.is_terminal:
+    if verbosity.level() != verbosity.NORMAL:
         yield
         return
-    from rich.live import Live
-    from rich.spinner import Spinner
-    from rich.text import Text
-
     started = time.monotonic()
-    spinner = Spinner("dots")
-
-    class _Line:
-        def __rich_console__(self, console: Any, options: Any) -> Iterator[Any]:
-            step = verbosity.latest()
-            spinner.text = Text(f"{what} ({time.monotonic() - started:.0f} s)" + (f": {step}" if step else ""))
-            yield spinner
-
-    live = Live(_Line(), console=stderr, transient=True, refresh_per_second=8)
     lock = threading.Lock()
+    live: Any = None
     done = False
 
     def start() -> None:
+        nonlocal live
         with lock:
-            if not done:
-                live.start()
+            if done or not stderr.is_terminal:
+                return
+            from rich.live import Live
+            from rich.spinner import Spinner
+            from rich.text import Text
+
+            spinner = Spinner("dots")
+
+            class _Line:
+                def __rich_console__(self, console: Any, options: Any) -> Iterator[Any]:
+                    step = verbosity.latest()
+                    spinner.text = Text(f"{what} ({time.monotonic() - started:.0f} s)" + (f": {step}" if step else ""))
+                    yield spinner
+
+            live = Live(_Line(), console=stderr.console, transient=True, refresh_per_second=8)
+            live.start()
 
     timer = threading.Timer(delay_s, start)
     timer.daemon = True
@@ -181,12 +235,14 @@ def _live_status(what: str, delay_s: float = 1.0) -> Iterator[None]:
         with lock:
             done = True
             timer.cancel()
-            if live.is_started:
+            if live is not None and live.is_started:
                 live.stop()
 
 
 def _version(value: bool) -> None:
     if value:
+        from aerocomm_cli import __version__
+
         typer.echo(f"aerocomm {__version__}")
         raise typer.Exit()
 
@@ -205,6 +261,12 @@ def validate(
     set_: SetOption = [],
 ) -> None:
     """Check scenario files and print each normalized, in SI units; sweep files: every point."""
+    import yaml
+
+    from aerocomm_cli import methods
+    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.scenario import load_scenario
+
     for path in files:
         if _is_sweep_file(path):
             if set_:
@@ -243,6 +305,9 @@ def _points_table(definition: Any) -> Table:
 
 def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
     """The scenario with every default resolved, as plain SI numbers (itself a valid scenario)."""
+    from aerocomm_cli import geometry
+    from aerocomm_cli.scenario.schema import STATIC_NODE_KEYS
+
     data = scenario.model_dump(mode="json", by_alias=True, exclude_none=True)
     data.pop("access_point", None)
     data["access_points"] = [{"id": ap_id, "position": list(point)} for ap_id, point in problem.access_points]
@@ -269,6 +334,7 @@ def schema(
     summary: Annotated[bool, typer.Option("--summary", help="Print the JSON Schema of summary.json instead.")] = False,
 ) -> None:
     """Print the JSON Schema of scenario files (--summary: of summary.json)."""
+    from aerocomm_cli.scenario import scenario_json_schema
     from aerocomm_cli.schemas import summary_json_schema
 
     typer.echo(json.dumps(summary_json_schema() if summary else scenario_json_schema(), indent=2))
@@ -285,6 +351,8 @@ def solve(
     fmt: FormatOption = FigureFormat.png,
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
+    from aerocomm_cli.files import figure_files, folder_name
+
     scenario, solution = _load_and_solve(file, set_, as_json)
     folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value)
     if as_json:
@@ -306,6 +374,9 @@ def compare_command(
     as_json: Annotated[bool, typer.Option("--json", help="Print comparison.json, nothing else.")] = False,
 ) -> None:
     """Solve a scenario and today's policies on its grid: one table, comparison.json and comparison.png."""
+    from aerocomm_cli import compare as comparing
+    from aerocomm_cli.files import folder_name, write_json
+
     scenario, optimum = _load_and_solve(file, set_, as_json)
     with _about(file):
         with _live_status(f"solving today's policies for {scenario.name}"):
@@ -380,6 +451,8 @@ def _prices_line(solution: Solution) -> str:
 def _load_and_solve(file: Path, overrides: list[str], as_json: bool) -> tuple[Scenario, Solution]:
     """Load and solve ``file``; where it is infeasible or the solver fails, ``--json`` still gets
     the summary's shape (status and why) before the error is reported."""
+    from aerocomm_cli import api
+
     scenario = api.load(file, overrides)
     with _about(file):
         try:
@@ -414,6 +487,7 @@ def verify_command(
     """Re-check a result independently of the solver, on a grid 10 times finer."""
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("--tolerance", f"expected a positive, finite tolerance, got {tolerance:g}")
+    from aerocomm_cli import verify
     from aerocomm_cli.hdf5 import load_result
 
     solution, problem = load_result(result)
@@ -491,6 +565,11 @@ def capacity(
 ) -> None:
     """The most data the horizon allows: for one node, with its speed range and at a fixed speed; for a
     network, the largest scale of all data loads, with the speed ranges and at cruise speeds."""
+    from aerocomm_cli.capacity import capacity_summary, network_capacity, single_node_capacity
+    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.scenario import load_scenario
+    from aerocomm_cli.units import format_data, format_duration, format_speed
+
     scenario, _ = load_scenario(file, set_)
     with _about(file):
         problem = build_problem(scenario)
@@ -527,6 +606,9 @@ def capacity(
 
 
 def _network_capacity(problem: Problem, limits: NetworkCapacity, as_json: bool) -> None:
+    from aerocomm_cli.capacity import network_capacity_summary
+    from aerocomm_cli.units import format_data, format_duration
+
     if as_json:
         typer.echo(json.dumps(network_capacity_summary(limits), indent=2))
         return
@@ -571,18 +653,19 @@ def sweep(
         stdout.print(f"{len(definition.points)} points, every one valid; nothing solved or written",
                      markup=False, highlight=False)
         return
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn())
-    from aerocomm_cli import verbosity
-
-    bar = RichProgress(*columns, console=stderr, transient=False, disable=verbosity.level() == verbosity.QUIET)
-    task = bar.add_task(definition.name, total=len(definition.points), counts="")
+    bar, task = _sweep_bar(definition.name, len(definition.points))
+    reported: list[sweeps.Progress] = []
 
     def update(progress: sweeps.Progress) -> None:
-        bar.start()  # on the first report: the output folder exists, the points are starting
-        bar.update(task, completed=progress.skipped + progress.done,
-                   counts=f"{progress.infeasible} infeasible, {progress.failed} failed"
-                   + (f", {progress.skipped} already done" if progress.skipped else ""))
+        if not reported:  # the first report: the output folder exists, the points are starting
+            bar.start()
+            bar.start_task(task)
+        reported[:] = [progress]
+        pending = progress.total - progress.skipped
+        bar.update(task, completed=progress.skipped + progress.done, counts=_sweep_counts(progress, zeros=False),
+                   solved_now=progress.done, pending=pending, solved_at_s=bar.tasks[0].elapsed or 0.0)
+        if progress.done >= pending:
+            bar.stop_task(task)  # the points' time: drawing the figures is not counted
 
     try:
         folder = sweeps.run_sweep(definition, output, jobs=jobs, executor=executor.value, address=address,
@@ -590,15 +673,84 @@ def sweep(
     finally:
         if bar.live.is_started:
             bar.stop()
-    rows = sweeps.read_rows(folder / "sweep.csv")
-    counts = {status: sum(row["status"] == status for row in rows) for status in ("optimal", "infeasible", "failed")}
-    stdout.print(f"{len(rows)} points: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
-                 f"{counts['failed']} failed; wrote {folder / 'sweep.csv'} and {folder / 'sweep.png'}"
-                 + (f" and {folder / 'sweep_savings.png'}" if definition.compare else ""),
+    final = reported[-1]  # the bar's last counts: the summary says the same
+    stdout.print(f"{final.total} points: {_sweep_counts(final)}; wrote {folder / 'sweep.csv'} and "
+                 f"{folder / 'sweep.png'}" + (f" and {folder / 'sweep_savings.png'}" if definition.compare else ""),
                  markup=False, highlight=False)
-    if counts["failed"]:
-        raise SolverError(f"{counts['failed']} of {len(rows)} points failed; their rows in {folder / 'sweep.csv'} "
+    if final.failed:
+        raise SolverError(f"{final.failed} of {final.total} points failed; their rows in {folder / 'sweep.csv'} "
                           "say why")
+
+
+def _sweep_counts(progress: Any, *, zeros: bool = True) -> str:
+    """A sweep's outcomes so far (a :class:`aerocomm_cli.sweep.Progress`), the points of earlier runs by
+    their recorded status: "30 solved, 6 infeasible, 0 failed (36 done before)"; without ``zeros`` (the
+    bar, which has 80 columns to share) no "0 infeasible" or "0 failed"."""
+    counts = [f"{progress.optimal} solved"] + [f"{count} {status}" for count, status in (
+        (progress.infeasible, "infeasible"), (progress.failed, "failed")) if count or zeros]
+    return ", ".join(counts) + (f" ({progress.skipped} done before)" if progress.skipped else "")
+
+
+def _clock(seconds: float) -> str:
+    """A duration, compactly: "4.2 s" below 10 s, "42 s" below a minute, then m:ss, and h:mm:ss from an hour on."""
+    if seconds < 9.95:
+        return f"{seconds:.1f} s"
+    if seconds < 59.5:
+        return f"{seconds:.0f} s"
+    minutes, whole_seconds = divmod(int(round(seconds)), 60)
+    hours, minutes = divmod(minutes, 60)
+    return f"{hours}:{minutes:02d}:{whole_seconds:02d}" if hours else f"{minutes}:{whole_seconds:02d}"
+
+
+def _sweep_time_text(elapsed_s: float | None, solved: int, pending: int, solved_at_s: float = 0.0) -> str:
+    """The time a sweep's points have taken and, from the first one solved in this run on, about how
+    long the rest take at the rate so far (counting down between points), compactly (the bar shares
+    80 columns): "3.1 s so far", "12 s, ~30 s left", "took 1:42"; "" before the points start and when
+    this run solves none.
+
+    Parameters
+    ----------
+    elapsed_s
+        Time since the points started [s] (None: not started).
+    solved
+        Points solved in this run so far.
+    pending
+        Points this run solves (those without a row from an earlier run).
+    solved_at_s
+        ``elapsed_s`` when the last of the ``solved`` points finished [s].
+    """
+    if elapsed_s is None or pending == 0:
+        return ""
+    if solved >= pending:
+        return f"took {_clock(elapsed_s)}"
+    if solved == 0:
+        return f"{_clock(elapsed_s)} so far"
+    left_s = solved_at_s / solved * (pending - solved) - (elapsed_s - solved_at_s)
+    return f"{_clock(elapsed_s)}, ~{_clock(max(left_s, 0.0))} left"
+
+
+def _sweep_bar(name: str, total: int) -> tuple[Any, Any]:
+    """The sweep's progress bar on stderr (hidden with --quiet) and its task, not started: points with a
+    row of ``total``, their outcomes (:func:`_sweep_counts`), and the time taken and left
+    (:func:`_sweep_time_text`; rich's own remaining-time column shows -:--:-- until it has a rate, and
+    counts the points of an earlier run as speed)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, ProgressColumn, TextColumn
+    from rich.progress import Progress as RichProgress
+    from rich.text import Text
+
+    from aerocomm_cli import verbosity
+
+    class SweepTimeColumn(ProgressColumn):
+        def render(self, task: Any) -> Text:
+            fields = task.fields
+            return Text(_sweep_time_text(task.elapsed, fields["solved_now"], fields["pending"], fields["solved_at_s"]),
+                        style="progress.elapsed", no_wrap=True)
+
+    bar = RichProgress(TextColumn("{task.description}"), BarColumn(bar_width=20), MofNCompleteColumn(),
+                       TextColumn("{task.fields[counts]}", markup=False), SweepTimeColumn(), console=stderr.console,
+                       transient=False, disable=verbosity.level() == verbosity.QUIET)
+    task = bar.add_task(name, total=total, start=False, counts="", solved_now=0, pending=total, solved_at_s=0.0)
+    return bar, task
 
 
 @app.command()
@@ -639,6 +791,8 @@ def examples_list(ctx: typer.Context) -> None:
     """List the example scenarios and sweeps shipped with aerocomm; `examples copy NAME` copies one out."""
     if ctx.invoked_subcommand is not None:
         return
+    from aerocomm_cli import examples as shipped
+
     table = Table(title="Examples shipped with aerocomm", caption="copy one out: aerocomm examples copy NAME [DIR]")
     table.add_column("name", no_wrap=True)
     table.add_column("description")
@@ -658,6 +812,8 @@ def examples_copy(
     """Copy a shipped example into a folder, the current one by default; never overwrites a file.
 
     A sweep goes to DIR/sweeps/, with the scenario its base: names next to that folder."""
+    from aerocomm_cli import examples as shipped
+
     example = shipped.find(name)
     target = shipped.copy(example.name, folder)
     base = f", with its base scenario {folder / example.base}" if example.base else ""
@@ -667,10 +823,15 @@ def examples_copy(
 
 def _kJ(energy_J: float, decimals: int = 3) -> str:
     """Energy in kJ for tables; round-off below a microjoule shows as 0."""
+    from aerocomm_cli.units import J_PER_KJ
+
     return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / J_PER_KJ:.{decimals}f}"
 
 
 def _MB(bits: float, decimals: int = 3) -> str:
+    """Data in MB for tables."""
+    from aerocomm_cli.units import BITS_PER_MB
+
     return f"{bits / BITS_PER_MB:.{decimals}f}"
 
 
@@ -719,5 +880,16 @@ def _summary_table(solution: Solution) -> Table:
 
 
 def main() -> None:
-    """Console-script entry point."""
-    app()
+    """Console-script entry point.
+
+    Once the command is done (or fails), what is still alive is frozen out of the garbage collector
+    (:func:`gc.freeze`): the collections the interpreter runs as it exits then skip the objects numpy,
+    pydantic and h5py made, a tenth of a second of a short command. Every file is closed by then, and
+    Python does not promise finalizers at exit anyway.
+    """
+    import gc
+
+    try:
+        app()
+    finally:
+        gc.freeze()

@@ -14,81 +14,92 @@ from aerocomm_cli.plots import SMALL_FONT, _figure, _legend_outside, node_color,
 from aerocomm_cli.units import BITS_PER_MB
 
 
-def write_sweep_figure(axes, rows: list[dict[str, str]], target: str | Path) -> Path:
-    """Each energy against the first swept key, one line per value of the second; infeasible
-    points marked with x, failed ones with a red X, along the bottom of each panel."""
-    return save_figure(lambda: sweep_figure(axes, rows), target)
+LEGEND_COLUMNS = 3
+"""Entries per row of a sweep figure's legend, which sits below the panels at their width."""
 
 
-def sweep_figure(axes, rows: list[dict[str, str]]) -> Figure:
-    """Each energy against the first swept key; one line per combination of the other keys, in the
-    order the sweep file gives their values. A categorical first key gets markers, not lines."""
-    first, others = axes[0], axes[1:]
-    numeric = all(isinstance(value, (int, float)) and not isinstance(value, bool) for value in first.shown)
-    position = {str(value): index for index, value in enumerate(first.shown)}
+def write_sweep_figure(sweep, rows: list[dict[str, str]], target: str | Path) -> Path:
+    """Draw :func:`sweep_figure` into ``target`` (its suffix the format), atomically."""
+    return save_figure(lambda: sweep_figure(sweep, rows), target)
 
-    def x_of(row: dict[str, str]) -> float:
-        return float(row[first.column]) if numeric else float(position[row[first.column]])
 
-    def group_of(row: dict[str, str]) -> tuple[int, ...]:
-        return tuple(_value_index(axis, row[axis.column]) for axis in others)
+def sweep_figure(sweep, rows: list[dict[str, str]]) -> Figure:
+    """Each energy [kJ] against the first swept key, in words and its unit ("data load [MB]"); one line per
+    combination of the other keys' values, in the order the sweep file gives them ("speed 65 km/h").
+    A first key whose values are not single numbers gets markers at its values, not lines. Infeasible points
+    are marked x and failed ones with a red X along the bottom of each panel; the legend is below the panels.
 
-    groups: dict[tuple[int, ...], list[dict[str, str]]] = {}
-    for row in sorted(rows, key=group_of):
-        groups.setdefault(group_of(row), []).append(row)
+    ``sweep`` is a :class:`aerocomm_cli.sweep.Sweep`; ``rows`` the rows of its ``sweep.csv``, in any order.
+    """
+    first, others = sweep.axes[0], sweep.axes[1:]
+    x_of, numeric = _x_of(first)
+    groups = _groups(sweep, rows)
     figure = _figure("sweep")
     panels = figure.subplots(3, 1, sharex=True)
-    quantities = (("total_energy_kJ", "total energy [kJ]"), ("transmit_energy_kJ", "transmit energy [kJ]"),
-                  ("propulsion_energy_kJ", "propulsion energy [kJ]"))
+    quantities = (("total_energy [kJ]", "total energy [kJ]"), ("transmit_energy [kJ]", "transmit energy [kJ]"),
+                  ("propulsion_energy [kJ]", "propulsion energy [kJ]"))
     for (column, label), panel in zip(quantities, panels, strict=True):
         for index, (group, members) in enumerate(groups.items()):
             color = node_color(index)
-            name = ", ".join(f"{axis.key} = {_shown_with_unit(axis, i)}" for axis, i in zip(others, group,
-                                                                                             strict=True))
-            solved = sorted((r for r in members if r["status"] == "optimal"), key=x_of)
-            panel.plot([x_of(r) for r in solved], [float(r[column]) for r in solved], marker="o", markersize=3.5,
-                       color=color, linestyle="-" if numeric else "none", label=name or "solved")
-            infeasible = [x_of(r) for r in members if r["status"] == "infeasible"]
-            failed = [x_of(r) for r in members if r["status"] == "failed"]
+            name = ", ".join(sweep.value_label(axis, i) for axis, i in zip(others, group, strict=True))
+            solved = sorted(((p, r) for p, r in members if r["status"] == "optimal"), key=lambda pr: x_of(pr[0]))
+            panel.plot([x_of(p) for p, _ in solved], [float(r[column]) for _, r in solved], marker="o",
+                       markersize=3.5, color=color, linestyle="-" if numeric else "none",
+                       label=(name or "solved") if panel is panels[0] else None)
+            infeasible = [x_of(p) for p, r in members if r["status"] == "infeasible"]
+            failed = [x_of(p) for p, r in members if r["status"] == "failed"]
             panel.plot(infeasible, [0.03] * len(infeasible), marker="x", linestyle="none", color=color,
                        transform=panel.get_xaxis_transform())
             panel.plot(failed, [0.06] * len(failed), marker="X", linestyle="none", color="red",
                        transform=panel.get_xaxis_transform())
         panel.set_ylabel(label)
     panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="infeasible (along the bottom)")
-    if any(row["status"] == "failed" for row in rows):
+    if any(row["status"] == "failed" for _, row in _with_points(sweep, rows)):
         panels[0].plot([], [], marker="X", linestyle="none", color="red", label="solver failed")
-    _legend_outside(panels[0])
-    panels[-1].set_xlabel(first.column)
-    if not numeric:
-        panels[-1].set_xticks(range(len(first.shown)), [str(v) for v in first.shown], rotation=20)
-    counts = {status: sum(r["status"] == status for r in rows) for status in ("optimal", "infeasible", "failed")}
-    figure.suptitle(f"sweep over {first.key}: {counts['optimal']} solved, {counts['infeasible']} infeasible, "
-                    f"{counts['failed']} failed")
+    _legend_below(figure, panels[0])
+    _label_x(panels[-1], sweep, first, numeric)
+    counts = {status: sum(row["status"] == status for _, row in _with_points(sweep, rows))
+              for status in ("optimal", "infeasible", "failed")}
+    figure.suptitle(f"energy against {sweep.axis_name(first)}: {counts['optimal']} solved, "
+                    f"{counts['infeasible']} infeasible, {counts['failed']} failed")
     return figure
 
 
-def _value_index(axis, cell: str) -> int:
-    """Where a CSV cell's value stands in the axis's values as the sweep file lists them."""
-    for index, value in enumerate(axis.shown):
-        if str(value) == cell or (isinstance(value, float) and _is_number(cell) and float(cell) == value):
-            return index
-    return len(axis.shown)
+def _x_of(axis):
+    """Where a point stands on the horizontal axis: its number on a numeric first key, else the index
+    of its value; and whether the key is numeric (one number per value)."""
+    numeric = axis.numeric and len(axis.columns) == 1
+    if numeric:
+        return (lambda point: float(axis.cells[point.value_indices[0]][0])), True
+    return (lambda point: float(point.value_indices[0])), False
 
 
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+def _with_points(sweep, rows: list[dict[str, str]]) -> list[tuple]:
+    """Each row with its point (a row of a key not in ``sweep`` is left out)."""
+    by_key = {point.key: point for point in sweep.points}
+    return [(by_key[row["key"]], row) for row in rows if row.get("key") in by_key]
 
 
-def _shown_with_unit(axis, index: int) -> str:
-    value = axis.shown[index] if index < len(axis.shown) else "?"
-    if isinstance(value, float):
-        value = f"{value:g}"
-    return f"{value} {axis.unit}".strip()
+def _groups(sweep, rows: list[dict[str, str]]) -> dict[tuple[int, ...], list[tuple]]:
+    """The (point, row) pairs by the value indices of every key but the first, in the sweep file's order."""
+    groups: dict[tuple[int, ...], list[tuple]] = {}
+    for point, row in sorted(_with_points(sweep, rows), key=lambda pair: pair[0].value_indices[1:]):
+        groups.setdefault(point.value_indices[1:], []).append((point, row))
+    return groups
+
+
+def _label_x(panel, sweep, axis, numeric: bool) -> None:
+    """The first key in words with its unit; a key that is not one number per value gets its values as ticks."""
+    panel.set_xlabel(sweep.axis_label(axis))
+    if not numeric:
+        panel.set_xticks(range(len(axis.shown)), [axis.value_text(i) for i in range(len(axis.shown))], rotation=20)
+
+
+def _legend_below(figure: Figure, panel) -> None:
+    """The legend of ``panel``'s lines below the panels, at most :data:`LEGEND_COLUMNS` entries a row:
+    the panels keep the figure's width."""
+    handles, labels = panel.get_legend_handles_labels()
+    figure.legend(handles, labels, loc="outside lower center", ncols=min(LEGEND_COLUMNS, len(labels)), frameon=False)
 
 
 COMPARISON_SIZE = (3.0, 1.35, 4.8)
@@ -147,27 +158,21 @@ def write_comparison_figure(comparison: dict, target: str | Path) -> Path:
     return save_figure(lambda: comparison_figure(comparison), target)
 
 
-def write_sweep_savings_figure(axes, rows: list[dict[str, str]], target: str | Path) -> Path:
+def write_sweep_savings_figure(sweep, rows: list[dict[str, str]], target: str | Path) -> Path:
     """Draw :func:`sweep_savings_figure` into ``target``, atomically."""
-    return save_figure(lambda: sweep_savings_figure(axes, rows), target)
+    return save_figure(lambda: sweep_savings_figure(sweep, rows), target)
 
 
-def sweep_savings_figure(axes, rows: list[dict[str, str]]) -> Figure:
+def sweep_savings_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     """What the optimum saves against each baseline (``outputs: {compare: true}``), of its total and of its
-    transmit energy [%], against the first swept key; one line per baseline and combination of the other
-    keys; a baseline that is infeasible at a point has no marker there (an x along the bottom)."""
-    first, others = axes[0], axes[1:]
-    numeric = all(isinstance(value, (int, float)) and not isinstance(value, bool) for value in first.shown)
-    position = {str(value): index for index, value in enumerate(first.shown)}
-
-    def x_of(row: dict[str, str]) -> float:
-        return float(row[first.column]) if numeric else float(position[row[first.column]])
-
+    transmit energy [%], against the first swept key in words and its unit; one line per baseline and
+    combination of the other keys; a baseline that is infeasible at a point has no marker there (an x
+    along the bottom). The legend is below the panels."""
+    first, others = sweep.axes[0], sweep.axes[1:]
+    x_of, numeric = _x_of(first)
     policies = list(dict.fromkeys(column.removesuffix("_saves_total") for column in (rows[0] if rows else {})
                                   if column.endswith("_saves_total")))
-    groups: dict[tuple[int, ...], list[dict[str, str]]] = {}
-    for row in rows:
-        groups.setdefault(tuple(_value_index(axis, row[axis.column]) for axis in others), []).append(row)
+    groups = _groups(sweep, rows)
     figure = _figure("sweep")
     panels = figure.subplots(2, 1, sharex=True)
     styles = ("-", "--", ":", "-.")
@@ -176,22 +181,20 @@ def sweep_savings_figure(axes, rows: list[dict[str, str]]) -> Figure:
         for p, policy in enumerate(policies):
             for g, (group, members) in enumerate(groups.items()):
                 column = f"{policy}_saves_{kind}"
-                shown = sorted((r for r in members if r["status"] == "optimal" and r.get(column)), key=x_of)
-                if not shown and not any(r.get(f"{policy}_feasible") == "False" for r in members):
+                shown = sorted(((q, r) for q, r in members if r["status"] == "optimal" and r.get(column)),
+                               key=lambda pair: x_of(pair[0]))
+                if not shown and not any(r.get(f"{policy}_feasible") == "False" for _, r in members):
                     continue  # the baseline does not apply here
-                name = policy + "".join(f", {axis.key} = {_shown_with_unit(axis, i)}"
-                                        for axis, i in zip(others, group, strict=True))
-                panel.plot([x_of(r) for r in shown], [100 * float(r[column]) for r in shown], marker="o",
+                name = ", ".join([policy, *(sweep.value_label(axis, i) for axis, i in zip(others, group, strict=True))])
+                panel.plot([x_of(q) for q, _ in shown], [100 * float(r[column]) for _, r in shown], marker="o",
                            markersize=3, color=node_color(p), linestyle=styles[g % len(styles)] if numeric else "none",
                            label=name if kind == "total" else None)
-                infeasible = [x_of(r) for r in members if r.get(f"{policy}_feasible") == "False"]
+                infeasible = [x_of(q) for q, r in members if r.get(f"{policy}_feasible") == "False"]
                 panel.plot(infeasible, [0.03 + 0.03 * p] * len(infeasible), marker="x", linestyle="none",
                            color=node_color(p), transform=panel.get_xaxis_transform())
         panel.set_ylabel(label)
     panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="baseline infeasible (along the bottom)")
-    _legend_outside(panels[0])
-    panels[-1].set_xlabel(first.column)
-    if not numeric:
-        panels[-1].set_xticks(range(len(first.shown)), [str(v) for v in first.shown], rotation=20)
-    figure.suptitle(f"sweep over {first.key}: the optimum against today's policies")
+    _legend_below(figure, panels[0])
+    _label_x(panels[-1], sweep, first, numeric)
+    figure.suptitle(f"the optimum against today's policies, over {sweep.axis_name(first)}")
     return figure

@@ -5,8 +5,10 @@ repetitions, and prints a table with ratios to the baseline and to a conic peer,
 CVXPY + Clarabel on the same convex model (the ``bench`` extra, which ``make bench``
 installs; without it the peer rows are left out). Where one of ours solves the same
 discrete model as the peer, both optimal energies are printed and must agree to
-``AGREEMENT_REL``. Writes ``results/bench.json``. Peak resident memory is measured in
-fresh subprocesses.
+``AGREEMENT_REL``. Whole processes, what a user waits for, are timed against the start-up
+targets of :data:`PROCESS_TARGETS_S`, beside a plain CVXPY + Clarabel script of the same
+problem as a process (:func:`bench_baseline.cvxpy_single_node`). Writes ``results/bench.json``.
+Peak resident memory is measured in fresh subprocesses.
 """
 
 from __future__ import annotations
@@ -46,6 +48,16 @@ AGREEMENT_REL = 1e-4
 """A peer and one of ours that solve the same discrete model must agree to this (relative)."""
 sys.path.insert(0, str(Path(__file__).parent))
 from bench_baseline import opti_single_node  # noqa: E402
+
+PROCESS_HELP = "process: aerocomm --help"
+PROCESS_SOLVE = "process: solve --no-plots --json (2000 intervals)"
+PROCESS_FIGURES = "process: solve with figures (2000 intervals)"
+PROCESS_PEER = "process: CVXPY+Clarabel script (2000 intervals)"
+PROCESS_PYTHON = "process: python -c pass (interpreter alone)"
+PROCESS_TARGETS_S = {PROCESS_HELP: 0.2, PROCESS_SOLVE: 0.4, PROCESS_FIGURES: 1.2}
+"""Start-up targets (issue 15): the median wall time of each whole process at most this [s]."""
+PROCESS_PEER_SPEEDUP = 3.0
+"""``solve --no-plots --json`` as a process at least this many times faster than the peer's script."""
 
 
 def problem_of(path: Path, *overrides: str):
@@ -294,19 +306,71 @@ def _aerocomm() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "aerocomm_cli"]
 
 
-def process_wall(arguments: list[str], repeats: int = 5) -> dict:
-    """Median wall time of a whole ``aerocomm`` process (interpreter start-up and imports included):
-    what a user waits for. Start-up targets: ``--help`` <= 0.2 s, ``solve --no-plots --json`` at
-    2000 intervals <= 0.4 s."""
-    command = [*_aerocomm(), *arguments]
-    environment = {**os.environ, "MPLBACKEND": "Agg"}
+def _process_environment(bytecode_folder: Path) -> dict[str, str]:
+    """The environment of timed processes: bytecode cached as after an install (written to
+    ``bytecode_folder``, not into the source tree, even where ``PYTHONDONTWRITEBYTECODE`` is set)."""
+    environment = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPYCACHEPREFIX": str(bytecode_folder)}
+    environment.pop("PYTHONDONTWRITEBYTECODE", None)
+    return environment
 
-    def run():
-        subprocess.run(command, capture_output=True, check=True, cwd=ROOT, env=environment)
-        return {"build_s": float("nan"), "solve_s": float("nan"), "total_J": float("nan"),
-                "iterations": float("nan")}
 
-    return median_run(run, repeats)
+def process_walls(commands: dict[str, list[str]], environment: dict[str, str], repeats: int = 5) -> dict[str, dict]:
+    """Median wall time of each whole process (interpreter start-up and imports included): what a
+    user waits for. One untimed run of each first writes the bytecode; then the commands take turns,
+    ``repeats`` rounds, so that a busy spell of the machine falls on all of them alike. ``total_J`` is
+    read from the JSON a process prints (``energy_J.total`` of a summary, or ``total_J``), where it prints one."""
+    walls: dict[str, list[float]] = {name: [] for name in commands}
+    printed: dict[str, float] = {}
+    for round_ in range(repeats + 1):
+        for name, command in commands.items():
+            started = time.perf_counter()
+            done = subprocess.run(command, capture_output=True, text=True, check=True, cwd=ROOT, env=environment)
+            if round_:  # round 0 writes the bytecode
+                walls[name].append(time.perf_counter() - started)
+            printed[name] = _printed_total_J(done.stdout)
+    nan = float("nan")
+    return {name: {"build_s": nan, "solve_s": nan, "total_J": printed[name], "iterations": nan,
+                   "wall_s": statistics.median(walls[name]), "repeats": repeats} for name in commands}
+
+
+def _printed_total_J(stdout: str) -> float:
+    try:
+        printed = json.loads(stdout)
+    except ValueError:
+        return float("nan")
+    total = printed.get("energy_J", {}).get("total") if "energy_J" in printed else printed.get("total_J")
+    return float(total) if isinstance(total, (int, float)) else float("nan")
+
+
+def processes(scratch: Path, have_peer: bool) -> list[tuple[str, str, dict]]:
+    """Whole processes, median of 5 each, in one run: ``aerocomm --help``, ``solve --no-plots --json``
+    and ``solve`` with its figures at 2000 intervals, the peer's script of the same problem, and the
+    interpreter alone (the floor of every process, for reading the others on this machine)."""
+    solve = [*_aerocomm(), "solve", str(SINGLE), "--set", "solver.intervals=2000", "--json", "-o", str(scratch)]
+    commands = {
+        PROCESS_PYTHON: ("reference", [sys.executable, "-c", "pass"]),
+        PROCESS_HELP: ("whole process", [*_aerocomm(), "--help"]),
+        PROCESS_SOLVE: ("whole process, dual", [*solve, "--no-plots"]),
+        PROCESS_FIGURES: ("whole process, dual", solve),
+    }
+    if have_peer:
+        script = [sys.executable, str(Path(__file__).with_name("bench_baseline.py")), "cvxpy", "2000"]
+        commands[PROCESS_PEER] = ("peer: CVXPY + Clarabel, script", script)
+    measured = process_walls({case: command for case, (_, command) in commands.items()},
+                             _process_environment(scratch / "bytecode"))
+    return [(case, who, measured[case]) for case, (who, _) in commands.items()]
+
+
+def process_verdicts(rows: list[dict]) -> list[str]:
+    """Each whole process against its target, and ``solve --no-plots --json`` against the peer's script."""
+    walls = {row["case"]: row["wall_s"] for row in rows if row["case"].startswith("process: ")}
+    lines = [f"{case}: {walls[case]:.3f} s, target <= {target:g} s: " + ("met" if walls[case] <= target else "MISSED")
+             for case, target in PROCESS_TARGETS_S.items() if case in walls]
+    if PROCESS_SOLVE in walls and PROCESS_PEER in walls:
+        speedup = walls[PROCESS_PEER] / walls[PROCESS_SOLVE]
+        lines.append(f"{PROCESS_SOLVE}: {speedup:.1f}x faster than the peer's script ({walls[PROCESS_PEER]:.3f} s), "
+                     f"target >= {PROCESS_PEER_SPEEDUP:g}x: " + ("met" if speedup >= PROCESS_PEER_SPEEDUP else "MISSED"))
+    return lines
 
 
 # --------------------------------------------------------------------------- memory
@@ -343,7 +407,7 @@ def main() -> int:
     def add(case: str, who: str, measured: dict, same_model: bool = False) -> None:
         """``same_model``: this method solves the same discrete model as the case's peer (energies must agree)."""
         rows.append({"case": case, "method": who, "same_model_as_peer": same_model, **measured})
-        console.print(f"  {case:28} {who:26} {measured['wall_s']:9.4f} s", highlight=False)
+        console.print(f"  {case:50} {who:32} {measured['wall_s']:9.4f} s", highlight=False)
 
     console.print("measuring (median of repeats; the Opti baseline once per size)...")
     for intervals in (500, 2000):
@@ -380,10 +444,8 @@ def main() -> int:
     add("6-node relay network, 200", "transcription (Ipopt)", relay(3))
     add("18-point data sweep", "sweep, --jobs 2", sweep_wall(3))
     with tempfile.TemporaryDirectory() as scratch:  # whole processes, start-up included (median of 5)
-        solve = ["solve", str(SINGLE), "--set", "solver.intervals=2000", "--json", "-o", scratch]
-        add("process: aerocomm --help", "whole process", process_wall(["--help"]))
-        add("process: solve, 2000, no plots", "whole process, --json", process_wall([*solve, "--no-plots"]))
-        add("process: solve, 2000, figures", "whole process, --json", process_wall(solve))
+        for case, who, measured in processes(Path(scratch), have_peer):
+            add(case, who, measured)
 
     memory = {
         "single node, 8000, dual": peak_memory_MB(
@@ -393,11 +455,14 @@ def main() -> int:
 
     reference = {row["case"]: row["wall_s"] for row in rows if row["method"].startswith("baseline")}
     peer_rows = {row["case"]: row for row in rows if row["method"].startswith("peer")}
+    if PROCESS_PEER in peer_rows:  # the solving processes against the peer's script, as processes
+        peer_rows.update({case: peer_rows[PROCESS_PEER] for case in (PROCESS_SOLVE, PROCESS_FIGURES)})
     table = Table(title=f"aerocomm {__version__} on {os.cpu_count()} cores: build + solve, median wall time",
                   caption="peer: build = CVXPY expressions, solve = canonicalization + Clarabel (problem.solve); "
-                          "vs peer = peer time / ours; vs peer energy = (ours - peer) / peer")
+                          "vs peer = peer time / ours; vs peer energy = (ours - peer) / peer; process: a whole "
+                          "process, start-up included, against the peer's script as a process, and its target")
     for header in ("case", "method", "build [s]", "solve [s]", "total [s]", "iter", "vs baseline", "vs peer",
-                   "energy [kJ]", "vs peer energy"):
+                   "energy [kJ]", "vs peer energy", "target"):
         table.add_column(escape(header), justify="left" if header in ("case", "method") else "right")
     for row in rows:
         base = reference.get(row["case"])
@@ -407,15 +472,22 @@ def main() -> int:
         row["speedup_vs_peer"] = other["wall_s"] / row["wall_s"] if other and not is_peer else None
         row["energy_rel_vs_peer"] = ((row["total_J"] - other["total_J"]) / abs(other["total_J"])
                                      if other and not is_peer and np.isfinite(row["total_J"]) else None)
+        row["target_s"] = PROCESS_TARGETS_S.get(row["case"])
+        target = "" if row["target_s"] is None else f"<= {row['target_s']:g} s" + (
+            f", >= {PROCESS_PEER_SPEEDUP:g}x" if row["case"] == PROCESS_SOLVE else "")
         table.add_row(
-            row["case"], row["method"], f"{row['build_s']:.4f}", f"{row['solve_s']:.4f}", f"{row['wall_s']:.4f}",
+            row["case"], row["method"], *(f"{row[key]:.4f}" if np.isfinite(row[key]) else "" for key in
+                                          ("build_s", "solve_s")), f"{row['wall_s']:.4f}",
             f"{row['iterations']:.0f}" if np.isfinite(row["iterations"]) else "",
             f"{row['speedup_vs_baseline']:.0f}x" if row["speedup_vs_baseline"] else "",
             f"{row['speedup_vs_peer']:.1f}x" if row["speedup_vs_peer"] else "",
             f"{row['total_J'] / 1e3:.3f}" if np.isfinite(row["total_J"]) else "",
             f"{row['energy_rel_vs_peer']:+.1e}" if row["energy_rel_vs_peer"] is not None else "",
+            target,
         )
     console.print(table)
+    for line in process_verdicts(rows):
+        console.print(escape(line), highlight=False)
     disagreements = 0
     if peer_rows:
         console.print(f"agreement with the peer where both solve the same discrete model (tolerance {AGREEMENT_REL:g} "
@@ -440,7 +512,7 @@ def main() -> int:
     report = {
         "aerocomm_version": __version__, "python": platform.python_version(), "machine": platform.machine(),
         "cpu_count": os.cpu_count(), "rows": rows, "peak_memory_MB": memory,
-        "peer_installed": have_peer, "peer_disagreements": disagreements,
+        "peer_installed": have_peer, "peer_disagreements": disagreements, "process_verdicts": process_verdicts(rows),
         "max_rss_of_this_run_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
     target = ROOT / "results" / "bench.json"
@@ -453,5 +525,20 @@ def main() -> int:
     return 0
 
 
+def processes_only() -> int:
+    """``python tests/bench.py --processes``: the whole-process rows alone, against their targets (a quick
+    check of start-up; ``make bench`` measures them with everything else and writes ``results/bench.json``)."""
+    console = Console(width=176)
+    with tempfile.TemporaryDirectory() as scratch:
+        rows = [{"case": case, "method": who, **measured} for case, who, measured in
+                processes(Path(scratch), peer_available())]
+    for row in rows:
+        energy = f"{row['total_J'] / 1e3:.3f} kJ" if np.isfinite(row["total_J"]) else ""
+        console.print(f"  {row['case']:50} {row['method']:32} {row['wall_s']:9.4f} s  {energy}", highlight=False)
+    for line in process_verdicts(rows):
+        console.print(escape(line), highlight=False)
+    return 0
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(processes_only() if sys.argv[1:] == ["--processes"] else main())

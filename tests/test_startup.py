@@ -1,7 +1,8 @@
-"""Start-up: what ``import aerocomm_cli.cli`` loads, and the units parsed without pint.
+"""Start-up: what ``import aerocomm_cli.cli`` and its commands load, and the units parsed without pint.
 
 The import graph is asserted, not the time (``tests/bench.py`` times whole processes):
-casadi, scipy, matplotlib, h5py and dask are imported by the commands that use them.
+casadi, scipy, matplotlib, h5py and dask are imported by the commands that use them; numpy,
+pydantic and yaml by the commands that read a scenario; rich by those that print a table.
 """
 
 from __future__ import annotations
@@ -19,18 +20,72 @@ from aerocomm_cli import units
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("casadi", "scipy", "matplotlib", "h5py", "dask", "pint")
+SCENARIO_READING = ("numpy", "pydantic", "yaml", "importlib.metadata")
+"""What reading a scenario needs (``importlib.metadata``: pydantic's plugins, ``__version__``)."""
+TABLES = ("rich", "typer.rich_utils")
 
 
-def _loaded_after(code: str) -> dict[str, bool]:
-    """Which of :data:`HEAVY` a fresh interpreter has in ``sys.modules`` after running ``code``."""
-    probe = f"{code}\nimport json, sys\nprint(json.dumps({{name: name in sys.modules for name in {HEAVY!r}}}))"
+def _loaded_after(code: str, names: tuple[str, ...] = HEAVY) -> dict[str, bool]:
+    """Which of ``names`` a fresh interpreter has in ``sys.modules`` after running ``code``."""
+    probe = f"{code}\nimport json, sys\nprint(json.dumps({{name: name in sys.modules for name in {names!r}}}))"
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=ROOT)
     return json.loads(done.stdout.splitlines()[-1])
+
+
+def _invoking(*arguments: str) -> str:
+    """Code that runs ``aerocomm ARGUMENTS`` in-process and fails unless it exits 0."""
+    return ("from typer.testing import CliRunner\nfrom aerocomm_cli.cli import app\n"
+            f"result = CliRunner().invoke(app, {list(arguments)!r})\n"
+            "assert result.exit_code == 0, result.output\n")
 
 
 def test_importing_the_cli_loads_no_solver_plotting_file_or_cluster_library():
     loaded = _loaded_after("import aerocomm_cli.cli")
     assert not any(loaded.values()), [name for name, present in loaded.items() if present]
+
+
+def test_importing_the_cli_loads_neither_numpy_pydantic_yaml_nor_rich():
+    """``aerocomm --help`` pays for typer (and its rich help) only."""
+    loaded = _loaded_after("import aerocomm_cli.cli", SCENARIO_READING + TABLES + ("aerocomm_cli.sweep",))
+    assert not any(loaded.values()), [name for name, present in loaded.items() if present]
+
+
+def test_help_loads_rich_but_nothing_that_reads_a_scenario():
+    loaded = _loaded_after(_invoking("--help"), HEAVY + SCENARIO_READING + TABLES)
+    assert loaded["typer.rich_utils"], "the help is typer's rich help"
+    assert not any(loaded[name] for name in HEAVY + SCENARIO_READING), loaded
+
+
+def test_a_json_solve_loads_no_rich_casadi_or_matplotlib(tmp_path):
+    """``solve --no-plots --json`` prints no table: rich stays unloaded, as do casadi and matplotlib.
+
+    The live status asks rich whether stderr is a terminal once a solve outlasts its delay; the
+    delay is made an hour here, so that a slow machine does not decide the import graph.
+    """
+    patience = ("import aerocomm_cli.cli as cli\nlive_status = cli._live_status\n"
+                "cli._live_status = lambda what, delay_s=1.0: live_status(what, delay_s=3600.0)\n")
+    loaded = _loaded_after(patience + _invoking("solve", "scenarios/paper_single_node.yaml", "--set",
+                                                "solver.intervals=200", "--no-plots", "--json", "-o", str(tmp_path)),
+                           HEAVY + TABLES + ("rich.console",))
+    assert loaded["h5py"], "solve writes solution.h5"
+    assert not any(loaded[name] for name in ("casadi", "matplotlib", "dask", "rich", "rich.console")), loaded
+
+
+def test_the_deferred_console_is_built_on_first_use_and_keeps_quiet():
+    from aerocomm_cli.cli import _DeferredConsole, Table, escape
+
+    console = _DeferredConsole(soft_wrap=True)
+    console.quiet = True  # held until the console is built
+    assert console._console is None and console.quiet
+    assert console.console.quiet and console.soft_wrap  # built with both
+    console.quiet = False
+    assert not console.console.quiet
+    with console as held:  # rich's Live holds its console so
+        assert held is console.console
+    from rich.markup import escape as rich_escape
+    from rich.table import Table as RichTable
+
+    assert isinstance(Table(title="t"), RichTable) and escape("[min]") == rich_escape("[min]")
 
 
 def test_a_numeric_solve_loads_neither_casadi_nor_matplotlib(tmp_path):

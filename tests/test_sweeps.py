@@ -41,10 +41,10 @@ def test_a_sweep_gives_the_same_numbers_as_solving_each_point_alone(tmp_path):
     rows = {row["key"]: row for row in read_rows(folder / "sweep.csv")}
     assert len(rows) == 6
     for data_MB in (20, 40, 60):
-        for speed in ("{min: 30 km/h, max: 100 km/h}", "65 km/h"):
+        for speed, (low, high) in (("{min: 30 km/h, max: 100 km/h}", (30, 100)), ("65 km/h", (65, 65))):
             overrides = ["solver.intervals=100", f"nodes.U1.data={data_MB} MB", f"nodes.U1.speed={speed}"]
             row = next(r for r in rows.values() if float(r["nodes.U1.data [MB]"]) == data_MB
-                       and r["nodes.U1.speed"] == speed)
+                       and (float(r["nodes.U1.speed.min [km/h]"]), float(r["nodes.U1.speed.max [km/h]"])) == (low, high))
             try:
                 alone = methods.solve(build_problem(load_scenario(PAPER_SINGLE, overrides)[0]))
             except Exception as error:  # noqa: BLE001 - the sweep must say the same
@@ -53,8 +53,8 @@ def test_a_sweep_gives_the_same_numbers_as_solving_each_point_alone(tmp_path):
                 continue
             assert row["status"] == "optimal"
             assert row["method"] == alone.method
-            assert float(row["total_energy_kJ"]) == pytest.approx(alone.total_J / 1e3, rel=1e-6)
-            assert float(row["transmit_energy_kJ"]) == pytest.approx(alone.transmit_J / 1e3, rel=1e-6)
+            assert float(row["total_energy [kJ]"]) == pytest.approx(alone.total_J / 1e3, rel=1e-6)
+            assert float(row["transmit_energy [kJ]"]) == pytest.approx(alone.transmit_J / 1e3, rel=1e-6)
     assert sum(row["status"] == "infeasible" for row in rows.values()) == 1  # 60 MB at a fixed 65 km/h
     assert (folder / "sweep.png").stat().st_size > 20_000
 
@@ -94,7 +94,8 @@ def test_a_killed_sweep_loses_no_point_and_resumes(tmp_path):
     rows = read_rows(table)
     keys = [row["key"] for row in rows]
     assert len(keys) == 12 and len(set(keys)) == 12
-    assert {point.key for point in load_sweep(path).points} == set(keys)
+    assert keys == [point.key for point in load_sweep(path).points]  # in point order, the resumed ones too
+    assert [row["point"] for row in rows] == [str(index) for index in range(12)]
 
 
 def test_dask_and_the_process_pool_give_identical_rows(tmp_path):
@@ -103,8 +104,9 @@ def test_dask_and_the_process_pool_give_identical_rows(tmp_path):
     dask = read_rows(run_sweep(sweep, tmp_path / "dask", jobs=2, executor="dask", warm_start=False) / "sweep.csv")
 
     def comparable(rows):
-        return sorted(({k: v for k, v in row.items() if k != "solve_time_s"} for row in rows), key=lambda r: r["key"])
+        return [{k: v for k, v in row.items() if k != "solve_time [s]"} for row in rows]
 
+    assert [row["point"] for row in pool] == [row["point"] for row in dask] == [str(i) for i in range(6)]
     assert comparable(pool) == comparable(dask)
 
 
@@ -127,7 +129,7 @@ def test_warm_starts_save_iterations_and_keep_the_answer(tmp_path):
     warm = read_rows(run_sweep(sweep, tmp_path / "warm", jobs=1, warm_start=True) / "sweep.csv")
     assert sum(int(r["iterations"]) for r in warm) < sum(int(r["iterations"]) for r in cold)
     for a, b in zip(sorted(cold, key=lambda r: r["key"]), sorted(warm, key=lambda r: r["key"]), strict=True):
-        assert float(a["total_energy_kJ"]) == pytest.approx(float(b["total_energy_kJ"]), rel=1e-7)
+        assert float(a["total_energy [kJ]"]) == pytest.approx(float(b["total_energy [kJ]"]), rel=1e-7)
 
 
 def test_failed_points_are_rows_not_crashes(tmp_path):
@@ -250,12 +252,172 @@ def test_the_sweep_plot_has_one_line_per_combination_of_the_other_keys_in_file_o
     text = SMALL + "  nodes.U1.altitude: [1000 m, 1200 m]\n"
     sweep = load_sweep(write(tmp_path, text))
     rows = read_rows(run_sweep(sweep, tmp_path / "out", jobs=2) / "sweep.csv")
-    figure = sweep_figure(sweep.axes, rows[::-1])  # rows in any order
-    labels = [text.get_text() for text in figure.axes[0].get_legend().get_texts()]
-    assert labels[:4] == [
-        "nodes.U1.speed = {min: 30 km/h, max: 100 km/h}, nodes.U1.altitude = 1000 m",
-        "nodes.U1.speed = {min: 30 km/h, max: 100 km/h}, nodes.U1.altitude = 1200 m",
-        "nodes.U1.speed = 65 km/h, nodes.U1.altitude = 1000 m",
-        "nodes.U1.speed = 65 km/h, nodes.U1.altitude = 1200 m",
+    figure = sweep_figure(sweep, rows[::-1])  # rows in any order
+    labels = [text.get_text() for text in figure.legends[0].get_texts()]
+    assert labels == [
+        "speed 30..100 km/h, altitude 1000 m",
+        "speed 30..100 km/h, altitude 1200 m",
+        "speed 65 km/h, altitude 1000 m",
+        "speed 65 km/h, altitude 1200 m",
+        "infeasible (along the bottom)",
     ]
-    assert labels[4] == "infeasible (along the bottom)"
+    solved_at_20_MB = [line.get_ydata()[0] for line in figure.axes[0].get_lines() if line.get_label().startswith("speed")]
+    expected = {(float(r["nodes.U1.speed.min [km/h]"]), r["nodes.U1.altitude [m]"]): float(r["total_energy [kJ]"])
+                for r in rows if float(r["nodes.U1.data [MB]"]) == 20.0}
+    assert solved_at_20_MB == [expected[(30.0, "1000.0")], expected[(30.0, "1200.0")], expected[(65.0, "1000.0")],
+                               expected[(65.0, "1200.0")]]
+
+
+# --------------------------------------------------------------------------- sweep.csv as a user reads it
+
+
+def readme_header() -> list[str]:
+    """The header of the data sweep's sweep.csv as the README names it (its ``point,key,...`` line)."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    lines = [line for line in readme.splitlines() if line.startswith("point,key,")]
+    assert len(lines) == 1, lines
+    return lines[0].split(",")
+
+
+@pytest.fixture(scope="module")
+def data_sweep(tmp_path_factory):
+    """The shipped data sweep (scenarios/sweeps/data_load.yaml) run in two processes: (sweep, folder)."""
+    sweep = load_sweep(SCENARIOS / "sweeps" / "data_load.yaml")
+    return sweep, run_sweep(sweep, tmp_path_factory.mktemp("data_sweep"), jobs=2)
+
+
+def test_the_data_sweeps_table_has_the_readmes_columns_in_point_order_and_numbers(data_sweep):
+    pandas = pytest.importorskip("pandas")
+    sweep, folder = data_sweep
+    table = pandas.read_csv(folder / "sweep.csv")
+    assert list(table.columns) == readme_header()
+    assert len(set(table.columns)) == len(table.columns)
+    assert list(table["point"]) == list(range(36))
+    assert list(table["key"]) == [point.key for point in sweep.points]
+    text_columns = {"key", "status", "method", "certified_global", "message"}
+    for column in set(table.columns) - text_columns:
+        assert pandas.api.types.is_numeric_dtype(table[column]), (column, table[column].dtype)
+    assert all(column.endswith(("[MB]", "[kJ]", "[km/h]", "[s]")) for column in table.columns
+               if column not in text_columns | {"point", "iterations"})
+    # the grid: 18 data loads from 10 to 78 MB, each with the free speed (30..100 km/h) and a fixed 65 km/h
+    assert list(table["nodes.U1.data [MB]"]) == [10.0 + 4.0 * (i // 2) for i in range(36)]
+    assert list(table["nodes.U1.speed.min [km/h]"]) == [30.0, 65.0] * 18
+    assert list(table["nodes.U1.speed.max [km/h]"]) == [100.0, 65.0] * 18
+    fixed = table["nodes.U1.speed.max [km/h]"] == 65.0
+    infeasible = table["status"] == "infeasible"
+    assert list(table.loc[infeasible, "nodes.U1.data [MB]"]) == [58.0, 62.0, 66.0, 70.0, 74.0, 78.0]  # > 55.97 MB
+    assert (infeasible == (fixed & (table["nodes.U1.data [MB]"] > 55.97))).all()
+    assert table.loc[infeasible, "message"].str.contains("at most 55.97 MB").all()
+    assert table.loc[infeasible, ["total_energy [kJ]", "transmit_energy [kJ]", "iterations"]].isna().all().all()
+    solved = table[~infeasible]
+    assert (solved["status"] == "optimal").all() and solved["message"].isna().all()
+    assert (solved["total_energy [kJ]"] - solved["transmit_energy [kJ]"] - solved["propulsion_energy [kJ]"]).abs().max() < 1e-6
+    assert solved["delivered_data [MB]"].to_numpy() == pytest.approx(solved["nodes.U1.data [MB]"].to_numpy(), rel=1e-6)
+    free = solved[solved["nodes.U1.speed.max [km/h]"] == 100.0]["total_energy [kJ]"].to_numpy()
+    assert len(free) == 18 and (free[1:] > free[:-1]).all()  # more data, more energy
+    assert free[-1] == pytest.approx(337.48, rel=2e-3)  # 78 MB, near the variable-speed capacity
+
+
+def test_rows_finished_out_of_order_are_written_in_point_order(tmp_path):
+    path = write(tmp_path, SMALL)
+    folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    table = folder / "sweep.csv"
+    header, *rows = table.read_text().splitlines(keepends=True)
+    table.write_text(header + "".join(rows[i] for i in (4, 0)))  # as a killed run of two processes leaves it
+    seen = []
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=2, on_progress=seen.append)
+    resumed = table.read_text().splitlines(keepends=True)
+    assert resumed[0] == header
+    assert [line.split(",")[0] for line in resumed[1:]] == ["0", "1", "2", "3", "4", "5"]
+    assert [resumed[1], resumed[5]] == [rows[0], rows[4]]  # kept as they were, not solved again
+    assert (seen[0].skipped, seen[-1].done) == (2, 4)
+
+    def without_time(line):
+        cells = line.split(",")
+        return cells[:header.split(",").index("solve_time [s]")]
+
+    assert [without_time(line) for line in resumed[1:]] == [without_time(line) for line in rows]
+
+
+def test_a_network_sweep_has_each_nodes_energies(tmp_path):
+    path = tmp_path / "network.yaml"
+    path.write_text(f"base: {SCENARIOS / 'paper_two_node_mac.yaml'}\nvary:\n  nodes.U2.data: [20 MB, 30 MB]\n")
+    sweep = load_sweep(path)
+    rows = read_rows(run_sweep(sweep, tmp_path / "out", jobs=1) / "sweep.csv")
+    assert sweep.columns[2:12] == (
+        "nodes.U2.data [MB]", "status", "method", "certified_global", "total_energy [kJ]", "transmit_energy [kJ]",
+        "propulsion_energy [kJ]", "U1.transmit_energy [kJ]", "U1.propulsion_energy [kJ]", "U2.transmit_energy [kJ]")
+    assert "U2.propulsion_energy [kJ]" in sweep.columns
+    for row in rows:
+        assert row["status"] == "optimal"
+        for kind in ("transmit", "propulsion"):
+            total = sum(float(row[f"{node}.{kind}_energy [kJ]"]) for node in ("U1", "U2"))
+            assert total == pytest.approx(float(row[f"{kind}_energy [kJ]"]), rel=1e-8)
+        assert float(row["U2.transmit_energy [kJ]"]) > 0
+    assert float(rows[1]["U2.transmit_energy [kJ]"]) > float(rows[0]["U2.transmit_energy [kJ]"])  # 30 MB > 20 MB
+
+
+def test_a_table_of_the_old_format_asks_for_force(tmp_path):
+    path = write(tmp_path, SMALL)
+    folder = tmp_path / "out" / "small"
+    folder.mkdir(parents=True)
+    (folder / "sweep.csv").write_text(
+        "point,key,nodes.U1.data [MB],nodes.U1.speed,status,method,certified_global,total_energy_kJ,"
+        "transmit_energy_kJ,propulsion_energy_kJ,data_MB,delivered_MB,iterations,solve_time_s,message\n")
+    with pytest.raises(Exception, match="written by a different sweep definition; use --force"):
+        run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    assert len(read_rows(run_sweep(load_sweep(path), tmp_path / "out", jobs=1, force=True) / "sweep.csv")) == 6
+
+
+def test_a_rerun_counts_the_earlier_points_by_their_outcome_as_the_summary_does(runner, tmp_path):
+    path = write(tmp_path, SMALL)
+    first = runner.invoke(app, ["sweep", str(path), "--output", str(tmp_path / "out"), "--jobs", "1"])
+    assert first.exit_code == 0, first.output
+    assert "6 points: 5 solved, 1 infeasible, 0 failed; wrote" in first.stdout
+    seen = []
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1, on_progress=seen.append)
+    assert len(seen) == 1  # nothing to solve: the first report is the last
+    assert (seen[0].skipped, seen[0].done, seen[0].optimal, seen[0].infeasible, seen[0].failed) == (6, 0, 5, 1, 0)
+    again = runner.invoke(app, ["sweep", str(path), "--output", str(tmp_path / "out"), "--jobs", "1"])
+    assert again.exit_code == 0, again.output
+    assert "6 points: 5 solved, 1 infeasible, 0 failed (6 done before); wrote" in again.stdout
+    bar = [line for line in again.stderr.splitlines() if "6/6" in line]
+    assert len(bar) == 1 and "5 solved, 1 infeasible (6 done before)" in bar[0], again.stderr
+    assert "0 infeasible" not in again.stderr and "-:--" not in again.stderr
+
+
+def test_the_time_left_is_readable_from_the_start():
+    from aerocomm_cli.cli import _sweep_time_text
+
+    assert _sweep_time_text(None, 0, 10) == ""  # not started
+    assert _sweep_time_text(3.14, 0, 10) == "3.1 s so far"  # no rate yet: no dashes
+    assert _sweep_time_text(12.0, 3, 10, solved_at_s=12.0) == "12 s, ~28 s left"
+    assert _sweep_time_text(14.0, 3, 10, solved_at_s=12.0) == "14 s, ~26 s left"  # counts down between points
+    assert _sweep_time_text(600.0, 1, 10, solved_at_s=600.0) == "10:00, ~1:30:00 left"
+    assert _sweep_time_text(100.0, 10, 10) == "took 1:40"
+    assert _sweep_time_text(2.0, 0, 0) == ""  # every point done before
+
+
+def test_the_sweep_figures_name_their_axes_with_units_and_keep_the_legend_below(data_sweep, tmp_path):
+    from aerocomm_cli.overview_figures import sweep_figure
+
+    sweep, folder = data_sweep
+    figure = sweep_figure(sweep, read_rows(folder / "sweep.csv"))
+    assert figure.axes[-1].get_xlabel() == "data load [MB]"
+    assert [axis.get_ylabel() for axis in figure.axes] == [
+        "total energy [kJ]", "transmit energy [kJ]", "propulsion energy [kJ]"]
+    assert [text.get_text() for text in figure.legends[0].get_texts()] == [
+        "speed 30..100 km/h", "speed 65 km/h", "infeasible (along the bottom)"]
+    assert figure.get_suptitle() == "energy against data load: 30 solved, 6 infeasible, 0 failed"
+    figure.canvas.draw()  # the layout places the legend
+    width = figure.bbox.width
+    panels = [axis.get_window_extent() for axis in figure.axes]
+    legend = figure.legends[0].get_window_extent()
+    assert min(panel.width for panel in panels) > 0.75 * width  # the panels keep the width (beside their labels) ...
+    assert legend.y1 <= min(panel.y0 for panel in panels)  # ... the legend is below them
+    assert legend.width < panels[-1].width
+    speed = load_sweep(SCENARIOS / "sweeps" / "max_speed.yaml")
+    figure = sweep_figure(speed, [])
+    assert figure.axes[-1].get_xlabel() == "maximum speed [km/h]"
+    assert speed.axis_label(speed.axes[1]) == "data load [MB]"
+    assert "nodes.U1" not in figure.get_suptitle()

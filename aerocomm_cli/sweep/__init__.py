@@ -13,7 +13,8 @@ Every point is validated before anything runs. Points are keyed by a hash of
 their resolved scenario (SI, so "10 MB" and "80 Mbit" are one point). Each
 finished point is appended to ``sweep.csv`` as one line in one write, so a
 killed sweep loses no finished point, and a re-run skips the points already in
-the file. Infeasible and failed points are rows too.
+the file; once every point has its row the table is rewritten in point order.
+Infeasible and failed points are rows too.
 
 This module runs a sweep; the work is split over :mod:`.points` (the sweep
 file's schema, loading, axes, points and keys), :mod:`.executors` (solving one
@@ -31,7 +32,6 @@ from pathlib import Path
 from typing import Any, Literal
 
 from aerocomm_cli.files import folder_name, make_folder
-from aerocomm_cli.overview_figures import write_sweep_figure, write_sweep_savings_figure
 from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
 from aerocomm_cli.sweep.lock import _only_writer
 from aerocomm_cli.sweep.points import (
@@ -45,7 +45,14 @@ from aerocomm_cli.sweep.points import (
     SweepFile,
     load_sweep,
 )
-from aerocomm_cli.sweep.store import _append, _csv_line, _finished_keys, _write_header, read_rows
+from aerocomm_cli.sweep.store import (
+    _append,
+    _csv_line,
+    _recorded_statuses,
+    _write_header,
+    _write_in_point_order,
+    read_rows,
+)
 
 __all__ = [
     "MAX_POINTS", "RESULT_COLUMNS", "Axis", "Outputs", "Point", "Progress", "Range", "Sweep", "SweepFile",
@@ -55,13 +62,36 @@ __all__ = [
 
 @dataclass
 class Progress:
-    """Counts reported to the caller after every finished point."""
+    """Counts reported to the caller when a sweep starts and after every finished point.
+
+    The outcome counts cover every point with a row: those of earlier runs by their recorded status,
+    and those solved in this run; ``optimal + infeasible + failed == skipped + done``.
+
+    Attributes
+    ----------
+    total
+        The sweep's points.
+    skipped
+        Points with a row from an earlier run, not solved again.
+    done
+        Points solved in this run so far.
+    optimal, infeasible, failed
+        Points with that status, of the ``skipped + done``.
+    """
 
     total: int
     skipped: int = 0
     done: int = 0
+    optimal: int = 0
     infeasible: int = 0
     failed: int = 0
+
+    def count(self, status: str) -> None:
+        """Count one point of ``status`` (``optimal``, ``infeasible`` or ``failed``)."""
+        if status in ("optimal", "infeasible", "failed"):
+            setattr(self, status, getattr(self, status) + 1)
+        else:  # a status a table should not hold: not solved
+            self.failed += 1
 
 
 def run_sweep(
@@ -77,6 +107,9 @@ def run_sweep(
 ) -> Path:
     """Solve every point not yet in ``output/<name>/sweep.csv``; returns the sweep's folder.
 
+    Rows are appended as points finish; when every point has one, ``sweep.csv`` is rewritten in
+    point order, and ``sweep.png`` (and ``sweep_savings.png``) drawn.
+
     Parameters
     ----------
     jobs
@@ -86,6 +119,8 @@ def run_sweep(
         or a local cluster of ``jobs`` workers when None).
     force
         Forget earlier rows and solve every point again.
+    on_progress
+        Called with the counts (:class:`Progress`) when the points start and after each finishes.
     """
     with ExitStack() as stack:
         client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
@@ -98,27 +133,28 @@ def run_sweep(
 def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm_start: bool,
          on_progress: Callable[[Progress], None] | None) -> None:
     table = folder / "sweep.csv"
-    done = set() if force else _finished_keys(table, sweep)
+    recorded = {} if force else _recorded_statuses(table, sweep)
     if force or not table.exists():
         _write_header(table, sweep.columns)
     # A point with a row but without the solution file asked for (outputs.solutions switched on
     # after it ran) is solved again for its file; its row stays the one it has.
     solved = {row["key"] for row in read_rows(table) if row["method"]} if sweep.keep_solutions else set()
-    unfiled = {point.key for point in sweep.points if point.key in done and point.key in solved
+    unfiled = {point.key for point in sweep.points if point.key in recorded and point.key in solved
                and not Path(_task(sweep, folder, point)[3]).exists()}
-    pending = [point for point in sweep.points if point.key not in done or point.key in unfiled]
+    pending = [point for point in sweep.points if point.key not in recorded or point.key in unfiled]
     progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending))
+    for point in sweep.points:
+        if point.key in recorded and point.key not in unfiled:
+            progress.count(recorded[point.key])
     if on_progress:
         on_progress(progress)
 
     def record(point: Point, row: dict[str, Any]) -> None:
-        values = {"point": point.index, "key": point.key, **dict(zip((a.column for a in sweep.axes), point.shown,
-                                                                     strict=True)), **row}
+        values = {"point": point.index, "key": point.key, **sweep.cells(point), **row}
         if point.key not in unfiled:
             _append(table, _csv_line([values.get(column, "") for column in sweep.columns]))
         progress.done += 1
-        progress.infeasible += row["status"] == "infeasible"
-        progress.failed += row["status"] == "failed"
+        progress.count(recorded[point.key] if point.key in unfiled else row["status"])
         if on_progress:
             on_progress(progress)
 
@@ -131,9 +167,13 @@ def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm
             record(point, solve_point(*arguments, warm_start=warm_start))
     else:
         _run_pool(tasks, record, workers, warm_start)
-    write_sweep_figure(sweep.axes, read_rows(table), folder / "sweep.png")
+    _write_in_point_order(table, sweep)  # every point has its row now
+    from aerocomm_cli.overview_figures import write_sweep_figure, write_sweep_savings_figure  # matplotlib: here only
+
+    rows = read_rows(table)
+    write_sweep_figure(sweep, rows, folder / "sweep.png")
     if sweep.compare:
-        write_sweep_savings_figure(sweep.axes, read_rows(table), folder / "sweep_savings.png")
+        write_sweep_savings_figure(sweep, rows, folder / "sweep_savings.png")
 
 
 def _task(sweep: Sweep, folder: Path, point: Point) -> tuple:

@@ -23,7 +23,7 @@ from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import apply_settings
 from aerocomm_cli.solution import Solution
 from aerocomm_cli.sweep.points import COMPARE_COLUMNS, RESULT_COLUMNS
-from aerocomm_cli.units import BITS_PER_MB
+from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
 
 _WARM: dict[tuple, Solution] = {}
@@ -36,6 +36,9 @@ def solve_point(
 ) -> dict[str, Any]:
     """Solve one sweep point; never raises for the point's own failure (it is a row).
 
+    Returns its cells by column (:data:`RESULT_COLUMNS`, and ``<id>.transmit_energy [kJ]`` and
+    ``<id>.propulsion_energy [kJ]`` per node): energies [kJ], data [MB], time [s]; cells without a value
+    (an infeasible or failed point) are empty, and ``message`` says why.
     ``compare``: also evaluate the baselines of :mod:`aerocomm_cli.compare` (the :data:`COMPARE_COLUMNS`).
     """
     started = time.perf_counter()
@@ -44,20 +47,24 @@ def solve_point(
         effective = apply_settings(base_raw, list(settings), base_source)
         effective.setdefault("name", Path(base_source).stem)
         scenario = api.load(effective)
-        row["data_MB"] = _number(sum(node.data for node in scenario.nodes) / BITS_PER_MB)
         shape = methods.shape(build_problem(scenario))
         solution = api.solve(scenario, warm_start=_WARM.get(shape) if warm_start else None)
         if solution.status == "optimal":  # a failed result is no start for a neighbour
             _WARM[shape] = solution
         if solution_path is not None:
             hdf5.write_solution(solution_path, solution, solution.scenario_yaml)
-        row.update(
-            status=solution.status, message="; ".join(solution.failures), method=solution.method, certified_global=solution.certified_global,
-            total_energy_kJ=_number(solution.total_J / 1e3), transmit_energy_kJ=_number(solution.transmit_J / 1e3),
-            propulsion_energy_kJ=_number(solution.propulsion_J / 1e3),
-            delivered_MB=_number(sum(node.delivered_bits for node in solution.nodes) / BITS_PER_MB),
-            iterations=solution.stats.iterations,
-        )
+        row.update({
+            "status": solution.status, "message": "; ".join(solution.failures), "method": solution.method,
+            "certified_global": solution.certified_global,
+            "total_energy [kJ]": _number(solution.total_J / J_PER_KJ),
+            "transmit_energy [kJ]": _number(solution.transmit_J / J_PER_KJ),
+            "propulsion_energy [kJ]": _number(solution.propulsion_J / J_PER_KJ),
+            "delivered_data [MB]": _number(sum(node.delivered_bits for node in solution.nodes) / BITS_PER_MB),
+            "iterations": solution.stats.iterations,
+        })
+        for node in solution.nodes:  # the sweep keeps them for networks (NODE_ENERGY_COLUMNS)
+            row[f"{node.id}.transmit_energy [kJ]"] = _number(node.transmit_J / J_PER_KJ)
+            row[f"{node.id}.propulsion_energy [kJ]"] = _number(node.propulsion_J / J_PER_KJ)
         if compare and solution.status == "optimal":
             row.update(_compared(solution))
     except InfeasibleError as error:
@@ -67,7 +74,7 @@ def solve_point(
     except Exception as error:  # noqa: BLE001 - a bug in one point must not stop the sweep
         row.update(status="failed", message=f"internal error: {type(error).__name__}: {error}; "
                    + traceback.format_exc(limit=1).strip().splitlines()[-1])
-    row["solve_time_s"] = round(time.perf_counter() - started, 4)
+    row["solve_time [s]"] = round(time.perf_counter() - started, 4)
     return row
 
 
