@@ -33,6 +33,7 @@ reproduce: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	MPLBACKEND=Agg $(BIN)/python tests/bench.py
+	MPLBACKEND=Agg $(BIN)/python tests/bench_simulation.py
 
 ## sweep-data: energy vs data load, free speed vs fixed 65 km/h, up to the capacity
 sweep-data: $(STAMP)

@@ -755,6 +755,86 @@ def _sweep_bar(name: str, total: int) -> tuple[Any, Any]:
 
 @app.command()
 @_reports_errors
+def simulate(
+    file: Annotated[Path, typer.Argument(help="Scenario file with a simulation section.", show_default=False)],
+    set_: SetOption = [],
+    runs: Annotated[int | None, typer.Option("--runs", min=1, help="Monte Carlo runs (default: simulation.runs).",
+                                             show_default=False)] = None,
+    seed: Annotated[int | None, typer.Option("--seed", min=0, help="Seed (default: simulation.seed).",
+                                             show_default=False)] = None,
+    jobs: Annotated[int | None, typer.Option("--jobs", "-j", min=1, help="Worker processes (default: CPU count).")] = None,
+    output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
+    executor: Annotated[Executor, typer.Option(help="Where the runs go.")] = Executor.local,
+    address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the aggregates as JSON, nothing else.")] = False,
+    no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
+) -> None:
+    """Fly the plan blindly, re-plan it closed loop, and compare both with the clairvoyant optimum over
+    Monte Carlo worlds; write simulation.h5, simulation.json and figures."""
+    if address is not None and executor is not Executor.dask:
+        raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
+    from aerocomm_cli import api, simulation
+    from aerocomm_cli.files import folder_name
+
+    scenario = api.load(file, set_)
+    if scenario.simulation is None:
+        raise ScenarioError("simulation", "the scenario has no simulation section (replan_every, runs, seed, truth, "
+                            "estimator): see docs/simulation.md", str(file))
+    total = runs or scenario.simulation.runs
+    slow = any(not node.fixed_speed for node in api.build_problem(scenario).nodes) and len(scenario.nodes) > 1
+    bar, task = _runs_bar(f"{scenario.name}" + (" (free-speed network: Ipopt replans, slow)" if slow else ""), total,
+                          hidden=as_json)
+    with _about(file), bar:
+        result = simulation.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
+                                     address=address, progress=lambda done, _: bar.update(task, completed=done))
+    folder = output / folder_name(scenario.name)
+    result.save(folder, figures=not no_plots)
+    summary = result.summary()
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+        return
+    stdout.print(_simulation_table(summary))
+    latency = summary["replan_latency_s"]
+    stdout.print(f"replans: median {latency['median'] * 1e3:.2f} ms, p99 {latency['p99'] * 1e3:.2f} ms, max "
+                 f"{latency['max'] * 1e3:.2f} ms over {latency['count']}; wrote {folder / 'simulation.h5'}, "
+                 f"{folder / 'simulation.json'}" + ("" if no_plots else " and 3 figures"), markup=False,
+                 highlight=False)
+
+
+def _runs_bar(name: str, total: int, hidden: bool = False) -> tuple[Any, Any]:
+    """A progress bar over Monte Carlo runs on stderr (``hidden`` with --json, and with --quiet)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+    from rich.progress import Progress as RichProgress
+
+    from aerocomm_cli import verbosity
+
+    bar = RichProgress(TextColumn("{task.description}", markup=False), BarColumn(bar_width=20), MofNCompleteColumn(),
+                       TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(compact=True),
+                       console=stderr.console, transient=False,
+                       disable=hidden or verbosity.level() == verbosity.QUIET)
+    return bar, bar.add_task(name, total=total)
+
+
+def _simulation_table(summary: dict[str, Any]) -> Table:
+    from aerocomm_cli.units import J_PER_KJ
+
+    table = Table(title=f"{escape(summary['scenario'])}: {summary['runs']} runs, seed {summary['seed']}, re-planning "
+                        f"every {summary['replan_every_s']:g} s ({summary['estimator']})",
+                  caption=escape("delivered: fraction of the data, least-mean over runs; energy: total [kJ]; above: "
+                                 "energy above the clairvoyant optimum of the same run"))
+    for header in ("policy", "delivered", "short", "energy", "p95", "above", "p95 ", "replans"):
+        table.add_column(header, justify="left" if header == "policy" else "right", no_wrap=True)
+    for policy, entry in summary["policies"].items():
+        above = entry["energy_above_clairvoyant_rel"]
+        table.add_row(policy, f"{entry['delivered_fraction']['min']:.1%}-{entry['delivered_fraction']['mean']:.1%}",
+                      str(entry["runs_short"]), f"{entry['energy_J']['mean'] / J_PER_KJ:.1f}",
+                      f"{entry['energy_J']['p95'] / J_PER_KJ:.1f}", f"{above['mean']:+.1%}", f"{above['p95']:+.1%}",
+                      f"{entry['replans']['mean']:.0f}")
+    return table
+
+
+@app.command()
+@_reports_errors
 def reproduce(
     scenarios: Annotated[Path | None, typer.Option(
         "--scenarios", help="Folder with the paper's scenarios (default: the examples shipped with aerocomm).",

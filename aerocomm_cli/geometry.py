@@ -145,7 +145,75 @@ class Circle:
         return points(self, np.linspace(0.0, self.length_m, chords + 1))
 
 
-Path = Static | Polyline | Circle
+@dataclass(frozen=True)
+class Subpath:
+    """The rest of a path: ``base`` flown from ``start_m`` for ``length_m`` [m] (a replan's remaining mission).
+
+    Attributes
+    ----------
+    base : Static | Polyline | Circle
+        The whole path.
+    start_m : float
+        Where on ``base`` the subpath starts [m].
+    length_m : float
+        Its length [m]; a polyline is clamped at its end.
+    """
+
+    base: Static | Polyline | Circle
+    start_m: float
+    length_m: float
+
+    def coordinates(self, distance_m: Any) -> tuple[Any, Any, Any]:
+        """Position after ``distance_m`` [m] along the subpath [m]."""
+        return self.base.coordinates(self.start_m + distance_m)
+
+    def base_distance_m(self, distance_m: Any) -> Any:
+        """The distance along ``base`` [m] at ``distance_m`` along the subpath [m]."""
+        return self.start_m + distance_m
+
+    def polyline(self) -> np.ndarray:
+        """Points of the subpath, n x 3 [m]."""
+        inside = self.base.polyline()
+        if isinstance(self.base, Static):
+            return inside
+        vertex_m = np.concatenate(([0.0], np.cumsum(np.linalg.norm(np.diff(inside, axis=0), axis=1))))
+        kept = vertex_m[(vertex_m > self.start_m) & (vertex_m < self.start_m + self.length_m)]
+        return points(self.base, np.concatenate(([self.start_m], kept, [self.start_m + self.length_m])))
+
+
+Path = Static | Polyline | Circle | Subpath
+
+
+def base_distance_m(path: Path, distance_m: Any) -> Any:
+    """The distance along the whole path [m] at ``distance_m`` [m] along ``path`` (a :class:`Subpath` is offset)."""
+    return path.base_distance_m(distance_m) if isinstance(path, Subpath) else distance_m
+
+
+def subpath(path: Path, start_m: float, length_m: float) -> Path:
+    """``path`` from ``start_m`` [m] (along the whole path) for ``length_m`` [m]; a static point stays itself."""
+    if isinstance(path, Static):
+        return path
+    if isinstance(path, Subpath):
+        return Subpath(path.base, path.start_m + start_m, length_m)
+    return Subpath(path, start_m, length_m)
+
+
+def piecewise_linear(value: Any, breakpoints: np.ndarray, heights: np.ndarray) -> Any:
+    """The linear interpolant through ``(breakpoints, heights)`` at ``value``, constant beyond the ends.
+
+    Works on floats, numpy arrays and CasADi expressions alike (for CasADi it is the exact
+    sum of clipped ramps, as :meth:`Polyline.coordinates` does).
+    """
+    breakpoints = np.asarray(breakpoints, dtype=float)
+    heights = np.asarray(heights, dtype=float)
+    if not _is_symbolic(value):
+        return np.interp(np.asarray(value, dtype=float), breakpoints, heights)
+    import casadi
+
+    widths = np.diff(breakpoints)
+    slopes = np.diff(heights) / widths
+    return heights[0] + sum(slopes[i] * casadi.fmin(casadi.fmax(value - breakpoints[i], 0.0), widths[i])
+                            for i in range(len(widths)))
 
 
 def points(path: Path, distance_m: Any) -> np.ndarray:

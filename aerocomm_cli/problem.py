@@ -13,6 +13,7 @@ import numpy as np
 
 from aerocomm_cli import geometry, physics
 from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.gain_map import GainMap, read_gain_map
 from aerocomm_cli.scenario import CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
 from aerocomm_cli.units import KMH_PER_MPS, format_data, format_speed
 
@@ -141,6 +142,9 @@ class Problem:
     multistart : int
     subset_constraints : str
         ``all``, ``lazy`` or ``auto``.
+    gain_maps : tuple[tuple[tuple[str, str], GainMap], ...]
+        Links whose gain comes from a :class:`~aerocomm_cli.gain_map.GainMap` (a radio map, or
+        a correction of the model), with the map; every other link has the model's gain.
     """
 
     name: str
@@ -160,6 +164,7 @@ class Problem:
     ipopt_tolerance: float = 1e-9
     multistart: int = 1
     subset_constraints: str = "auto"
+    gain_maps: tuple[tuple[tuple[str, str], GainMap], ...] = ()
 
     @property
     def access_point_ids(self) -> tuple[str, ...]:
@@ -204,11 +209,22 @@ class Problem:
     def link_gain(self, source: str, receiver: str, source_distance_m: Any, receiver_distance_m: Any = 0.0) -> Any:
         """Channel gain of link ``source -> receiver`` [-] with both at the given distances along their paths [m].
 
-        ``receiver_distance_m`` is ignored for an access point (and a static node).
+        ``receiver_distance_m`` is ignored for an access point (and a static node). A link with a
+        gain map (:attr:`gain_maps`) has the map's gain, evaluated where its moving end is.
         """
-        squared = geometry.squared_distance_m2(self.node(source).coordinates(source_distance_m),
-                                               self.receiver_coordinates(receiver, receiver_distance_m))
-        return physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
+        sender = self.node(source)
+        source_xyz = sender.coordinates(source_distance_m)
+        receiver_xyz = self.receiver_coordinates(receiver, receiver_distance_m)
+        squared = geometry.squared_distance_m2(source_xyz, receiver_xyz)
+        gain = physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
+        gain_map = dict(self.gain_maps).get((source, receiver))
+        if gain_map is None:
+            return gain
+        if sender.static and not self.is_access_point(receiver) and not self.node(receiver).static:
+            along_m = geometry.base_distance_m(self.node(receiver).path, receiver_distance_m)
+            return gain_map.gain(gain, squared, along_m + 0.0 * source_distance_m, receiver_xyz)
+        along_m = geometry.base_distance_m(sender.path, source_distance_m)
+        return gain_map.gain(gain, squared, along_m + 0.0 * receiver_distance_m, source_xyz)
 
     def access_gains(self, node: NodeSpec, distance_m: Any) -> np.ndarray:
         """Gains of ``node``'s links to access points [-], one row per such link, at ``distance_m`` [m]."""
@@ -273,7 +289,22 @@ def build_problem(scenario: Scenario) -> Problem:
     )
     _check_routes(problem, explicit=scenario.links is not None)
     _check_separation(problem)
+    if scenario.radio.gain_map is not None:
+        problem = replace(problem, gain_maps=_gain_maps(scenario.radio.gain_map, problem.links))
     return problem
+
+
+def _gain_maps(path: str, links: tuple[tuple[str, str], ...]) -> tuple[tuple[tuple[str, str], GainMap], ...]:
+    """The maps of ``radio.gain_map`` by link: a map without a link name applies to every link."""
+    maps = read_gain_map(path)
+    names = {f"{source}->{receiver}": (source, receiver) for source, receiver in links}
+    unknown = [name for name in maps if name is not None and name not in names]
+    if unknown:
+        raise ScenarioError("radio.gain_map", f"the gain map's link {unknown[0]!r} is not a link of the scenario "
+                            f"(links: {', '.join(names)})")
+    every = maps.get(None)
+    chosen = ((link, maps.get(name, every)) for name, link in names.items())
+    return tuple((link, gain_map) for link, gain_map in chosen if gain_map is not None)
 
 
 def _node_spec(node: Node, horizon_s: float, default_center: geometry.Point) -> NodeSpec:

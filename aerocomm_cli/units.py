@@ -157,6 +157,7 @@ _COMMON: dict[str, tuple[str, float | None]] = {
     "Hz": ("Hz", 1.0), "kHz": ("Hz", 1e3), "MHz": ("Hz", 1e6), "GHz": ("Hz", 1e9),
     "kg/m^3": ("kg/m^3", 1.0), "m^2": ("m^2", 1.0), "kg/m": ("kg/m", 1.0), "kg*m^3/s^4": ("kg*m^3/s^4", 1.0),
     "rad": ("radian", 1.0), "radian": ("radian", 1.0), "deg": ("radian", math.pi / 180),
+    "dB": ("dB", 1.0),
 }
 """Units converted without pint: unit -> (the :attr:`Dimension.si_unit` it belongs to, factor to it;
 None for dBm, which is logarithmic). Any other unit, or one of these in the wrong dimension, goes to pint."""
@@ -175,6 +176,7 @@ PARASITIC_DRAG = Dimension("parasitic drag coefficient C1", "kg/m", "9.26e-4 kg/
 INDUCED_DRAG = Dimension("induced drag coefficient C2", "kg*m^3/s^4", "2250 kg*m^3/s^4", 1e12)
 ANGLE = Dimension("angle", "radian", "90 deg", 1e6)
 DIMENSIONLESS = Dimension("dimensionless number", "dimensionless", "1.5", 1e6)
+DECIBEL = Dimension("level in decibels", "dB", "2 dB", 1e3)
 
 
 def format_data(bits: float, decimals: int = 2) -> str:

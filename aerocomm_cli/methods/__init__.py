@@ -48,19 +48,19 @@ MAX_REFINED_INTERVALS = 25_600
 """``solver.refine`` stops doubling the grid beyond this many intervals."""
 
 
-_FALLBACKS = {"mac": "transcription", "ferry": "position"}
+FALLBACKS = {"mac": "transcription", "ferry": "position"}
 """Where ``auto`` chose a structured method that fails, the general method that solves the same
 problem: ``mac``'s price search fails on exact price ties (an optimum inside a face of the
 capacity region), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt reports it)."""
 
 
 def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
-    """``method.solve``, or with ``auto`` its general twin where it fails (:data:`_FALLBACKS`)."""
-    if method.NAME in _FALLBACKS and problem.method == "auto":
+    """``method.solve``, or with ``auto`` its general twin where it fails (:data:`FALLBACKS`)."""
+    if method.NAME in FALLBACKS and problem.method == "auto":
         try:
             return method.solve(problem, warm_start=warm_start)
         except SolverError as error:
-            fallback = METHODS[_FALLBACKS[method.NAME]]
+            fallback = METHODS[FALLBACKS[method.NAME]]
             verbosity.say(f"{method.NAME} failed ({error}); solving by {fallback.NAME}")
             return fallback.solve(problem, warm_start=warm_start)
     return method.solve(problem, warm_start=warm_start)

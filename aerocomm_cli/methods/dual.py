@@ -42,6 +42,12 @@ NAME = "dual"
 _TOLERANCE = 1e-11
 _MAX_NEWTON = 100
 _SLOWNESS_STEPS = 60
+_USABLE_SNR_REL = 1e-12
+"""A cell whose best SNR per watt is below this fraction of the best cell's has no usable channel."""
+_LEVEL_CAP = 10.0
+"""The starting water level is at most this multiple of the level that fills every usable cell."""
+_HANDOVER = 1e-3
+"""The bracketed search hands back to Newton once the data residual (relative) is this small."""
 
 
 def unsuitable(problem: Problem) -> str | None:
@@ -58,8 +64,24 @@ def unsuitable(problem: Problem) -> str | None:
     return None
 
 
+def _warm_start(warm_start: Solution | None, node_id: str, cells: int) -> tuple[float, np.ndarray] | None:
+    """The data price [J/bit] and the slowness of the last ``cells`` cells [s/m] of an earlier solution
+    (a plan on the same cells, or a longer one whose tail is this problem: a replan), or None."""
+    if warm_start is None or len(warm_start.time_s) - 1 < cells:
+        return None
+    price_J_per_MB = (warm_start.prices.get("data_J_per_MB") or {}).get(node_id)
+    speed_mps = warm_start.nodes[0].speed_mps[-cells:]
+    if price_J_per_MB is None or not np.all(speed_mps > 0):
+        return None
+    return price_J_per_MB / BITS_PER_MB, 1 / speed_mps
+
+
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
-    """Exact minimum total energy of a single node free to vary its speed (no NLP)."""
+    """Exact minimum total energy of a single node free to vary its speed (no NLP).
+
+    ``warm_start`` (an earlier solution on the same cells, or a longer one whose last cells
+    are this problem's) gives the starting prices and slowness; the optimum does not depend on it.
+    """
     started = time.perf_counter()
     node = problem.nodes[0]
     cells = problem.intervals
@@ -139,63 +161,102 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         p, r = powers(mu), rates(mu)
         return lam, p, r, u, (np.sum(u * r) * cell_m - demand) / max(demand, 1.0)
 
-    # Start: the cruise trajectory's water level, with the time price that fits the horizon.
-    cruise_u = horizon / node.path_length_m
+    # Start: the warm start's data price and slowness, or the cruise trajectory's water level,
+    # with the time price that fits the horizon.
     _, level_W, _ = optimal_powers_W(problem, node, gain, horizon / cells)
-    mu = level_W / bits_per_s
-    lam, u = time_price(mu, np.full(cells, cruise_u))
-    p, r, u, residual = evaluate(lam, mu, u)
-    iterations = 0
-    converged = False
-    for iterations in range(1, _MAX_NEWTON + 1):
-        if np.max(np.abs(residual)) <= _TOLERANCE:
-            converged = True
-            break
-        free_u = (u > slow_min) & (u < slow_max)
-        du_dg = np.where(free_u, -1 / (6 * parasitic / u**4 + 2 * induced), 0.0)
-        split = band_powers(mu)
-        free_p = (split > 0) & (mu * bits_per_s < full_level_W)  # below the cap, each band follows the level
-        dr_dmu = bits_per_s**2 * np.sum(np.where(free_p, snr_per_W / (1 + snr_per_W * split), 0.0), axis=0)
-        jacobian = np.array([
-            [np.sum(du_dg) * cell_m / horizon, np.sum(-r * du_dg) * cell_m / horizon],
-            [np.sum(r * du_dg) * cell_m / max(demand, 1.0),
-             np.sum(-r * r * du_dg + u * dr_dmu) * cell_m / max(demand, 1.0)],
-        ])
-        if demand <= 0:  # no data: only the time price matters
-            jacobian[1] = [0.0, 1.0]
-            residual[1] = 0.0
-        try:
-            step = np.linalg.solve(jacobian, -residual)
-        except np.linalg.LinAlgError:
-            break
-        merit = np.linalg.norm(residual)
-        scale, accepted = 1.0, None
-        for _ in range(30):
-            trial = evaluate(lam + scale * step[0], max(mu + scale * step[1], 0.0), u)
-            if np.linalg.norm(trial[3]) < merit * (1 - 1e-4 * scale):
-                accepted = trial
+    # Beyond the level that puts every cell with a usable channel at full power, the cruise level
+    # tells nothing (cells without one, as a replan's reserved period, drive it to absurd values).
+    usable = np.max(snr_per_W, axis=0) >= _USABLE_SNR_REL * np.max(snr_per_W)
+    level_W = min(level_W, _LEVEL_CAP * float(np.max(full_level_W[usable])))
+    starts = [(level_W / bits_per_s, np.full(cells, horizon / node.path_length_m))]
+    warm = _warm_start(warm_start, node.id, cells)
+    if warm is not None:
+        starts.append(warm)
+    best = None
+    for mu, start_u in starts:  # the start with the smaller residuals (a replan's tail may be the worse)
+        lam, u = time_price(mu, start_u)
+        candidate = (lam, mu, *evaluate(lam, mu, u))
+        if best is None or np.linalg.norm(candidate[-1]) < np.linalg.norm(best[-1]):
+            best = candidate
+    lam, mu, p, r, u, residual = best
+    def newton(lam: float, mu: float, p, r, u, residual, budget: int):
+        """Newton steps (2 x 2, backtracking) on both multipliers; stops when converged, or where the
+        Jacobian is singular (every cell at a speed bound and at full power) or no step helps."""
+        steps = 0
+        for steps in range(1, budget + 1):
+            if np.max(np.abs(residual)) <= _TOLERANCE:
                 break
-            scale /= 2
-        if accepted is None:
-            break
-        lam, mu = lam + scale * step[0], max(mu + scale * step[1], 0.0)
-        p, r, u, residual = accepted
-    converged = converged or np.max(np.abs(residual)) <= _TOLERANCE  # after the last step
+            free_u = (u > slow_min) & (u < slow_max)
+            du_dg = np.where(free_u, -1 / (6 * parasitic / u**4 + 2 * induced), 0.0)
+            split = band_powers(mu)
+            free_p = (split > 0) & (mu * bits_per_s < full_level_W)  # below the cap, each band follows the level
+            dr_dmu = bits_per_s**2 * np.sum(np.where(free_p, snr_per_W / (1 + snr_per_W * split), 0.0), axis=0)
+            jacobian = np.array([
+                [np.sum(du_dg) * cell_m / horizon, np.sum(-r * du_dg) * cell_m / horizon],
+                [np.sum(r * du_dg) * cell_m / max(demand, 1.0),
+                 np.sum(-r * r * du_dg + u * dr_dmu) * cell_m / max(demand, 1.0)],
+            ])
+            if demand <= 0:  # no data: only the time price matters
+                jacobian[1] = [0.0, 1.0]
+                residual[1] = 0.0
+            try:
+                step = np.linalg.solve(jacobian, -residual)
+            except np.linalg.LinAlgError:
+                break
+            merit = np.linalg.norm(residual)
+            scale, accepted = 1.0, None
+            for _ in range(30):
+                trial = evaluate(lam + scale * step[0], max(mu + scale * step[1], 0.0), u)
+                if np.linalg.norm(trial[3]) < merit * (1 - 1e-4 * scale):
+                    accepted = trial
+                    break
+                scale /= 2
+            if accepted is None:
+                break
+            lam, mu = lam + scale * step[0], max(mu + scale * step[1], 0.0)
+            p, r, u, residual = accepted
+        return lam, mu, p, r, u, residual, steps, bool(np.max(np.abs(residual)) <= _TOLERANCE)
+
+    lam, mu, p, r, u, residual, iterations, converged = newton(lam, mu, p, r, u, residual, _MAX_NEWTON)
     if not converged and demand > 0:
-        # Safeguarded fallback: bisection on mu (data grows with it), lambda re-solved inside.
+        # Safeguarded fallback: a bracketed root of the data residual in mu (data grows with it),
+        # lambda re-solved inside; regula falsi with the Illinois modification, bisecting where
+        # its step leaves the bracket. Near the root Newton is tried again (it stalls where every
+        # cell is at a bound, which is where a start near the capacity lies).
         low, high = 0.0, max(mu, 1e-30)
-        while data_residual(high, u)[4] < 0:
-            high *= 2
+        gap_low = -1.0
+        lam, p, r, u, gap_high = data_residual(high, u)
+        while gap_high < 0:
+            low, gap_low, high = high, gap_high, high * 2
             if high > 1e30:
                 raise SolverError(f"{NAME}: no data price delivers {demand / BITS_PER_MB:.6g} MB")
+            lam, p, r, u, gap_high = data_residual(high, u)
+        side, handover = 0, _HANDOVER
         for bisections in range(200):
-            mu = 0.5 * (low + high)
+            mu = (low * gap_high - high * gap_low) / (gap_high - gap_low)
+            if not low < mu < high:
+                mu = 0.5 * (low + high)
             lam, p, r, u, gap = data_residual(mu, u)
             if abs(gap) <= _TOLERANCE or high - low <= 1e-15 * high:
                 break
-            low, high = (mu, high) if gap < 0 else (low, mu)
+            if abs(gap) <= handover:
+                handover /= 100  # tried once at this closeness
+                state = newton(lam, mu, *evaluate(lam, mu, u), _MAX_NEWTON)
+                iterations += state[6]
+                if state[7]:
+                    lam, mu, p, r, u, residual, _, converged = state
+                    break
+            if gap < 0:
+                low, gap_low = mu, gap
+                gap_high = gap_high / 2 if side == -1 else gap_high
+                side = -1
+            else:
+                high, gap_high = mu, gap
+                gap_low = gap_low / 2 if side == 1 else gap_low
+                side = 1
         iterations += bisections + 1
-        p, r, u, residual = evaluate(lam, mu, u)
+        if not converged:
+            p, r, u, residual = evaluate(lam, mu, u)
     if np.max(np.abs(residual)) > 1e-8:
         raise SolverError(f"{NAME}: the multiplier search did not converge "
                           f"(residuals {residual[0]:.2e} in time, {residual[1]:.2e} in data)")

@@ -53,6 +53,7 @@ from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import full_power_levels_W, horizon_price_J_per_s
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
+from aerocomm_cli.units import BITS_PER_MB
 
 NAME = "mac"
 _TOLERANCE = 1e-8
@@ -89,7 +90,8 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         for a in np.flatnonzero(linked[i]):
             gain[:, i, a] = np.broadcast_to(problem.link_gain(node.id, aps[a], midpoints_m), (K,))
     result = offload(gain, linked, np.array([n.max_power_W for n in nodes]), np.array([n.data_bits for n in nodes]),
-                     problem.horizon_s / K, problem.bandwidth_Hz, problem.noise_power_W)
+                     problem.horizon_s / K, problem.bandwidth_Hz, problem.noise_power_W,
+                     start_price_J_per_bit=_start_prices(problem, warm_start))
     elapsed = time.perf_counter() - started
     row = {node.id: i for i, node in enumerate(nodes)}
     column = {ap: a for a, ap in enumerate(aps)}
@@ -103,6 +105,15 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
                           inner_iterations=result.inner_iterations),
         prices=_prices(problem, result),
     )
+
+
+def _start_prices(problem: Problem, warm_start: Solution | None) -> np.ndarray | None:
+    """The data prices [J/bit] of an earlier solution of the same nodes (a neighbouring sweep point, or
+    the plan a replan revises), or None."""
+    if warm_start is None or tuple(node.id for node in warm_start.nodes) != tuple(n.id for n in problem.nodes):
+        return None
+    prices = (warm_start.prices or {}).get("data_J_per_MB") or {}
+    return np.array([prices.get(node.id) or 0.0 for node in problem.nodes]) / BITS_PER_MB
 
 
 def _prices(problem: Problem, result: Offload) -> dict:
@@ -148,7 +159,8 @@ class Offload:
 
 
 def offload(gain: np.ndarray, linked: np.ndarray, max_power_W: np.ndarray, demand_bits: np.ndarray,
-            duration_s: float, bandwidth_Hz: float, noise_power_W: float | np.ndarray) -> Offload:
+            duration_s: float, bandwidth_Hz: float, noise_power_W: float | np.ndarray,
+            start_price_J_per_bit: np.ndarray | None = None) -> Offload:
     """The least-energy powers and rates that deliver every node's data to the access points.
 
     Parameters
@@ -168,6 +180,9 @@ def offload(gain: np.ndarray, linked: np.ndarray, max_power_W: np.ndarray, deman
         ``B`` of every access point's band [Hz].
     noise_power_W
         ``sigma^2`` [W], one for all access points or one each (A values).
+    start_price_J_per_bit
+        Prices to start the search from (an earlier, neighbouring solution's), N values; by
+        default each node's own water level as if alone.
 
     Raises
     ------
@@ -209,6 +224,8 @@ def offload(gain: np.ndarray, linked: np.ndarray, max_power_W: np.ndarray, deman
         alone, level_W = _alone(1.0 / snr_per_W[:, rows, i].T, max_power[i], demand[i], scalar_beta, dt)
         power[:, rows, i] = alone.T
         mu[i] = level_W / scalar_beta
+    if start_price_J_per_bit is not None and np.all(np.asarray(start_price_J_per_bit)[sending] > 0):
+        mu = np.where(sending, np.asarray(start_price_J_per_bit, dtype=float), 0.0)
     power, rate, inner = deliver(mu, power)
     gap = shortfall(rate)
     outer = 0

@@ -102,7 +102,7 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     """
     path = Path(path)
     raw = read_yaml_mapping(path)
-    effective = resolve_overrides(raw, overrides, source=str(path))
+    effective = _gain_map_beside(resolve_overrides(raw, overrides, source=str(path)), path.parent)
     try:
         scenario = scenario_from_dict(effective, source=str(path), default_name=path.stem)
     except ScenarioError as error:
@@ -110,6 +110,17 @@ def load_scenario(path: str | Path, overrides: list[str] | tuple[str, ...] = ())
     yaml_text = dump_yaml(effective)
     scenario._source_yaml = yaml_text
     return scenario, yaml_text
+
+
+def _gain_map_beside(raw: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """``radio.gain_map`` made absolute, relative to the scenario file's folder (results store the
+    effective YAML, and ``verify`` must find the map from anywhere)."""
+    radio = raw.get("radio")
+    if isinstance(radio, dict) and isinstance(radio.get("gain_map"), str) and radio["gain_map"]:
+        map_path = Path(radio["gain_map"]).expanduser()
+        if not map_path.is_absolute():
+            raw = {**raw, "radio": {**radio, "gain_map": str((folder / map_path).resolve())}}
+    return raw
 
 
 def scenario_from_dict(raw: dict[str, Any], source: str = "<scenario>", default_name: str = "scenario") -> Scenario:

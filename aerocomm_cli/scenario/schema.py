@@ -90,6 +90,9 @@ Number = _quantity(units.DIMENSIONLESS)
 
 PositiveLength = _quantity(units.LENGTH, positive=True)
 Angle = _quantity(units.ANGLE)
+NonNegativeDecibels = _quantity(units.DECIBEL, non_negative=True)
+NonNegativeSpeed = _quantity(units.SPEED, non_negative=True)
+NonNegativeNumber = _quantity(units.DIMENSIONLESS, non_negative=True)
 
 _SAFE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
@@ -125,6 +128,9 @@ class Radio(_Model):
     bandwidth: PositiveFrequency = Field(description="band B of each receiver [Hz]")
     antenna_gain: PositiveNumber = Field(1.0, description="combined antenna gain G [-]")
     path_loss_exponent: Number = Field(description="alpha >= 1; the gain falls as d^(-2 alpha) [-]")
+    gain_map: str | None = Field(None, min_length=1, description=(
+        "a CSV or HDF5 file (relative to the scenario file) of gains or dB corrections along a path or on an "
+        "x-y grid, per link or for every link, in place of the model's gain where it applies"))
 
     @field_validator("path_loss_exponent")
     @classmethod
@@ -414,6 +420,56 @@ class SolverOptions(_Model):
         return value
 
 
+class GainError(_Model):
+    """One gain offset per link and run, normal in dB."""
+
+    std: NonNegativeDecibels = Field(0.0, description="standard deviation [dB]")
+
+
+class ExponentError(_Model):
+    """One path-loss exponent offset per link and run, normal."""
+
+    std: NonNegativeNumber = Field(0.0, description="standard deviation of alpha [-]")
+
+
+class Shadowing(_Model):
+    """Log-normal shadowing, correlated along the path of each link's moving end."""
+
+    std: NonNegativeDecibels = Field(0.0, description="standard deviation [dB]")
+    correlation_distance: PositiveLength = Field(500.0, description="distance at which the correlation falls "
+                                                 "to 1/e (exponential, Gudmundson) [m]")
+
+
+class SpeedError(_Model):
+    """The flown speed minus the commanded speed: a stationary Ornstein-Uhlenbeck process per node and run."""
+
+    std: NonNegativeSpeed = Field(0.0, description="standard deviation [m/s]")
+    correlation_time: PositiveTime = Field(30.0, description="time at which the correlation falls to 1/e [s]")
+
+
+class Truth(_Model):
+    """How the real world differs from the planning model (every error zero by default)."""
+
+    gain_error: GainError = Field(GainError(), description="a constant offset per link and run")
+    path_loss_exponent_error: ExponentError = Field(ExponentError(), description="an exponent offset per link and run")
+    shadowing: Shadowing = Field(Shadowing(), description="spatially correlated log-normal shadowing")
+    speed_error: SpeedError = Field(SpeedError(), description="flown minus commanded speed")
+
+
+class Simulation(_Model):
+    """Closed-loop Monte Carlo: how often the controller re-plans, and how the world differs from its model."""
+
+    replan_every: PositiveTime = Field(description="the controller re-solves the rest of the mission this often [s]")
+    runs: int = Field(100, ge=1, le=100_000, description="Monte Carlo runs")
+    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the realizations (run r uses seed and r)")
+    truth: Truth = Field(Truth(), description="the real world's errors against the model")
+    estimator: Literal["none", "measured-gain"] = Field(
+        "measured-gain", description="none: plan on the model; measured-gain: after every interval, correct each "
+        "link's model by the mean of the gain offsets [dB] measured so far, less margin times their spread")
+    margin: NonNegativeNumber = Field(0.5, description="measured-gain plans this many standard deviations of the "
+                                      "measured offsets below their mean: the shadowing ahead is unknown [-]")
+
+
 class Scenario(_Model):
     """A validated scenario, every quantity in SI."""
 
@@ -431,6 +487,7 @@ class Scenario(_Model):
     relaying: bool = Field(False, description="every node to every other node and to every access point "
                            "(decode-and-forward); the shorthand for the full links")
     solver: SolverOptions = Field(SolverOptions(), description="how to solve: method and discretization")
+    simulation: Simulation | None = Field(None, description="closed-loop Monte Carlo (aerocomm simulate)")
 
     @field_validator("name", "description", mode="before")
     @classmethod

@@ -1,0 +1,128 @@
+"""A simulation's files: ``simulation.h5`` (every run), ``simulation.json`` (the aggregates), figures.
+
+``simulation.h5`` layout (every dataset with ``units`` and ``long_name`` attributes)::
+
+    /                       attrs: aerocomm_version, format ("aerocomm-simulation"), format_version,
+                                   scenario name, runs, seed, replan_every_s, estimator, world,
+                                   policies, node_ids, link_names; the aggregates as JSON text (summary)
+    /scenario_yaml          the effective scenario, as text
+    /nominal/               the open-loop plan: time, nodes/<id>/{distance, speed, buffer, power},
+                            links/<S->R>/{power, rate}
+    /runs/<run>/<policy>/   time (n+1) [s]; nodes/<id>/{distance, speed, buffer} (n+1);
+                            links/<S->R>/{power, rate} (n); attrs data_bits, delivered_bits,
+                            transmit_J, propulsion_J, total_J, replans, infeasible_replans,
+                            demand_over_capacity (clairvoyant); replan_latency (closed loop) [s]
+
+``<run>`` is the run number, zero-padded to six digits; ``<policy>`` is ``open-loop``,
+``closed-loop`` or ``clairvoyant``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from aerocomm_cli import __version__
+from aerocomm_cli.files import atomic_path, make_folder, write_json
+from aerocomm_cli.simulation.world import POLICIES
+
+if TYPE_CHECKING:
+    from aerocomm_cli.simulation import SimulationResult
+
+FORMAT = "aerocomm-simulation"
+FORMAT_VERSION = 1
+
+_NODE_ARRAYS = {
+    "distance": ("m", "distance flown along the whole path"),
+    "speed": ("m/s", "speed (speed[0] = initial speed; speed[k+1] is flown on step k)"),
+    "buffer": ("bit", "data in the buffer"),
+}
+_LINK_ARRAYS = {
+    "power": ("W", "transmit power on the link"),
+    "rate": ("bit/s", "rate the true channel carried on the link"),
+}
+
+
+def save(result: SimulationResult, folder: str | Path, *, figures: bool = True) -> list[str]:
+    """Write ``simulation.h5``, ``simulation.json`` and (with ``figures``) the figures; returns the paths."""
+    folder = make_folder(folder)
+    summary = result.summary()
+    written = [str(write_hdf5(result, folder / "simulation.h5", summary))]
+    write_json(folder / "simulation.json", summary)
+    written.append(str(folder / "simulation.json"))
+    if figures:
+        from aerocomm_cli.simulation.figures import draw_figures
+
+        written += [str(path) for path in draw_figures(result, folder)]
+    return written
+
+
+def write_hdf5(result: SimulationResult, target: Path, summary: dict[str, Any]) -> Path:
+    """Write every run's flights to ``target`` atomically."""
+    import h5py
+
+    nominal = result.nominal
+    with atomic_path(target) as temporary, h5py.File(temporary, "w") as handle:
+        handle.attrs.update({
+            "aerocomm_version": __version__, "format": FORMAT, "format_version": FORMAT_VERSION,
+            "scenario": result.scenario_name, "runs": len(result.runs), "seed": result.simulation.seed,
+            "replan_every_s": result.simulation.replan_every, "estimator": result.simulation.estimator,
+            "world": summary["world"], "policies": json.dumps(list(POLICIES)),
+            "node_ids": json.dumps([node.id for node in nominal.nodes]),
+            "link_names": json.dumps([link.name for link in nominal.links]),
+            "summary": json.dumps(summary),
+        })
+        handle.create_dataset("scenario_yaml", data=result.scenario_yaml)
+        group = handle.create_group("nominal")
+        _dataset(group, "time", nominal.time_s, "s", "grid points of the plan")
+        for node in nominal.nodes:
+            node_group = group.create_group(f"nodes/{node.id}")
+            _dataset(node_group, "distance", node.distance_m, *_NODE_ARRAYS["distance"])
+            _dataset(node_group, "speed", node.speed_mps, *_NODE_ARRAYS["speed"])
+            _dataset(node_group, "buffer", node.buffer_bits, *_NODE_ARRAYS["buffer"])
+            _dataset(node_group, "power", node.power_W, "W", "transmit power, summed over outgoing links")
+        for link in nominal.links:
+            link_group = group.create_group(f"links/{link.name}")
+            _dataset(link_group, "power", link.power_W, *_LINK_ARRAYS["power"])
+            _dataset(link_group, "rate", link.rate_bps, "bit/s", "planned rate on the link")
+        runs = handle.create_group("runs")
+        for run in result.runs:
+            for policy, flight in run.flights.items():
+                flight_group = runs.create_group(f"{run.run:06d}/{policy}")
+                _dataset(flight_group, "time", flight.time_s, "s", "step boundaries")
+                for node_id in flight.distance_m:
+                    node_group = flight_group.create_group(f"nodes/{node_id}")
+                    _dataset(node_group, "distance", flight.distance_m[node_id], *_NODE_ARRAYS["distance"])
+                    _dataset(node_group, "speed", flight.speed_mps[node_id], *_NODE_ARRAYS["speed"])
+                    _dataset(node_group, "buffer", flight.buffer_bits[node_id], *_NODE_ARRAYS["buffer"])
+                for name in flight.power_W:
+                    link_group = flight_group.create_group(f"links/{name}")
+                    _dataset(link_group, "power", flight.power_W[name], *_LINK_ARRAYS["power"])
+                    _dataset(link_group, "rate", flight.rate_bps[name], *_LINK_ARRAYS["rate"])
+                if policy == "closed-loop":
+                    _dataset(flight_group, "replan_latency", np.asarray(flight.replan_latency_s, dtype=float), "s",
+                             "wall time of each replan")
+                flight_group.attrs.update({
+                    "data_bits": flight.data_bits, "delivered_bits": flight.delivered_bits,
+                    "transmit_J": flight.transmit_J, "propulsion_J": flight.propulsion_J, "total_J": flight.total_J,
+                    "replans": flight.replans, "infeasible_replans": flight.infeasible_replans,
+                    "demand_over_capacity": flight.demand_over_capacity,
+                })
+    return target
+
+
+def _dataset(group: Any, name: str, values: Any, units: str, long_name: str) -> None:
+    dataset = group.create_dataset(name, data=np.asarray(values, dtype=float))
+    dataset.attrs["units"] = units
+    dataset.attrs["long_name"] = long_name
+
+
+def read_summary(path: str | Path) -> dict[str, Any]:
+    """The aggregates stored in a ``simulation.h5``."""
+    import h5py
+
+    with h5py.File(path, "r") as handle:
+        return json.loads(handle.attrs["summary"])

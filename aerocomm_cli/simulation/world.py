@@ -1,0 +1,554 @@
+"""Flying a policy through one run's world: the closed loop, the plan flown blindly, the clairvoyant.
+
+The world is discrete, as the plans are, so that the three policies are compared on one
+model of the truth:
+
+* with one moving node free to vary its speed (``dual``, ``ferry``, ``position``), the
+  world is the plan's K equal cells of path: cell k is flown at one speed and one power
+  per link, taking ``cell length / flown speed``;
+* otherwise it is K equal intervals of time ``T / K``: every node flies one speed and
+  one power per link on each.
+
+On each step the nodes fly the commanded speed plus the run's speed error (a fixed-speed
+node flies its cruise speed plus it), and every link carries what the true channel gives
+the commanded powers: at a receiver the planned rates are scaled by the largest factor
+that keeps them inside the true capacity region (one link alone: exactly the Shannon rate
+of its power on the true gain). A node never sends more than its buffer holds: when it
+empties, it stops sending for the rest of the step (its energy and rates scale down).
+
+Policies:
+
+* ``open-loop``: the nominal plan, flown as scheduled;
+* ``closed-loop``: at every replan instant (the first step boundary at or after each
+  multiple of ``replan_every``) the rest of the mission is re-solved from the measured
+  state (distances, speeds, buffers) on the estimator's model, warm-started from the
+  previous plan; a rest that cannot be delivered switches to the plan that delivers the
+  most it can (full power), recorded as an infeasible replan. Once the estimator has seen
+  the model err, every plan keeps the last replan period free (it must deliver the rest
+  before it), and in that period the controller sends what is left at full power: the
+  last step is flown open loop, so only a plan that leaves room can make up a shortfall;
+* ``clairvoyant``: the optimum on the true channel and the true flown trajectory, known
+  in advance; a node free to vary its speed flies its plan exactly (knowing the error, it
+  commands the plan's speed minus it). Its energy is a lower bound for any policy that
+  delivers everything at the same end time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from aerocomm_cli import geometry, limits, methods, physics
+from aerocomm_cli.errors import AerocommError, SolverError
+from aerocomm_cli.gain_map import GainMap, ratio_to_db
+from aerocomm_cli.problem import NodeSpec, Problem
+from aerocomm_cli.scenario.schema import Simulation
+from aerocomm_cli.simulation.truth import Realization
+from aerocomm_cli.methods.waterfill import band_powers_W
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, propulsion_J, subset_masks
+
+POLICIES = ("open-loop", "closed-loop", "clairvoyant")
+
+_CAPACITY_MARGIN = 1e-3
+"""A network's rest beyond its capacity is planned at this fraction below it (at the capacity itself
+the data prices are infinite)."""
+_SENDING_BPS = 1e-9
+"""A planned rate below this [bit/s] is no rate (the capacity-region scaling ignores it)."""
+
+
+@dataclass
+class Flight:
+    """What one policy did in one run, on the world's steps (see the module docstring).
+
+    Attributes
+    ----------
+    policy : str
+    time_s : ndarray
+        n+1 step boundaries [s].
+    distance_m, speed_mps, buffer_bits : dict[str, ndarray]
+        Per node, n+1 values: the distance flown along its whole path [m], the initial speed
+        then the flown speed of each step [m/s], the data held [bit].
+    power_W, rate_bps : dict[str, ndarray]
+        Per link (``U1->AP``), n values: the power sent [W] and the rate carried [bit/s].
+    data_bits, delivered_bits : float
+        The data to offload and what reached an access point [bit].
+    transmit_J, propulsion_J : float
+    replan_latency_s : list[float]
+        Wall time of each replan (closed loop) [s].
+    infeasible_replans : int
+        Replans whose rest could not be delivered (switched to the capacity plan).
+    failed_replans : int
+        Replans no method could make (the flight went on with the previous plan).
+    demand_over_capacity : float
+        The data over the most the true world could deliver at full power (clairvoyant only; NaN otherwise).
+    """
+
+    policy: str
+    time_s: np.ndarray
+    distance_m: dict[str, np.ndarray]
+    speed_mps: dict[str, np.ndarray]
+    buffer_bits: dict[str, np.ndarray]
+    power_W: dict[str, np.ndarray]
+    rate_bps: dict[str, np.ndarray]
+    data_bits: float
+    delivered_bits: float
+    transmit_J: float
+    propulsion_J: float
+    replan_latency_s: list[float] = field(default_factory=list)
+    infeasible_replans: int = 0
+    failed_replans: int = 0
+    demand_over_capacity: float = math.nan
+
+    @property
+    def total_J(self) -> float:
+        return self.transmit_J + self.propulsion_J
+
+    @property
+    def delivered_fraction(self) -> float:
+        return self.delivered_bits / self.data_bits if self.data_bits > 0 else 1.0
+
+    @property
+    def shortfall_bits(self) -> float:
+        return max(self.data_bits - self.delivered_bits, 0.0)
+
+    @property
+    def replans(self) -> int:
+        return len(self.replan_latency_s)
+
+
+def position_world(problem: Problem) -> bool:
+    """True when the world is the cells of one moving node's path (one mover, free to vary its speed)."""
+    movers = problem.moving_nodes
+    return len(movers) == 1 and not movers[0].fixed_speed
+
+
+def fly(problem: Problem, nominal: Solution, realization: Realization, simulation: Simulation, policy: str) -> Flight:
+    """Fly ``policy`` through ``realization``'s world (see the module docstring)."""
+    world = _World(problem, realization, simulation, nominal)
+    if policy == "open-loop":
+        return world.fly(policy, nominal, replan_every_s=None)
+    if policy == "closed-loop":
+        return world.fly(policy, nominal, replan_every_s=simulation.replan_every)
+    truth = world.clairvoyant_problem()
+    plan, _ = _plan(truth, None)
+    flight = world.fly(policy, plan, replan_every_s=None, knows_speed_error=True)
+    flight.demand_over_capacity = 1.0 / _capacity_scale(truth)
+    return flight
+
+
+class _World:
+    """One run's world and the state of a flight through it."""
+
+    def __init__(self, problem: Problem, realization: Realization, simulation: Simulation, nominal: Solution) -> None:
+        self.problem = problem
+        self.realization = realization
+        self.estimator = simulation.estimator
+        self.margin_std = simulation.margin
+        self.nominal = nominal
+        self.truth = realization.true_problem(problem)
+        self.steps = problem.intervals
+        self.in_cells = position_world(problem)
+        self.mover = problem.moving_nodes[0] if self.in_cells else None
+        self.link_names = [f"{s}->{r}" for s, r in problem.links]
+        self.reserve_step = self._make_up_step(simulation.replan_every)
+
+    # -- the clairvoyant's problem -------------------------------------------------------------
+
+    def clairvoyant_problem(self) -> Problem:
+        """The plan problem whose gains are the true gains where the nodes truly are.
+
+        Where a node chooses its speed (in cells, or a free-speed network in time), the truth is a
+        function of position: the true maps. With every moving node at a fixed speed, a node is
+        where its flown speed took it: each link's gain on each interval is corrected to the true
+        gain there, as a table at the model's positions.
+        """
+        fixed_movers = [node for node in self.problem.moving_nodes if node.fixed_speed]
+        if self.in_cells or not fixed_movers or len(fixed_movers) < len(self.problem.moving_nodes):
+            return self.truth  # where a node chooses its speed, the truth is a function of position
+        dt_s = self.problem.horizon_s / self.steps
+        true_m = {node.id: _true_distances(node, self.realization, dt_s, self.steps) for node in self.problem.nodes}
+        model_m = {node.id: node.cell_midpoints_m(self.steps) for node in self.problem.nodes}
+        true_mid = {key: 0.5 * (value[1:] + value[:-1]) for key, value in true_m.items()}
+        maps = []
+        scenario_maps = dict(self.problem.gain_maps)
+        for source, receiver in self.problem.links:
+            true_gain = self.truth.link_gain(source, receiver, true_mid[source], true_mid.get(receiver, 0.0))
+            model_gain = self.problem.link_gain(source, receiver, model_m[source], model_m.get(receiver, 0.0))
+            mover = _moving_end(self.problem, source, receiver)
+            along = None if mover is None else model_m[mover]
+            correction_dB = ratio_to_db(np.broadcast_to(true_gain / model_gain, (self.steps,)))
+            if along is None:
+                maps.append(((source, receiver), GainMap(offset_dB=float(correction_dB[0]),
+                                                         under=scenario_maps.get((source, receiver)))))
+            else:
+                maps.append(((source, receiver), GainMap(distance_m=along, table_dB=correction_dB,
+                                                         under=scenario_maps.get((source, receiver)))))
+        return replace(self.problem, gain_maps=tuple(maps))
+
+    # -- flying ------------------------------------------------------------------------------
+
+    def fly(self, policy: str, plan: Solution, replan_every_s: float | None,
+            knows_speed_error: bool = False) -> Flight:
+        problem, steps = self.problem, self.steps
+        nodes = problem.nodes
+        distance = {node.id: [0.0] for node in nodes}
+        speed = {node.id: [node.initial_speed_mps] for node in nodes}
+        buffer = {node.id: [node.data_bits] for node in nodes}
+        power = {name: np.zeros(steps) for name in self.link_names}
+        rate = {name: np.zeros(steps) for name in self.link_names}
+        times = [0.0]
+        offsets_dB = {link: 0.0 for link in problem.links}  # the estimate: the mean measured offset
+        measured_dB_sum = {link: 0.0 for link in problem.links}
+        measured_dB_squares = {link: 0.0 for link in problem.links}
+        errors_seen = False
+        plan_start = 0
+        next_replan_s = replan_every_s
+        latencies: list[float] = []
+        infeasible = failed = 0
+        delivered = 0.0
+        for k in range(steps):
+            now_s = times[-1]
+            make_up = errors_seen and k >= self.reserve_step
+            if next_replan_s is not None and k > 0 and (now_s >= next_replan_s * (1 - 1e-12)
+                                                        or (make_up and k == self.reserve_step)):
+                started = time.perf_counter()
+                rest = self._rest(k, now_s, {n: d[-1] for n, d in distance.items()},
+                                  {n: v[-1] for n, v in speed.items()}, {n: b[-1] for n, b in buffer.items()},
+                                  offsets_dB, reserve=errors_seen and k < self.reserve_step)
+                try:
+                    plan, feasible = _make_up_plan(rest) if make_up else _plan(rest, plan)
+                    plan_start = k
+                except AerocommError:  # no method could plan the rest: fly on with the last plan
+                    feasible = False
+                    failed += 1
+                latencies.append(time.perf_counter() - started)
+                infeasible += not feasible
+                while next_replan_s <= now_s * (1 + 1e-12) + 1e-12:
+                    next_replan_s += replan_every_s
+            index = k - plan_start
+            flown = {}
+            for node, trajectory in zip(nodes, plan.nodes, strict=True):
+                commanded = trajectory.speed_mps[index + 1] if not node.static else 0.0
+                error = 0.0 if node.static or (knows_speed_error and not node.fixed_speed) else \
+                    self.realization.speed_error(node.id, now_s)
+                flown[node.id] = max(commanded + error, 0.0)
+            if self.in_cells:
+                cell_m = self.mover.path_length_m / steps
+                duration_s = cell_m / max(flown[self.mover.id], 1e-9)
+                start_m = {node.id: 0.0 if node.static else k * cell_m for node in nodes}
+                end_m = {node.id: 0.0 if node.static else (k + 1) * cell_m for node in nodes}
+            else:
+                duration_s = problem.horizon_s / steps
+                start_m = {node.id: distance[node.id][-1] for node in nodes}
+                end_m = {node.id: start_m[node.id] + flown[node.id] * duration_s for node in nodes}
+            middle_m = {key: 0.5 * (start_m[key] + end_m[key]) for key in start_m}
+            planned_power = {link.source + "->" + link.receiver: link.power_W[index] for link in plan.links}
+            planned_rate = {link.source + "->" + link.receiver: link.rate_bps[index] for link in plan.links}
+            carried, sent_power, true_gain = self._carry(planned_power, planned_rate, middle_m, duration_s,
+                                                        {n: b[-1] for n, b in buffer.items()})
+            for link, name in zip(problem.links, self.link_names, strict=True):
+                power[name][k], rate[name][k] = sent_power[name], carried[name]
+                if self.estimator == "measured-gain":
+                    model = float(problem.link_gain(link[0], link[1], middle_m[link[0]], middle_m.get(link[1], 0.0)))
+                    measured = float(ratio_to_db(true_gain[name] / model))
+                    measured_dB_sum[link] += measured
+                    measured_dB_squares[link] += measured**2
+                    mean = measured_dB_sum[link] / (k + 1)
+                    spread = math.sqrt(max(measured_dB_squares[link] / (k + 1) - mean**2, 0.0))
+                    offsets_dB[link] = mean - self.margin_std * spread
+                    errors_seen = errors_seen or spread > 0
+            held = {n: b[-1] for n, b in buffer.items()}
+            for (source, receiver), name in zip(problem.links, self.link_names, strict=True):
+                bits = carried[name] * duration_s
+                held[source] -= bits
+                if problem.is_access_point(receiver):
+                    delivered += bits
+                else:
+                    held[receiver] += bits
+            for node in nodes:
+                buffer[node.id].append(max(held[node.id], 0.0))
+                speed[node.id].append(0.0 if node.static else flown[node.id])
+                distance[node.id].append(0.0 if node.static else end_m[node.id])
+            times.append(now_s + duration_s)
+        time_s = np.array(times)
+        durations_s = np.diff(time_s)
+        transmit_J = float(sum(np.sum(power[name] * durations_s) for name in self.link_names))
+        propulsion = float(sum(propulsion_J(node, durations_s, np.array(speed[node.id])) for node in nodes))
+        return Flight(
+            policy=policy, time_s=time_s,
+            distance_m={n: np.array(v) for n, v in distance.items()},
+            speed_mps={n: np.array(v) for n, v in speed.items()},
+            buffer_bits={n: np.array(v) for n, v in buffer.items()},
+            power_W=power, rate_bps=rate,
+            data_bits=float(sum(node.data_bits for node in nodes)), delivered_bits=delivered,
+            transmit_J=transmit_J, propulsion_J=propulsion, replan_latency_s=latencies, infeasible_replans=infeasible,
+            failed_replans=failed,
+        )
+
+    def _carry(self, planned_power: dict[str, float], planned_rate: dict[str, float], middle_m: dict[str, float],
+               duration_s: float, held_bits: dict[str, float]) -> tuple[dict, dict, dict]:
+        """Rates the true channel carries for the planned powers, capped by what each source holds.
+
+        Returns rates [bit/s], powers actually sent [W] and the true gains [-], per link name.
+        """
+        problem, truth = self.problem, self.truth
+        gains = {name: float(truth.link_gain(s, r, middle_m[s], middle_m.get(r, 0.0)))
+                 for (s, r), name in zip(problem.links, self.link_names, strict=True)}
+        carried = {name: 0.0 for name in self.link_names}
+        for receiver in problem.receivers:
+            names = [f"{s}->{r}" for s, r in problem.incoming(receiver)
+                     if planned_power.get(f"{s}->{r}", 0.0) > 0 and planned_rate.get(f"{s}->{r}", 0.0) > _SENDING_BPS]
+            if not names:
+                continue
+            snr = np.array([planned_power[name] * gains[name] / problem.noise_power_W for name in names])
+            planned = np.array([planned_rate[name] for name in names])
+            masks = subset_masks(len(names))
+            capacity = problem.bandwidth_Hz * np.log2(1.0 + masks @ snr)
+            scale = float(np.min(capacity / (masks @ planned)))
+            for name, value in zip(names, scale * planned, strict=True):
+                carried[name] = float(value)
+        sent = dict(planned_power)
+        for source in problem.nodes:  # a node that empties its buffer stops sending for the rest of the step
+            outgoing = [f"{s}->{r}" for s, r in problem.outgoing(source.id)]
+            wanted = sum(carried[name] for name in outgoing) * duration_s
+            if wanted <= held_bits[source.id] or wanted <= 0:
+                continue
+            fraction = max(held_bits[source.id], 0.0) / wanted
+            for name in outgoing:
+                carried[name] *= fraction
+                sent[name] = sent.get(name, 0.0) * fraction
+        return carried, {name: float(sent.get(name, 0.0)) for name in self.link_names}, gains
+
+    # -- the rest of the mission -------------------------------------------------------------
+
+    def _rest(self, step: int, now_s: float, distance_m: dict[str, float], speed_mps: dict[str, float],
+              held_bits: dict[str, float], offsets_dB: dict[tuple[str, str], float], reserve: bool) -> Problem:
+        """The rest of the mission from the measured state, on the estimator's model.
+
+        With ``reserve`` (the estimator has seen the model err, and the last replan period is ahead)
+        the plan keeps that period free: it must deliver the rest before it, so that the make-up in
+        it can send what the channel withheld (the links' gains are nil there in this model).
+        """
+        problem = self.problem
+        cells = self.steps - step
+        horizon_s = problem.horizon_s - now_s
+        nodes = []
+        for node in problem.nodes:
+            data = max(held_bits[node.id], 0.0)
+            if node.static:
+                nodes.append(replace(node, data_bits=data))
+                continue
+            along = min(distance_m[node.id], node.path_length_m)
+            if node.fixed_speed:
+                length = node.speed_min_mps * (problem.horizon_s / self.steps) * cells
+                nodes.append(replace(node, path=geometry.subpath(node.path, along, length), data_bits=data))
+                continue
+            length = node.path_length_m - along
+            if self.in_cells:
+                horizon_s = float(np.clip(horizon_s, length / node.speed_max_mps, length / node.speed_min_mps))
+            else:
+                length = float(np.clip(length, node.speed_min_mps * horizon_s, node.speed_max_mps * horizon_s))
+            nodes.append(replace(node, path=geometry.subpath(node.path, along, length), data_bits=data,
+                                 initial_speed_mps=speed_mps[node.id]))
+        scenario_maps = dict(problem.gain_maps)
+        if self.estimator != "measured-gain":
+            maps = problem.gain_maps
+        else:
+            reserved_from = self._reserve_start_m(step, distance_m) if reserve else {}
+            maps = tuple((link, _reserving(GainMap(offset_dB=offsets_dB[link], under=scenario_maps.get(link)),
+                                           reserved_from.get(_moving_end(problem, *link))))
+                         for link in problem.links)
+        return replace(problem, horizon_s=horizon_s, intervals=cells, nodes=tuple(nodes), gain_maps=maps,
+                       refine=False)
+
+    def _make_up_step(self, replan_every_s: float) -> int:
+        """The first step of the last replan period: where the nominal plan is ``replan_every_s``
+        before the end (in cells: the cell that holds that instant; at least the last step)."""
+        start_s = self.problem.horizon_s - replan_every_s
+        if self.in_cells:
+            step = int(np.searchsorted(self.nominal.time_s[1:], start_s, side="right"))
+        else:
+            step = math.floor(start_s / (self.problem.horizon_s / self.steps) + 1e-9)
+        return int(np.clip(step, 1, self.steps - 1))
+
+    def _reserve_start_m(self, step: int, distance_m: dict[str, float]) -> dict[str, float]:
+        """Where each moving node will be when the last replan period starts, along its whole path [m]:
+        in cells its boundary; in time, a fixed-speed node by its cruise speed, a node free to vary
+        its speed where the nominal plan is then."""
+        problem, reserve = self.problem, {}
+        dt_s = problem.horizon_s / self.steps
+        for node, planned in zip(problem.nodes, self.nominal.nodes, strict=True):
+            if node.static:
+                continue
+            if self.in_cells:
+                where = self.reserve_step * node.path_length_m / self.steps
+            elif node.fixed_speed:
+                where = distance_m[node.id] + node.speed_min_mps * (self.reserve_step - step) * dt_s
+            else:
+                where = float(np.interp(self.reserve_step * dt_s, self.nominal.time_s, planned.distance_m))
+            if where > distance_m[node.id]:
+                reserve[node.id] = where
+        return reserve
+
+
+_RESERVED_DB = -300.0
+"""A link's gain correction where the plan keeps the last replan period free [dB]: nothing is sent there."""
+
+
+def _reserving(gain_map: GainMap, from_m: float | None) -> GainMap:
+    """``gain_map`` with no gain from ``from_m`` on along its moving end's path [m] (None: unchanged)."""
+    if from_m is None:
+        return gain_map
+    return replace(gain_map, distance_m=np.array([0.0, from_m, from_m + 1.0, from_m + 2.0 + 1e9]),
+                   table_dB=np.array([0.0, 0.0, _RESERVED_DB, _RESERVED_DB]))
+
+
+def _moving_end(problem: Problem, source: str, receiver: str) -> str | None:
+    """The node whose path a link's map runs along (as in ``Problem.link_gain``), or None if neither end moves."""
+    if not problem.node(source).static:
+        return source
+    if not problem.is_access_point(receiver) and not problem.node(receiver).static:
+        return receiver
+    return None
+
+
+def _true_distances(node: NodeSpec, realization: Realization, dt_s: float, steps: int) -> np.ndarray:
+    """Where a fixed-speed node truly is at each step boundary, flying its cruise speed plus the error [m]."""
+    if node.static:
+        return np.zeros(steps + 1)
+    flown = np.array([max(node.speed_min_mps + realization.speed_error(node.id, k * dt_s), 0.0)
+                      for k in range(steps)])
+    return np.concatenate(([0.0], np.cumsum(flown * dt_s)))
+
+
+def _plan(problem: Problem, previous: Solution | None) -> tuple[Solution, bool]:
+    """The optimal plan of ``problem``, or where its loads exceed the capacity the plan that delivers
+    the most it can (:func:`_capacity_plan`); and whether the loads were feasible.
+
+    Near the capacity the data prices grow without bound and a price search may not converge:
+    a structured method that fails gives way to its general twin (as ``auto`` does), and that
+    to the full-power plan.
+    """
+    if all(node.data_bits <= 0 for node in problem.nodes) and all(node.fixed_speed for node in problem.nodes):
+        return _silent_plan(problem), True
+    scale = _capacity_scale(problem)
+    if scale < 1.0:
+        return _capacity_plan(problem, scale), False
+    return _optimal_or_full_power(problem, previous), True
+
+
+def _optimal_or_full_power(problem: Problem, previous: Solution | None) -> Solution:
+    """The optimum by the method ``auto`` chooses, its general twin where it fails, else full power."""
+    method = methods.choose(problem)
+    for candidate, warm_start in ((method.NAME, previous), (methods.FALLBACKS.get(method.NAME), None)):
+        if candidate is None:
+            continue
+        try:
+            return methods.METHODS[candidate].solve(problem, warm_start=warm_start)
+        except AerocommError:
+            continue
+    return _capacity_plan(problem, 0.0)
+
+
+def _make_up_plan(problem: Problem) -> tuple[Solution, bool]:
+    """The last replan period: what is left at full power where a full-power plan exists (one node,
+    or fixed speeds without relaying), else the optimum of the rest; and whether the rest was feasible."""
+    scale = _capacity_scale(problem)
+    if len(problem.nodes) == 1 or (not problem.relaying and all(node.fixed_speed for node in problem.nodes)):
+        return _capacity_plan(problem, 0.0), scale >= 1.0
+    return _plan(problem, None)
+
+
+def _capacity_plan(problem: Problem, scale: float) -> Solution:
+    """The plan that delivers the most data: for one node sending alone, full power with its
+    speed range spent where the channel is best (exact); otherwise the loads scaled to ``scale``
+    (the capacity) solved, or with ``scale`` 0 (or where that fails) every node at full power."""
+    if len(problem.nodes) == 1:
+        node = problem.nodes[0]
+        _, cell_times_s = limits.max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+        gain = problem.access_gains(node, node.cell_midpoints_m(problem.intervals))
+        power_W = band_powers_W(np.inf, problem.noise_power_W / gain, node.max_power_W)
+        rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
+        cell_m = node.path_length_m / problem.intervals
+        speeds = np.concatenate(([node.initial_speed_mps], cell_m / cell_times_s)) if not node.fixed_speed else \
+            np.full(problem.intervals + 1, node.cruise_speed_mps(problem.horizon_s))
+        return build_solution(
+            problem, method="capacity", certified_global=True,
+            time_s=np.concatenate(([0.0], np.cumsum(cell_times_s))), speeds_mps={node.id: speeds},
+            link_power_W=dict(zip(problem.outgoing(node.id), power_W, strict=True)),
+            link_rate_bps=dict(zip(problem.outgoing(node.id), rate_bps, strict=True)),
+            stats=SolverStats("greedy", "capacity", 0, 0.0, 0.0, problem.intervals))
+    if scale > 0:  # the loads scaled to the capacity: the most the network delivers in their proportions
+        factor = min(scale, 1.0) * (1 - _CAPACITY_MARGIN)
+        scaled = replace(problem, nodes=tuple(replace(node, data_bits=node.data_bits * factor)
+                                              for node in problem.nodes))
+        return _optimal_or_full_power(scaled, None)
+    if not problem.relaying and all(node.fixed_speed for node in problem.nodes):
+        return _full_power_plan(problem)
+    raise SolverError(f"no plan for {problem.name}: the loads' method failed and a network with relaying or "
+                      "free speeds has no full-power plan here")
+
+
+def _full_power_plan(problem: Problem) -> Solution:
+    """Every node at full power (split over its access points' bands as if alone), each receiver
+    decoding in the order of the loads, the largest last: the greatest sum rate, most of it to the
+    node with the most to send."""
+    K = problem.intervals
+    power, gain = {}, {}
+    for node in problem.nodes:
+        links = [link for link in problem.outgoing(node.id) if problem.is_access_point(link[1])]
+        if not links:
+            continue
+        node_gain = np.array([np.broadcast_to(problem.link_gain(s, r, node.cell_midpoints_m(K)), (K,))
+                              for s, r in links])
+        for link, link_power, link_gain in zip(links, band_powers_W(np.inf, problem.noise_power_W / node_gain,
+                                                                    node.max_power_W), node_gain, strict=True):
+            power[link], gain[link] = link_power, link_gain
+    rate = {link: np.zeros(K) for link in problem.links}
+    for receiver in problem.receivers:
+        incoming = sorted((link for link in problem.incoming(receiver) if link in power),
+                          key=lambda link: problem.node(link[0]).data_bits)
+        interference = np.zeros(K)
+        for link in reversed(incoming):  # the largest load is decoded last, free of interference
+            snr = power[link] * gain[link] / problem.noise_power_W
+            rate[link] = problem.bandwidth_Hz * np.log2(1.0 + snr / (1.0 + interference))
+            interference = interference + snr
+    zeros = np.zeros(K)
+    return build_solution(
+        problem, method="capacity", certified_global=False, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
+        speeds_mps={node.id: np.full(K + 1, node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes},
+        link_power_W={link: power.get(link, zeros) for link in problem.links}, link_rate_bps=rate,
+        stats=SolverStats("greedy", "full power", 0, 0.0, 0.0, K))
+
+
+def _silent_plan(problem: Problem) -> Solution:
+    """Fly the fixed trajectories, send nothing (no node holds data)."""
+    K = problem.intervals
+    zeros = np.zeros(K)
+    return build_solution(
+        problem, method="none", certified_global=True, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
+        speeds_mps={node.id: np.full(K + 1, node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes},
+        link_power_W={link: zeros for link in problem.links}, link_rate_bps={link: zeros for link in problem.links},
+        stats=SolverStats("none", "no data", 0, 0.0, 0.0, K))
+
+
+def _capacity_scale(problem: Problem) -> float:
+    """The largest common scale of the loads the problem's grid can deliver (inf without data).
+
+    Exact for one node sending alone (its full-power limit with the best use of its speed range)
+    and for fixed speeds without relaying; otherwise by the network capacity (an NLP).
+    """
+    demand = sum(node.data_bits for node in problem.nodes)
+    if demand <= 0:
+        return math.inf
+    if len(problem.nodes) == 1:
+        node = problem.nodes[0]
+        bits, _ = limits.max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+        return bits / node.data_bits
+    fixed = limits.fixed_speed_load_scale(problem, mission=False)
+    if fixed is not None and all(node.fixed_speed for node in problem.nodes):
+        return fixed
+    return methods.network_capacity(problem).variable_speed_scale
