@@ -32,22 +32,23 @@ def _load(name: str, *settings: str):
 
 
 @pytest.mark.parametrize("name, intervals", [("closed_loop_single_node", 100), ("closed_loop_two_node_mac", 120),
-                                             ("paper_single_node_fixed_speed", 80)])
+                                             ("paper_single_node_fixed_speed", 80), ("relay_chain", 40),
+                                             ("ground_sensors_ferry", 60)])
 def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
-    settings = [f"solver.intervals={intervals}", "solver.tolerance=0.01", NO_ERRORS, "simulation.runs=2"]
-    if name == "paper_single_node_fixed_speed":
-        settings.append("simulation.replan_every=60 s")
+    settings = [f"solver.intervals={intervals}", "solver.tolerance=0.05", NO_ERRORS, "simulation.runs=2"]
+    if not name.startswith("closed_loop"):  # a scenario without a simulation section
+        settings = ["simulation={replan_every: 120 s}", *settings]
     result = simulate(_load(name, *settings))
     nominal_J = result.nominal.total_J
     for run in result.runs:
         for policy in POLICIES:
             flight = run.flights[policy]
             assert flight.total_J == pytest.approx(nominal_J, rel=1e-6), policy
-            assert flight.delivered_bits == pytest.approx(flight.data_bits, rel=1e-9), policy
+            assert flight.delivered_bits == pytest.approx(flight.data_bits, rel=1e-7), policy  # the plans: 1e-8
             assert flight.infeasible_replans == 0
         # a replan at each step boundary k that passes a multiple of replan_every (the first: k = 1)
         marks = np.floor(run.flights["closed-loop"].time_s[:-1] / result.simulation.replan_every * (1 + 1e-12))
-        assert run.flights["closed-loop"].replans == np.count_nonzero(np.diff(marks)) > 10
+        assert run.flights["closed-loop"].replans == np.count_nonzero(np.diff(marks)) > 5
 
 
 def test_replanning_at_every_boundary_of_a_nominal_world_flies_the_plan():

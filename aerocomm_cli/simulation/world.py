@@ -55,7 +55,12 @@ POLICIES = ("open-loop", "closed-loop", "clairvoyant")
 _CAPACITY_MARGIN = 1e-3
 """A network's rest beyond its capacity is planned at this fraction below it (at the capacity itself
 the data prices are infinite)."""
+_TAIL_WARM_STARTS = ("dual", "mac")
+"""Methods that start from a longer plan whose last cells are the rest (the others need the same grid)."""
 _SENDING_BPS = 1e-9
+_REGION_TOLERANCE_REL = 1e-6
+"""Rates may exceed a capacity-region face by this fraction of the band (interior-point plans leave a few
+bit/s where the exact optimum has none) before the world scales the receiver's rates down."""
 """A planned rate below this [bit/s] is no rate (the capacity-region scaling ignores it)."""
 
 
@@ -307,19 +312,34 @@ class _World:
             planned = np.array([planned_rate[name] for name in names])
             masks = subset_masks(len(names))
             capacity = problem.bandwidth_Hz * np.log2(1.0 + masks @ snr)
-            scale = float(np.min(capacity / (masks @ planned)))
+            wanted = masks @ planned
+            # A plan's rates lie in its region to the solver's tolerance: a subset that exceeds the
+            # true capacity by less than that does not limit the others.
+            slack = _REGION_TOLERANCE_REL * problem.bandwidth_Hz
+            scale = float(np.min(np.where(capacity >= wanted, capacity / wanted,
+                                          np.minimum(1.0, (capacity + slack) / wanted))))
             for name, value in zip(names, scale * planned, strict=True):
                 carried[name] = float(value)
         sent = dict(planned_power)
-        for source in problem.nodes:  # a node that empties its buffer stops sending for the rest of the step
-            outgoing = [f"{s}->{r}" for s, r in problem.outgoing(source.id)]
-            wanted = sum(carried[name] for name in outgoing) * duration_s
-            if wanted <= held_bits[source.id] or wanted <= 0:
-                continue
-            fraction = max(held_bits[source.id], 0.0) / wanted
-            for name in outgoing:
-                carried[name] *= fraction
-                sent[name] = sent.get(name, 0.0) * fraction
+        # A node that empties its buffer stops sending for the rest of the step; what a relay receives
+        # in the step it may forward in it (as the plans' buffers allow), so capping a source caps its
+        # relays in turn: one pass per hop.
+        for _ in problem.nodes:
+            capped = False
+            for source in problem.nodes:
+                outgoing = [f"{s}->{r}" for s, r in problem.outgoing(source.id)]
+                wanted = sum(carried[name] for name in outgoing) * duration_s
+                available = max(held_bits[source.id], 0.0) + duration_s * sum(
+                    carried[f"{s}->{r}"] for s, r in problem.incoming(source.id))
+                if wanted <= available * (1 + 1e-12) or wanted <= 0:
+                    continue
+                fraction = available / wanted
+                for name in outgoing:
+                    carried[name] *= fraction
+                    sent[name] = sent.get(name, 0.0) * fraction
+                capped = True
+            if not capped:
+                break
         return carried, {name: float(sent.get(name, 0.0)) for name in self.link_names}, gains
 
     # -- the rest of the mission -------------------------------------------------------------
@@ -443,6 +463,8 @@ def _plan(problem: Problem, previous: Solution | None) -> tuple[Solution, bool]:
 def _optimal_or_full_power(problem: Problem, previous: Solution | None) -> Solution:
     """The optimum by the method ``auto`` chooses, its general twin where it fails, else full power."""
     method = methods.choose(problem)
+    if previous is not None and method.NAME not in _TAIL_WARM_STARTS and not methods.same_shape(problem, previous):
+        previous = None
     for candidate, warm_start in ((method.NAME, previous), (methods.FALLBACKS.get(method.NAME), None)):
         if candidate is None:
             continue
