@@ -489,10 +489,12 @@ def verify_command(
         raise ScenarioError("--tolerance", f"expected a positive, finite tolerance, got {tolerance:g}")
     from aerocomm_cli import verify
     from aerocomm_cli.hdf5 import load_result
+    from aerocomm_cli.methods import with_grid_error
 
     solution, problem = load_result(result)
-    verification = verify.verify(problem, solution, refinement=refinement,
-                                 tolerance=tolerance if tolerance is not None else problem.tolerance)
+    tolerance = tolerance if tolerance is not None else problem.tolerance
+    verification = with_grid_error(problem, solution, verify.verify(problem, solution, refinement=refinement,
+                                                                    tolerance=tolerance), tolerance)
     table = Table(title=f"{result}: {'verified' if verification.passed else 'FAILS verification'}")
     table.add_column("check")
     table.add_column("value", justify="right")
@@ -500,7 +502,7 @@ def verify_command(
     table.add_column("")
     for key, value in verification.metrics.items():
         limit = verification.thresholds.get(key)
-        table.add_row(key, f"{value:.3g}", "" if limit is None else f"{limit:.3g}",
+        table.add_row(key, "skipped" if value != value else f"{value:.3g}", "" if limit is None else f"{limit:.3g}",
                       "FAIL" if verification.failed(key) else ("ok" if limit is not None else ""))
     stdout.print(table)
     _fail_unless_verified(replace(solution, failures=verification.failures), result)

@@ -163,10 +163,15 @@ VERIFICATION_METRICS = {
                       "data [-]",
     "energy_error_rel": "discretization error: the transmit energy that data is worth, relative to the energy "
                         "spent [-]",
+    "grid_error_rel": "how far the optimal energy is from its grid limit: the difference to the same method's "
+                      "optimum on half the intervals, relative (a first-order estimate); null where skipped (the "
+                      "Ipopt methods) [-]",
 }
 """What the independent verification measures (:func:`aerocomm_cli.verify.verify`)."""
 
 _metric = float | SkipJsonSchema[None]
+NULLABLE_METRICS = ("grid_error_rel",)
+"""Metrics that are null where they were not estimated."""
 
 VerificationSummary = create_model(
     "VerificationSummary",
@@ -176,8 +181,8 @@ VerificationSummary = create_model(
     passed=(bool, Field(description="true when every check passed (status is then not failed)")),
     failures=(list[str], Field(description="one line per failed check, naming the constraint and the value")),
     refinement=(float, Field(description=VERIFICATION_METRICS["refinement"])),
-    **{name: (_metric, Field(None, description=text)) for name, text in VERIFICATION_METRICS.items()
-       if name != "refinement"},
+    **{name: (float | None if name in NULLABLE_METRICS else _metric, Field(None, description=text))
+       for name, text in VERIFICATION_METRICS.items() if name != "refinement"},
 )
 
 

@@ -494,7 +494,8 @@ def summary(solution: Solution) -> dict[str, Any]:
         "prices": solution.prices or {"data_J_per_MB": {node.id: None for node in solution.nodes},
                                       "horizon_J_per_s": None, "source": None},
         "solver": {f.name: _plain(getattr(solution.stats, f.name)) for f in fields(solution.stats)},
-        "verification": {"passed": not solution.failures, "failures": list(solution.failures), **solution.check},
+        "verification": {"passed": not solution.failures, "failures": list(solution.failures),
+                         **{key: None if value != value else value for key, value in solution.check.items()}},
         "aerocomm_version": __version__,
     }
 

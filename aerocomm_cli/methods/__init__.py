@@ -13,6 +13,8 @@ from dataclasses import replace
 from importlib import import_module
 from types import ModuleType
 
+import numpy as np
+
 from aerocomm_cli import limits, solution, verbosity, verify
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.problem import Problem
@@ -145,8 +147,9 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
             raise _explain_infeasibility(problem, error) from None
         verbosity.say(f"method {result.method}: {result.stats.return_status}, {result.stats.iterations} iterations, "
                       f"{result.stats.solve_time_s:.3f} s; verifying on a grid 10 times finer")
-        verification = verify.verify(problem, result, tolerance=problem.tolerance)
-        error_rel = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"])
+        verification = with_grid_error(problem, result, verify.verify(problem, result, tolerance=problem.tolerance))
+        error_rel = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"],
+                        np.nan_to_num(verification.metrics["grid_error_rel"]))
         verbosity.say(f"verification: {'passed' if verification.passed else 'failed'}, "
                       f"discretization error {error_rel:.2g} (tolerance {problem.tolerance:g})")
         finer = problem.intervals * 2
@@ -160,6 +163,47 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
     result = replace(result, stats=replace(result.stats, grids=tuple(grids)),
                      decoding=solution.decoding_orders(problem, result))
     return verify.verified(result, verification)
+
+
+GRID_ERROR_METHODS = ("waterfill", "dual", "mac", "ferry")
+"""Methods cheap enough that every solve is repeated on half the grid to estimate its grid error
+(``transcription`` and ``position`` run Ipopt: skipped, and ``grid_error_rel`` is NaN)."""
+
+
+def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
+    """How far the optimal energy is from its limit as the grid is refined, relative (NaN: not estimated).
+
+    The problem is solved again on half the intervals by the same method, and the difference of
+    the two energies is the first-order (Richardson) estimate of the error of the finer one:
+    with ``E(K) = E* + c/K``, ``E(K/2) - E(K) = c/K = E(K) - E*``; for a second-order drift it
+    overestimates. Skipped (NaN) for the Ipopt methods, for grids of fewer than 4 intervals,
+    and where the half grid cannot hold the data.
+    """
+    if solution.method not in GRID_ERROR_METHODS or problem.intervals < 4:
+        return float("nan")
+    try:
+        coarse = METHODS[solution.method].solve(replace(problem, intervals=problem.intervals // 2))
+    except AerocommError:
+        return float("nan")
+    return abs(coarse.total_J - solution.total_J) / max(abs(solution.total_J), 1e-300)
+
+
+def with_grid_error(problem: Problem, result: solution.Solution, verification: verify.Verification,
+                    tolerance: float | None = None) -> verify.Verification:
+    """``verification`` with ``grid_error_rel`` (:func:`grid_error_rel`) among its metrics, held to
+    ``tolerance`` (default: the problem's) where it was estimated."""
+    tolerance = problem.tolerance if tolerance is None else tolerance
+    error = grid_error_rel(problem, result)
+    metrics = {**verification.metrics, "grid_error_rel": error}
+    if np.isnan(error):
+        return replace(verification, metrics=metrics)
+    thresholds = {**verification.thresholds, "grid_error_rel": tolerance}
+    failures = verification.failures
+    if error > tolerance:
+        failures += (f"the optimum moves with the grid: grid_error_rel = {error:.3g} > {tolerance:g} "
+                     f"(the energy on {problem.intervals // 2} and {problem.intervals} intervals); refine the grid "
+                     "(solver.intervals or solver.refine)",)
+    return replace(verification, metrics=metrics, thresholds=thresholds, failures=failures)
 
 
 def network_capacity(problem: Problem) -> limits.NetworkCapacity:
