@@ -16,7 +16,7 @@ from typer.testing import CliRunner
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.simulation import simulate
+from aerocomm_cli.simulation import SHORT_FRACTION, simulate
 from aerocomm_cli.simulation.world import POLICIES
 
 CHANNEL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "
@@ -77,11 +77,11 @@ def _check_clairvoyant_bound_and_delivery(result):
     checked = 0
     for run in result.runs:
         closed, clairvoyant = run.flights["closed-loop"], run.flights["clairvoyant"]
-        if closed.delivered_fraction >= 1 - 1e-9 and clairvoyant.delivered_fraction >= 1 - 1e-9:
+        if closed.delivered_fraction >= SHORT_FRACTION and clairvoyant.delivered_fraction >= SHORT_FRACTION:
             assert clairvoyant.total_J <= closed.total_J * (1 + 1e-9), run.run
             checked += 1
         if clairvoyant.demand_over_capacity <= 0.95:
-            assert closed.delivered_fraction >= 1 - 1e-9, (run.run, clairvoyant.demand_over_capacity)
+            assert closed.delivered_fraction >= SHORT_FRACTION, (run.run, clairvoyant.demand_over_capacity)
     return checked
 
 

@@ -46,6 +46,8 @@ _USABLE_SNR_REL = 1e-12
 """A cell whose best SNR per watt is below this fraction of the best cell's has no usable channel."""
 _LEVEL_CAP = 10.0
 """The starting water level is at most this multiple of the level that fills every usable cell."""
+_WARM_ENOUGH = 1e-2
+"""A warm start whose residuals (relative) are below this is used without trying the cold one."""
 _HANDOVER = 1e-3
 """The bracketed search hands back to Newton once the data residual (relative) is this small."""
 
@@ -109,24 +111,29 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         return bits_per_s * np.sum(np.log1p(snr_per_W * band_powers(mu)), axis=0)
 
     def slowness(g: np.ndarray, start: np.ndarray) -> np.ndarray:
-        """Root of phi'(u) = -2 C1/u^3 + 2 C2 u + g on [u_min, u_max], clamped (phi' increases)."""
-        low = slow_min.copy()
-        high = slow_max.copy()
-        u = np.clip(start, slow_min, slow_max)
-        for _ in range(_SLOWNESS_STEPS):
-            slope = -2 * parasitic / u**3 + 2 * induced * u + g
-            low = np.where(slope < 0, u, low)
-            high = np.where(slope > 0, u, high)
-            step = u - slope / (6 * parasitic / u**4 + 2 * induced)
-            outside = (step <= low) | (step >= high)
-            nxt = np.where(outside, 0.5 * (low + high), step)
-            if np.max(np.abs(nxt - u)) <= 1e-13 * slow_min[0]:
-                u = nxt
-                break
-            u = nxt
+        """Root of phi'(u) = -2 C1/u^3 + 2 C2 u + g on [u_min, u_max], clamped (phi' increases):
+        cells whose root lies beyond a bound take it at once; the others by safeguarded Newton."""
         at_min = -2 * parasitic / slow_min**3 + 2 * induced * slow_min + g >= 0
         at_max = -2 * parasitic / slow_max**3 + 2 * induced * slow_max + g <= 0
-        return np.where(at_min, slow_min, np.where(at_max, slow_max, u))
+        inside = ~(at_min | at_max)
+        u = np.where(at_min, slow_min, np.where(at_max, slow_max, np.clip(start, slow_min, slow_max)))
+        if not inside.any():
+            return u
+        low, high, v = slow_min[inside], slow_max[inside], u[inside]
+        c1, gi = parasitic[inside], g[inside]
+        for _ in range(_SLOWNESS_STEPS):
+            slope = -2 * c1 / v**3 + 2 * induced * v + gi
+            low = np.where(slope < 0, v, low)
+            high = np.where(slope > 0, v, high)
+            step = v - slope / (6 * c1 / v**4 + 2 * induced)
+            outside = (step <= low) | (step >= high)
+            nxt = np.where(outside, 0.5 * (low + high), step)
+            done = np.max(np.abs(nxt - v)) <= 1e-13 * slow_min[0]
+            v = nxt
+            if done:
+                break
+        u[inside] = v
+        return u
 
     def evaluate(lam: float, mu: float, start: np.ndarray):
         p, r = powers(mu), rates(mu)
@@ -168,16 +175,16 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     # tells nothing (cells without one, as a replan's reserved period, drive it to absurd values).
     usable = np.max(snr_per_W, axis=0) >= _USABLE_SNR_REL * np.max(snr_per_W)
     level_W = min(level_W, _LEVEL_CAP * float(np.max(full_level_W[usable])))
-    starts = [(level_W / bits_per_s, np.full(cells, horizon / node.path_length_m))]
+    cold = (level_W / bits_per_s, np.full(cells, horizon / node.path_length_m))
     warm = _warm_start(warm_start, node.id, cells)
-    if warm is not None:
-        starts.append(warm)
     best = None
-    for mu, start_u in starts:  # the start with the smaller residuals (a replan's tail may be the worse)
+    for mu, start_u in ((warm, cold) if warm is not None else (cold,)):
         lam, u = time_price(mu, start_u)
         candidate = (lam, mu, *evaluate(lam, mu, u))
         if best is None or np.linalg.norm(candidate[-1]) < np.linalg.norm(best[-1]):
             best = candidate
+        if np.max(np.abs(best[-1])) <= _WARM_ENOUGH:  # a replan's tail may be the worse start: then try cold
+            break
     lam, mu, p, r, u, residual = best
     def newton(lam: float, mu: float, p, r, u, residual, budget: int):
         """Newton steps (2 x 2, backtracking) on both multipliers; stops when converged, or where the
