@@ -119,6 +119,9 @@ def test_hdf5_round_trip_is_equal_array_by_array(tmp_path, case):
                         assert x == y, (field.name, inner.name)
         elif isinstance(mine, np.ndarray):
             np.testing.assert_array_equal(mine, theirs)
+        elif field.name == "check":  # NaN where a metric was not estimated (grid_error_rel of Ipopt methods)
+            assert mine.keys() == theirs.keys()
+            np.testing.assert_array_equal([mine[key] for key in sorted(mine)], [theirs[key] for key in sorted(mine)])
         else:
             assert mine == theirs, field.name
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -139,12 +140,15 @@ def test_discretization_error_shrinks_with_the_grid():
 
 
 def test_refine_doubles_the_grid_until_the_error_is_small_enough():
-    problem = build_problem(load_scenario(PAPER_SINGLE, ["solver.refine=true", "solver.tolerance=3e-6",
-                                                         "solver.intervals=200"])[0])
+    """Every error is held to the tolerance, the optimum's grid error too: at a fixed end speed the
+    paper's node converges at first order (half-grid differences 1.7e-3, 8.5e-4, 4.2e-4, 2.1e-4)."""
+    problem = build_problem(load_scenario(PAPER_SINGLE, ["solver.refine=true", "solver.tolerance=3e-4",
+                                                         "solver.intervals=200", "nodes.U1.final_speed=initial"])[0])
     solution = methods.solve(problem)
-    assert solution.stats.grids[0] == 200 and len(solution.stats.grids) >= 3
-    assert list(solution.stats.grids) == [200 * 2**i for i in range(len(solution.stats.grids))]
-    assert solution.check["energy_error_rel"] <= 3e-6
+    assert solution.stats.grids == (200, 400, 800, 1600)
+    assert solution.check["energy_error_rel"] <= 3e-4
+    assert solution.check["grid_error_rel"] <= 3e-4 < methods.solve(replace(problem, refine=False, intervals=800)
+                                                                     ).check["grid_error_rel"]
     assert not solution.failures and solution.status == "optimal"
 
 
