@@ -1,4 +1,4 @@
-"""Solutions as self-describing HDF5 files, written atomically.
+"""Solutions as self-describing HDF5 files, built in memory and written atomically.
 
 The file is also a netCDF-4 file: every array has its dimensions attached to
 HDF5 dimension scales, so ``xarray.open_datatree(path, engine="h5netcdf")`` (or
@@ -47,7 +47,7 @@ import numpy as np
 
 from aerocomm_cli import __version__
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.files import atomic_path
+from aerocomm_cli.files import atomic_hdf5
 from aerocomm_cli.problem import Problem, build_problem
 from aerocomm_cli.scenario import parse_yaml_mapping, scenario_from_dict
 from aerocomm_cli.solution import DecodingOrder, LinkTrajectory, NodeTrajectory, Solution, SolverStats
@@ -93,9 +93,17 @@ _STATS = {
 
 
 def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -> None:
-    """Write ``solution`` and the scenario text that produced it to ``target``, atomically."""
+    """Write ``solution`` and the scenario text that produced it to ``target``, atomically.
+
+    The file is built in memory and then written whole (:func:`aerocomm_cli.files.atomic_hdf5`).
+
+    Raises
+    ------
+    OutputError
+        If it cannot be written (no permission, a full disk, a file-size limit); ``target`` is untouched.
+    """
     time_s = np.asarray(solution.time_s, dtype=float)
-    with atomic_path(target) as temporary, h5py.File(temporary, "w") as file:
+    with atomic_hdf5(target) as file:
         file.attrs.update(
             aerocomm_version=__version__,
             format_version=FORMAT_VERSION,

@@ -240,28 +240,34 @@ class Solution:
         return summary(self)
 
     def save(self, folder: str | Path, *, plots: bool = True, format: str = "png") -> Path:
-        """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``.
+        """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``, as one unit.
 
-        Figures of an older result in the folder are removed: they would mislead. Every file
-        is written to a temporary name and renamed.
+        They are written into a temporary folder beside ``folder`` that then takes its place
+        (:func:`aerocomm_cli.files.atomic_folder`): ``folder`` holds the whole old result or the
+        whole new one, even after a crash. The files of an older result go, its figures too;
+        other files in the folder stay.
 
         Returns
         -------
         The folder.
+
+        Raises
+        ------
+        OutputError
+            If any file cannot be written (no permission, a full disk, a folder in the place of a
+            file); ``folder`` is then untouched.
         """
-        from aerocomm_cli.files import figure_files, write_json
+        from aerocomm_cli.files import atomic_folder, is_figure, write_json
         from aerocomm_cli.hdf5 import write_solution
 
         folder = Path(folder)
-        write_solution(folder / "solution.h5", self, self.scenario_yaml)
-        write_json(folder / "summary.json", self.summary())
-        figures = []
-        if plots:  # matplotlib is imported only to draw
-            from aerocomm_cli.plots import write_figures
+        with atomic_folder(folder, owns=lambda name: name in ("solution.h5", "summary.json") or is_figure(name)) as new:
+            write_solution(new / "solution.h5", self, self.scenario_yaml)
+            write_json(new / "summary.json", self.summary())
+            if plots:  # matplotlib is imported only to draw
+                from aerocomm_cli.plots import write_figures
 
-            figures = write_figures(self, self._problem(), folder, format)
-        for stale in set(figure_files(folder)) - set(figures):
-            stale.unlink()
+                write_figures(self, self._problem(), new, format)
         return folder
 
     def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:

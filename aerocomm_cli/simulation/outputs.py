@@ -20,13 +20,14 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from aerocomm_cli import __version__
-from aerocomm_cli.files import atomic_path, make_folder, write_json
+from aerocomm_cli.files import atomic_folder, atomic_hdf5, write_json
 from aerocomm_cli.simulation.world import POLICIES
 
 if TYPE_CHECKING:
@@ -46,26 +47,40 @@ _LINK_ARRAYS = {
 }
 
 
-def save(result: SimulationResult, folder: str | Path, *, figures: bool = True) -> list[str]:
-    """Write ``simulation.h5``, ``simulation.json`` and (with ``figures``) the figures; returns the paths."""
-    folder = make_folder(folder)
-    summary = result.summary()
-    written = [str(write_hdf5(result, folder / "simulation.h5", summary))]
-    write_json(folder / "simulation.json", summary)
-    written.append(str(folder / "simulation.json"))
-    if figures:
-        from aerocomm_cli.simulation.figures import draw_figures
+_SIMULATION_FILES = re.compile(r"simulation(\.h5|\.json|_\w+\.png)")
+"""The names of the files :func:`save` writes."""
 
-        written += [str(path) for path in draw_figures(result, folder)]
-    return written
+
+def save(result: SimulationResult, folder: str | Path, *, figures: bool = True) -> list[str]:
+    """Write ``simulation.h5``, ``simulation.json`` and (with ``figures``) the figures into ``folder``
+    as one unit (:func:`aerocomm_cli.files.atomic_folder`); returns the paths.
+
+    Files of an older simulation in the folder go (its figures too, with ``figures=False``);
+    other files stay.
+
+    Raises
+    ------
+    OutputError
+        If any of them cannot be written; the folder is then untouched.
+    """
+    folder = Path(folder)
+    summary = result.summary()
+    with atomic_folder(folder, owns=_SIMULATION_FILES.fullmatch) as temporary:
+        written = [write_hdf5(result, temporary / "simulation.h5", summary)]
+        write_json(temporary / "simulation.json", summary)
+        written.append(temporary / "simulation.json")
+        if figures:
+            from aerocomm_cli.simulation.figures import draw_figures
+
+            written += draw_figures(result, temporary)
+    return [str(folder / path.name) for path in written]
 
 
 def write_hdf5(result: SimulationResult, target: Path, summary: dict[str, Any]) -> Path:
-    """Write every run's flights to ``target`` atomically."""
-    import h5py
-
+    """Write every run's flights to ``target``, built in memory and written atomically
+    (:func:`aerocomm_cli.files.atomic_hdf5`)."""
     nominal = result.nominal
-    with atomic_path(target) as temporary, h5py.File(temporary, "w") as handle:
+    with atomic_hdf5(target) as handle:
         handle.attrs.update({
             "aerocomm_version": __version__, "format": FORMAT, "format_version": FORMAT_VERSION,
             "scenario": result.scenario_name, "runs": len(result.runs), "seed": result.simulation.seed,
