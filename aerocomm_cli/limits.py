@@ -18,7 +18,9 @@ of the capacity region for S at full power, summed over the intervals::
 The full-power regions of the intervals are polymatroids and so is their sum, so
 these 2^N - 1 inequalities (with the buffers, ``D_n <= M_n``) are not only
 necessary but sufficient: they decide feasibility exactly, and the largest common
-scale of the loads is ``min_S f(S) / D(S)``.
+scale of the loads is ``min_S f(S) / D(S)``. They are enumerated, for at most
+:data:`MAX_JOINT_NODES` nodes; above, each node is checked alone and the method's
+solve tells the rest.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from aerocomm_cli.solution import subset_masks
 from aerocomm_cli.units import distinct_digits, format_data, format_duration, format_speed
 
 _CELLS_PER_CHUNK = 2**21
-"""Subsets times intervals evaluated at once: bounds the memory of 16 fixed-speed nodes."""
+"""Subsets times intervals evaluated at once: bounds the memory of :data:`MAX_JOINT_NODES` fixed-speed nodes."""
 _JOINT_CELL_BUDGET = 2**27
 """Subsets times intervals a mission's joint limit may be refined to (about a second)."""
 _MISSION_CONVERGED_REL = 1e-6
@@ -45,6 +47,9 @@ _MISSION_MAX_CELLS = 2**21
 """The mission's own limit: the grid is doubled until the limit changes by less than this, or up to so many cells."""
 _RELATIVE_SLACK = 1e-12
 """Demand may exceed a limit by this fraction (rounding) and still count as feasible."""
+MAX_JOINT_NODES = 16
+"""The most nodes whose joint limits are computed: every subset is enumerated, ``2^N - 1`` of
+them at every interval (1.3 s for 16 nodes at 400 intervals, doubling with every node)."""
 
 
 @dataclass(frozen=True)
@@ -149,10 +154,12 @@ def _sends_only_to_access_points(problem: Problem, node: NodeSpec) -> bool:
 
 def _jointly_bounded(problem: Problem) -> list[NodeSpec]:
     """The fixed-speed nodes that share the one access point's band and send nowhere else:
-    their capacity-region faces at full power bound what they deliver together."""
+    their capacity-region faces at full power bound what they deliver together; none
+    when they are more than :data:`MAX_JOINT_NODES` (their subsets are not enumerated)."""
     if len(problem.access_points) != 1:
         return []
-    return [node for node in problem.nodes if node.fixed_speed and _sends_only_to_access_points(problem, node)]
+    nodes = [node for node in problem.nodes if node.fixed_speed and _sends_only_to_access_points(problem, node)]
+    return nodes if len(nodes) <= MAX_JOINT_NODES else []
 
 
 def _holds(problem: Problem) -> bool:
@@ -218,11 +225,12 @@ def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.n
 def fixed_speed_load_scale(problem: Problem, *, mission: bool = True) -> float | None:
     """The largest factor by which every load can be scaled with every node at cruise speed [-].
 
-    Exact (module docstring) with one access point, without relaying and thrust bounds; None otherwise, where
-    only an NLP can tell. Infinite if no node has data. ``mission``: of the mission (the
-    grid refined until it converges), else of the problem's grid.
+    Exact (module docstring) with one access point, without relaying and thrust bounds, for at most
+    :data:`MAX_JOINT_NODES` nodes; None otherwise, where only an NLP can tell. Infinite if no node has
+    data. ``mission``: of the mission (the grid refined until it converges), else of the problem's grid.
     """
-    if problem.relaying or len(problem.access_points) != 1 or any(node.thrust_bounded for node in problem.nodes):
+    if (problem.relaying or len(problem.access_points) != 1 or any(node.thrust_bounded for node in problem.nodes)
+            or len(problem.nodes) > MAX_JOINT_NODES):
         return None
     demand_bits = np.array([node.data_bits for node in problem.nodes])
     masks, limit_bits = (mission_joint_limits_bits if mission else joint_limits_bits)(problem, problem.nodes)
@@ -239,7 +247,8 @@ def check_demand(problem: Problem) -> None:
     A node that sends only to access points can offload at most its solo limit with its
     own speed range, in any network; with one access point, every set of such nodes at
     fixed speeds is bounded by its face of the capacity region (exact when every node
-    flies a fixed speed without relaying). A node that may send to another node can hand
+    flies a fixed speed without relaying; for at most :data:`MAX_JOINT_NODES` such nodes,
+    above only each node alone). A node that may send to another node can hand
     its data on, so it is not checked. The message
     gives the demand and the limit, both of the mission (the grid refined until they
     converge).

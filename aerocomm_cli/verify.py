@@ -21,9 +21,12 @@ solver's grid, and both discretization errors are below ``tolerance``.
 
 :func:`verify` integrates each node's stored arrays once (:class:`_Flight`) and
 scans every capacity region once per grid, a chunk of instants at a time to bound
-the memory (:class:`_FaceScan`). Each check is then a function that computes its
-own figures and failures as a :class:`Check`; :func:`verify` runs them in a fixed
-order and assembles their metrics and failures into one :class:`Verification`.
+the memory (:class:`_FaceScan`): every face of a receiver with at most
+:data:`ENUMERATED_TRANSMITTERS` transmitters, above the exact check of
+:mod:`aerocomm_cli.polymatroid` (the same figures without the ``2^n - 1`` faces).
+Each check is then a function that computes its own figures and failures as a
+:class:`Check`; :func:`verify` runs them in a fixed order and assembles their
+metrics and failures into one :class:`Verification`.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import geometry, physics
+from aerocomm_cli import geometry, physics, polymatroid
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.solution import LinkTrajectory, NodeTrajectory, Solution, decoding_orders, subset_masks
 from aerocomm_cli.units import BITS_PER_MB
@@ -45,7 +48,14 @@ EXACT_TOLERANCE = 1e-6
 """Relative tolerance of checks the solver must meet up to its own accuracy."""
 
 _CELLS_PER_CHUNK = 2**21
-"""Faces times instants evaluated at once: bounds the memory of 16-transmitter receivers."""
+"""Faces times instants evaluated at once: bounds the memory."""
+
+ENUMERATED_TRANSMITTERS = 8
+"""A receiver with at most this many transmitters has every face of its capacity region
+evaluated; above, :func:`aerocomm_cli.polymatroid.membership` finds the same (exactly) from
+``n (n + 1)`` candidate faces. Measured on the fine grid of 400 intervals (4000 instants), per
+receiver, enumerated against exact: 6 transmitters 0.08 s against 0.02 s, 8 0.14 s against
+0.01 s, 12 1.4 s against 0.03 s, 16 27 s against 0.03 s; 64 transmitters 0.35 s exact."""
 
 DISCRETIZATION_TOLERANCE = 1e-3
 """Default tolerance of the discretization errors (``solver.tolerance`` overrides it)."""
@@ -231,33 +241,29 @@ def _scan_faces(problem: Problem, solution: Solution, along: dict[str, np.ndarra
         links = [link for link in solution.links if link.receiver == receiver]
         if not links:
             continue
-        masks = subset_masks(len(links))
+        masks = subset_masks(len(links)) if len(links) <= ENUMERATED_TRANSMITTERS else None
         gains_all = np.array([problem.link_gain(link.source, receiver, along[link.source],
                                                 along.get(receiver, 0.0)) + np.zeros_like(along[link.source])
                               for link in links])
         columns = gains_all.shape[1]
-        step = max(1, _CELLS_PER_CHUNK // len(masks))  # (faces x instants) arrays stay small
+        faces = len(masks) if masks is not None else len(links) * (len(links) + 1)
+        step = max(1, _CELLS_PER_CHUNK // faces)  # (faces x instants) arrays stay small
         for first in range(0, columns, step):
             instants = slice(first, min(first + step, columns))
             intervals = np.arange(columns)[instants] // repeat
             gains = gains_all[:, instants]
             snr = gains * np.array([link.power_W[intervals] for link in links]) / problem.noise_power_W
             rates = np.array([link.rate_bps[intervals] for link in links])
-            bounds = physics.capacity_bps(masks @ snr, problem.bandwidth_Hz)
-            sums = masks @ rates
-            excess = sums - bounds
-            at = np.unravel_index(np.argmax(excess), excess.shape)
-            value = float(excess[at])
-            face = "+".join(links[i].source for i in np.flatnonzero(masks[at[0]]))
-            where = f"rate {face} -> {receiver} at t = {_time_of(solution, first + at[1], repeat):.4g} s"
-            if value > worst:
-                worst, worst_where = value, where
+            excess, members, carried = (_enumerated(masks, rates, snr, problem.bandwidth_Hz) if masks is not None
+                                        else polymatroid.membership(rates, snr, problem.bandwidth_Hz))
+            at = int(np.argmax(excess))
+            face = "+".join(links[i].source for i in np.flatnonzero(members[:, at]))
+            where = f"rate {face} -> {receiver} at t = {_time_of(solution, first + at, repeat):.4g} s"
+            if excess[at] > worst:
+                worst, worst_where = float(excess[at]), where
             if fine_durations is not None:
-                with np.errstate(divide="ignore", invalid="ignore"):
-                    ratio = np.where(sums > 0, bounds / sums, np.inf)
                 # Each link adapts its rate by the tightest face it belongs to: the scaled
                 # vector lies in the region (every face S: sum lambda_l r_l <= lambda_S sum r_l).
-                carried = np.array([np.min(ratio[masks[:, i]], axis=0) for i in range(len(links))])
                 lost_bps = rates * (1.0 - np.where(np.isfinite(carried), carried, 1.0))
                 lost_bits = lost_bps * fine_durations[instants]
                 missing_bits += float(np.sum(lost_bits))
@@ -265,6 +271,18 @@ def _scan_faces(problem: Problem, solution: Solution, along: dict[str, np.ndarra
                     np.log(2) / problem.bandwidth_Hz)
                 extra_J += float(np.sum(lost_bits * marginal_J_per_bit))
     return _FaceScan(worst, worst_where, missing_bits, extra_J)
+
+
+def _enumerated(masks: np.ndarray, rates: np.ndarray, snr: np.ndarray, bandwidth_Hz: float) -> polymatroid.Membership:
+    """:func:`aerocomm_cli.polymatroid.membership` by evaluating every face in ``masks`` (faces x links)."""
+    bounds = physics.capacity_bps(masks @ snr, bandwidth_Hz)
+    sums = masks @ rates
+    excess = sums - bounds
+    best = np.argmax(excess, axis=0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(sums > 0, bounds / sums, np.inf)
+    tightest = np.array([np.min(ratio[masks[:, i]], axis=0) for i in range(masks.shape[1])])
+    return polymatroid.Membership(excess[best, np.arange(excess.shape[1])], masks[best].T, tightest)
 
 
 # --------------------------------------------------------------------------- the checks

@@ -618,6 +618,39 @@ def test_validate_a_missing_file(tmp_path):
     assert one_error_line(invoke("validate", missing), 1) == f"error: {missing}: no such file"
 
 
+# --------------------------------------------------------------------------- network size
+
+
+def fleet(count: int) -> str:
+    """``count`` nodes at a fixed 65 km/h on parallel tracks 300 m apart, all sending to the one AP."""
+    nodes = "".join(f"  - {{id: U{i + 1}, lateral: {300 * i} m, data: 0.5 MB}}\n" for i in range(count))
+    return ("horizon: 20 min\n"
+            "radio: {noise_power: 1e-10 W, bandwidth: 100 kHz, antenna_gain: 1, path_loss_exponent: 1.5}\n"
+            "node_defaults: {mass: 3 kg, max_power: 100 W, buffer: 1 GB, drag: {parasitic: 9.26e-4, induced: 2250},"
+            " altitude: 1000 m, speed: 65 km/h}\n"
+            f"nodes:\n{nodes}solver: {{method: auto, intervals: 50}}\n")
+
+
+def test_more_than_64_nodes_are_refused_with_the_reason(tmp_path):
+    line, path = bad_file(tmp_path, fleet(65))
+    assert line == (f"error: {path}: nodes: at most 64 nodes are supported (the size the methods and the "
+                    "verification are built and tested for), got 65")
+
+
+def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces(tmp_path):
+    path = write(tmp_path, fleet(20))
+    result = invoke("validate", path)
+    assert result.exit_code == 0, result.output
+    assert f"# {path}: valid" in result.stdout and "id: U20" in result.stdout
+    line = solve_fails(tmp_path, path, "solver.method=transcription")
+    assert line == (f"error: {path}: solver.method: 'transcription' cannot solve this scenario: it enumerates "
+                    "the 2^n - 1 capacity-region faces of each receiver at every interval: 2^20 - 1 for the 20 "
+                    "transmitters at AP, at most 16 transmitters per receiver; use mac")
+    relaying = solve_fails(tmp_path, path, "relaying=true")  # no method for 20 relaying nodes yet
+    assert names_key(relaying, "solver.method") and "transcription: it enumerates" in relaying
+    assert "2^20 - 1 for the 20 transmitters at AP, at most 16 transmitters per receiver)" in relaying
+
+
 # --------------------------------------------------------------------------- existing results
 
 

@@ -204,8 +204,8 @@ def test_thousands_of_nodes_are_refused_at_once(runner, tmp_path):
     path.write_text(yaml.safe_dump(raw))
     result = runner.invoke(app, ["solve", str(path), "--output", str(tmp_path / "out")])
     assert result.exit_code == 1
-    assert result.stderr.strip() == f"error: {path}: nodes: at most 16 nodes are supported (a receiver's capacity " \
-        "region has 2^n - 1 faces for n transmitters), got 5000"
+    assert result.stderr.strip() == f"error: {path}: nodes: at most 64 nodes are supported (the size the methods " \
+        "and the verification are built and tested for), got 5000"
 
 
 # --------------------------------------------------------------------------- property-based

@@ -63,6 +63,8 @@ def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> so
             return method.solve(problem, warm_start=warm_start)
         except SolverError as error:
             fallback = METHODS[FALLBACKS[method.NAME]]
+            if fallback.unsuitable(problem) is not None:  # e.g. too many transmitters for transcription
+                raise
             verbosity.say(f"{method.NAME} failed ({error}); solving by {fallback.NAME}")
             return fallback.solve(problem, warm_start=warm_start)
     return method.solve(problem, warm_start=warm_start)

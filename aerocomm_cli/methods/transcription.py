@@ -1,4 +1,4 @@
-"""``transcription``: direct transcription of the paper's general problem, any number of nodes.
+"""``transcription``: direct transcription of the paper's general problem, up to 16 transmitters per receiver.
 
 K intervals of ``dt = T/K`` on one time grid. Unknowns per interval k:
 
@@ -31,7 +31,8 @@ constraints non-convex in the positions: the solve starts from the fixed-speed
 optimum, optionally from further speed profiles (``solver.multistart``), and the
 best optimum is reported as local.
 
-Faces: a receiver with n transmitters has 2^n - 1. With ``subset_constraints``
+Faces: a receiver with n transmitters has 2^n - 1, so a receiver may have at most
+:data:`MAX_TRANSMITTERS` (16; more is refused up front). With ``subset_constraints``
 ``lazy`` the NLP starts with the singletons and the full set at every interval;
 then every face is checked at every interval of the solution, and each violated
 one is added at the intervals where it is violated, until none is.
@@ -49,7 +50,7 @@ import casadi
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
+from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
@@ -64,9 +65,21 @@ _FACE_TOLERANCE_REL = 1e-7
 """A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
 
 
+MAX_TRANSMITTERS = 16
+"""The most transmitters a receiver may have: its ``2^n - 1`` faces are enumerated at every
+interval (imposed, or checked for violation with lazy faces)."""
+
+
 def unsuitable(problem: Problem) -> str | None:
     """Why this method cannot solve ``problem``, or None if it can."""
-    return None
+    counts = {receiver: len(problem.incoming(receiver)) for receiver in problem.receivers}
+    crowded = max(counts, key=counts.get, default=None)
+    if crowded is None or counts[crowded] <= MAX_TRANSMITTERS:
+        return None
+    n = counts[crowded]
+    hint = "; use mac" if not problem.relaying and all(node.fixed_speed for node in problem.nodes) else ""
+    return (f"it enumerates the 2^n - 1 capacity-region faces of each receiver at every interval: 2^{n} - 1 for "
+            f"the {n} transmitters at {crowded}, at most {MAX_TRANSMITTERS} transmitters per receiver{hint}")
 
 
 @dataclass
@@ -324,7 +337,15 @@ def optimize(
     maximize_load_scale
         Maximize the factor by which every data load is scaled instead of
         minimizing energy (the network's feasibility limit).
+
+    Raises
+    ------
+    ScenarioError
+        At ``nodes``, if a receiver has more than :data:`MAX_TRANSMITTERS` transmitters.
     """
+    reason = unsuitable(problem)
+    if reason is not None:  # reached without choose(): auto's fallback, the network capacity
+        raise ScenarioError("nodes", f"{NAME} cannot solve this scenario: {reason}")
     faces = initial_faces(problem)
     iterations = 0
     build_time_s = 0.0

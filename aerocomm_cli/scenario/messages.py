@@ -38,8 +38,8 @@ def validation_error(error: ValidationError, raw: dict[str, Any], source: str) -
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
     if kind == "too_long" and key_path == "nodes":
-        return ScenarioError(key_path, f"at most {MAX_NODES} nodes are supported (a receiver's capacity region "
-                             f"has 2^n - 1 faces for n transmitters), got {len(first['input'])}", source)
+        return ScenarioError(key_path, f"at most {MAX_NODES} nodes are supported (the size the methods and the "
+                             f"verification are built and tested for), got {len(first['input'])}", source)
     if kind in {"too_short", "too_long"}:
         return ScenarioError(key_path, f"{message[0].lower()}{message[1:]}", source)
     if kind in {"literal_error", "int_parsing", "int_from_float", "bool_parsing", "string_type",

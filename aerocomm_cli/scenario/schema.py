@@ -26,9 +26,10 @@ from pydantic import (
 from aerocomm_cli import units
 from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
 
-MAX_NODES = 16
-"""Largest number of nodes a scenario may have: a receiver's capacity region has 2^n - 1
-faces for n transmitters, and every one is re-checked at every instant."""
+MAX_NODES = 64
+"""Largest number of nodes a scenario may have: the size the methods and the verification are
+built and tested for (a receiver's capacity region has 2^n - 1 faces for n transmitters; the
+verification checks them exactly without enumerating them, :mod:`aerocomm_cli.polymatroid`)."""
 
 ACCESS_POINT = "AP"
 """Receiver id of the access point; no node may take it."""

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from aerocomm_cli import geometry, limits, methods, physics
+from aerocomm_cli import geometry, limits, methods, physics, polymatroid
 from aerocomm_cli.errors import AerocommError, SolverError
 from aerocomm_cli.gain_map import GainMap, ratio_to_db
 from aerocomm_cli.problem import NodeSpec, Problem
@@ -49,6 +49,7 @@ from aerocomm_cli.scenario.schema import Simulation
 from aerocomm_cli.simulation.truth import Realization
 from aerocomm_cli.methods.waterfill import band_powers_W
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, propulsion_J, subset_masks
+from aerocomm_cli.verify import ENUMERATED_TRANSMITTERS
 
 POLICIES = ("open-loop", "closed-loop", "clairvoyant")
 
@@ -310,14 +311,7 @@ class _World:
                 continue
             snr = np.array([planned_power[name] * gains[name] / problem.noise_power_W for name in names])
             planned = np.array([planned_rate[name] for name in names])
-            masks = subset_masks(len(names))
-            capacity = problem.bandwidth_Hz * np.log2(1.0 + masks @ snr)
-            wanted = masks @ planned
-            # A plan's rates lie in its region to the solver's tolerance: a subset that exceeds the
-            # true capacity by less than that does not limit the others.
-            slack = _REGION_TOLERANCE_REL * problem.bandwidth_Hz
-            scale = float(np.min(np.where(capacity >= wanted, capacity / wanted,
-                                          np.minimum(1.0, (capacity + slack) / wanted))))
+            scale = _region_scale(planned, snr, problem.bandwidth_Hz)
             for name, value in zip(names, scale * planned, strict=True):
                 carried[name] = float(value)
         sent = dict(planned_power)
@@ -473,6 +467,25 @@ def _optimal_or_full_power(problem: Problem, previous: Solution | None) -> Solut
         except AerocommError:
             continue
     return _capacity_plan(problem, 0.0)
+
+
+def _region_scale(rates_bps: np.ndarray, snr: np.ndarray, bandwidth_Hz: float) -> float:
+    """The largest factor that keeps ``rates_bps`` inside the capacity region of ``snr`` [-]:
+    ``min_S f(S) / r(S)``, by every face up to :data:`~aerocomm_cli.verify.ENUMERATED_TRANSMITTERS`
+    transmitters and by the exact membership check beyond (:mod:`aerocomm_cli.polymatroid`).
+
+    A plan's rates lie in its region to the solver's tolerance: a face exceeded by less than
+    :data:`_REGION_TOLERANCE_REL` of the band does not scale the others down.
+    """
+    slack = _REGION_TOLERANCE_REL * bandwidth_Hz
+    if len(rates_bps) > ENUMERATED_TRANSMITTERS:
+        check = polymatroid.membership(rates_bps, snr, bandwidth_Hz)
+        scale = float(np.min(check.tightest))
+        return 1.0 if scale < 1.0 and check.excess_bps <= slack else scale
+    masks = subset_masks(len(rates_bps))
+    capacity = bandwidth_Hz * np.log2(1.0 + masks @ snr)
+    wanted = masks @ rates_bps
+    return float(np.min(np.where(capacity >= wanted, capacity / wanted, np.minimum(1.0, (capacity + slack) / wanted))))
 
 
 def _make_up_plan(problem: Problem) -> tuple[Solution, bool]:
