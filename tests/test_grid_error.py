@@ -71,3 +71,4 @@ def test_summary_and_verify_report_the_estimate_and_its_skip(tmp_path):
     relay = runner.invoke(app, ["solve", "scenarios/relay_chain.yaml", "--set", "solver.intervals=40",
                                 "--set", "solver.tolerance=0.05", "--no-plots", "--json", "-o", str(tmp_path)])
     assert json.loads(relay.output)["verification"]["grid_error_rel"] is None  # Ipopt: skipped
+

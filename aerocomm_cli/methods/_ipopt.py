@@ -65,6 +65,13 @@ class NlpResult:
     lam_g: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     @property
+    def stopped(self) -> str:
+        """How Ipopt stopped, for a message: ``"Insufficient_Memory after 12 iterations"`` (or, where its
+        counter is unusable, without the count)."""
+        count = f" after {self.iterations} iterations" if self.iterations >= 0 else " (iteration count unavailable)"
+        return self.return_status + count
+
+    @property
     def converged(self) -> bool:
         """A usable point: ``optimal``, or ``acceptable`` (never certified global)."""
         return self.status in ("optimal", "acceptable")
@@ -130,7 +137,11 @@ def solve_nlp(
     if not np.all(np.isfinite(x_opt)):
         status = "failed"
     objective_value = float(result["f"])
-    return NlpResult(x_opt, objective_value, status, return_status, int(stats.get("iter_count", -1)), elapsed,
+    # After some failures (Insufficient_Memory) Ipopt's counter is garbage (-88138560 was seen): -1 says unknown.
+    iterations = int(stats.get("iter_count", -1))
+    if not 0 <= iterations <= max_iterations:
+        iterations = -1
+    return NlpResult(x_opt, objective_value, status, return_status, iterations, elapsed,
                      np.asarray(result["lam_g"], dtype=float).ravel())
 
 

@@ -69,7 +69,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     build_time_s = time.perf_counter() - started
     result = form.nlp.solve(form.objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance)
     if not result.converged:
-        raise SolverError(f"{NAME}: Ipopt stopped with {result.return_status} after {result.iterations} iterations")
+        raise SolverError(f"{NAME}: Ipopt stopped with {result.stopped}")
     tau_s, power_W, rate_bps = form.decisions(result)
     time_s = np.concatenate(([0.0], np.cumsum(tau_s)))
     speeds = {node.id: (np.concatenate(([node.initial_speed_mps], form.cell_m / tau_s)) if node is form.mover
@@ -100,8 +100,7 @@ def load_scale(problem: Problem) -> float:
                             ipopt_options={"mumps_pivot_order": 5})
     if not result.converged:
         error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-        raise error(f"{NAME}: load scale: Ipopt stopped with {result.return_status} after {result.iterations} "
-                    "iterations")
+        raise error(f"{NAME}: load scale: Ipopt stopped with {result.stopped}")
     return float(form.nlp.value(result, "load_scale")[0])
 
 

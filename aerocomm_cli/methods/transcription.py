@@ -63,6 +63,8 @@ _LAZY_ABOVE_TRANSMITTERS = 4
 _MAX_ROUNDS = 30
 _FACE_TOLERANCE_REL = 1e-7
 """A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
+_FACES_PER_CHUNK = 2048
+"""Faces scanned at once by the lazy search (its arrays are faces x intervals)."""
 
 
 MAX_TRANSMITTERS = 16
@@ -394,17 +396,20 @@ def _violated_faces(problem: Problem, decisions: Decisions, faces: Faces) -> Fac
             continue
         masks = subset_masks(len(incoming))
         rates = np.array([link.rate_bps for link in incoming])
-        weights = masks.astype(float)
-        excess = weights @ rates - physics.capacity_bps(weights @ snr, problem.bandwidth_Hz)
+        limit_bps = _FACE_TOLERANCE_REL * problem.bandwidth_Hz
         new = {}
-        for row in np.flatnonzero(np.max(excess, axis=1) > _FACE_TOLERANCE_REL * problem.bandwidth_Hz):
-            face = tuple(int(i) for i in np.flatnonzero(masks[row]))
-            where = excess[row] > _FACE_TOLERANCE_REL * problem.bandwidth_Hz
-            imposed = faces[receiver].get(face)
-            if imposed is not None:
-                where &= ~imposed
-            if where.any():
-                new[face] = where
+        # In chunks of faces, as verify scans them: 2^16 faces x 400 intervals would be dense arrays of GB.
+        for begin in range(0, len(masks), _FACES_PER_CHUNK):
+            weights = masks[begin:begin + _FACES_PER_CHUNK].astype(float)
+            excess = weights @ rates - physics.capacity_bps(weights @ snr, problem.bandwidth_Hz)
+            for row in np.flatnonzero(np.max(excess, axis=1) > limit_bps):
+                face = tuple(int(i) for i in np.flatnonzero(weights[row]))
+                where = excess[row] > limit_bps
+                imposed = faces[receiver].get(face)
+                if imposed is not None:
+                    where &= ~imposed
+                if where.any():
+                    new[face] = where
         if new:
             violated[receiver] = new
     return violated
@@ -581,5 +586,4 @@ def _require_converged(outcome: Outcome, what: str = "") -> None:
     result = outcome.result
     if not result.converged:
         error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-        raise error(f"{NAME}: {what + ': ' if what else ''}Ipopt stopped with {result.return_status} "
-                    f"after {result.iterations} iterations")
+        raise error(f"{NAME}: {what + ': ' if what else ''}Ipopt stopped with {result.stopped}")
