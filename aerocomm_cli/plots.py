@@ -21,6 +21,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.patches import StepPatch
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
@@ -154,22 +155,14 @@ def draw(make: Callable[[], Figure]) -> Figure:
 
 def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
                   region_minutes: tuple[float, ...] = ()) -> list[Path]:
-    """Write every figure that applies to ``solution`` into ``folder``; returns the paths.
+    """Write every figure that applies to ``solution`` into ``folder`` (:func:`save_figure`); returns the paths.
 
-    ``region_minutes`` as in :func:`figure_makers`. Each file is written atomically.
+    ``region_minutes`` as in :func:`figure_makers`.
     """
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
-    folder = Path(folder)
-    written = []
-    with matplotlib.rc_context(STYLE):
-        for name, make in figure_makers(solution, problem, region_minutes).items():
-            figure = make()
-            target = folder / f"{name}.{fmt}"
-            with atomic_path(target) as temporary:
-                figure.savefig(temporary, format=fmt, bbox_inches="tight")
-            written.append(target)
-    return written
+    return [save_figure(make, Path(folder) / f"{name}.{fmt}")
+            for name, make in figure_makers(solution, problem, region_minutes).items()]
 
 
 def _multiple_access(solution: Solution) -> list:
@@ -204,6 +197,16 @@ def _link_style(index: int, received: bool = False) -> dict:
     return {"color": LINK_COLORS[index % len(LINK_COLORS)], "linewidth": 1.1, "linestyle": "-." if received else "-"}
 
 
+def _stairs(axis, values: np.ndarray, edges: np.ndarray, **style) -> StepPatch:
+    """``axis.stairs(values, edges, baseline=None, **style)``: ``values`` (n,) held between
+    ``edges`` (n + 1,), both in the units of the axes, without the data limits that ``stairs``
+    computes segment by segment (50 ms for 2000 steps); they are the box of the edges and values."""
+    patch = axis.add_artist(StepPatch(values, edges, baseline=None, fill=False, **style))
+    axis.update_datalim([(edges[0], np.min(values)), (edges[-1], np.max(values))])
+    axis.autoscale_view()
+    return patch
+
+
 def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     """The paper's Fig. 3 for one node: (a) power and thrust, (b) rate and speed, bounds dashed.
 
@@ -222,17 +225,17 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     figure = _figure("node")
     top, bottom = figure.subplots(2, 1, sharex=True)
     total = TOTAL_UNDER_LINKS if per_link else {}
-    top.stairs(node.power_W, minutes, baseline=None, color="tab:blue", **total,
-               label="transmit power (all links)" if per_link else "transmit power")
+    _stairs(top, node.power_W, minutes, color="tab:blue", **total,
+            label="transmit power (all links)" if per_link else "transmit power")
     for index, link in enumerate(outgoing if per_link else ()):
-        top.stairs(link.power_W, minutes, baseline=None, **_link_style(index), label=link.name)
+        _stairs(top, link.power_W, minutes, **_link_style(index), label=link.name)
     top.axhline(spec.max_power_W, color="tab:blue", **BOUND, label="max power (all links)" if per_link else "max power")
     top.set_ylabel("transmit power [W]", color="tab:blue")
     top.set_ylim(0, spec.max_power_W * 1.05)
     force_axis = None
     if not spec.static:
         force_axis = top.twinx()
-        force_axis.stairs(node.thrust_N, minutes, baseline=None, color="tab:red", label="propulsion force")
+        _stairs(force_axis, node.thrust_N, minutes, color="tab:red", label="propulsion force")
         bounds = [bound for bound in (spec.thrust_min_N, spec.thrust_max_N) if np.isfinite(bound)]
         for index, bound in enumerate(bounds):
             force_axis.axhline(bound, color="tab:red", **{**BOUND, "linestyle": ":"},
@@ -244,14 +247,14 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     _merged_legend(top, force_axis)
 
     single = f" ({outgoing[0].name})" if len(every_outgoing) == 1 else ""
-    bottom.stairs(node.rate_bps / BITS_PER_MBIT, minutes, baseline=None, color="tab:green", **total,
-                  label="data rate (all links)" if per_link else f"data rate{single}")
+    _stairs(bottom, node.rate_bps / BITS_PER_MBIT, minutes, color="tab:green", **total,
+            label="data rate (all links)" if per_link else f"data rate{single}")
     for index, link in enumerate(outgoing if per_link else ()):
-        bottom.stairs(link.rate_bps / BITS_PER_MBIT, minutes, baseline=None, **_link_style(index), label=link.name)
+        _stairs(bottom, link.rate_bps / BITS_PER_MBIT, minutes, **_link_style(index), label=link.name)
     first = len(outgoing) if per_link else 0
     for index, link in enumerate(incoming, start=first):
-        bottom.stairs(link.rate_bps / BITS_PER_MBIT, minutes, baseline=None, **_link_style(index, received=True),
-                      label=f"{link.name} (received)")
+        _stairs(bottom, link.rate_bps / BITS_PER_MBIT, minutes, **_link_style(index, received=True),
+                label=f"{link.name} (received)")
     idle = len(every_outgoing) - len(outgoing) if per_link else 0
     idle += len(every_incoming) - len(incoming)
     if idle:
@@ -262,8 +265,8 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     speed_axis = None
     if not spec.static:
         speed_axis = bottom.twinx()
-        speed_axis.stairs(node.speed_mps[1:] * KMH_PER_MPS, minutes, baseline=None, color="tab:purple",
-                          label="speed (fixed)" if spec.fixed_speed else "speed")
+        _stairs(speed_axis, node.speed_mps[1:] * KMH_PER_MPS, minutes, color="tab:purple",
+                label="speed (fixed)" if spec.fixed_speed else "speed")
         if not spec.fixed_speed:
             speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
             speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
@@ -360,6 +363,9 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
 _KM = 1e3
 _LABEL_DIRECTIONS = ((0, 1), (0, -1), (1, 0), (-1, 0), (0.7, 0.7), (-0.7, 0.7), (0.7, -0.7), (-0.7, -0.7))
 """Where a label may go from its point, in the order tried: above, below, right, left, diagonals."""
+_ALIGNED_SHIFT = {"center": 0.0, "left": 0.5, "right": -0.5, "bottom": 0.5, "top": -0.5}
+"""Where a label's box lies, aligned so on its anchor, from centred on it [its width or height]:
+aligned left, half its width to the right; aligned top, half its height down."""
 
 
 def _format_minutes(minutes: list[float], horizon_min: float) -> str:
@@ -377,7 +383,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     with their times in the top view) and the links at those instants as arrows from the
     source to the receiver, coloured by rate. Views span at least
     :data:`GEOMETRY_MIN_EXTENT_KM`, so a straight track is no thin band; labels are placed
-    where they cover no marker and no other label.
+    where they cover no marker and no other label, in the figure's final layout, which it keeps
+    (its layout engine is ``"none"`` afterwards).
     """
     access_points = {ap_id: np.asarray(point, dtype=float) / _KM for ap_id, point in problem.access_points}
     planned = {node.id: problem.node(node.id).path.polyline() / _KM for node in solution.nodes}
@@ -455,12 +462,16 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     figure.colorbar(scale, ax=[top, side], label="link rate [Mbit/s]", location="bottom", shrink=0.6)
     figure.suptitle(f"{solution.scenario}: geometry")
 
-    # Labels go where they cover nothing, which needs the final layout and limits.
-    canvas = FigureCanvasAgg(figure)
-    canvas.draw()
-    if horizontal == 0:  # the same x scale in both views, so they line up
+    # Labels go where they cover nothing, which needs the final layout and limits: laid out
+    # here, without a draw, and kept (not laid out again when written), as the labels need.
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    figure.get_layout_engine().execute(figure)
+    top.apply_aspect()
+    if horizontal == 0 and side.get_xlim() != top.get_xlim():  # the same x scale in both views, so they line up
         side.set_xlim(top.get_xlim())
-        canvas.draw()
+        figure.get_layout_engine().execute(figure)
+        top.apply_aspect()
+    figure.set_layout_engine("none")
     horizon_min = solution.time_s[-1] / S_PER_MIN
     snapshot_radius = MARKERS["snapshot"]["markersize"] / 2
     for node_id, seen in snapshots_at.items():
@@ -468,7 +479,6 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
         for (where, _, heading, owner), minutes in _merge_close(top, seen):
             labels[top].append(_Label(where, _format_minutes(minutes, horizon_min), color, snapshot_radius, owner,
                                       _beside_path(where, heading, access_points.values())))
-    renderer = canvas.get_renderer()
     for axis in (top, side):
         _place_labels(axis, renderer, labels[axis], markers[axis], lines[axis])
     return figure
@@ -583,23 +593,25 @@ def _place_labels(axis, renderer, requests: list[_Label], markers: list, lines: 
     frame = axis.get_window_extent(renderer)
     for request in requests:
         label = axis.annotate(request.text, tuple(request.point), textcoords="offset points", xytext=(0, 0),
-                              fontsize=SMALL_FONT, color=request.color,
+                              ha="center", va="center", fontsize=SMALL_FONT, color=request.color,
                               bbox={**LABEL_BOX, "pad": LABEL_BOX_PAD_PT / SMALL_FONT},
                               in_layout=False, annotation_clip=False)
+        centred = label.get_window_extent(renderer)  # measured once: each spot moves it, at the same size
+        width, height = centred.width, centred.height
         taken = placed + [box for index, box in enumerate(marker_boxes) if index != request.owner]
         best = None
         for distance in (request.clearance + 2, request.clearance + 7, request.clearance + 14):
             for dx, dy in request.directions:
-                label.xyann = (dx * distance, dy * distance)
-                label.set_horizontalalignment("center" if abs(dx) < 0.3 else "left" if dx > 0 else "right")
-                label.set_verticalalignment("center" if abs(dy) < 0.3 else "bottom" if dy > 0 else "top")
-                extent = label.get_window_extent(renderer)
-                box = Bbox.from_extents(extent.x0 - pad, extent.y0 - pad, extent.x1 + pad, extent.y1 + pad)
+                horizontal = "center" if abs(dx) < 0.3 else "left" if dx > 0 else "right"
+                vertical = "center" if abs(dy) < 0.3 else "bottom" if dy > 0 else "top"
+                x0 = centred.x0 + dx * distance * to_pixels + _ALIGNED_SHIFT[horizontal] * width
+                y0 = centred.y0 + dy * distance * to_pixels + _ALIGNED_SHIFT[vertical] * height
+                box = Bbox.from_extents(x0 - pad, y0 - pad, x0 + width + pad, y0 + height + pad)
                 inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
                 cost = (0 if inside else 1000) + 10 * sum(box.overlaps(other) for other in taken) \
                     + _crossings(segments, box, LINE_CLEARANCE_PT * to_pixels)
                 if best is None or cost < best[0]:
-                    best = (cost, label.xyann, label.get_horizontalalignment(), label.get_verticalalignment(), box)
+                    best = (cost, (dx * distance, dy * distance), horizontal, vertical, box)
                 if cost == 0:
                     break
             if best[0] == 0:
@@ -667,8 +679,8 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
     power_axis, rate_axis, order_axis = figure.subplots(rows, 1, sharex=True)
     for index, link in enumerate(links):
         color = node_color([node.id for node in solution.nodes].index(link.source))
-        power_axis.stairs(link.power_W, minutes, baseline=None, color=color, label=f"{link.source}")
-        rate_axis.stairs(link.rate_bps / BITS_PER_MBIT, minutes, baseline=None, color=color, label=f"{link.source}")
+        _stairs(power_axis, link.power_W, minutes, color=color, label=f"{link.source}")
+        _stairs(rate_axis, link.rate_bps / BITS_PER_MBIT, minutes, color=color, label=f"{link.source}")
     power_axis.axhline(max(problem.node(link.source).max_power_W for link in links), color="gray", **BOUND,
                        label="max power")
     power_axis.set_ylabel("transmit power [W]")
@@ -770,9 +782,18 @@ def _pentagon(bandwidth: float, snr: np.ndarray) -> tuple[np.ndarray, tuple[floa
 
 
 def save_figure(make: Callable[[], Figure], target: str | Path) -> Path:
-    """Draw a figure in the project's style and write it to ``target`` (its suffix the format), atomically."""
+    """Draw a figure in the project's style and write it to ``target`` (its suffix the format), atomically.
+
+    A PNG is drawn once, which lays the figure out (``savefig`` lays it out in a draw of its
+    own first). Its constrained layout already fits everything in it: no ``bbox_inches="tight"``,
+    which measures the figure in one more draw.
+    """
+    fmt = Path(target).suffix.lstrip(".") or "png"
     with matplotlib.rc_context(STYLE):
         figure = make()
         with atomic_path(target) as temporary:
-            figure.savefig(temporary, format=Path(target).suffix.lstrip(".") or "png", bbox_inches="tight")
+            if fmt == "png":
+                FigureCanvasAgg(figure).print_png(temporary)
+            else:
+                figure.savefig(temporary, format=fmt)
     return Path(target)

@@ -7,6 +7,7 @@ import re
 import numpy as np
 import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from aerocomm_cli import api, plots
 from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
@@ -200,3 +201,31 @@ def test_the_region_at_the_first_minute_is_no_line(solved):
     assert x_low <= widest[:, 0].min() and widest[:, 0].max() <= x_high
     assert y_low <= widest[:, 1].min() and widest[:, 1].max() <= y_high
     assert "at full power" in [text.get_text() for text in axis.get_legend().get_texts()]
+
+
+def test_stairs_draw_what_axes_stairs_draws():
+    """The node and MAC figures' step curves (2000 steps at the paper's grid) skip the limits that
+    ``Axes.stairs`` computes segment by segment; patch, data and view limits stay the same."""
+    values = 50.0 * np.sin(np.linspace(0.0, 7.0, 2000)) + 20.0
+    edges = np.linspace(0.0, 20.0, 2001)
+    theirs, ours = Figure().subplots(1, 2)
+    expected = theirs.stairs(values, edges, baseline=None, color="tab:red", label="propulsion force")
+    patch = plots._stairs(ours, values, edges, color="tab:red", label="propulsion force")
+    np.testing.assert_array_equal(patch.get_path().vertices, expected.get_path().vertices)
+    np.testing.assert_allclose(ours.dataLim.get_points(), theirs.dataLim.get_points(), rtol=1e-12)
+    assert ours.get_xlim() == theirs.get_xlim() and ours.get_ylim() == theirs.get_ylim()
+    assert list(ours.patches) == [patch] and ours.get_legend_handles_labels()[1] == ["propulsion force"]
+    assert patch.get_clip_box().bounds == ours.bbox.bounds and patch.get_zorder() == expected.get_zorder()
+
+
+@pytest.mark.parametrize("case", ["single", "mac", "two-ap"])
+def test_every_figure_fits_its_canvas(solved, case):
+    """Figures are written as laid out, without ``bbox_inches="tight"`` (a second draw of each):
+    nothing reaches past a figure's edges, the labels placed outside the layout included."""
+    for name, figure in solved[case].plot().items():
+        renderer = _renderer(figure)
+        frame = figure.bbox.padded(0.5)
+        boxes = [figure.get_tightbbox(renderer).transformed(figure.dpi_scale_trans)]
+        boxes += [text.get_window_extent(renderer) for axis in figure.axes for text in axis.texts]
+        for box in boxes:
+            assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, (name, box)
