@@ -648,6 +648,7 @@ def sweep(
     if address is not None and executor is not Executor.dask:
         raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
     from aerocomm_cli import sweep as sweeps
+    from aerocomm_cli import verbosity
 
     definition = sweeps.load_sweep(file)
     if dry_run:  # load_sweep validated every point
@@ -658,11 +659,18 @@ def sweep(
     bar, task = _sweep_bar(definition.name, len(definition.points))
     reported: list[sweeps.Progress] = []
 
+    shown_notes = 0
+
     def update(progress: sweeps.Progress) -> None:
+        nonlocal shown_notes
         if not reported:  # the first report: the output folder exists, the points are starting
             bar.start()
             bar.start_task(task)
         reported[:] = [progress]
+        if verbosity.level() == verbosity.NORMAL:  # with -v the log has them already
+            for note in progress.notes[shown_notes:]:
+                bar.console.print(f"note: {note}", markup=False, highlight=False)
+        shown_notes = len(progress.notes)
         pending = progress.total - progress.skipped
         bar.update(task, completed=progress.skipped + progress.done, counts=_sweep_counts(progress, zeros=False),
                    solved_now=progress.done, pending=pending, solved_at_s=bar.tasks[0].elapsed or 0.0)
@@ -690,6 +698,8 @@ def _sweep_counts(progress: Any, *, zeros: bool = True) -> str:
     bar, which has 80 columns to share) no "0 infeasible" or "0 failed"."""
     counts = [f"{progress.optimal} solved"] + [f"{count} {status}" for count, status in (
         (progress.infeasible, "infeasible"), (progress.failed, "failed")) if count or zeros]
+    if progress.lost_workers:
+        counts.append(f"{progress.lost_workers} workers lost")
     return ", ".join(counts) + (f" ({progress.skipped} done before)" if progress.skipped else "")
 
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -146,7 +145,9 @@ def _run_all(tasks: list[tuple], jobs: int | None, executor: str, address: str |
             if progress:
                 progress(done, total)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    from aerocomm_cli.sweep.executors import _pool
+
+    with _pool(workers) as pool:  # workers that die with this process (kill -9 leaves none behind)
         for done, result in enumerate(pool.map(run_once, *zip(*tasks, strict=True), chunksize=1), start=1):
             yield result
             if progress:

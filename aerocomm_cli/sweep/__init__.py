@@ -27,10 +27,11 @@ from __future__ import annotations
 import os
 from collections.abc import Callable
 from contextlib import ExitStack
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+from aerocomm_cli import verbosity
 from aerocomm_cli.files import folder_name, make_folder
 from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
 from aerocomm_cli.sweep.lock import _only_writer
@@ -77,6 +78,11 @@ class Progress:
         Points solved in this run so far.
     optimal, infeasible, failed
         Points with that status, of the ``skipped + done``.
+    lost_workers
+        Dask workers lost so far; Dask solves their points again on the others.
+    notes
+        What the user should be told, oldest first: the lock of a sweep that is no longer running
+        taken over, a Dask worker lost. Each also goes to :func:`aerocomm_cli.verbosity.say`.
     """
 
     total: int
@@ -85,6 +91,8 @@ class Progress:
     optimal: int = 0
     infeasible: int = 0
     failed: int = 0
+    lost_workers: int = 0
+    notes: list[str] = field(default_factory=list)
 
     def count(self, status: str) -> None:
         """Count one point of ``status`` (``optimal``, ``infeasible`` or ``failed``)."""
@@ -125,13 +133,13 @@ def run_sweep(
     with ExitStack() as stack:
         client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
         folder = make_folder(Path(output) / folder_name(sweep.name))
-        with _only_writer(folder):
-            _run(sweep, folder, client, jobs, force, warm_start, on_progress)
+        with _only_writer(folder) as note:
+            _run(sweep, folder, client, jobs, force, warm_start, on_progress, [note] if note else [])
     return folder
 
 
 def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm_start: bool,
-         on_progress: Callable[[Progress], None] | None) -> None:
+         on_progress: Callable[[Progress], None] | None, notes: list[str]) -> None:
     table = folder / "sweep.csv"
     recorded = {} if force else _recorded_statuses(table, sweep)
     if force or not table.exists():
@@ -142,7 +150,7 @@ def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm
     unfiled = {point.key for point in sweep.points if point.key in recorded and point.key in solved
                and not Path(_task(sweep, folder, point)[3]).exists()}
     pending = [point for point in sweep.points if point.key not in recorded or point.key in unfiled]
-    progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending))
+    progress = Progress(total=len(sweep.points), skipped=len(sweep.points) - len(pending), notes=notes)
     for point in sweep.points:
         if point.key in recorded and point.key not in unfiled:
             progress.count(recorded[point.key])
@@ -158,10 +166,17 @@ def _run(sweep: Sweep, folder: Path, client, jobs: int | None, force: bool, warm
         if on_progress:
             on_progress(progress)
 
+    def lost(worker: str) -> None:
+        progress.lost_workers += 1
+        progress.notes.append(f"lost Dask worker {worker}; its points are solved again on the others")
+        verbosity.say(progress.notes[-1])
+        if on_progress:
+            on_progress(progress)
+
     tasks = [(point, _task(sweep, folder, point)) for point in pending]
     workers = jobs or os.cpu_count() or 1
     if client is not None:
-        _run_dask(tasks, record, client, warm_start)
+        _run_dask(tasks, record, client, warm_start, lost)
     elif workers == 1 or len(tasks) <= 1:
         for point, arguments in tasks:
             record(point, solve_point(*arguments, warm_start=warm_start))

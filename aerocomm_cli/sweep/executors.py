@@ -2,15 +2,23 @@
 
 Each worker process keeps the last optimal solution of each problem shape to
 warm-start its next point. A point's own failure is a row, never an exception; a
-worker that dies fails only the point it was solving.
+worker that dies fails only the point it was solving. A pool's workers die with the
+sweep (:func:`_worker_start`): a sweep killed with SIGKILL leaves none behind. Dask is
+given deadlines: to answer as a scheduler, to have a worker, and to get one back when
+every worker is lost.
 """
 
 from __future__ import annotations
 
+import asyncio
+import ctypes
 import os
+import signal
+import sys
+import threading
 import time
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
@@ -22,6 +30,7 @@ from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import apply_settings
 from aerocomm_cli.solution import Solution
+from aerocomm_cli.sweep.lock import _running
 from aerocomm_cli.sweep.points import COMPARE_COLUMNS, RESULT_COLUMNS
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
@@ -100,40 +109,93 @@ def _number(value: float) -> float:
     return float(f"{value:.10g}")
 
 
+_PR_SET_PDEATHSIG = 1
+"""``prctl`` option of Linux: the signal a process gets when the thread that forked it exits."""
+_WATCH_S = 0.25
+"""How often a pool worker checks that its parent is still the one that started it [s]."""
+
+
+def _worker_start(sweep: int) -> None:
+    """Make a pool worker die with the sweep that started it (pid ``sweep``), as the pool's initializer.
+
+    On Linux the kernel sends it SIGKILL when its parent exits (``PR_SET_PDEATHSIG``); a parent that
+    died before that was set sends nothing, so the worker then exits at once. Everywhere, a thread
+    ends the worker within :data:`_WATCH_S` of its parent pid changing (the worker was adopted: its
+    parent died). The parent is the sweep, or a fork server of the sweep that dies with it.
+    Windows needs neither: there a worker's queue closes with its parent.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        except (OSError, AttributeError):
+            pass  # no prctl: the watcher below ends the worker
+    parent = os.getppid()
+    if parent != sweep and not _running(sweep):  # the sweep died before the signal was set
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), name="aerocomm-watch-parent", daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(_WATCH_S)
+    os._exit(1)
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool whose workers die with this process (:func:`_worker_start`)."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_worker_start, initargs=(os.getpid(),))
+
+
 def _run_pool(tasks, record, workers: int, warm_start: bool) -> None:
     """A process pool. A worker that dies breaks the pool for every point in flight, so
     those points are re-run one at a time, each in a fresh process: only a point that
     kills its process again is recorded as failed, and the others are unaffected."""
     broken = []
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with _pool(workers) as pool:
         futures = {pool.submit(solve_point, *arguments, warm_start=warm_start): (point, arguments)
                    for point, arguments in tasks}
-        for future in as_completed(futures):
-            point, arguments = futures[future]
-            try:
-                record(point, future.result())
-            except BrokenProcessPool:
-                broken.append((point, arguments))
+        try:
+            for future in as_completed(futures):
+                point, arguments = futures[future]
+                try:
+                    record(point, future.result())
+                except BrokenProcessPool:
+                    broken.append((point, arguments))
+        except BaseException:  # a row that cannot be written, ^C: solve no more points
+            pool.shutdown(cancel_futures=True)
+            raise
     for point, arguments in broken:
-        with ProcessPoolExecutor(max_workers=1) as alone:
+        with _pool(1) as alone:
             try:
                 record(point, alone.submit(solve_point, *arguments, warm_start=False).result())
             except BrokenProcessPool:
-                record(point, {**{column: "" for column in RESULT_COLUMNS}, "status": "failed",
-                               "message": "the worker process died solving this point"})
+                record(point, _died("the worker process died solving this point"))
 
 
-_DASK_CONNECT_TIMEOUT_S = 10
+def _died(message: str) -> dict[str, Any]:
+    return {**{column: "" for column in RESULT_COLUMNS}, "status": "failed", "message": message}
+
+
+_DASK_CONNECT_TIMEOUT_S = 10.0
+"""How long a scheduler at ``--address`` has to answer as one [s]."""
+_DASK_WORKERS_TIMEOUT_S = 30.0
+"""How long a sweep waits for a Dask worker: at the start, and after every worker was lost [s]."""
+_DASK_POLL_S = 1.0
+"""How often a Dask sweep looks at its workers [s]."""
 
 
 @contextmanager
 def _dask(address: str | None, jobs: int | None) -> Iterator[Any]:
     """A Dask client: of the scheduler at ``address``, or of a local cluster of ``jobs`` workers.
 
+    The scheduler at ``address`` must answer as one within :data:`_DASK_CONNECT_TIMEOUT_S`, whatever
+    listens there, and have a worker within :data:`_DASK_WORKERS_TIMEOUT_S`.
+
     Raises
     ------
     ScenarioError
-        If dask is not installed, or the scheduler cannot be reached (``--address``).
+        If dask is not installed, the scheduler cannot be reached or is no Dask scheduler, or no
+        worker joins it in time (``--address``).
     """
     try:
         from dask.distributed import Client, LocalCluster
@@ -144,19 +206,93 @@ def _dask(address: str | None, jobs: int | None) -> Iterator[Any]:
                           dashboard_address=None) as cluster, Client(cluster) as client:
             yield client
         return
+    unreachable = f"cannot reach a Dask scheduler at {address} within {_DASK_CONNECT_TIMEOUT_S:g} s"
+    what = _identity(address, _DASK_CONNECT_TIMEOUT_S)
+    if what == "Worker":
+        what = "a Dask worker answers there"
+    if what != "Scheduler":
+        raise ScenarioError("--address", f"{unreachable} ({what})")
     try:
         client = Client(address, timeout=_DASK_CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as error:
-        raise ScenarioError("--address", f"cannot reach a Dask scheduler at {address} within "
-                            f"{_DASK_CONNECT_TIMEOUT_S} s ({type(error).__name__}: {error})") from None
+        raise ScenarioError("--address", f"{unreachable} ({type(error).__name__}: {error})") from None
     with client:
+        try:
+            client.wait_for_workers(1, timeout=_DASK_WORKERS_TIMEOUT_S)
+        except TimeoutError:
+            raise ScenarioError("--address", f"the Dask scheduler at {address} has no workers: none joined within "
+                                f"{_DASK_WORKERS_TIMEOUT_S:g} s (start one: dask worker {address})") from None
         yield client
 
 
-def _run_dask(tasks, record, client, warm_start: bool) -> None:
-    from dask.distributed import as_completed as dask_completed
+def _identity(address: str, timeout_s: float) -> str:
+    """What answers at ``address`` within ``timeout_s``: ``Scheduler``, ``Worker``, or why neither does.
+
+    The question runs on an event loop of its own, in a thread that is abandoned at the deadline:
+    neither a listener that never answers nor one that answers garbage holds the caller longer.
+    """
+    silence = "nothing answered there as a Dask scheduler"
+    answer: list[str] = []
+
+    async def ask() -> str:
+        from distributed.core import rpc
+
+        async with rpc(address, timeout=timeout_s) as remote:
+            return str((await remote.identity()).get("type"))
+
+    def run() -> None:
+        try:
+            answer.append(asyncio.run(asyncio.wait_for(ask(), timeout_s)))
+        except TimeoutError:
+            answer.append(silence)
+        except Exception as error:  # noqa: BLE001 - whatever a stranger sends back
+            answer.append(f"{type(error).__name__}: {error}"[:200])
+
+    thread = threading.Thread(target=run, name="aerocomm-dask-identity", daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    return answer[0] if answer else silence
+
+
+def _run_dask(tasks, record, client, warm_start: bool, lost: Callable[[str], None]) -> None:
+    """Dask. Dask solves the points of a lost worker again on the others (each at most
+    ``distributed.scheduler.allowed-failures`` times, after which it is a failed row); each lost
+    worker is told to ``lost`` (its address). Without any worker for :data:`_DASK_WORKERS_TIMEOUT_S`
+    the sweep stops.
+
+    Raises
+    ------
+    ScenarioError
+        If every worker was lost and none joined in time.
+    """
+    from dask.distributed import KilledWorker, wait
 
     futures = {client.submit(solve_point, *arguments, warm_start=warm_start, pure=False): point
                for point, arguments in tasks}
-    for future in dask_completed(futures):
-        record(futures[future], future.result())
+    waiting = set(futures)
+    workers = set(client.nthreads())
+    looked = alone_since = time.monotonic()
+    while waiting:
+        try:
+            done, waiting = wait(waiting, timeout=_DASK_POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:
+            done = set()
+        for future in done:
+            try:
+                row = future.result()
+            except KilledWorker:
+                row = _died("the Dask workers died solving this point, every time it was tried")
+            record(futures.pop(future), row)  # released: a lost worker's finished points are not solved again
+        if time.monotonic() - looked < _DASK_POLL_S:
+            continue
+        looked = time.monotonic()
+        now = set(client.nthreads())
+        for address in sorted(workers - now):
+            lost(address)
+        workers = now
+        if now:
+            alone_since = looked
+        elif looked - alone_since > _DASK_WORKERS_TIMEOUT_S:
+            raise ScenarioError("--executor", f"every Dask worker was lost and none joined within "
+                                f"{_DASK_WORKERS_TIMEOUT_S:g} s; {len(waiting)} points are not solved: run the "
+                                "sweep again to solve them")

@@ -11,13 +11,14 @@ row, :func:`_write_in_point_order` rewrites the table sorted by point, atomicall
 from __future__ import annotations
 
 import csv
+import errno
 import io
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
-from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.errors import OutputError, ScenarioError
 from aerocomm_cli.files import atomic_path
 from aerocomm_cli.sweep.points import Sweep
 
@@ -35,13 +36,54 @@ def _write_header(table: Path, columns: Iterable[str]) -> None:
 
 
 def _append(table: Path, line: str) -> None:
-    """Append one whole line in one write (O_APPEND), flushed to disk: a kill loses no finished row."""
-    descriptor = os.open(table, os.O_WRONLY | os.O_APPEND)
+    """Append one whole line in one write (O_APPEND), flushed to disk: a kill loses no finished row; a
+    write that fails (disk full) is cut off again, so that the table never holds a torn row.
+
+    Raises
+    ------
+    OutputError
+        If the line cannot be appended.
+    """
+    data = line.encode("utf-8")
     try:
-        os.write(descriptor, line.encode("utf-8"))
-        os.fsync(descriptor)
+        descriptor = os.open(table, os.O_WRONLY | os.O_APPEND)
+    except OSError as error:
+        raise OutputError(f"cannot write {table}: {error.strerror or error}") from None
+    try:
+        size = os.fstat(descriptor).st_size
+        try:
+            if os.write(descriptor, data) != len(data):
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+            os.fsync(descriptor)
+        except OSError as error:
+            try:
+                os.ftruncate(descriptor, size)
+            except OSError:
+                pass  # a torn line: the next run drops it
+            raise OutputError(f"cannot write {table}: {error.strerror or error}") from None
     finally:
         os.close(descriptor)
+
+
+def _read(table: Path) -> str:
+    """The text of ``table``.
+
+    Raises
+    ------
+    ScenarioError
+        If it is no regular file (a folder in its place), cannot be read, or is not UTF-8 text.
+    """
+    problem = None
+    try:
+        if not table.is_file():
+            problem = "it is not a file" if os.path.lexists(table) else "it does not exist"
+        else:
+            return table.read_bytes().decode("utf-8")  # as written: no newlines translated
+    except UnicodeDecodeError as error:
+        problem = f"it is not UTF-8 text (byte {error.start})"
+    except OSError as error:
+        problem = error.strerror or str(error)
+    raise ScenarioError("", f"cannot read {table}: {problem}; move it away, or use --force to start over", None)
 
 
 def _recorded_statuses(table: Path, sweep: Sweep) -> dict[str, str]:
@@ -55,14 +97,14 @@ def _recorded_statuses(table: Path, sweep: Sweep) -> dict[str, str]:
         version of aerocomm), or it holds points that are not in this sweep.
     """
     columns = sweep.columns
-    if not table.exists():
+    if not os.path.lexists(table):
         return {}
-    text = table.read_text(encoding="utf-8")
+    text = _read(table)
     if text and not text.endswith("\n"):
         text = text[: text.rfind("\n") + 1]
         with atomic_path(table) as temporary:
-            temporary.write_text(text, encoding="utf-8")
-    rows = list(csv.reader(io.StringIO(text)))
+            temporary.write_text(text, encoding="utf-8", newline="")
+    rows = _parse(table, text)
     if not rows or tuple(rows[0]) != columns:
         raise ScenarioError("", f"{table} was written by a different sweep definition; use --force", None)
     status = columns.index("status")
@@ -77,8 +119,7 @@ def _recorded_statuses(table: Path, sweep: Sweep) -> dict[str, str]:
 def _write_in_point_order(table: Path, sweep: Sweep) -> None:
     """Rewrite ``table`` with its rows sorted by point, atomically; each point's ``point`` cell is its
     index in ``sweep`` (the order of the sweep file's values), and a point has one row (its last)."""
-    with open(table, encoding="utf-8", newline="") as handle:
-        header, *body = list(csv.reader(handle))
+    header, *body = _parse(table, _read(table))
     order = {point.key: point.index for point in sweep.points}
     rows = {row[1]: [str(order[row[1]]), *row[1:]] for row in body if len(row) == len(header) and row[1] in order}
     with atomic_path(table) as temporary:
@@ -87,6 +128,20 @@ def _write_in_point_order(table: Path, sweep: Sweep) -> None:
 
 
 def read_rows(table: str | Path) -> list[dict[str, str]]:
-    """The rows of a ``sweep.csv``, as text by column (``pandas.read_csv`` reads the numbers as numbers)."""
-    with open(table, encoding="utf-8", newline="") as handle:
-        return list(csv.DictReader(handle))
+    """The rows of a ``sweep.csv``, as text by column (``pandas.read_csv`` reads the numbers as numbers).
+
+    Raises
+    ------
+    ScenarioError
+        If it cannot be read as a CSV table.
+    """
+    table = Path(table)
+    return _parse(table, _read(table), csv.DictReader)
+
+
+def _parse(table: Path, text: str, reader: Callable[[Iterable[str]], Iterable[Any]] = csv.reader) -> list[Any]:
+    try:
+        return list(reader(io.StringIO(text, newline="")))
+    except csv.Error as error:
+        raise ScenarioError("", f"cannot read {table}: {error}; move it away, or use --force to start over",
+                            None) from None
