@@ -294,7 +294,7 @@ def _is_sweep_file(path: Path) -> bool:
 
 def _points_table(definition: Any) -> Table:
     """The points of a sweep, one row each, with the swept values as the sweep file writes them."""
-    table = Table(title=f"{definition.name}: {len(definition.points)} points")
+    table = Table(title=escape(f"{definition.name}: {len(definition.points)} points"))
     table.add_column("point", justify="right")
     for axis in definition.axes:
         table.add_column(escape(axis.column), justify="right")
@@ -408,7 +408,8 @@ def _comparison_table(result: comparing.Comparison) -> Table:
         caption.append(f"the (local) optimum spends more than {', '.join(result.optimum_above)}")
     caption += [f"{name}: {note}" for name, note in ((p.name, p.note) for p in result.policies)
                 if note and name in ("orthogonal", "no-relaying")]
-    table = Table(title=f"{result.scenario}: the optimum against today's policies", caption="\n".join(caption),
+    table = Table(title=escape(f"{result.scenario}: the optimum against today's policies"),
+                  caption=escape("\n".join(caption)),
                   show_edge=False, pad_edge=False)
     for header in ("policy", "ok", "data\n[MB]", "tx\n[kJ]", "prop\n[kJ]", "total\n[kJ]", "saves\ntx",
                    "saves\ntotal"):
@@ -426,7 +427,7 @@ def _comparison_table(result: comparing.Comparison) -> Table:
             table.add_section()
         savings = result.savings(policy)
         feasible = {True: "yes", False: "[bold red]no[/]", None: "n/a"}[policy.feasible]
-        table.add_row(escape(policy.name), feasible,
+        table.add_row(escape(str(policy.name)), feasible,
                       "-" if policy.delivered_bits is None else _MB(policy.delivered_bits, 2),
                       energy(policy.transmit_total_J), energy(policy.propulsion_total_J), energy(policy.total_J),
                       share(savings["transmit"]) if policy.name != "optimal" else "",
@@ -487,22 +488,26 @@ def verify_command(
     """Re-check a result independently of the solver, on a grid 10 times finer."""
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("--tolerance", f"expected a positive, finite tolerance, got {tolerance:g}")
-    from aerocomm_cli import verify
+    from aerocomm_cli import integrity, verify
     from aerocomm_cli.hdf5 import load_result
     from aerocomm_cli.methods import with_grid_error
 
     solution, problem = load_result(result)
+    file_check = integrity.check_file(result)  # digest, units, totals, summary.json; exit 1 if malformed
     tolerance = tolerance if tolerance is not None else problem.tolerance
-    verification = with_grid_error(problem, solution, verify.verify(problem, solution, refinement=refinement,
-                                                                    tolerance=tolerance), tolerance)
-    table = Table(title=f"{result}: {'verified' if verification.passed else 'FAILS verification'}")
+    verification = integrity.merged(with_grid_error(problem, solution, verify.verify(
+        problem, solution, refinement=refinement, tolerance=tolerance), tolerance), file_check)
+    for note in file_check.notes:
+        stdout.print(f"note: {note}", markup=False, highlight=False)
+    table = Table(title=escape(f"{result}: {'verified' if verification.passed else 'FAILS verification'}"))
     table.add_column("check")
     table.add_column("value", justify="right")
     table.add_column("threshold", justify="right")
     table.add_column("")
     for key, value in verification.metrics.items():
         limit = verification.thresholds.get(key)
-        table.add_row(key, "skipped" if value != value else f"{value:.3g}", "" if limit is None else f"{limit:.3g}",
+        table.add_row(escape(str(key)), "skipped" if value != value else f"{value:.3g}",
+                      "" if limit is None else f"{limit:.3g}",
                       "FAIL" if verification.failed(key) else ("ok" if limit is not None else ""))
     stdout.print(table)
     _fail_unless_verified(replace(solution, failures=verification.failures), result)
@@ -586,7 +591,7 @@ def capacity(
         typer.echo(json.dumps(capacity_summary(limits), indent=2))
         return
     table = Table(
-        title=f"{problem.name}: feasibility limits in {format_duration(problem.horizon_s)}",
+        title=escape(f"{problem.name}: feasibility limits in {format_duration(problem.horizon_s)}"),
         caption=("both limits are exact (certified global): full power all the way, time spent where the channel "
                  "is best" if limits.variable_speed_certified_global else "with thrust bounds the variable-speed "
                  "limit is a local optimum of the transcription; the fixed-speed limit is exact"),
@@ -596,7 +601,8 @@ def capacity(
     node = problem.nodes[0]
     speeds = f"fixed {format_speed(node.speed_min_mps)}" if node.fixed_speed else (
         f"{format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}")
-    table.add_row(limits.node_id, speeds, _MB(limits.variable_speed_bits, 2), _kJ(limits.variable_speed_transmit_J, 2))
+    table.add_row(escape(str(limits.node_id)), speeds, _MB(limits.variable_speed_bits, 2),
+                  _kJ(limits.variable_speed_transmit_J, 2))
     table.add_row("", f"fixed {format_speed(limits.fixed_speed_mps)}", _MB(limits.fixed_speed_bits, 2),
                   _kJ(limits.fixed_speed_transmit_J, 2))
     stdout.print(table)
@@ -615,7 +621,8 @@ def _network_capacity(problem: Problem, limits: NetworkCapacity, as_json: bool) 
         typer.echo(json.dumps(network_capacity_summary(limits), indent=2))
         return
     table = Table(
-        title=f"{problem.name}: largest feasible scale of all data loads in {format_duration(problem.horizon_s)}",
+        title=escape(f"{problem.name}: largest feasible scale of all data loads in "
+                     f"{format_duration(problem.horizon_s)}"),
         caption="at fixed (cruise) speeds the problem is convex: certified global",
     )
     for header in ("speeds", "scale", "optimum"):
@@ -626,7 +633,7 @@ def _network_capacity(problem: Problem, limits: NetworkCapacity, as_json: bool) 
     ):
         table.add_row(label, f"{scale:.4f}", "certified global" if certified else "local")
     for node in problem.nodes:
-        table.add_row(f"  {node.id}: {format_data(node.data_bits)}",
+        table.add_row(escape(f"  {node.id}: {format_data(node.data_bits)}"),
                       format_data(node.data_bits * limits.variable_speed_scale), "")
     stdout.print(table)
 
@@ -758,7 +765,7 @@ def _sweep_bar(name: str, total: int) -> tuple[Any, Any]:
             return Text(_sweep_time_text(task.elapsed, fields["solved_now"], fields["pending"], fields["solved_at_s"]),
                         style="progress.elapsed", no_wrap=True)
 
-    bar = RichProgress(TextColumn("{task.description}"), BarColumn(bar_width=20), MofNCompleteColumn(),
+    bar = RichProgress(TextColumn("{task.description}", markup=False), BarColumn(bar_width=20), MofNCompleteColumn(),
                        TextColumn("{task.fields[counts]}", markup=False), SweepTimeColumn(), console=stderr.console,
                        transient=False, disable=verbosity.level() == verbosity.QUIET)
     task = bar.add_task(name, total=total, start=False, counts="", solved_now=0, pending=total, solved_at_s=0.0)
@@ -838,7 +845,8 @@ def _simulation_table(summary: dict[str, Any]) -> Table:
         table.add_column(header, justify="left" if header == "policy" else "right", no_wrap=True)
     for policy, entry in summary["policies"].items():
         above = entry["energy_above_clairvoyant_rel"]
-        table.add_row(policy, f"{entry['delivered_fraction']['min']:.1%}-{entry['delivered_fraction']['mean']:.1%}",
+        table.add_row(escape(str(policy)),
+                      f"{entry['delivered_fraction']['min']:.1%}-{entry['delivered_fraction']['mean']:.1%}",
                       str(entry["runs_short"]), f"{entry['energy_J']['mean'] / J_PER_KJ:.1f}",
                       f"{entry['energy_J']['p95'] / J_PER_KJ:.1f}", f"{above['mean']:+.1%}", f"{above['p95']:+.1%}",
                       f"{entry['replans']['mean']:.0f}")
@@ -931,8 +939,8 @@ def _summary_table(solution: Solution) -> Table:
     optimum = "certified global optimum" if solution.certified_global else "local optimum"
     stats = solution.stats
     table = Table(
-        title=f"{solution.scenario}: {solution.status}",
-        caption=(
+        title=escape(f"{solution.scenario}: {solution.status}"),
+        caption=escape(
             f"method {solution.method} ({optimum}); {stats.solver} {stats.return_status}, "
             f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals\n"
             + _prices_line(solution)
@@ -955,7 +963,7 @@ def _summary_table(solution: Solution) -> Table:
     for header in columns:
         table.add_column(escape(header), justify="left" if header == "node" else "right")
     for node in solution.nodes:
-        table.add_row(*(cell(node) for cell in columns.values()))
+        table.add_row(*(escape(str(cell(node))) for cell in columns.values()))
     if len(solution.nodes) > 1:
         table.add_section()
         totals = {

@@ -11,7 +11,8 @@ Layout::
                              total_J, transmit_J, propulsion_J, node_ids (in order), link_names,
                              decoding_receivers, failures, prices (the summary's, as JSON text),
                              and the versions that produced the file:
-                             numpy_version, casadi_version, ipopt_version, h5py_version
+                             numpy_version, casadi_version, ipopt_version, h5py_version,
+                             digest ("sha256:<hex>" over everything else: :func:`file_digest`)
     /scenario_yaml    the effective scenario (after overrides), as text
     /time             dimension scale: the K+1 grid points [s]
     /interval         dimension scale: the K interval mid-times [s]
@@ -81,6 +82,12 @@ LONG_NAMES = {
 }
 """Dataset (or, for links, ``link_<dataset>``) -> its ``long_name`` attribute (also used by
 :mod:`aerocomm_cli.frames`)."""
+LINK_UNITS = {"power": "W", "rate": "bit/s"}
+"""Dataset name in a link's group -> its ``units`` attribute."""
+DIGEST_ATTRIBUTE = "digest"
+"""Root attribute holding :func:`file_digest` of the rest of the file (absent in files written before it)."""
+_DIMENSION_ATTRIBUTES = frozenset({"CLASS", "NAME", "REFERENCE_LIST", "DIMENSION_LIST"})
+"""HDF5 dimension-scale bookkeeping (object references): left out of the digest."""
 _NODE_SCALARS = ("data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J", "extra_propulsion_J")
 
 
@@ -95,7 +102,8 @@ _STATS = {
 def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -> None:
     """Write ``solution`` and the scenario text that produced it to ``target``, atomically.
 
-    The file is built in memory and then written whole (:func:`aerocomm_cli.files.atomic_hdf5`).
+    The file is built in memory and then written whole (:func:`aerocomm_cli.files.atomic_hdf5`),
+    sealed by its :func:`file_digest` in the root attribute :data:`DIGEST_ATTRIBUTE`.
 
     Raises
     ------
@@ -138,9 +146,9 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
         for link in solution.links:
             group = file.create_group(f"links/{link.name}")
             group.attrs.update(source=link.source, receiver=link.receiver)
-            for dataset, values, units in (("power", link.power_W, "W"), ("rate", link.rate_bps, "bit/s")):
+            for dataset, values in (("power", link.power_W), ("rate", link.rate_bps)):
                 created = group.create_dataset(dataset, data=values)
-                created.attrs.update(units=units, grid="intervals", long_name=LONG_NAMES[f"link_{dataset}"])
+                created.attrs.update(units=LINK_UNITS[dataset], grid="intervals", long_name=LONG_NAMES[f"link_{dataset}"])
                 _attach(created, interval)
         file.attrs["link_names"] = [link.name for link in solution.links]
         for order in solution.decoding:
@@ -169,6 +177,43 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
         file.create_group("check").attrs.update(solution.check)
         file.attrs["failures"] = list(solution.failures)
         file.attrs["prices"] = json.dumps(solution.prices)  # the summary's prices, as JSON text
+        file.attrs[DIGEST_ATTRIBUTE] = file_digest(file)
+
+
+def file_digest(file: h5py.File) -> str:
+    """``sha256:<hex>`` over every dataset (name, dtype, shape, values) and attribute (name, value) of ``file``.
+
+    Objects and attributes are taken in sorted order; left out are :data:`DIGEST_ATTRIBUTE` itself
+    and the dimension-scale bookkeeping (:data:`_DIMENSION_ATTRIBUTES`). It detects edits, not
+    forgery: anyone can recompute it.
+    """
+    import hashlib
+
+    digest = hashlib.sha256()
+    names = [""]
+    file.visit(names.append)
+    for name in sorted(names):
+        item = file[name] if name else file
+        digest.update(b"\0object\0" + name.encode())
+        if isinstance(item, h5py.Dataset):
+            digest.update(_canonical(item[()]))
+        for key in sorted(item.attrs):
+            if key not in _DIMENSION_ATTRIBUTES and not (item is file and key == DIGEST_ATTRIBUTE):
+                digest.update(b"\0attr\0" + key.encode() + _canonical(item.attrs[key]))
+    return f"sha256:{digest.hexdigest()}"
+
+
+def _canonical(value) -> bytes:
+    """Bytes that identify ``value`` (an HDF5 dataset's or attribute's value) with its type and shape."""
+    if isinstance(value, bytes):
+        value = value.decode("utf-8", "surrogateescape")
+    if isinstance(value, str):
+        return b"s" + value.encode("utf-8", "surrogateescape") + b"\0"
+    array = np.asarray(value)
+    head = f"{array.dtype.kind}{array.shape}".encode()
+    if array.dtype.kind in "OSU":
+        return head + b"".join(_canonical(item) for item in array.ravel().tolist())
+    return head + array.dtype.str.encode() + np.ascontiguousarray(array).tobytes()
 
 
 def _scale(group: h5py.Group, name: str, data: np.ndarray, dtype=None, **attrs: str) -> h5py.Dataset:
@@ -226,75 +271,292 @@ def _ipopt_version(casadi_folder: Path) -> str:
 def load_result(source: str | Path) -> tuple[Solution, Problem]:
     """Read a result file and rebuild the problem it solved from the scenario stored in it.
 
+    Parameters
+    ----------
+    source
+        The ``solution.h5`` file.
+
+    Returns
+    -------
+    solution, problem
+        What the file holds, and the problem rebuilt from its stored scenario.
+
     Raises
     ------
     ScenarioError
-        If the file is missing, not HDF5, or not an aerocomm result of this format.
+        If the file is missing, not HDF5, not an aerocomm result of this format, holds an array of
+        the wrong shape or type, or its nodes and links are not those of its stored scenario.
     """
     solution, scenario_yaml = read_solution(source)
-    raw = parse_yaml_mapping(scenario_yaml, f"{source} (stored scenario)")
-    return solution, build_problem(scenario_from_dict(raw, source=f"{source} (stored scenario)"))
+    where = f"{source} (stored scenario)"
+    raw = parse_yaml_mapping(scenario_yaml, where)
+    problem = build_problem(scenario_from_dict(raw, source=where))
+    _check_against(solution, problem, str(source))
+    return solution, problem
+
+
+def _check_against(solution: Solution, problem: Problem, source: str) -> None:
+    """Refuse a solution whose nodes, links or decoding orders are not those of ``problem``."""
+    expected = [node.id for node in problem.nodes]
+    stored = [node.id for node in solution.nodes]
+    if stored != expected:
+        raise ScenarioError("node_ids", f"expected the stored scenario's nodes {expected}, got {stored}", source)
+    links = sorted((link.source, link.receiver) for link in solution.links)
+    if links != sorted(problem.links):
+        names = [f"{s}->{r}" for s, r in problem.links]
+        raise ScenarioError("link_names", f"expected the stored scenario's links {names}, got "
+                            f"{[f'{s}->{r}' for s, r in links]}", source)
+    known = set(expected) | set(problem.access_point_ids)
+    for order in solution.decoding:
+        unknown = [name for name in (order.receiver, *order.transmitters) if name not in known]
+        if unknown:
+            raise ScenarioError(f"/decoding/{order.receiver}", f"expected receivers and transmitters of the stored "
+                                f"scenario, got {unknown[0]!r}", source)
+        senders = {link.source for link in solution.links if link.receiver == order.receiver}
+        if not set(order.transmitters) <= senders:
+            raise ScenarioError(f"/decoding/{order.receiver}", "expected transmitters with a link to the receiver, got "
+                                f"{sorted(set(order.transmitters) - senders)}", source)
 
 
 def read_solution(source: str | Path) -> tuple[Solution, str]:
     """Read a file written by :func:`write_solution`: the solution and its scenario text.
 
+    Every array is checked for its type (numbers) and shape (K+1 grid points or K intervals, as
+    ``/time`` has them), every required attribute for its presence and type.
+
+    Parameters
+    ----------
+    source
+        The ``solution.h5`` file.
+
+    Returns
+    -------
+    solution, scenario_yaml
+        What the file holds, and its stored scenario text.
+
     Raises
     ------
     ScenarioError
-        If the file is missing, not HDF5, or not an aerocomm result of this format.
+        If the file is missing, not HDF5, or not an aerocomm result of this format; one naming the
+        dataset or attribute for a part of the wrong shape or type, or missing.
     """
     path = Path(source)
     if not path.is_file():
         raise ScenarioError("", "no such result file", str(source))
     try:
         return _read(path)
-    except (OSError, KeyError, ValueError, TypeError) as error:
+    except ScenarioError:
+        raise
+    except _BadPart as error:
+        raise ScenarioError(error.where, error.expected, str(source)) from None
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, IndexError, RuntimeError) as error:
+        detail = " ".join(f"{type(error).__name__}: {error}".split())
         raise ScenarioError(
             "",
             f"not an aerocomm result file of format {' or '.join(map(str, READABLE_VERSIONS))} "
-            f"({type(error).__name__}: {error})",
+            f"({detail[:200]})",
             str(source),
         ) from None
 
 
+class _BadPart(Exception):
+    """A dataset or attribute of a result file that is missing or of the wrong shape or type.
+
+    Parameters
+    ----------
+    where
+        The HDF5 path of the dataset (``/nodes/U1/speed``) or attribute (``/nodes/U1@data_bits``).
+    expected
+        What was expected, and what was found, in one line.
+    """
+
+    def __init__(self, where: str, expected: str) -> None:
+        super().__init__(f"{where}: {expected}")
+        self.where, self.expected = where, expected
+
+
+def _attribute(item: h5py.Group | h5py.Dataset, name: str) -> object:
+    """The attribute ``name`` of ``item``; :class:`_BadPart` if it is missing or unreadable."""
+    where = f"{item.name.rstrip('/')}@{name}" if item.name != "/" else f"/@{name}"
+    if name not in item.attrs:
+        raise _BadPart(where, "missing attribute")
+    try:
+        return item.attrs[name]
+    except (OSError, TypeError, ValueError) as error:
+        raise _BadPart(where, f"unreadable attribute ({type(error).__name__})") from None
+
+
+def _text(value: object, where: str) -> str:
+    """``value`` (an HDF5 attribute) as text; :class:`_BadPart` unless it is one string."""
+    if isinstance(value, bytes):
+        try:
+            return value.decode("utf-8")
+        except UnicodeDecodeError:
+            raise _BadPart(where, "expected UTF-8 text") from None
+    if isinstance(value, str):
+        return value
+    if isinstance(value, np.ndarray) and value.shape == () and value.dtype.kind in "OSU":
+        return _text(value[()], where)
+    raise _BadPart(where, f"expected text, got {_kind(value)}")
+
+
+def _texts(value: object, where: str) -> tuple[str, ...]:
+    """``value`` (an HDF5 attribute) as a tuple of strings; :class:`_BadPart` unless it is a 1-D list of strings
+    (an empty list may be stored as an empty float array)."""
+    array = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if array is None or array.ndim != 1 or (array.dtype.kind not in "OSU" and array.size):
+        raise _BadPart(where, f"expected a list of names, got {_kind(value)}")
+    return tuple(_text(item, where) for item in array.tolist())
+
+
+def _number(value: object, where: str, integer: bool = False) -> float:
+    """``value`` (an HDF5 attribute) as one finite number; :class:`_BadPart` otherwise."""
+    array = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if array is None or array.size != 1 or array.dtype.kind not in "biuf":
+        raise _BadPart(where, f"expected a number, got {_kind(value)}")
+    number = float(array.reshape(()))
+    if not np.isfinite(number) or (integer and number != int(number)):
+        raise _BadPart(where, f"expected a finite {'integer' if integer else 'number'}, got {number!r}")
+    return number
+
+
+def _kind(value: object) -> str:
+    """What ``value`` is, for a message: "text", "a 2-D array of float64 (3, 4)"."""
+    if isinstance(value, (str, bytes)):
+        return "text"
+    array = np.asarray(value)
+    return f"a {array.ndim}-D array of {array.dtype} {array.shape}" if array.ndim else f"a {array.dtype} scalar"
+
+
+def _array(group: h5py.Group, name: str, shape: tuple[int, ...], meaning: str, finite: bool = True) -> np.ndarray:
+    """The dataset ``name`` of ``group`` as float64 of ``shape``; :class:`_BadPart` if it is missing, not
+    numeric, of another shape or (``finite``) holds NaN or infinity."""
+    where = f"{group.name.rstrip('/')}/{name}"
+    item = group.get(name)
+    if not isinstance(item, h5py.Dataset):
+        raise _BadPart(where, f"missing dataset, expected {meaning}")
+    if item.dtype.kind not in "biuf":
+        raise _BadPart(where, f"expected numbers ({meaning}), got {item.dtype} values")
+    if item.shape != shape:
+        raise _BadPart(where, f"expected shape {shape} ({meaning}), got {item.shape}")
+    values = np.asarray(item[()], dtype=float)
+    if finite and not np.all(np.isfinite(values)):
+        raise _BadPart(where, f"expected finite numbers ({meaning}), got NaN or infinity")
+    return values
+
+
+def _group(parent: h5py.Group, name: str) -> h5py.Group:
+    """The group ``name`` of ``parent``; :class:`_BadPart` if it is missing or not a group."""
+    item = parent.get(name)
+    if not isinstance(item, h5py.Group):
+        raise _BadPart(f"{parent.name.rstrip('/')}/{name}", "missing group")
+    return item
+
+
 def _read(source: Path) -> tuple[Solution, str]:
     with h5py.File(source, "r") as file:
-        if int(file.attrs["format_version"]) not in READABLE_VERSIONS:
-            raise ValueError(f"format {int(file.attrs['format_version'])}")
+        version = _number(_attribute(file, "format_version"), "/@format_version", integer=True)
+        if int(version) not in READABLE_VERSIONS:
+            raise ValueError(f"format {int(version)}")
+        time = file.get("time")
+        if not isinstance(time, h5py.Dataset) or time.ndim != 1 or time.shape[0] < 2:
+            raise _BadPart("/time", "expected a 1-D dataset of at least 2 grid points"
+                           + (f", got shape {time.shape}" if isinstance(time, h5py.Dataset) else ", missing"))
+        time_s = _array(file, "time", time.shape, "the grid times [s]")
+        if not np.all(np.diff(time_s) > 0):
+            raise _BadPart("/time", "expected increasing grid times")
+        points, intervals = time_s.shape[0], time_s.shape[0] - 1
+        grid = {"nodes": ((points,), f"one value per point of /time: {points}"),
+                "intervals": ((intervals,), f"one value per interval of /time: {intervals}")}
+        nodes_group = _group(file, "nodes")
         nodes = []
-        for node_id in file.attrs["node_ids"]:
-            node_id = str(node_id)
-            group = file["nodes"][node_id]
-            arrays = {attribute: np.asarray(group[dataset]) for dataset, attribute in _ARRAYS.items()}
-            scalars = {name: float(group.attrs[name]) for name in _NODE_SCALARS}
+        node_ids = _texts(_attribute(file, "node_ids"), "/@node_ids")
+        if len(set(node_ids)) != len(node_ids):
+            raise _BadPart("/@node_ids", "expected distinct node ids")
+        for node_id in node_ids:
+            group = _group(nodes_group, node_id)
+            arrays = {}
+            for dataset, attribute in _ARRAYS.items():
+                shape, meaning = grid[NodeTrajectory.ARRAY_UNITS[attribute][1]]
+                if dataset == "position":
+                    shape, meaning = (points, 3), f"x, y, z at each point of /time: {points} x 3"
+                arrays[attribute] = _array(group, dataset, shape, meaning)
+            scalars = {name: _number(_attribute(group, name), f"{group.name}@{name}") for name in _NODE_SCALARS}
             nodes.append(NodeTrajectory(id=node_id, **arrays, **scalars))
-        links = tuple(
-            LinkTrajectory(str(group.attrs["source"]), str(group.attrs["receiver"]),
-                           np.asarray(group["power"]), np.asarray(group["rate"]))
-            for group in (file["links"][str(name)] for name in file.attrs["link_names"])
-        )
-        decoding = tuple(
-            DecodingOrder(str(name), tuple(str(t) for t in group.attrs["transmitters"]), np.asarray(group["rank"]),
-                          np.asarray(group["rho"]) if "rho" in group else None)
-            for name, group in ((str(n), file["decoding"][str(n)]) for n in file.attrs["decoding_receivers"])
-        )
-        solver = file["solver"].attrs
+        links = []
+        links_group = file.get("links")
+        link_names = _texts(_attribute(file, "link_names"), "/@link_names")
+        for name in link_names:
+            if not isinstance(links_group, h5py.Group):
+                raise _BadPart("/links", "missing group")
+            group = _group(links_group, name)
+            shape, meaning = grid["intervals"]
+            links.append(LinkTrajectory(_text(_attribute(group, "source"), f"{group.name}@source"),
+                                        _text(_attribute(group, "receiver"), f"{group.name}@receiver"),
+                                        _array(group, "power", shape, meaning), _array(group, "rate", shape, meaning)))
+        decoding = []
+        receivers = _texts(_attribute(file, "decoding_receivers"), "/@decoding_receivers")
+        for receiver in receivers:
+            decoding_group = _group(file, "decoding")
+            group = _group(decoding_group, receiver)
+            transmitters = _texts(_attribute(group, "transmitters"), f"{group.name}@transmitters")
+            rank = _array(group, "rank", (intervals, len(transmitters)),
+                          f"one row per interval of /time and a column per transmitter: {intervals} x "
+                          f"{len(transmitters)}", finite=False)
+            rho = _array(group, "rho", (intervals,), grid["intervals"][1], finite=False) if "rho" in group else None
+            decoding.append(DecodingOrder(receiver, transmitters, rank, rho))
+        solver = _group(file, "solver").attrs
         # A field added after a file was written takes its default.
-        stats = SolverStats(**{name: cast(solver[name]) for name, cast in _STATS.items() if name in solver})
+        stats = SolverStats(**{name: _stat(solver[name], name, cast) for name, cast in _STATS.items() if name in solver})
+        check = {str(key): _number(value, f"/check@{key}") if np.asarray(value).dtype.kind in "biu"
+                 else _check_value(value, f"/check@{key}") for key, value in _group(file, "check").attrs.items()}
+        prices: dict = {}
+        if "prices" in file.attrs:
+            try:
+                prices = json.loads(_text(file.attrs["prices"], "/@prices"))
+            except ValueError:
+                raise _BadPart("/@prices", "expected JSON text") from None
+            if not isinstance(prices, dict):
+                raise _BadPart("/@prices", "expected a JSON object")
         solution = Solution(
-            scenario=str(file.attrs["scenario"]),
-            status=str(file.attrs["status"]),
-            method=str(file.attrs["method"]),
-            certified_global=bool(file.attrs["certified_global"]),
-            time_s=np.asarray(file["time"]),
+            scenario=_text(_attribute(file, "scenario"), "/@scenario"),
+            status=_text(_attribute(file, "status"), "/@status"),
+            method=_text(_attribute(file, "method"), "/@method"),
+            certified_global=bool(_number(_attribute(file, "certified_global"), "/@certified_global", integer=True)),
+            time_s=time_s,
             nodes=tuple(nodes),
-            links=links,
+            links=tuple(links),
             stats=stats,
-            check={key: float(value) for key, value in file["check"].attrs.items()},
-            failures=tuple(str(line) for line in file.attrs["failures"]),
-            decoding=decoding,
-            prices=json.loads(str(file.attrs["prices"])) if "prices" in file.attrs else {},
+            check=check,
+            failures=_texts(_attribute(file, "failures"), "/@failures"),
+            decoding=tuple(decoding),
+            prices=prices,
         )
-        scenario_yaml = file["scenario_yaml"][()].decode("utf-8")
+        stored = file.get("scenario_yaml")
+        if not isinstance(stored, h5py.Dataset) or stored.shape != () or stored.dtype.kind not in "OSU":
+            raise _BadPart("/scenario_yaml", "expected one text (the stored scenario)")
+        scenario_yaml = _text(stored[()], "/scenario_yaml")
     return solution, scenario_yaml
+
+
+def _check_value(value: object, where: str) -> float:
+    """A ``/check`` attribute: a number, NaN where a check was skipped."""
+    array = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if array is None or array.size != 1 or array.dtype.kind not in "biuf":
+        raise _BadPart(where, f"expected a number, got {_kind(value)}")
+    return float(array.reshape(()))
+
+
+def _stat(value: object, name: str, cast: object) -> object:
+    """A ``/solver`` attribute read back as its :class:`SolverStats` field's type."""
+    where = f"/solver@{name}"
+    if cast is str:
+        return _text(value, where)
+    if cast is int:
+        return int(_number(value, where, integer=True))
+    if cast is float:
+        return _check_value(value, where)
+    array = np.asarray(value) if not isinstance(value, (str, bytes)) else None
+    if array is None or array.ndim > 1 or array.dtype.kind not in "biuf" or not np.all(np.isfinite(array)):
+        raise _BadPart(where, f"expected a list of integers, got {_kind(value)}")
+    return tuple(int(x) for x in array.reshape(-1))

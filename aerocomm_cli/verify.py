@@ -15,9 +15,10 @@ differs, and that difference is the discretization error this module measures:
   spent (transmit energy and drag work: the kinetic term can make the total small or
   negative).
 
-A solution passes when every bound holds, the energies and buffers in the file
-are what its arrays imply, every face of every capacity region holds at the
-solver's grid, and both discretization errors are below ``tolerance``.
+A solution passes when every bound holds, the energies, buffers and per-node sums in
+the file are what its arrays imply, its ``status``, ``method`` and ``certified_global``
+are what the checks and the problem allow (:func:`_labels`), every face of every
+capacity region holds at the solver's grid, and both discretization errors are below ``tolerance``.
 
 :func:`verify` integrates each node's stored arrays once (:class:`_Flight`) and
 scans every capacity region once per grid, a chunk of instants at a time to bound
@@ -139,9 +140,10 @@ def verify(problem: Problem, solution: Solution, *, refinement: int = REFINEMENT
         _final_buffers(flights, data_scale),
         _bounds(problem, flights, data_scale),
         _path_ends(flights),
-        _stored_energies(flights),
+        _stored_energies(problem, flights),
         _buffers(flights, data_scale),
         _derived_arrays(problem, solution, flights, data_scale),
+        _labels(problem, solution),
         _horizon(problem, solution),
         _demand(flights, total_data),
         _capacity_regions(problem, coarse, "face_violation", fails=True),
@@ -338,16 +340,20 @@ def _path_ends(flights: list[_Flight]) -> Check:
     return _exact("path ends", "path_end_error_rel", path_error, "the path's end")
 
 
-def _stored_energies(flights: list[_Flight]) -> Check:
-    """The stored transmit and propulsion energies are those the arrays imply."""
-    energy_mismatch = 0.0
+def _stored_energies(problem: Problem, flights: list[_Flight]) -> Check:
+    """The stored transmit, propulsion and extra propulsion energies are those the arrays imply."""
+    energy_mismatch, where = 0.0, ""
     for flight in flights:
         node, propulsion, transmit = flight.node, flight.propulsion, flight.transmit
         scale_J = max(abs(propulsion) + transmit, 1.0)
-        energy_mismatch = max(energy_mismatch, abs(transmit - node.transmit_J) / scale_J,
-                              abs(propulsion - node.propulsion_J) / scale_J)
+        extra_J = propulsion - flight.spec.cruise_propulsion_J(problem.horizon_s)
+        for name, stored, implied in (("transmit_J", node.transmit_J, transmit),
+                                      ("propulsion_J", node.propulsion_J, propulsion),
+                                      ("extra_propulsion_J", node.extra_propulsion_J, extra_J)):
+            if abs(stored - implied) / scale_J > energy_mismatch:
+                energy_mismatch, where = abs(stored - implied) / scale_J, f"/nodes/{node.id} {name}"
     return _exact("stored energies", "energy_mismatch_rel", energy_mismatch,
-                  "the stored energies (they differ from what the arrays imply)")
+                  f"the stored energies ({where or 'none'} differs from what the arrays imply)")
 
 
 def _buffers(flights: list[_Flight], data_scale: float) -> Check:
@@ -361,23 +367,56 @@ def _buffers(flights: list[_Flight], data_scale: float) -> Check:
 
 
 def _derived_arrays(problem: Problem, solution: Solution, flights: list[_Flight], data_scale: float) -> Check:
-    """The stored positions, thrust, data amounts and decoding orders are those the speeds and rates imply."""
-    derived_mismatch = 0.0
+    """The stored positions, thrust, per-node power and rate, data amounts and decoding orders are those
+    the speeds and the links' powers and rates imply; the worst one named."""
+    candidates = [(_decoding_mismatch(problem, solution), "/decoding")]
     for flight in flights:
         spec, node, ends, thrust = flight.spec, flight.node, flight.ends, flight.thrust
-        delivered_bits, relayed_bits = flight.delivered_bits, flight.relayed_bits
-        derived_mismatch = max(
-            derived_mismatch,
-            float(np.max(np.abs(ends - node.distance_m))) / max(spec.path_length_m, 1.0),
-            float(np.max(np.abs(geometry.points(spec.path, ends) - node.position_m))) / max(spec.path_length_m, 1.0),
-            float(np.max(np.abs(thrust - node.thrust_N))) / max(float(np.max(np.abs(thrust))), 1.0),
-            max(abs(delivered_bits - node.delivered_bits), abs(relayed_bits - node.relayed_bits),
-                abs(spec.data_bits - node.data_bits)) / data_scale,
-        )
-    return _exact("derived arrays", "derived_mismatch_rel",
-                  max(derived_mismatch, _decoding_mismatch(problem, solution)),
-                  "the stored positions, thrust, data amounts or decoding order (they differ from "
-                  "what the speeds and rates imply)")
+        length_m = max(spec.path_length_m, 1.0)
+        for name, value in (
+            ("distance", _largest(ends - node.distance_m) / length_m),
+            ("position", _largest(geometry.points(spec.path, ends) - node.position_m) / length_m),
+            ("thrust", _largest(thrust - node.thrust_N) / max(_largest(thrust), 1.0)),
+            ("power (the sum over its links)", _largest(flight.power - node.power_W) / max(spec.max_power_W, 1e-300)),
+            ("rate (the sum over its links)", _largest(
+                sum((link.rate_bps for link in flight.outgoing), np.zeros_like(flight.flown)) - node.rate_bps)
+             / problem.bandwidth_Hz),
+            ("delivered_bits", abs(flight.delivered_bits - node.delivered_bits) / data_scale),
+            ("relayed_bits", abs(flight.relayed_bits - node.relayed_bits) / data_scale),
+            ("data_bits", abs(spec.data_bits - node.data_bits) / data_scale),
+        ):
+            candidates.append((value, f"/nodes/{node.id}/{name}"))
+    derived_mismatch, where = max(candidates, key=lambda c: np.inf if np.isnan(c[0]) else c[0])  # NaN is worst
+    return _exact("derived arrays", "derived_mismatch_rel", derived_mismatch,
+                  "the stored positions, thrust, power, rate, data amounts or decoding order "
+                  f"({where} differs from what the speeds and links imply)")
+
+
+CERTIFYING = {"waterfill": "always", "dual": "always", "ferry": "always", "mac": "may", "position": "may",
+              "transcription": "fixed speeds"}
+"""Per method, when it certifies a global optimum (its ``certified_global=``): ``always``; ``may``
+(where it converges fully); ``fixed speeds`` (only when no node has a free speed)."""
+
+
+def _labels(problem: Problem, solution: Solution) -> Check:
+    """``status`` is ``failed`` exactly when failures are stored; ``method`` is one that applies to
+    the problem; ``certified_global`` is what that method can claim (:data:`CERTIFYING`)."""
+    from aerocomm_cli.methods import METHODS  # they verify what they solve
+
+    failures = []
+    if solution.status not in ("optimal", "failed") or (solution.status == "failed") != bool(solution.failures):
+        failures.append(f"status {solution.status!r} does not match the {len(solution.failures)} stored failures")
+    why = METHODS[solution.method].unsuitable(problem) if solution.method in METHODS else "no such method"
+    if why is not None:
+        failures.append(f"method {solution.method!r} cannot have solved this problem ({why})")
+    else:
+        when = CERTIFYING[solution.method]
+        free = any(not node.fixed_speed for node in problem.nodes)
+        if (solution.certified_global and when == "fixed speeds" and free) or (
+                when == "always" and not solution.certified_global):
+            failures.append(f"certified_global {int(solution.certified_global)} is not what method "
+                            f"{solution.method!r} certifies ({when})")
+    return Check("labels", {}, tuple(failures))
 
 
 def _horizon(problem: Problem, solution: Solution) -> Check:
@@ -454,6 +493,11 @@ def _decoding_mismatch(problem: Problem, solution: Solution) -> float:
         if not same:
             return 1.0
     return 0.0
+
+
+def _largest(values: Any) -> float:
+    """The largest absolute value of ``values`` (NaN if any is)."""
+    return float(np.max(np.abs(np.asarray(values, dtype=float)), initial=0.0))
 
 
 def _time_of(solution: Solution, index: int, repeat: int) -> float:

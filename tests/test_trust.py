@@ -101,9 +101,9 @@ def _nan_at_5(values):
 @pytest.mark.parametrize(
     ("scenario", "edit", "named"),
     [
-        ("paper-two-node-mac", _set("links/U2->AP/rate", _nan_at_5), "non-finite values in U2->AP.rate_bps"),
-        ("paper-two-node-mac", _set("links/U1->AP/power", _nan_at_5), "non-finite values in U1->AP.power_W"),
-        ("paper-single-node", _set("nodes/U1/speed", _nan_at_5), "non-finite values in U1.speed_mps"),
+        ("paper-two-node-mac", _set("links/U2->AP/rate", _nan_at_5), "/links/U2->AP/rate: expected finite numbers"),
+        ("paper-two-node-mac", _set("links/U1->AP/power", _nan_at_5), "/links/U1->AP/power: expected finite numbers"),
+        ("paper-single-node", _set("nodes/U1/speed", _nan_at_5), "/nodes/U1/speed: expected finite numbers"),
         ("paper-single-node", _set("nodes/U1/thrust", lambda v: v + 1000.0), "stored positions, thrust"),
         ("paper-single-node", _set("nodes/U1/position", lambda v: np.full_like(v, v[0])), "stored positions, thrust"),
         ("paper-single-node", _set_attribute("nodes/U1", "delivered_bits", 1.0), "stored positions, thrust"),
@@ -117,7 +117,8 @@ def _nan_at_5(values):
 def test_a_tampered_result_fails_verify_and_says_what(results, runner, tmp_path, scenario, edit, named):
     corrupted = _corrupt(results, tmp_path, scenario, edit)
     result = runner.invoke(app, ["verify", str(corrupted)])
-    assert result.exit_code == 3, result.output
+    malformed = "expected finite numbers" in named  # refused as it is read: exit 1, not a failed check
+    assert result.exit_code == (1 if malformed else 3), result.output
     assert named in result.stderr, result.stderr
     assert "Traceback" not in result.output
 

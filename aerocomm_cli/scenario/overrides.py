@@ -13,7 +13,7 @@ import yaml
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario.messages import _unknown_key_message
 from aerocomm_cli.scenario.schema import _TOP_KEYS, STATIC_NODE_KEYS, Node
-from aerocomm_cli.scenario.yaml_io import _yaml_kind
+from aerocomm_cli.scenario.yaml_io import _yaml_kind, parse_yaml_value
 
 
 def _blame_node_defaults(error: ScenarioError, raw: dict[str, Any], overrides: list[str] | tuple[str, ...]
@@ -86,18 +86,32 @@ def _merge_node_defaults(raw: dict[str, Any], source: str) -> dict[str, Any]:
 
 
 def _parse_override(override: str) -> tuple[str, Any]:
-    """``"dotted.path=value"`` -> (path, value); values are YAML scalars (``60``, ``"60 MB"``, ``true``)."""
+    """``"dotted.path=value"`` -> (path, value); values are YAML (``60``, ``"60 MB"``, ``true``, ``[1, 2]``).
+
+    A value is held to the bounds of a scenario file (:func:`parse_yaml_value`: size, depth, aliases,
+    expanded nodes, no complex keys); one that is not YAML is taken as text.
+
+    Raises
+    ------
+    ScenarioError
+        For a malformed override or a value past a bound.
+    """
     key_path, separator, text = override.partition("=")
     key_path = key_path.strip()
     if not separator or not key_path:
-        raise ScenarioError("", f"expected KEY=VALUE, got {override!r}", "--set")
+        raise ScenarioError("", f"expected KEY=VALUE, got {_shortened(override)!r}", "--set")
     try:
-        value = yaml.safe_load(text) if text.strip() else ""
+        value = parse_yaml_value(text, "--set", key_path) if text.strip() else ""
     except yaml.YAMLError:
         value = text
     if value is None and text.strip() not in ("null", "Null", "NULL", "~"):
         value = text  # YAML read it as a comment ('# note'): the user meant the text
     return key_path, value
+
+
+def _shortened(text: str, limit: int = 80) -> str:
+    """``text`` cut to ``limit`` characters for a message."""
+    return text if len(text) <= limit else f"{text[:limit]}..."
 
 
 def set_by_path(raw: dict[str, Any], key_path: str, value: Any, source: str = "--set") -> None:

@@ -1,0 +1,261 @@
+"""Issue 17: no traceback from any input (markup in names, hostile YAML, malformed result files).
+
+Each test is a defect the hostile review found; each failed before the fix.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from aerocomm_cli.cli import app
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
+
+FAST = ("--set", "solver.intervals=20")
+
+
+def invoke(*args: object):
+    """Run the CLI; the result, asserting that it raised nothing (a traceback) and exited 0..3."""
+    result = CliRunner().invoke(app, [str(arg) for arg in args])
+    assert result.exception is None or isinstance(result.exception, SystemExit), (
+        f"{type(result.exception).__name__}: {result.exception}")
+    assert "Traceback" not in result.output, result.output
+    assert result.exit_code in (0, 1, 2, 3), result.output
+    return result
+
+
+def one_line_error(result) -> str:
+    """The single line of a failed command's stderr."""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: "), lines[0]
+    return lines[0]
+
+
+def scenario(tmp_path: Path, text: str, name: str = "s.yaml") -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+GOOD = PAPER_SINGLE.read_text(encoding="utf-8")
+
+
+# ---- rich markup in user text -------------------------------------------------------------------------------
+
+def test_a_closing_tag_in_the_name_does_not_crash_solve(tmp_path):
+    result = invoke("solve", PAPER_FIXED, *FAST, "--set", "name=x[/]", "--no-plots", "-o", tmp_path)
+    assert result.exit_code in (0, 3), result.output
+    assert "x[/]" in result.stdout
+
+
+def test_a_style_tag_in_the_name_is_printed_as_written(tmp_path):
+    result = invoke("solve", PAPER_FIXED, *FAST, "--set", "name=[bold red]x", "--no-plots", "-o", tmp_path)
+    assert "[bold red]x" in result.stdout
+
+
+def test_markup_in_a_name_is_printed_as_written_by_capacity(tmp_path):
+    result = invoke("capacity", PAPER_SINGLE, "--set", "name=[bold red]x[/]")
+    assert result.exit_code == 0 and "[bold red]x[/]" in result.stdout
+
+
+def test_markup_in_a_verified_path_is_printed_as_written(tmp_path):
+    invoke("solve", PAPER_FIXED, *FAST, "--no-plots", "-o", tmp_path / "out")
+    (source,) = (tmp_path / "out").glob("*/solution.h5")
+    folder = tmp_path / "[bold]x"
+    folder.mkdir()
+    shutil.copy(source, folder / "solution.h5")
+    result = invoke("verify", folder / "solution.h5")
+    assert "[bold]x" in result.stdout, result.output
+
+
+def test_markup_in_a_sweep_name_is_printed_as_written(tmp_path):
+    sweep = tmp_path / "sweeps" / "sweep.yaml"
+    sweep.parent.mkdir()
+    shutil.copy(PAPER_SINGLE, tmp_path / "base.yaml")
+    sweep.write_text("name: '[/]x'\nbase: ../base.yaml\nvary:\n  nodes.U1.data: [40 MB, 60 MB]\n", encoding="utf-8")
+    result = invoke("validate", sweep)
+    assert result.exit_code == 0, result.output
+    assert "[/]x" in result.stdout
+
+
+# ---- hostile YAML -------------------------------------------------------------------------------------------
+
+def test_yaml_nested_ten_thousand_deep_is_one_line(tmp_path):
+    path = scenario(tmp_path, GOOD.replace("description: One", "notes: " + "[" * 10000 + "]" * 10000 + "\nx: One"))
+    result = invoke("validate", path)
+    assert result.exit_code == 1
+    line = one_line_error(result)
+    assert "nested more than 64 levels deep" in line and "line 7" in line
+
+
+def test_yaml_nested_deep_in_block_style_is_one_line(tmp_path):
+    deep = "".join(f"{'  ' * level}k:\n" for level in range(200))
+    result = invoke("validate", scenario(tmp_path, deep))
+    assert result.exit_code == 1 and "nested more than" in one_line_error(result)
+
+
+def test_a_complex_key_is_one_line_naming_the_key_path(tmp_path):
+    path = scenario(tmp_path, GOOD.replace("    speed: {min: 30 km/h, max: 100 km/h}",
+                                           "    speed: {min: 30 km/h, max: 100 km/h, ? [a, b] : 1}"))
+    result = invoke("validate", path)
+    assert result.exit_code == 1
+    line = one_line_error(result)
+    assert "nodes.U1.speed: the key '[a, b]'" in line and "is a sequence, expected a plain name" in line
+
+
+def test_a_complex_key_at_the_top_is_one_line(tmp_path):
+    result = invoke("validate", scenario(tmp_path, GOOD + "? {a: 1}\n: 2\n"))
+    assert result.exit_code == 1 and "is a mapping, expected a plain name" in one_line_error(result)
+
+
+def test_a_merge_key_is_supported(tmp_path):
+    merged = GOOD.replace("    altitude: 1000 m\n    lateral: 0 m\n", "    <<: {altitude: 1200 m, lateral: 5 m}\n"
+                          "    lateral: 0 m\n")
+    result = invoke("validate", scenario(tmp_path, merged))
+    assert result.exit_code == 0, result.output
+    # the path is flown at the merged altitude, with the node's own lateral offset (not the merged 5 m)
+    assert "    - 0.0\n    - 1200.0\n" in result.stdout and "- 5.0" not in result.stdout
+
+
+def test_a_merge_key_from_an_anchor_is_supported(tmp_path):
+    text = GOOD.replace("node_defaults:\n  mass: 3 kg\n", "node_defaults: &defaults\n  mass: 3 kg\n")
+    text = text.replace("nodes:\n  - id: U1\n", "nodes:\n  - <<: *defaults\n    id: U1\n")
+    result = invoke("validate", scenario(tmp_path, text))
+    assert result.exit_code == 0, result.output
+
+
+def bomb(levels: int = 9, width: int = 8) -> str:
+    """A YAML flow sequence of ``levels`` anchors, each ``width`` aliases of the one before: width ** levels."""
+    items = ["&a0 [" + ", ".join(["x"] * width) + "]"]
+    items += [f"&a{i} [" + ", ".join([f"*a{i - 1}"] * width) + "]" for i in range(1, levels)]
+    return "[" + ", ".join(items) + "]"
+
+
+def test_an_alias_bomb_in_the_description_is_refused_before_it_expands(tmp_path):
+    path = scenario(tmp_path, GOOD.replace(
+        "description: One UAV offloads 75 MB while free to vary its speed (paper, Section V-A)",
+        f"description: {bomb()}"))
+    started = time.monotonic()
+    result = invoke("validate", path)
+    assert time.monotonic() - started < 10
+    assert result.exit_code == 1
+    line = one_line_error(result)
+    assert "description" in line and "expands to more than" in line and len(line) < 300
+
+
+def test_an_alias_bomb_in_a_set_value_is_refused(tmp_path):
+    started = time.monotonic()
+    result = invoke("validate", PAPER_SINGLE, "--set", f"description={bomb()}")
+    assert time.monotonic() - started < 10
+    assert result.exit_code == 1
+    line = one_line_error(result)
+    assert "--set: description" in line and "expands to more than" in line
+
+
+def test_a_set_value_nested_deep_is_one_line(tmp_path):
+    result = invoke("validate", PAPER_SINGLE, "--set", "description=" + "[" * 5000 + "]" * 5000)
+    assert result.exit_code == 1 and "--set: description" in one_line_error(result)
+
+
+def test_a_set_value_with_too_many_aliases_is_refused(tmp_path):
+    value = "[&a x, " + ", ".join(["*a"] * 150) + "]"
+    result = invoke("validate", PAPER_SINGLE, "--set", f"description={value}")
+    assert result.exit_code == 1 and "aliases" in one_line_error(result)
+
+
+def test_a_recursive_alias_is_one_line(tmp_path):
+    result = invoke("validate", scenario(tmp_path, GOOD + "notes: &n [x, *n]\n"))
+    assert result.exit_code == 1 and "recursive alias" in one_line_error(result)
+
+
+def test_an_integer_of_five_thousand_digits_is_one_line(tmp_path):
+    result = invoke("validate", PAPER_SINGLE, "--set", "nodes.U1.data=" + "9" * 5000)
+    assert result.exit_code == 1
+    one_line_error(result)
+    result = invoke("validate", scenario(tmp_path, GOOD.replace("data: 75 MB", "data: " + "9" * 5000)))
+    assert result.exit_code == 1 and "line " in one_line_error(result)
+
+
+def test_a_file_larger_than_the_bound_is_refused_unread(tmp_path):
+    path = scenario(tmp_path, GOOD + "# " + "x" * (5 * 1024 * 1024) + "\n")
+    result = invoke("validate", path)
+    assert result.exit_code == 1 and "larger than 4 MiB" in one_line_error(result)
+
+
+# ---- malformed result files ---------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def solved(tmp_path_factory):
+    """solution.h5 of the paper's two-node MAC case on 20 intervals (it has links and decoding orders)."""
+    out = tmp_path_factory.mktemp("solved")
+    result = CliRunner().invoke(app, ["solve", str(SCENARIOS / "paper_two_node_mac.yaml"), *FAST, "--no-plots",
+                                      "-o", str(out)])
+    assert result.exit_code in (0, 3), result.output
+    (path,) = out.glob("*/solution.h5")
+    return path
+
+
+def _replace(file: h5py.File, name: str, data: object) -> None:
+    del file[name]
+    file.create_dataset(name, data=data)
+
+
+TAMPERING = {
+    "speed one short": ("/nodes/U1/speed", lambda f: _replace(f, "nodes/U1/speed", f["nodes/U1/speed"][:-1])),
+    "power one long": ("/nodes/U2/power", lambda f: _replace(f, "nodes/U2/power", np.r_[f["nodes/U2/power"][()], 0])),
+    "position flat": ("/nodes/U1/position", lambda f: _replace(f, "nodes/U1/position",
+                                                               f["nodes/U1/position"][()].ravel())),
+    "time two-d": ("/time", lambda f: _replace(f, "time", f["time"][()][:, None])),
+    "time short": ("/nodes/U1/distance", lambda f: _replace(f, "time", f["time"][()][:-1])),
+    "rate as text": ("/links/U1->AP/rate", lambda f: _replace(f, "links/U1->AP/rate",
+                                                              np.array(["a"] * 20, dtype=object).astype("S1"))),
+    "rate with NaN": ("/links/U2->AP/rate", lambda f: _replace(f, "links/U2->AP/rate",
+                                                               np.full(20, np.nan))),
+    "rank one column": ("/decoding/AP/rank", lambda f: _replace(f, "decoding/AP/rank", f["decoding/AP/rank"][:, :1])),
+    "data_bits as text": ("/nodes/U1@data_bits", lambda f: f["nodes/U1"].attrs.__setitem__("data_bits", "lots")),
+    "node_ids a number": ("/@node_ids", lambda f: f.attrs.__setitem__("node_ids", 7)),
+    "status missing": ("/@status", lambda f: f.attrs.__delitem__("status")),
+    "thrust missing": ("/nodes/U2/thrust", lambda f: f.__delitem__("nodes/U2/thrust")),
+    "scenario_yaml numbers": ("/scenario_yaml", lambda f: _replace(f, "scenario_yaml", np.zeros(3))),
+    "iterations text": ("/solver@iterations", lambda f: f["solver"].attrs.__setitem__("iterations", "many")),
+}
+
+
+@pytest.mark.parametrize("case", TAMPERING, ids=lambda case: case.replace(" ", "-"))
+@pytest.mark.parametrize("command", ["verify", "show", "plot"])
+def test_a_malformed_result_file_is_one_line_naming_the_dataset(solved, tmp_path, command, case):
+    where, edit = TAMPERING[case]
+    path = tmp_path / "solution.h5"
+    shutil.copy(solved, path)
+    with h5py.File(path, "r+") as file:
+        edit(file)
+    result = invoke(command, path, *(("-o", tmp_path / "figures") if command == "plot" else ()))
+    assert result.exit_code == 1, result.output
+    line = one_line_error(result)
+    assert line.startswith(f"error: {path}: {where}: "), line
+
+
+def test_a_result_whose_nodes_are_not_its_scenarios_is_one_line(solved, tmp_path):
+    path = tmp_path / "solution.h5"
+    shutil.copy(solved, path)
+    with h5py.File(path, "r+") as file:
+        file.attrs["node_ids"] = ["U1"]
+    result = invoke("verify", path)
+    assert result.exit_code == 1 and "node_ids: expected the stored scenario's nodes" in one_line_error(result)
+
+
+def test_an_untouched_result_still_reads(solved):
+    assert invoke("show", solved).exit_code == 0
+
+
+def test_a_nul_character_in_a_name_is_one_line(tmp_path):
+    """Found by the large fuzz budget: h5py cannot store a NUL in a string attribute."""
+    result = invoke("solve", PAPER_FIXED, *FAST, "--set", 'name="x\\0"', "--no-plots", "-o", tmp_path)
+    assert result.exit_code == 1 and "NUL character" in one_line_error(result)
