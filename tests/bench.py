@@ -114,6 +114,45 @@ def relay(repeats: int) -> dict:
     return median_run(run, repeats)
 
 
+MAC_64 = "mac, 64 nodes, 400 intervals"
+SWARM_TARGETS_S = {MAC_64: 10.0}
+"""Swarm targets (issue 16): the median wall time of each solve at most this [s] on the 2-core machine."""
+
+
+def mac_swarm(count: int, intervals: int):
+    """``count`` UAVs at a fixed 65 km/h on parallel tracks 200 m apart beside one AP, 0.25 MB each, no
+    relaying (as in tests/test_mac_swarm.py); built from one node, whatever the scenarios' node cap."""
+    from dataclasses import replace
+
+    from aerocomm_cli.scenario import scenario_from_dict
+
+    raw = {
+        "name": f"mac-{count}", "horizon": "20 min",
+        "radio": {"noise_power": "1e-10 W", "bandwidth": "100 kHz", "path_loss_exponent": 1.5},
+        "nodes": [{"id": "U1", "mass": "3 kg", "max_power": "100 W", "buffer": "1 GB", "altitude": "1000 m",
+                   "lateral": "200 m", "drag": {"parasitic": 9.26e-4, "induced": 2250}, "speed": "65 km/h",
+                   "data": "0.25 MB"}],
+        "solver": {"intervals": intervals},
+    }
+    base = build_problem(scenario_from_dict(raw))
+    node = base.nodes[0]
+    (start, end) = node.path.waypoints
+    nodes = tuple(replace(node, id=f"U{i + 1}", path=replace(node.path, waypoints=(
+        (start[0], 200.0 * (i + 1), start[2]), (end[0], 200.0 * (i + 1), end[2])))) for i in range(count))
+    return replace(base, nodes=nodes, links=tuple((n.id, "AP") for n in nodes))
+
+
+def mac_swarm_run(repeats: int) -> dict:
+    problem = mac_swarm(64, 400)
+
+    def run():
+        solution = METHODS["mac"].solve(problem)
+        return {"build_s": solution.stats.build_time_s, "solve_s": solution.stats.solve_time_s,
+                "total_J": solution.total_J, "iterations": solution.stats.iterations}
+
+    return median_run(run, repeats)
+
+
 def sweep_wall(repeats: int) -> dict:
     text = f"base: {SINGLE}\nvary:\n  nodes.U1.data: {{from: 10 MB, to: 78 MB, steps: 18}}\n"
 
@@ -442,6 +481,7 @@ def main() -> int:
     if have_peer:
         add(case, "peer: CVXPY + Clarabel", peer(CHAIN, 200, peer_position_domain, 3))
     add("6-node relay network, 200", "transcription (Ipopt)", relay(3))
+    add(MAC_64, "mac (exact)", mac_swarm_run(3))
     add("18-point data sweep", "sweep, --jobs 2", sweep_wall(3))
     with tempfile.TemporaryDirectory() as scratch:  # whole processes, start-up included (median of 5)
         for case, who, measured in processes(Path(scratch), have_peer):
@@ -472,7 +512,7 @@ def main() -> int:
         row["speedup_vs_peer"] = other["wall_s"] / row["wall_s"] if other and not is_peer else None
         row["energy_rel_vs_peer"] = ((row["total_J"] - other["total_J"]) / abs(other["total_J"])
                                      if other and not is_peer and np.isfinite(row["total_J"]) else None)
-        row["target_s"] = PROCESS_TARGETS_S.get(row["case"])
+        row["target_s"] = PROCESS_TARGETS_S.get(row["case"], SWARM_TARGETS_S.get(row["case"]))
         target = "" if row["target_s"] is None else f"<= {row['target_s']:g} s" + (
             f", >= {PROCESS_PEER_SPEEDUP:g}x" if row["case"] == PROCESS_SOLVE else "")
         table.add_row(

@@ -263,10 +263,15 @@ def test_what_mac_does_not_solve():
     assert "fixed speeds, U1" in mac.unsuitable(build(raw))
 
 
-def test_where_the_optimum_needs_equal_prices_it_says_so():
+def test_where_the_optimum_needs_equal_prices_the_decoding_orders_are_time_shared():
     """The optimum of this instance time-shares a face of an AP's region: at Ipopt's optimum two
-    data prices agree to 1e-11, where the dual is not differentiable. The price search does not
-    converge and says so (``auto`` then solves the problem by transcription)."""
+    data prices agree to 1e-11, where the dual is not differentiable. ``mac`` gives them one price
+    and shares the two decoding orders in time, and meets the NLP (before issue 16 its price search
+    did not converge here, and ``auto`` fell back to the transcription)."""
     gain, linked, max_power, demand, dt = instance(203, 4, 2, load=HIGH, heavy=1)
-    with pytest.raises(mac.SolverError, match="no prices of data met every demand"):
-        mac.offload(gain, linked, max_power, demand, dt, BANDWIDTH_HZ, NOISE_W)
+    found = mac.offload(gain, linked, max_power, demand, dt, BANDWIDTH_HZ, NOISE_W)
+    assert found.certified
+    assert len(np.unique(found.price_J_per_bit)) == 3
+    np.testing.assert_allclose(found.rate_bps.sum(axis=(0, 2)) * dt, demand, rtol=1e-8)
+    expected = reference_energy_J(gain, linked, max_power, demand, dt, BANDWIDTH_HZ, NOISE_W)
+    assert found.energy_J == pytest.approx(expected, rel=1e-6)

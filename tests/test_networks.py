@@ -87,17 +87,12 @@ def test_the_mac_method_agrees_with_the_transcription(intervals):
         assert exact.node(node).delivered_bits == pytest.approx(25 * 8e6, rel=1e-6)
 
 
-def test_where_the_price_search_fails_auto_falls_back_to_the_transcription():
-    """Nearly equal channels: the price search of ``mac`` does not converge, so ``auto`` hands
-    the problem to the transcription, and the answer is the transcription's."""
-    from aerocomm_cli.errors import SolverError
-    from aerocomm_cli.methods import mac as mac_method
-
+def test_nearly_equal_channels_are_solved_by_mac_itself():
+    """Nearly equal channels: the price search of ``mac`` used to stall on the tie and hand the
+    problem to the transcription; it now solves it, certified, and agrees with it."""
     overrides = ("nodes.U1.lateral=500 m", "nodes.U2.lateral=520 m", "nodes.U2.data=24 MB")
-    with pytest.raises(SolverError, match="no prices of data met every demand"):
-        mac_method.solve(problem_of(MAC, *overrides))
     chosen = solve(MAC, *overrides)
-    assert chosen.method == "transcription"
+    assert chosen.method == "mac"
     general = solve(MAC, *overrides, "solver.method=transcription")
     assert chosen.transmit_J == pytest.approx(general.transmit_J, rel=1e-6)
     assert chosen.status == "optimal" and chosen.certified_global
