@@ -20,8 +20,10 @@ import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.font_manager import FontProperties
 from matplotlib.lines import Line2D
 from matplotlib.patches import StepPatch
+from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
@@ -102,6 +104,12 @@ shows (at equal scale), between these, so a straight track is neither a thin ban
 in an empty square. The figure's height is both views' and its titles' and colour bar's."""
 GEOMETRY_DECORATION_WIDTH_INCH = 2.5
 """What the geometry figure's width holds beside its views [inch]: axis labels and the legend."""
+GEOMETRY_COLORBAR_INCH = 0.18
+"""Height of the geometry figure's colour bar [inch]."""
+GEOMETRY_COLORBAR_SHRINK = 0.6
+"""Width of the geometry figure's colour bar [fraction of the views' width]."""
+GEOMETRY_COLORBAR_GAP_PT = 17.0
+"""Room between the side view's axis label and the colour bar [pt]."""
 GEOMETRY_MIN_ASPECT = 0.3
 """Smallest height : width of what the top view shows: room for labels beside a straight track."""
 GEOMETRY_MIN_EXTENT_KM = 2.0
@@ -112,11 +120,17 @@ _SAME_SPOT_PT = 4.0
 """Snapshots of one node closer than this in the top view [pt] share one time label."""
 _SHORTEST_ARROW = 0.01
 """Links shorter than this fraction of a geometry view's span are not drawn in it (the other view shows them)."""
+EDGE_PAD_PT = 4.0
+"""Room between what a figure laid out by hand (:func:`_fit_column`) shows and its edges, and
+between its rows [pt]."""
+PNG_OPTIONS = {"compress_level": 3}
+"""How PNGs are compressed: zlib level 3 writes them in about three quarters of the time of
+the default (6), about 10 % larger; the pixels are the same."""
 
 
 
-def _figure(kind: str) -> Figure:
-    return Figure(figsize=SIZES[kind], layout="constrained")
+def _figure(kind: str, layout: str | None = "constrained") -> Figure:
+    return Figure(figsize=SIZES[kind], layout=layout)
 
 
 def node_color(index: int) -> str:
@@ -222,7 +236,7 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     per_link = len(every_outgoing) > 1
     outgoing = [link for link in every_outgoing if _carries_data(problem, link)] if per_link else every_outgoing
     incoming = [link for link in every_incoming if _carries_data(problem, link)]
-    figure = _figure("node")
+    figure = _figure("node", layout=None)
     top, bottom = figure.subplots(2, 1, sharex=True)
     total = TOTAL_UNDER_LINKS if per_link else {}
     _stairs(top, node.power_W, minutes, color="tab:blue", **total,
@@ -276,8 +290,9 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     bottom.set_title(f"(b) {node_id}: data rate{what}" + ("" if spec.static else " and speed"))
     _merged_legend(bottom, speed_axis)
     kind = "static node, " if spec.static else ""
-    figure.suptitle(f"{solution.scenario}: {node_id} ({kind}{solution.method}, "
-                    f"{'certified global' if solution.certified_global else 'local'} optimum)")
+    heading = figure.suptitle(f"{solution.scenario}: {node_id} ({kind}{solution.method}, "
+                              f"{'certified global' if solution.certified_global else 'local'} optimum)")
+    _fit_column(figure, [top, bottom], [force_axis, speed_axis], heading)
     return figure
 
 
@@ -325,11 +340,133 @@ def _legend_outside(axis, **options) -> None:
     axis.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **options)
 
 
+def _fit_column(figure: Figure, rows: list, twins: list | None = None, heading=None, ratios=None,
+                legend_outside: bool = False, fixed_pt: dict[int, float] | None = None,
+                widths: dict[int, float] | None = None, space_pt: dict[int, float] | None = None) -> None:
+    """Place ``rows`` (axes stacked from the top down, as wide as each other), their ``twins``
+    (``twinx`` axes, or None) and the figure's title ``heading`` by hand, from the texts that set
+    the margins: tick labels (as the axes' locators and formatters give them), axis labels,
+    titles and a legend to the right of the first row (``legend_outside``, :func:`_legend_outside`).
+
+    Constrained layout finds the same margins in two passes over every artist of the figure, a
+    third of its time; this measures a few dozen texts. ``ratios``: the rows' heights relative
+    to each other (equal by default); ``fixed_pt``: rows of a fixed height [pt] instead (a colour
+    bar); ``widths``: rows narrower than the others, centred under them [fraction of their
+    width]; ``space_pt``: more room above some rows [pt]. The figure has no layout engine.
+    """
+    renderer = FigureCanvasAgg(figure).get_renderer()
+    to_pt = 72.0 / figure.dpi
+    width, height = figure.get_size_inches() * 72.0
+    twins = twins or [None] * len(rows)
+    ratios = np.ones(len(rows)) if ratios is None else np.asarray(ratios, dtype=float)
+    fixed_pt, widths, space_pt = fixed_pt or {}, widths or {}, space_pt or {}
+    rc = matplotlib.rcParams
+    y_tick = rc["ytick.major.size"] + rc["ytick.major.pad"]
+
+    def size(text) -> tuple[float, float]:  # [pt]
+        if text is None or not text.get_visible() or not text.get_text():
+            return 0.0, 0.0
+        box = text.get_window_extent(renderer)
+        return box.width * to_pt, box.height * to_pt
+
+    def label(axis) -> float:  # room for an axis label across its axis [pt]
+        extent = size(axis.label)[0 if axis.axis_name == "y" else 1]
+        return extent + axis.labelpad if extent else 0.0
+
+    def ticks(axis) -> tuple[list, float]:
+        """The axis' labelled ticks as (fraction along it, width, height [pt]), and its offset text's height."""
+        shown = axis.get_tick_params()
+        if not shown.get("labelbottom" if axis.axis_name == "x" else "labelleft", True) \
+                and not shown.get("labelright", False):
+            return [], 0.0
+        start, end = axis.get_view_interval()
+        locations = np.asarray(axis.get_majorticklocs(), dtype=float)
+        tolerance = 1e-9 * abs(end - start)
+        locations = locations[(locations >= min(start, end) - tolerance) & (locations <= max(start, end) + tolerance)]
+        formatter = axis.get_major_formatter()
+        font = rc[f"{axis.axis_name}tick.labelsize"]
+        labelled = []
+        for location, text in zip(locations, formatter.format_ticks(locations), strict=True):
+            w, h = tick_size(text, font)
+            labelled.append(((location - start) / (end - start) if end != start else 0.5, w, h))
+        offset = formatter.get_offset() if hasattr(formatter, "get_offset") else ""
+        return labelled, tick_size(offset, font)[1] if offset else 0.0
+
+    measured: dict = {}
+
+    def tick_size(text: str, font) -> tuple[float, float]:  # [pt], measured once in both passes below
+        if (text, font) not in measured:
+            measured[text, font] = size(Text(0, 0, text, fontproperties=FontProperties(size=font), figure=figure))
+        return measured[text, font]
+
+    def widest(axis) -> tuple[float, float]:  # widest tick label and offset text height [pt]
+        labelled, offset = ticks(axis)
+        return max((w for _, w, _ in labelled), default=0.0), offset
+
+    legend = rows[0].get_legend() if legend_outside else None
+    legend_width = legend.get_window_extent(renderer).width * to_pt if legend is not None else 0.0
+    heading_height = size(heading)[1]
+    for _ in range(2):  # the ticks follow the axes' lengths: measured again where the axes end up
+        left, right = EDGE_PAD_PT, 0.0 if legend is not None else EDGE_PAD_PT
+        above, below = [], []  # room above and below each row [pt]
+        overhangs = []  # texts centred on the rows: (where, as a fraction of their width; width [pt])
+        for index, (axis, twin) in enumerate(zip(rows, twins, strict=True)):
+            tick_width, offset = widest(axis.yaxis)
+            left = max(left, EDGE_PAD_PT + label(axis.yaxis) + tick_width + (y_tick if tick_width else 0.0))
+            if twin is not None:
+                twin_width, twin_offset = widest(twin.yaxis)
+                right = max(right, EDGE_PAD_PT + label(twin.yaxis) + twin_width + (y_tick if twin_width else 0.0))
+                offset = max(offset, twin_offset)
+            title_width, title_height = size(axis.title)
+            above.append((title_height + rc["axes.titlepad"] if title_height else 0.0) + offset
+                         + space_pt.get(index, 0.0))
+            x_ticks, x_offset = ticks(axis.xaxis)
+            tick_height = max((h for _, _, h in x_ticks), default=0.0)
+            below.append(rc["xtick.major.size"] + (tick_height + rc["xtick.major.pad"] if tick_height else 0.0)
+                         + label(axis.xaxis) + x_offset)
+            share = widths.get(index, 1.0)
+            overhangs += [(0.5, title_width)] + [(0.5 + share * (fraction - 0.5), w) for fraction, w, _ in x_ticks]
+        top = EDGE_PAD_PT + (heading_height + EDGE_PAD_PT if heading_height else 0.0) + above[0]
+        gaps = [below[index - 1] + EDGE_PAD_PT + above[index] for index in range(1, len(rows))]
+        bottom = EDGE_PAD_PT + below[-1]
+
+        def across() -> float:  # the rows' width [pt]; a legend to the right starts at 1.02 of it
+            if legend is None:
+                return width - left - right
+            return (width - left - right - legend_width - EDGE_PAD_PT) / 1.02
+
+        for _ in range(50):  # titles and end tick labels wider than their room reach into the margins
+            span = across()
+            needs_left = EDGE_PAD_PT + max(0.5 * w - at * span for at, w in overhangs)
+            needs_right = EDGE_PAD_PT + max(0.5 * w - (1 - at) * span for at, w in overhangs)
+            has_right = width - left - span
+            if needs_left <= left + 1e-6 and needs_right <= has_right + 1e-6:
+                break
+            left = max(left, needs_left)
+            right += max(0.0, needs_right - has_right)
+        span = across()
+        free = height - top - bottom - sum(gaps) - sum(fixed_pt.values())
+        shares = np.array([0.0 if index in fixed_pt else ratio for index, ratio in enumerate(ratios)])
+        heights = [fixed_pt.get(index, free * shares[index] / shares.sum()) for index in range(len(rows))]
+        y = height - top
+        for index, (axis, twin) in enumerate(zip(rows, twins, strict=True)):
+            y -= gaps[index - 1] if index else 0.0
+            share = widths.get(index, 1.0)
+            position = [(left + 0.5 * (1 - share) * span) / width, (y - heights[index]) / height,
+                        share * span / width, heights[index] / height]
+            for each in (axis, twin):
+                if each is not None:
+                    each.set_position(position)
+            y -= heights[index]
+    if heading is not None:
+        heading.set_y(1.0 - EDGE_PAD_PT / height)
+
+
 def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     """Data held by every node over time, relays included (``NodeTrajectory.buffer_bits``); for a
     node that receives on some link also what it has received (dotted), and a buffer capacity
     that the data comes near (dashed)."""
-    figure = _figure("buffers")
+    figure = _figure("buffers", layout=None)
     axis = figure.subplots()
     minutes = _minutes(solution)
     dt = np.diff(solution.time_s)
@@ -357,6 +494,7 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     axis.set_title(f"{solution.scenario}: buffers")
     axis.set_ylim(bottom=0)
     _legend_outside(axis)
+    _fit_column(figure, [axis], legend_outside=True)
     return figure
 
 
@@ -383,8 +521,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     with their times in the top view) and the links at those instants as arrows from the
     source to the receiver, coloured by rate. Views span at least
     :data:`GEOMETRY_MIN_EXTENT_KM`, so a straight track is no thin band; labels are placed
-    where they cover no marker and no other label, in the figure's final layout, which it keeps
-    (its layout engine is ``"none"`` afterwards).
+    where they cover no marker and no other label, in the figure's final layout (by hand, it
+    has no layout engine).
     """
     access_points = {ap_id: np.asarray(point, dtype=float) / _KM for ap_id, point in problem.access_points}
     planned = {node.id: problem.node(node.id).path.polyline() / _KM for node in solution.nodes}
@@ -395,7 +533,7 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     spans = np.ptp(everything, axis=0)
     top_height = _top_view_height(spans[:2])
     width, height = SIZES["geometry"]
-    figure = Figure(figsize=(width, height - GEOMETRY_TOP_VIEW_INCH[1] + top_height), layout="constrained")
+    figure = Figure(figsize=(width, height - GEOMETRY_TOP_VIEW_INCH[1] + top_height))
     top, side = figure.subplots(2, 1, height_ratios=(top_height, GEOMETRY_SIDE_VIEW_INCH))
     horizontal = 0 if spans[0] >= spans[1] else 1  # the side view's horizontal axis: x, or y
     times_min = 0.5 * (solution.time_s[1:] + solution.time_s[:-1]) / S_PER_MIN
@@ -459,19 +597,25 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     side.set_title(f"(b) side view: altitude against {names[horizontal]}")
     _legend_outside(top, handles=_geometry_legend(solution, static), fontsize=SMALL_FONT)
     scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / BITS_PER_MBIT), cmap=colormap)
-    figure.colorbar(scale, ax=[top, side], label="link rate [Mbit/s]", location="bottom", shrink=0.6)
-    figure.suptitle(f"{solution.scenario}: geometry")
+    colorbar_axis = figure.add_axes((0.0, 0.0, 1.0, 1.0))  # placed by the layout below
+    figure.colorbar(scale, cax=colorbar_axis, orientation="horizontal", label="link rate [Mbit/s]")
+    colorbar_axis.grid(False)
+    heading = figure.suptitle(f"{solution.scenario}: geometry")
 
     # Labels go where they cover nothing, which needs the final layout and limits: laid out
-    # here, without a draw, and kept (not laid out again when written), as the labels need.
-    renderer = FigureCanvasAgg(figure).get_renderer()
-    figure.get_layout_engine().execute(figure)
-    top.apply_aspect()
+    # here, by hand (:func:`_fit_column`), before they are placed.
+    def lay_out() -> None:
+        _fit_column(figure, [top, side, colorbar_axis], heading=heading, legend_outside=True,
+                    ratios=(top_height, GEOMETRY_SIDE_VIEW_INCH, 0.0),
+                    fixed_pt={2: GEOMETRY_COLORBAR_INCH * 72.0}, widths={2: GEOMETRY_COLORBAR_SHRINK},
+                    space_pt={2: GEOMETRY_COLORBAR_GAP_PT})
+        top.apply_aspect()
+
+    lay_out()
     if horizontal == 0 and side.get_xlim() != top.get_xlim():  # the same x scale in both views, so they line up
         side.set_xlim(top.get_xlim())
-        figure.get_layout_engine().execute(figure)
-        top.apply_aspect()
-    figure.set_layout_engine("none")
+    lay_out()  # again with the limits of equal scale, which set the top view's tick labels
+    renderer = figure.canvas.get_renderer()
     horizon_min = solution.time_s[-1] / S_PER_MIN
     snapshot_radius = MARKERS["snapshot"]["markersize"] / 2
     for node_id, seen in snapshots_at.items():
@@ -644,7 +788,7 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
     """Energy per node: transmit, drag work and kinetic energy change, as stacked horizontal bars
     [kJ], one row a node (the figure grows with their number), its total at the end of its bar."""
     width, height = SIZES["energy"]
-    figure = Figure(figsize=(width, max(height, ENERGY_ROW_INCH * (len(solution.nodes) + 4))), layout="constrained")
+    figure = Figure(figsize=(width, max(height, ENERGY_ROW_INCH * (len(solution.nodes) + 4))))
     axis = figure.subplots()
     ids = [node.id for node in solution.nodes]
     transmit = np.array([node.transmit_J for node in solution.nodes]) / 1e3
@@ -666,6 +810,7 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
     axis.set_xlabel("energy [kJ]")
     axis.set_title(f"{solution.scenario}: energy per node (total {solution.total_J / 1e3:.1f} kJ)")
     _legend_outside(axis)
+    _fit_column(figure, [axis], legend_outside=True)
     return figure
 
 
@@ -785,15 +930,18 @@ def save_figure(make: Callable[[], Figure], target: str | Path) -> Path:
     """Draw a figure in the project's style and write it to ``target`` (its suffix the format), atomically.
 
     A PNG is drawn once, which lays the figure out (``savefig`` lays it out in a draw of its
-    own first). Its constrained layout already fits everything in it: no ``bbox_inches="tight"``,
-    which measures the figure in one more draw.
+    own first), and compressed with :data:`PNG_OPTIONS`. Its layout (constrained, or by hand,
+    :func:`_fit_column`) already fits everything in it: no ``bbox_inches="tight"``, which
+    measures the figure in one more draw.
     """
     fmt = Path(target).suffix.lstrip(".") or "png"
     with matplotlib.rc_context(STYLE):
         figure = make()
         with atomic_path(target) as temporary:
             if fmt == "png":
-                FigureCanvasAgg(figure).print_png(temporary)
+                # The canvas that laid the figure out, if any: its renderer holds the texts measured.
+                canvas = figure.canvas if isinstance(figure.canvas, FigureCanvasAgg) else FigureCanvasAgg(figure)
+                canvas.print_png(temporary, pil_kwargs=PNG_OPTIONS)
             else:
                 figure.savefig(temporary, format=fmt)
     return Path(target)
