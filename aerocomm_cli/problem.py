@@ -142,6 +142,9 @@ class Problem:
     multistart : int
     subset_constraints : str
         ``all``, ``lazy`` or ``auto``.
+    memory_limit_bytes : float or None
+        ``solver.memory_limit`` [byte]: the largest estimated peak memory a solve may need
+        (:mod:`aerocomm_cli.memory`); None: the machine's available memory.
     gain_maps : tuple[tuple[tuple[str, str], GainMap], ...]
         Links whose gain comes from a :class:`~aerocomm_cli.gain_map.GainMap` (a radio map, or
         a correction of the model), with the map; every other link has the model's gain.
@@ -164,6 +167,7 @@ class Problem:
     ipopt_tolerance: float = 1e-9
     multistart: int = 1
     subset_constraints: str = "auto"
+    memory_limit_bytes: float | None = None
     gain_maps: tuple[tuple[tuple[str, str], GainMap], ...] = ()
 
     @property
@@ -286,6 +290,7 @@ def build_problem(scenario: Scenario) -> Problem:
         ipopt_tolerance=scenario.solver.ipopt_tolerance,
         multistart=scenario.solver.multistart,
         subset_constraints=scenario.solver.subset_constraints,
+        memory_limit_bytes=scenario.solver.memory_limit,
     )
     _check_routes(problem, explicit=scenario.links is not None)
     _check_separation(problem)

@@ -15,7 +15,7 @@ from types import ModuleType
 
 import numpy as np
 
-from aerocomm_cli import limits, solution, verbosity, verify
+from aerocomm_cli import limits, memory, solution, verbosity, verify
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.units import format_data, format_duration
@@ -57,7 +57,9 @@ capacity region), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt
 
 
 def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
-    """``method.solve``, or with ``auto`` its general twin where it fails (:data:`FALLBACKS`)."""
+    """``method.solve``, or with ``auto`` its general twin where it fails (:data:`FALLBACKS`); each
+    refused before it builds anything if it would need more memory than the budget (:mod:`aerocomm_cli.memory`)."""
+    memory.check(problem, method)
     if method.NAME in FALLBACKS and problem.method == "auto":
         try:
             return method.solve(problem, warm_start=warm_start)
@@ -66,6 +68,7 @@ def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> so
             if fallback.unsuitable(problem) is not None:  # e.g. too many transmitters for transcription
                 raise
             verbosity.say(f"{method.NAME} failed ({error}); solving by {fallback.NAME}")
+            memory.check(problem, fallback)
             return fallback.solve(problem, warm_start=warm_start)
     return method.solve(problem, warm_start=warm_start)
 

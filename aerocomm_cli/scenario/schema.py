@@ -95,6 +95,36 @@ NonNegativeDecibels = _quantity(units.DECIBEL, non_negative=True)
 NonNegativeSpeed = _quantity(units.SPEED, non_negative=True)
 NonNegativeNumber = _quantity(units.DIMENSIONLESS, non_negative=True)
 
+_MEMORY_EXPECTED = "expected a memory size (a number of bytes or a string like '4 GB')"
+
+
+def _memory_bytes(value: object) -> float:
+    """A memory size [byte]: a number is bytes; a string with units is a data amount (``"4 GB"``,
+    ``"500 MB"``, ``"8 GiB"``), converted to bytes."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
+        raise ValueError(f"{_MEMORY_EXPECTED}, got {value!r}")
+    try:
+        magnitude = units.DATA.parse(value)
+    except ValueError as error:  # the data amount's message, in the words of a memory size
+        got = f"got {value!r}"
+        detail = str(error).split(got, 1)[1] if got in str(error) else ""
+        raise ValueError(f"{_MEMORY_EXPECTED}, {got}{detail}") from None
+    split = units.split_number_unit(value) if isinstance(value, str) else None
+    size_bytes = magnitude / 8 if split is not None and split[1] else magnitude
+    if not size_bytes > 0:
+        raise ValueError(f"expected a positive memory size, got {value!r}")
+    return size_bytes
+
+
+MemorySize = Annotated[float, BeforeValidator(_memory_bytes), WithJsonSchema({
+    "anyOf": [{"type": "number", "exclusiveMinimum": 0, "description": "memory size in bytes"},
+              {"type": "string", "pattern": units._NUMBER_THEN_UNIT.pattern,
+               "description": "memory size with units, e.g. '4 GB'"}],
+    "description": "memory size: a number of bytes or a string with units, e.g. '4 GB'",
+    "examples": ["4 GB"],
+})]
+"""A memory size [byte] (:func:`_memory_bytes`)."""
+
 _SAFE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
 
 
@@ -412,6 +442,10 @@ class SolverOptions(_Model):
         description="capacity-region faces: all of them, or lazily only those violated (re-checked at the end); "
         "auto: lazy when a receiver has more than 4 transmitters",
     )
+    memory_limit: MemorySize | None = Field(
+        None, description="largest estimated peak memory a solve may need [byte], e.g. '4 GB' (decimal, 1 GB = 1e9 "
+        "bytes; GiB binary); a bigger problem is refused before it is built, with the estimate (docs/methods.md, "
+        "Memory budgets); default: the memory the machine has available (a limit may exceed it, for a machine with swap)")
 
     @field_validator("intervals", "max_iterations", "multistart", mode="before")
     @classmethod
