@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test check-limits reproduce bench sweep-data sweep-speed sweep-savings sweeps clean
+.PHONY: run test check-limits reproduce bench bench-swarms swarms sweep-data sweep-speed sweep-savings sweeps clean
 
 # (Re)install when the package metadata changes.
 $(STAMP): pyproject.toml
@@ -34,6 +34,15 @@ bench: $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[bench]'
 	MPLBACKEND=Agg $(BIN)/python tests/bench.py
 	MPLBACKEND=Agg $(BIN)/python tests/bench_simulation.py
+	$(BIN)/python tests/bench_swarms.py --quick
+
+## bench-swarms: time the structured methods against N (network with relaying, mac), and the largest network in 10 min
+bench-swarms: $(STAMP)
+	$(BIN)/python tests/bench_swarms.py
+
+## swarms: regenerate scenarios/swarm_16_relaying.yaml, swarm_32_relaying.yaml and mac_64.yaml
+swarms: $(STAMP)
+	$(BIN)/python -m aerocomm_cli.swarms scenarios
 
 ## sweep-data: energy vs data load, free speed vs fixed 65 km/h, up to the capacity
 sweep-data: $(STAMP)

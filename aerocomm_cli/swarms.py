@@ -9,8 +9,9 @@ The layout (the paper's radio and airframe, 1 km up, a fixed 65 km/h, 20 minutes
 
 * about two thirds of the nodes fly parallel tracks along x, 1.5 km apart to either side of the
   access point, each shifted along x by a random fraction of its track;
-* the others fly straight tracks that cross those 1 km higher (no two UAVs meet), at a random
-  heading within 30 degrees of y, through a random point within 8 km of the access point.
+* the others fly straight tracks that cross those 1 km higher, each 100 m above the one before
+  (no two UAVs meet), at a random heading within 30 degrees of y, through a random point within
+  8 km of the access point.
 
 With relaying, loads grow with the square of the distance of a node's track from the access
 point: far nodes carry much data over poor direct links, near nodes little, so that relaying
@@ -30,6 +31,7 @@ HORIZON_S = 1200.0
 SPEED_MPS = 65.0 / 3.6
 ALTITUDE_M = 1000.0
 CROSSING_ALTITUDE_M = 2000.0
+CROSSING_STEP_M = 100.0
 TRACK_SPACING_M = 1500.0
 CROSSING_HEADING_DEG = 30.0
 CROSSING_REACH_M = 8000.0
@@ -80,13 +82,14 @@ def swarm(nodes: int, *, relaying: bool, seed: int = 0, intervals: int = 200, lo
         entries.append({"path": {"from": [_km(start), _km(lateral_m), _km(ALTITUDE_M)],
                                  "to": [_km(end), _km(lateral_m), _km(ALTITUDE_M)]}})
         reach_m.append(abs(lateral_m))
-    for _ in range(nodes - parallel):
+    for crossing in range(nodes - parallel):
+        altitude_m = CROSSING_ALTITUDE_M + CROSSING_STEP_M * crossing
         heading = np.deg2rad(90.0 + rng.uniform(-CROSSING_HEADING_DEG, CROSSING_HEADING_DEG))
         centre = rng.uniform(-CROSSING_REACH_M, CROSSING_REACH_M, size=2)
         direction = np.array([np.cos(heading), np.sin(heading)])
         start, end = centre - direction * length_m / 2, centre + direction * length_m / 2
-        entries.append({"path": {"from": [_km(start[0]), _km(start[1]), _km(CROSSING_ALTITUDE_M)],
-                                 "to": [_km(end[0]), _km(end[1]), _km(CROSSING_ALTITUDE_M)]}})
+        entries.append({"path": {"from": [_km(start[0]), _km(start[1]), _km(altitude_m)],
+                                 "to": [_km(end[0]), _km(end[1]), _km(altitude_m)]}})
         # the closest approach of the track to the access point (at the origin)
         reach_m.append(float(abs(direction[0] * centre[1] - direction[1] * centre[0])))
     total_MB = (1.5 if relaying else 0.5) * nodes if load_MB is None else load_MB

@@ -392,8 +392,8 @@ def _derived_arrays(problem: Problem, solution: Solution, flights: list[_Flight]
                   f"({where} differs from what the speeds and links imply)")
 
 
-CERTIFYING = {"waterfill": "always", "dual": "always", "ferry": "always", "mac": "may", "position": "may",
-              "transcription": "fixed speeds"}
+CERTIFYING = {"waterfill": "always", "dual": "always", "ferry": "always", "mac": "may", "network": "may",
+              "position": "may", "transcription": "fixed speeds"}
 """Per method, when it certifies a global optimum (its ``certified_global=``): ``always``; ``may``
 (where it converges fully); ``fixed speeds`` (only when no node has a free speed)."""
 

@@ -461,7 +461,7 @@ def test_a_path_through_the_access_point_names_the_key_path(tmp_path, overrides)
     ("override", "key_path", "expected"),
     [
         pytest.param("solver.method=simplex", "solver.method",
-                     "input should be 'auto', 'waterfill', 'dual', 'mac', 'ferry', 'position' or 'transcription', got 'simplex'", id="method"),
+                     "input should be 'auto', 'waterfill', 'dual', 'mac', 'ferry', 'network', 'position' or 'transcription', got 'simplex'", id="method"),
         pytest.param("solver.intervals=2.5", "solver.intervals", "expected a whole number, got 2.5", id="intervals-2.5"),
         pytest.param("solver.intervals=many", "solver.intervals", "valid integer", id="intervals-word"),
         pytest.param("solver.intervals=true", "solver.intervals", "expected a whole number, got True",
@@ -638,6 +638,9 @@ def test_more_than_64_nodes_are_refused_with_the_reason(tmp_path):
 
 
 def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces(tmp_path):
+    from aerocomm_cli import api, methods
+    from aerocomm_cli.problem import build_problem
+
     path = write(tmp_path, fleet(20))
     result = invoke("validate", path)
     assert result.exit_code == 0, result.output
@@ -646,9 +649,9 @@ def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces
     assert line == (f"error: {path}: solver.method: 'transcription' cannot solve this scenario: it enumerates "
                     "the 2^n - 1 capacity-region faces of each receiver at every interval: 2^20 - 1 for the 20 "
                     "transmitters at AP, at most 16 transmitters per receiver; use mac")
-    relaying = solve_fails(tmp_path, path, "relaying=true")  # no method for 20 relaying nodes yet
-    assert names_key(relaying, "solver.method") and "transcription: it enumerates" in relaying
-    assert "2^20 - 1 for the 20 transmitters at AP, at most 16 transmitters per receiver)" in relaying
+    relaying = solve_fails(tmp_path, path, "relaying=true", "solver.method=transcription")
+    assert relaying.endswith("2^20 - 1 for the 20 transmitters at AP, at most 16 transmitters per receiver; use network")
+    assert methods.choose(build_problem(api.load(path, ["relaying=true"]))).NAME == "network"  # auto
 
 
 # --------------------------------------------------------------------------- existing results

@@ -201,7 +201,7 @@ def test_a_one_node_network_equals_the_single_node_methods():
 def test_variable_speed_network_is_local_and_no_worse_than_fixed_speeds(mac):
     free = solve(MAC, "node_defaults.speed={min: 30 km/h, max: 100 km/h}", "solver.multistart=2")
     assert not free.certified_global
-    assert free.stats.starts == 2 and 1 <= free.stats.starts_converged <= 2
+    assert free.stats.starts == 3 and 1 <= free.stats.starts_converged <= 3  # fixed, one perturbed, each node alone
     assert free.stats.objective_spread_J >= 0.0
     fixed_start = solve(MAC, "node_defaults.speed={min: 30 km/h, max: 100 km/h}")
     assert free.total_J <= fixed_start.total_J * (1 + 1e-9)
@@ -235,8 +235,8 @@ def test_thrust_limits_that_forbid_slow_flight_shrink_the_capacity():
 
 
 def test_lazy_faces_give_the_same_optimum_as_all_faces():
-    everything = methods.solve(network(5, subset_constraints="all"))
-    lazy = methods.solve(network(5, subset_constraints="lazy"))
+    everything = methods.solve(network(5, subset_constraints="all", method="transcription"))
+    lazy = methods.solve(network(5, subset_constraints="lazy", method="transcription"))
     assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-6)
     assert lazy.stats.face_constraints < everything.stats.face_constraints
     assert lazy.check["face_violation_rel"] < 1e-6
@@ -342,7 +342,7 @@ def test_relaying_with_free_speeds_never_costs_more_than_without():
     direct = solve(MAC, *free, "relaying=false")
     assert relayed.total_J <= direct.total_J * (1 + 1e-9)
     assert relayed.total_J / 1e3 == pytest.approx(353.03, rel=1e-3)
-    assert relayed.stats.starts == 2 and not relayed.failures
+    assert relayed.stats.starts == 3 and not relayed.failures  # fixed, each alone, no relaying
 
 
 def test_capacity_table_for_networks(runner):

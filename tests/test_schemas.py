@@ -198,8 +198,8 @@ def test_what_the_tool_rejects_for_its_structure_the_schema_rejects(scenario_val
 
 # --------------------------------------------------------------------------- the summary schema
 
-SLOW: set[str] = set()
-"""Shipped scenarios too slow to solve here (none, at 60 intervals)."""
+SLOW: set[str] = {"swarm_32_relaying", "mac_64"}
+"""Shipped scenarios too slow to solve here (tens of seconds each: ``make bench`` solves them)."""
 
 INTERVALS = 60
 
@@ -232,7 +232,7 @@ def test_the_summary_of_every_shipped_scenario_validates(summaries, summary_vali
 def test_the_summaries_cover_every_method(summaries) -> None:
     used = {summary["method"] for summary in summaries.values()}
     assert used <= set(METHOD_NAMES)
-    assert used >= {"waterfill", "dual", "mac", "transcription"}
+    assert used >= {"waterfill", "dual", "mac", "ferry", "network"}  # transcription: only by name (test_outputs)
 
 
 def test_every_solver_field_and_verification_metric_is_described(summaries) -> None:

@@ -102,7 +102,7 @@ def test_a_numeric_solve_loads_neither_casadi_nor_matplotlib(tmp_path):
 def test_the_methods_load_on_demand_and_stay_listed_in_order():
     from aerocomm_cli import methods
 
-    assert list(methods.METHODS) == ["waterfill", "dual", "mac", "ferry", "position", "transcription"]
+    assert list(methods.METHODS) == ["waterfill", "dual", "mac", "ferry", "network", "position", "transcription"]
     assert all(methods.METHODS[name].NAME == name for name in methods.METHODS)
     with pytest.raises(KeyError):
         methods.METHODS["nonesuch"]

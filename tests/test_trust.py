@@ -25,7 +25,8 @@ from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verify import verify
 from conftest import PAPER_SINGLE, SCENARIOS
 
-SHIPPED = sorted(SCENARIOS.glob("*.yaml"))
+SHIPPED = sorted(path for path in SCENARIOS.glob("*.yaml") if not path.stem.startswith(("swarm_", "mac_64")))
+"""The shipped scenarios but the swarms (tests/test_network_method.py; make bench-swarms)."""
 
 
 @pytest.fixture(scope="module")

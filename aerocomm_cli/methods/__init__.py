@@ -43,17 +43,18 @@ class _Methods(Mapping[str, ModuleType]):
         return f"METHODS{self._names}"
 
 
-METHODS: Mapping[str, ModuleType] = _Methods(("waterfill", "dual", "mac", "ferry", "position", "transcription"))
+METHODS: Mapping[str, ModuleType] = _Methods(
+    ("waterfill", "dual", "mac", "ferry", "network", "position", "transcription"))
 """Every method, by name, in the order ``auto`` prefers them (modules imported on first use)."""
 
 MAX_REFINED_INTERVALS = 25_600
 """``solver.refine`` stops doubling the grid beyond this many intervals."""
 
 
-FALLBACKS = {"mac": "transcription", "ferry": "position"}
+FALLBACKS = {"mac": "transcription", "network": "transcription", "ferry": "position"}
 """Where ``auto`` chose a structured method that fails, the general method that solves the same
-problem: ``mac``'s price search fails on exact price ties (an optimum inside a face of the
-capacity region), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt reports it)."""
+problem: a safety net for ``mac``'s price search and ``network``'s Ipopt (neither is known to fail
+where the other succeeds), and ``ferry`` cannot prove infeasibility (``position``'s Ipopt reports it)."""
 
 
 def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
@@ -92,7 +93,8 @@ def choose(problem: Problem) -> ModuleType:
 
     ``waterfill`` (exact) for one node at a fixed speed, ``dual`` (exact, by its two
     multipliers) for one node with a speed range, ``mac`` (exact, by the prices of data)
-    for several nodes at fixed speeds without relaying; ``position`` (convex, Ipopt) is the
+    for several nodes at fixed speeds without relaying, ``network`` (convex, certified by a
+    duality gap) for any other network at fixed speeds; ``position`` (convex, Ipopt) is the
     general-purpose twin of ``dual``, ``transcription`` solves everything else.
 
     Raises

@@ -79,7 +79,8 @@ def unsuitable(problem: Problem) -> str | None:
     if crowded is None or counts[crowded] <= MAX_TRANSMITTERS:
         return None
     n = counts[crowded]
-    hint = "; use mac" if not problem.relaying and all(node.fixed_speed for node in problem.nodes) else ""
+    fixed = all(node.fixed_speed for node in problem.nodes)
+    hint = ("; use network" if problem.relaying else "; use mac") if fixed else ""
     return (f"it enumerates the 2^n - 1 capacity-region faces of each receiver at every interval: 2^{n} - 1 for "
             f"the {n} transmitters at {crowded}, at most {MAX_TRANSMITTERS} transmitters per receiver{hint}")
 
@@ -132,10 +133,12 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         _require_converged(outcome)
         outcomes, iterations, spread_J = [outcome], outcome.iterations, 0.0
     else:
-        fixed = None if warm is not None else _fixed_speed_optimum(problem)  # (convex) the first guess
-        iterations = fixed.iterations if fixed is not None else 0
-        first = warm or (fixed.decisions if fixed is not None and fixed.result.converged else cruise_guess(problem))
+        fixed = None if warm is not None else fixed_trajectory_start(problem)  # (convex, exact) the first guess
+        iterations = fixed[1] if fixed is not None else 0
+        first = warm or (fixed[0] if fixed is not None else cruise_guess(problem))
         starts = [first] + [perturbed_guess(problem, first, seed) for seed in range(1, problem.multistart)]
+        alone = single_node_start(problem, first) if warm is None else None
+        starts += [alone] if alone is not None else []
         outcomes = [optimize(problem, free_speed=True, guess=start) for start in starts]
         if problem.relaying and warm is None:
             # Every trajectory without relaying is feasible with it, but a local optimum with
@@ -165,25 +168,70 @@ def _without_relaying(problem: Problem) -> list[Outcome]:
     direct = problem.without_relaying()
     if direct is None:
         return []
-    fixed = _fixed_speed_optimum(direct)
-    if fixed is None or not fixed.result.converged:
+    fixed = fixed_trajectory_start(direct)
+    if fixed is None:
         return []
-    free = optimize(direct, free_speed=True, guess=fixed.decisions)
+    free = optimize(direct, free_speed=True, guess=fixed[0])
     if not free.result.converged:
         return []
     idle = np.zeros(problem.intervals)
     decisions = replace(free.decisions,
                         power_W={link: free.decisions.power_W.get(link, idle) for link in problem.links},
                         rate_bps={link: free.decisions.rate_bps.get(link, idle) for link in problem.links})
-    return [replace(free, decisions=decisions, iterations=fixed.iterations + free.iterations)]
+    return [replace(free, decisions=decisions, iterations=fixed[1] + free.iterations)]
 
 
-def _fixed_speed_optimum(problem: Problem) -> Outcome | None:
-    """The optimum with every node at cruise speed (convex): the first guess with free speeds.
-    None where it is not worth a solve (:func:`_cruise_can_deliver`)."""
+def fixed_trajectory_start(problem: Problem) -> tuple[Decisions, int] | None:
+    """The optimum with every node at cruise speed (convex), as the first guess with free speeds, and
+    the iterations it took; None where it is not worth a solve (:func:`_cruise_can_deliver`) or fails.
+
+    Solved by the exact method ``auto`` picks for the fixed trajectories (``mac``, ``network``,
+    ``waterfill``): 8 relaying nodes at 200 intervals take about a second by ``network``, 12 s here.
+    """
+    from aerocomm_cli import methods
+    from aerocomm_cli.errors import AerocommError
+
     if not _cruise_can_deliver(problem):
         return None
-    return optimize(problem, free_speed=False, guess=cruise_guess(problem))
+    cruise = replace(problem, method="auto", refine=False, nodes=tuple(
+        replace(node, speed_min_mps=node.cruise_speed_mps(problem.horizon_s),
+                speed_max_mps=node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes))
+    method = methods.choose(cruise)
+    try:
+        solution = method.solve(cruise) if method.NAME != NAME else None
+    except AerocommError:  # infeasible at cruise speed, or a solver failure: start from cruise_guess
+        return None
+    if solution is None:
+        outcome = optimize(problem, free_speed=False, guess=cruise_guess(problem))
+        return (outcome.decisions, outcome.iterations) if outcome.result.converged else None
+    return decisions_of(problem, solution), solution.stats.iterations
+
+
+def single_node_start(problem: Problem, base: Decisions) -> Decisions | None:
+    """``base`` with each free node's speeds from its own optimum alone (its data, its links to access
+    points, solved exactly by ``dual``): one more start for a network of two or more free nodes, None
+    for fewer (or where no node's own optimum could be found)."""
+    from aerocomm_cli import methods
+    from aerocomm_cli.errors import AerocommError
+
+    free = [node for node in problem.nodes if not node.fixed_speed]
+    if len(free) < 2:
+        return None
+    edges_s = np.linspace(0.0, problem.horizon_s, problem.intervals + 1)
+    speeds, found = dict(base.speeds_mps), False
+    for node in free:
+        direct = tuple(link for link in problem.outgoing(node.id) if problem.is_access_point(link[1]))
+        if not direct or node.data_bits <= 0:
+            continue
+        alone = replace(problem, method="auto", refine=False, nodes=(node,), links=direct)
+        try:
+            solution = methods.choose(alone).solve(alone)
+        except AerocommError:  # it cannot deliver its data alone: keep the base speeds
+            continue
+        flown = np.interp(edges_s, solution.time_s, solution.node(node.id).distance_m)
+        speeds[node.id] = np.clip(np.diff(flown) / np.diff(edges_s), node.speed_min_mps, node.speed_max_mps)
+        found = True
+    return replace(base, speeds_mps=speeds) if found else None
 
 
 def _cruise_can_deliver(problem: Problem) -> bool:

@@ -422,9 +422,9 @@ class Node(_Model):
 class SolverOptions(_Model):
     """How to solve: the method and its discretization."""
 
-    method: Literal["auto", "waterfill", "dual", "mac", "ferry", "position", "transcription"] = Field(
-        "auto", description="the solution method; auto: the first that applies (waterfill, dual, mac, ferry, position, "
-        "transcription)")
+    method: Literal["auto", "waterfill", "dual", "mac", "ferry", "network", "position", "transcription"] = Field(
+        "auto", description="the solution method; auto: the first that applies (waterfill, dual, mac, ferry, network, "
+        "position, transcription)")
     intervals: int = Field(400, ge=2, le=MAX_INTERVALS, description="number of discretization intervals")
     max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
     tolerance: float = Field(
