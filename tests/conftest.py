@@ -16,3 +16,17 @@ PAPER_FIXED = SCENARIOS / "paper_single_node_fixed_speed.yaml"
 @pytest.fixture
 def runner() -> CliRunner:
     return CliRunner()
+
+
+def one_error_line(result, exit_code: int = 1) -> str:
+    """Check the failure contract shared by every failing run (a clean exit with ``exit_code``, no
+    traceback, one ``error:`` line on stderr); return that line."""
+    assert isinstance(result.exception, SystemExit), (
+        f"expected a clean exit, got {result.exception!r}\n{result.output}"
+    )
+    assert result.exit_code == exit_code, result.output
+    assert "Traceback" not in result.output
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, f"expected exactly one line on stderr, got {result.stderr!r}"
+    assert lines[0].startswith("error: "), lines[0]
+    return lines[0]

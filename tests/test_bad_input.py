@@ -15,7 +15,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_FIXED, PAPER_SINGLE
+from conftest import PAPER_FIXED, PAPER_SINGLE, one_error_line
 
 GOOD = PAPER_SINGLE.read_text(encoding="utf-8")
 FIXED = PAPER_FIXED.read_text(encoding="utf-8")
@@ -56,19 +56,6 @@ def sets(*overrides: str) -> list[str]:
     for override in overrides:
         args += ["--set", override]
     return args
-
-
-def one_error_line(result, exit_code: int) -> str:
-    """Check the failure contract shared by every failing run; return the stderr line."""
-    assert isinstance(result.exception, SystemExit), (
-        f"expected a clean exit, got {result.exception!r}\n{result.output}"
-    )
-    assert result.exit_code == exit_code, result.output
-    assert "Traceback" not in result.output
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, f"expected exactly one line on stderr, got {result.stderr!r}"
-    assert lines[0].startswith("error: "), lines[0]
-    return lines[0]
 
 
 def solve_fails(tmp_path: Path, scenario: Path, *overrides: str, exit_code: int = 1) -> str:

@@ -21,7 +21,7 @@ from aerocomm_cli import api, memory, swarms
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.problem import build_problem
-from conftest import PAPER_SINGLE, ROOT
+from conftest import PAPER_SINGLE, ROOT, one_error_line
 
 runner = CliRunner()
 
@@ -39,16 +39,6 @@ def swarm_problem(nodes: int, intervals: int, relaying: bool = True, **solver: o
     mapping = swarms.swarm(nodes, relaying=relaying, intervals=intervals)
     mapping["solver"] = {**mapping.get("solver", {}), "method": "transcription", **solver}
     return build_problem(api.load(mapping))
-
-
-def one_error_line(result, exit_code: int = 1) -> str:
-    assert isinstance(result.exception, SystemExit), f"expected a clean exit, got {result.exception!r}\n{result.output}"
-    assert result.exit_code == exit_code, result.output
-    assert "Traceback" not in result.output
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1, f"expected exactly one line on stderr, got {result.stderr!r}"
-    assert lines[0].startswith("error: "), lines[0]
-    return lines[0]
 
 
 def solve(path: Path, out: Path, *overrides: str):
