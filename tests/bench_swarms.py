@@ -14,7 +14,7 @@ shipped swarm scenarios), so its time and peak memory are its own:
   network solved in 10 minutes.
 
 The time is that of ``api.solve`` (solve and verification) inside the process; the peak memory is
-the process's ``ru_maxrss``. Writes ``results/bench_swarms.json``.
+the process's ``VmHWM``. Writes ``results/bench_swarms.json``.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[1]
 TEN_MINUTES_S = 600.0
 TRANSCRIPTION_CAP_S = 300.0
 CHILD = """
-import json, resource, sys, time
+import json, sys, time
 from aerocomm_cli import api, swarms
 options = json.loads(sys.argv[1])
 method = options.pop("method")
@@ -39,11 +39,13 @@ scenario = api.load(swarms.swarm(**options))
 started = time.perf_counter()
 solution = api.solve(scenario, method=method)
 seconds = time.perf_counter() - started
+# VmHWM, not ru_maxrss: Linux carries ru_maxrss over from the forking parent
+peak_kB = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
 print(json.dumps({"seconds": seconds, "method": solution.method, "status": solution.status,
                   "certified_global": solution.certified_global, "transmit_J": solution.transmit_J,
                   "total_J": solution.total_J, "duality_gap_J": solution.stats.duality_gap_J,
                   "iterations": solution.stats.iterations, "rounds": solution.stats.rounds,
-                  "peak_MB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
+                  "peak_MB": peak_kB / 1024}))
 """
 
 

@@ -109,7 +109,7 @@ def test_relaying_never_costs_more_energy_than_not_relaying(count):
     direct = api.solve(api.load(coarse_swarm(count, relaying=False)))
     assert relaying.method == "network" and direct.method == "mac"
     assert relaying.certified_global and direct.certified_global
-    assert relaying.transmit_J <= direct.transmit_J * (1 + 1e-6)
+    assert relaying.transmit_J <= direct.transmit_J * (1 + 1e-5)  # the certificate: within 1e-5 of the optimum
 
 
 def test_network_refuses_free_speeds():

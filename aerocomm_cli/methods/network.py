@@ -13,8 +13,8 @@ the dearest first): ``a(T_j) = 2^{R_j/B} - 1`` with ``R_j = r(T_j)``, which is s
 decoding with the weakest decoded last and puts ``r`` on a vertex of the region of those powers.
 The least power is then a smooth convex function of the rates,
 ``sum_j (c_j - c_{j+1}) sigma^2 (2^{R_j/B} - 1)`` with ``c_j = 1 / eta_{sigma_j}`` (decreasing),
-and the problem without power limits has the rates alone as unknowns, the cumulative ``R_j``
-with one linear recursion each, and linear buffers: no capacity constraint at all. Its
+and the problem without power limits has the rates alone as unknowns (the ``R_j`` are their
+prefix sums along each chain) and linear buffers: no capacity constraint at all. Its
 optimum is the optimum of the full problem whenever its least powers keep every node within
 ``P_max`` (it is a relaxation whose answer is feasible). The chains are known in advance: the
 gains are data.
@@ -38,16 +38,18 @@ its value somewhere is taken in and the problem solved again, until none is.
 
 **Certificate.** Every unknown has finite bounds, so Ipopt's multipliers give a lower bound on the
 optimum of the (relaxed, hence of the full) convex problem: the Lagrangian at the solution plus the
-least its linearization can fall over the box, plus what the links left out could still save to
-first order at the solution's prices. ``stats.duality_gap_J`` is the distance of the transmit energy
+least its linearization can fall over the box, less the most the links left out could still save
+at the solution's prices (a link's value less its own least power, :func:`_link_prices`); links
+that could save at most 1e-6 of the energy all together are left out. ``stats.duality_gap_J`` is the distance of the transmit energy
 from that bound, in J; ``certified_global`` needs Ipopt's ``Solve_Succeeded``, no violated face, no
 improving link left out, and a gap within 1e-5 of the transmit energy. The transmit energy reported
 is that of the least powers for the solution's rates (exact on the faces), with rates below 1e-7 B
 taken as idle.
 
-Unknowns (scaled to about 1): per link the rate ``r / B`` (and the power ``p / P_max``); per
-receiver, interval and chain position ``R_j / B`` (and ``A_j`` over its largest value, every chain
-member at full power); per relaying node its buffer over ``B T``. Buffers and data are those of
+Unknowns (scaled to about 1): per link the rate ``r / B``; per relaying node its buffer over
+``B T``; with powers also per link ``p / P_max`` and per receiver, interval and chain position
+``R_j / B`` and ``A_j`` over its largest value (every chain member at full power). Ipopt orders its
+KKT systems with METIS. Buffers and data are those of
 :mod:`.transcription`.
 """
 
@@ -73,15 +75,22 @@ _IDLE_RATE = 1e-7
 """Rates below this fraction of B are idle (0) in the solution."""
 _GAP_TOLERANCE_REL = 1e-5
 """``certified_global`` needs a duality gap within this fraction of the transmit energy."""
+_NEGLIGIBLE_SAVING_REL = 1e-6
+"""Links that would save at most this fraction of the energy (all together) are left out: the
+certificate counts what they could save."""
 _PRICE_TOLERANCE_REL = 1e-7
 """A left-out link is taken in where its marginal energy falls short of its value by this fraction of
 the energy of a unit of power over an interval."""
 _TIGHTER_TOLERANCE = 1e-2
 """Ipopt runs to ``solver.ipopt_tolerance`` times this: its stopping test scales with the multipliers,
 and at 1e-9 the duality gap of 32 relaying nodes was 1.2e-4 of the energy (1e-11: 1e-7 at 16 nodes)."""
-_FIRST_NEIGHBOURS = 3
-"""With relaying, each node starts with its links to access points and to this many other nodes (the
-best by mean gain); the prices of the solution then call in any other link that would save energy."""
+_IPOPT_OPTIONS = {"mumps_pivot_order": 5}
+"""METIS orders the KKT systems of swarms better than the default (QAMD): 15 % less time per solve
+at 16 relaying nodes."""
+_FIRST_NEIGHBOURS = 1
+"""With relaying, each node starts with its links to access points and, at every interval, to this
+many neighbours (:func:`_first_links`); the prices of the solution then call in any other link that
+would save energy."""
 _LN2 = np.log(2.0)
 
 
@@ -261,7 +270,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     faces: list[_Face] = []
     network.restrict(_first_links(network))
     iterations, build_time_s = 0, 0.0
-    new, improving, reduced = [], np.zeros(len(network.links), dtype=bool), np.zeros_like(power)
+    new, improving, saving = [], np.zeros(len(network.links), dtype=bool), np.zeros_like(power)
     with_powers = False  # first without power limits: where none binds, that is the optimum
     for rounds in range(1, _MAX_ROUNDS + 1):
         begin = time.perf_counter()
@@ -286,9 +295,11 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         power[:, over] = solved_power[:, over]
         new = _violated_faces(network, power, rate, faces)
         faces += new
-        reduced = _link_prices(network, nlp, result, rate)
+        reduced, saving = _link_prices(network, nlp, result, rate)
         weight = (network.max_power_W * network.dt_s / network.energy_scale_J)[:, None]
         improving = ~network.active & np.any(reduced < -_PRICE_TOLERANCE_REL * weight, axis=1)
+        if saving[improving].sum() <= _NEGLIGIBLE_SAVING_REL * nlp.objective_value(result.x):
+            improving[:] = False  # what they could save is within the certificate's tolerance
         if not new and not improving.any():
             break
         if improving.any():
@@ -296,7 +307,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     transmit_J = float(np.sum(power * network.max_power_W[:, None]) * network.dt_s)
     left_out = ~network.active
     # what the links left out could still save, to first order, at the prices of the solution
-    left_out_J = float(np.sum(np.minimum(reduced[left_out], 0.0) * network.largest_rate[left_out])) * network.energy_scale_J
+    left_out_J = -float(np.sum(saving[left_out])) * network.energy_scale_J
     # |energy - dual bound|: the idle rates set to 0 leave the data short by ~1e-8, so the energy may
     # fall a hair below the bound
     gap_J = abs(transmit_J - nlp.lower_bound_J(result) - left_out_J)
@@ -321,17 +332,28 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
 
 def _first_links(network: _Network) -> np.ndarray:
-    """The links of the first round (bool per link): all of them, or with many relaying links each
-    node's links to access points and to its :data:`_FIRST_NEIGHBOURS` best neighbours."""
+    """The links of the first round (bool per link): all of them where there are few, else each node's
+    links to access points and, at every interval, to its :data:`_FIRST_NEIGHBOURS` best neighbours
+    (by gain) among those that hear an access point better than it does: the links a route towards
+    the access points would take."""
     problem = network.problem
     if len(network.links) <= (_FIRST_NEIGHBOURS + 1) * len(problem.nodes):
         return np.ones(len(network.links), dtype=bool)
-    active = np.zeros(len(network.links), dtype=bool)
+    to_access_point = np.array([problem.is_access_point(receiver) for _, receiver in network.links])
+    reach = {node.id: np.zeros(network.K) for node in problem.nodes}  # the best gain to an access point
+    for i in np.flatnonzero(to_access_point):
+        source = network.links[i][0]
+        reach[source] = np.maximum(reach[source], network.gain[i])
+    active = to_access_point.copy()
     for node in problem.nodes:
-        outgoing = [network.index[link] for link in problem.outgoing(node.id)]
-        to_nodes = [i for i in outgoing if not problem.is_access_point(network.links[i][1])]
-        best = sorted(to_nodes, key=lambda i: -float(np.mean(network.gain[i])))[:_FIRST_NEIGHBOURS]
-        active[[i for i in outgoing if i not in to_nodes] + best] = True
+        to_nodes = np.array([network.index[link] for link in problem.outgoing(node.id)
+                             if not problem.is_access_point(link[1])], dtype=int)
+        if not len(to_nodes):
+            continue
+        closer = np.array([reach[network.links[i][1]] for i in to_nodes]) > reach[node.id]  # (m, K)
+        ranked = np.argsort(-np.where(closer, network.gain[to_nodes], -np.inf), axis=0)[:_FIRST_NEIGHBOURS]
+        chosen = np.take_along_axis(closer, ranked, axis=0)
+        active[to_nodes[np.unique(ranked[chosen])]] = True
     return active
 
 
@@ -369,16 +391,23 @@ def _least_powers(network: _Network, rate: np.ndarray) -> tuple[np.ndarray, np.n
     return least, over
 
 
-def _link_prices(network: _Network, nlp: _Nlp, result: NlpResult, rate: np.ndarray) -> np.ndarray:
-    """(L, K): per link and interval, the marginal energy of a bit/s on it less its value at the solution,
-    in objective units per unit ``r / B``: about 0 on links that carry data, at least 0 on idle links
-    that should stay idle, negative on a link left out that would save energy.
+def _link_prices(network: _Network, nlp: _Nlp, result: NlpResult, rate: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Per link and interval (L, K): the marginal energy of a bit/s on it less its value at the solution,
+    in objective units per unit ``r / B`` (about 0 on links that carry data, at least 0 on idle links
+    that should stay idle, negative on a link left out that would save energy); and at most how much
+    the link could save there, in objective units.
 
     The value is the difference of the buffer prices (multipliers) of its ends; the marginal energy is
     that of the decoding chain with the link inserted at its place by gain, every transmitter's power
     priced at the objective plus its node's power-limit multiplier:
     ``c_l h'(R_{j-1}) + sum_{i >= j} c_i (h'(R_i) - h'(R_{i-1}))``, ``h(R) = 2^R - 1``, ``c`` the price
     of a unit of received SNR.
+
+    The saving of a rate ``r`` on the link is at most its value less its own least power: the other
+    transmitters' powers only grow (their faces hold whatever the link does), and the link's own SNR is
+    at least ``2^r - 1`` (its singleton face). So it is at most ``max_r (v r - c_l (2^r - 1))`` over
+    ``0 <= r <= r_max``, and at most ``-(marginal energy - value) r_max`` (the energy is convex in ``r``).
     """
     problem = network.problem
     K = network.K
@@ -420,7 +449,12 @@ def _link_prices(network: _Network, nlp: _Nlp, result: NlpResult, rate: np.ndarr
                 cost[link] = snr_price[link] * slope(cumulative[place, columns]) + suffix[place, columns]
             else:
                 cost[link] = snr_price[link] * _LN2
-    return cost - value
+    reduced = cost - value
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        best_rate = np.clip(np.log2(value / (snr_price * _LN2)), 0.0, network.largest_rate)
+        own = np.where(value > snr_price * _LN2, value * best_rate - snr_price * np.expm1(_LN2 * best_rate), 0.0)
+    saving = np.minimum(np.maximum(-reduced, 0.0) * network.largest_rate, np.nan_to_num(own, nan=0.0, posinf=0.0))
+    return reduced, np.maximum(saving, 0.0)
 
 
 def _violated_faces(network: _Network, power: np.ndarray, rate: np.ndarray, faces: list[_Face]) -> list[_Face]:
@@ -458,122 +492,135 @@ class _Nlp:
 
     def __init__(self, network: _Network, faces: list[_Face], power: np.ndarray, rate: np.ndarray,
                  with_powers: bool = True) -> None:
-        import casadi
-
-        problem = network.problem
-        self.network = network
         K, L = network.K, len(network.links)
-        layout, rows = _Layout(), _Rows()
-        self.layout = layout
-        self.active = np.flatnonzero(network.active)
-        active = self.active
-        largest_rate = network.largest_rate
-        self.with_powers = with_powers
+        self.network, self.with_powers = network, with_powers
+        self.layout, self.rows, self.face_rows, self.prefix_rows = _Layout(), _Rows(), _Rows(), _Rows()
+        self.active = active = np.flatnonzero(network.active)
+        self.unit_weight = network.max_power_W * network.dt_s / network.energy_scale_J  # objective per p / P_max
         self.power = np.full((L, K), -1)
         self.rate = np.full((L, K), -1)
         if with_powers:
-            self.power[active] = layout.add(len(active) * K, 0.0, 1.0, np.clip(power[active], 0.0, 1.0).ravel()
-                                            ).reshape(len(active), K)
-        self.rate[active] = layout.add(len(active) * K, 0.0, largest_rate[active].ravel(),
-                                       np.clip(rate[active], 0.0, largest_rate[active]).ravel()).reshape(len(active), K)
-        nonlinear_rates, nonlinear_snr, nonlinear_scale = [], [], []
-        least_power_columns, least_power_weights = [], []
-        unit_weight = network.max_power_W * network.dt_s / network.energy_scale_J  # objective per unit p / P_max
+            self.power[active] = self.layout.add(len(active) * K, 0.0, 1.0, np.clip(power[active], 0.0, 1.0).ravel()
+                                                 ).reshape(len(active), K)
+        upper = network.largest_rate[active]
+        self.rate[active] = self.layout.add(len(active) * K, 0.0, upper.ravel(),
+                                            np.clip(rate[active], 0.0, upper).ravel()).reshape(len(active), K)
+        self.chain_rates, self.chain_snr, self.chain_scale = [], [], []
+        self.least_power_weights = []
         for receiver in network.receivers:
-            n = len(receiver.links)
-            if not n:
-                continue
-            chain_links = np.asarray(receiver.links)[receiver.chain]  # (n, K): link index per position
-            per_power = np.take_along_axis(network.snr_per_power[receiver.links], receiver.chain, axis=0)
-            cumulative_snr = np.cumsum(per_power * np.take_along_axis(np.clip(power[receiver.links], 0, 1),
-                                                                      receiver.chain, axis=0), axis=0)
-            cumulative_rate = np.cumsum(np.take_along_axis(np.maximum(rate[receiver.links], 0), receiver.chain,
-                                                           axis=0), axis=0)
-            rate_upper = physics.capacity_bps(receiver.full_snr, problem.bandwidth_Hz) / problem.bandwidth_Hz
-            rate_columns = layout.add(n * K, 0.0, rate_upper.ravel(),
-                                      np.minimum(cumulative_rate, rate_upper).ravel()).reshape(n, K)
-            intervals = np.broadcast_to(np.arange(K), (n, K))
-            previous_rate = np.vstack((rate_columns[:1], rate_columns[:-1]))
-            first = np.vstack((np.zeros((1, K)), np.ones((n - 1, K))))
-            rows.add(n * K, [(rate_columns, 1.0), (previous_rate, -first),
-                             (self.rate[chain_links, intervals], -1.0)], 0.0, 0.0)
-            if not with_powers:
-                with np.errstate(divide="ignore"):
-                    price = np.where(per_power > 0, unit_weight[chain_links] / per_power, np.inf)
-                following = np.vstack((price[1:], np.zeros((1, K))))
-                # zero-gain links sort first and carry nothing: their R_j is 0
-                least_power_weights.append(np.where(np.isfinite(price), price - following, 0.0).ravel())
-                least_power_columns.append(rate_columns.ravel())
-                continue
-            snr_columns = layout.add(n * K, 0.0, 1.0, np.clip(cumulative_snr / receiver.full_snr, 0, 1).ravel())
-            snr_columns = snr_columns.reshape(n, K)
-            previous_scale = np.vstack((np.zeros((1, K)), receiver.full_snr[:-1])) / receiver.full_snr
-            previous_snr = np.vstack((snr_columns[:1], snr_columns[:-1]))
-            # A_j - A_{j-1} - a_{sigma_j} = 0, divided by the scale of A_j
-            rows.add(n * K, [(snr_columns, 1.0), (previous_snr, -previous_scale),
-                             (self.power[chain_links, intervals], -per_power / receiver.full_snr)], 0.0, 0.0)
-            nonlinear_rates.append(rate_columns.ravel())
-            nonlinear_snr.append(snr_columns.ravel())
-            nonlinear_scale.append(receiver.full_snr.ravel())
-        # extra faces: sum of their rates <= B log2(1 + y), y = their SNR over the full set's scale
-        face_rows = _Rows()
-        face_snr, face_scale = [], []
+            if len(receiver.links):
+                self._add_chain(receiver, power, rate)
+        self.face_snr, self.face_scale = [], []
         for face in faces if with_powers else ():
-            receiver = network.receivers[face.receiver]
-            members = np.asarray(face.members)
-            scale = receiver.full_snr[-1, face.intervals]
-            snr_now = np.sum(np.clip(power[members][:, face.intervals], 0, 1)
-                             * network.snr_per_power[members][:, face.intervals], axis=0)
-            y = layout.add(len(face.intervals), 0.0, 1.0, np.clip(snr_now / scale, 0.0, 1.0))
-            columns = self.power[members][:, face.intervals].T  # (W, |S|)
-            coefficients = (network.snr_per_power[members][:, face.intervals] / scale).T
-            rows.add(len(y), [(y, 1.0), (columns, -coefficients)], 0.0, 0.0)
-            face_rows.add(len(y), [(self.rate[members][:, face.intervals].T, 1.0)], -np.inf, np.inf)
-            face_snr.append(y)
-            face_scale.append(scale)
+            self._add_face(face, power)
         self.face_constraints = sum(len(face.intervals) for face in faces) * with_powers + sum(
             len(receiver.links) * K for receiver in network.receivers)
         # per node and interval: the powers of its links within P_max (scaled: sum p / P_max <= 1)
         self._budget_rows = {}
-        for node in problem.nodes:
+        for node in network.problem.nodes:
             outgoing = network.outgoing[node.id]
             if len(outgoing) > 1 and with_powers:
-                self._budget_rows[node.id] = rows.add(K, [(self.power[outgoing].T, 1.0)], -np.inf, 1.0)
-        # buffers, as transcription: data in units of B T
-        data_scale_bits = problem.bandwidth_Hz * problem.horizon_s
+                self._budget_rows[node.id] = self.rows.add(K, [(self.power[outgoing].T, 1.0)], -np.inf, 1.0)
         self._data_rows = {}
-        for node in problem.nodes:
-            outgoing, incoming = network.outgoing[node.id], network.incoming[node.id]
-            if not len(outgoing):
-                continue
-            load = node.data_bits / data_scale_bits
-            if not len(incoming):
-                self._data_rows[node.id] = rows.add(1, [(self.rate[outgoing].ravel(), 1.0 / K)], load, load)
-                continue
-            upper = np.full(K, node.buffer_bits / data_scale_bits)
-            upper[-1] = 0.0
-            sent = np.sum(np.maximum(rate[outgoing], 0), axis=0)
-            received = np.sum(np.maximum(rate[incoming], 0), axis=0)
-            guess = np.clip(load + np.cumsum(received - sent) / K, 0.0, upper)
-            buffer = layout.add(K, 0.0, upper, guess)
-            previous = np.concatenate(([buffer[0]], buffer[:-1]))
-            first = np.concatenate(([0.0], np.ones(K - 1)))
-            initial = np.zeros(K)
-            initial[0] = load
-            self._data_rows[node.id] = rows.add(K, [
-                (buffer, 1.0), (previous, -first),
-                (self.rate[incoming].T, -1.0 / K), (self.rate[outgoing].T, 1.0 / K)], initial, initial)
+        for node in network.problem.nodes:
+            if len(network.outgoing[node.id]):
+                self._add_buffer(node, rate)
+        self._assemble()
 
-        z = casadi.MX.sym("z", layout.size)
-        self.z = z
-        self.linear = rows
-        self.linear_matrix = rows.matrix(layout.size)
-        self.chain_rates = np.concatenate(nonlinear_rates) if nonlinear_rates else np.zeros(0, dtype=int)
-        self.chain_snr = np.concatenate(nonlinear_snr) if nonlinear_snr else np.zeros(0, dtype=int)
-        self.chain_scale = np.concatenate(nonlinear_scale) if nonlinear_scale else np.zeros(0)
-        self.face_matrix = face_rows.matrix(layout.size) if face_rows.count else None
-        self.face_snr = np.concatenate(face_snr) if face_snr else np.zeros(0, dtype=int)
-        self.face_scale = np.concatenate(face_scale) if face_scale else np.zeros(0)
+    def _add_chain(self, receiver: _Receiver, power: np.ndarray, rate: np.ndarray) -> None:
+        """``R_j = R_{j-1} + r_{sigma_j}`` along the receiver's chain; with powers also ``A_j`` and
+        ``R_j <= B log2(1 + A_j)``, without them the least power of the ``R_j`` as the objective."""
+        network, layout, rows = self.network, self.layout, self.rows
+        K, n = network.K, len(receiver.links)
+        chain_links = np.asarray(receiver.links)[receiver.chain]  # (n, K): link index per position
+        intervals = np.broadcast_to(np.arange(K), (n, K))
+        per_power = np.take_along_axis(network.snr_per_power[receiver.links], receiver.chain, axis=0)
+        cumulative_rate = np.cumsum(np.take_along_axis(np.maximum(rate[receiver.links], 0), receiver.chain, axis=0),
+                                    axis=0)
+        if not self.with_powers:
+            # the least power of the prefix sums R_j = sum_{i <= j} r_{sigma_i}, as an objective
+            with np.errstate(divide="ignore"):
+                price = np.where(per_power > 0, self.unit_weight[chain_links] / per_power, np.inf)
+            following = np.vstack((price[1:], np.zeros((1, K))))
+            # zero-gain links sort first and carry nothing: their R_j is 0
+            self.least_power_weights.append(np.where(np.isfinite(price), price - following, 0.0).ravel())
+            members = np.broadcast_to(self.rate[chain_links, intervals].T[None], (n, K, n))  # (j, k, i)
+            prefix = np.broadcast_to((np.arange(n)[None, :] <= np.arange(n)[:, None])[:, None, :], (n, K, n))
+            self.prefix_rows.add(n * K, [(members.reshape(n * K, n), prefix.reshape(n * K, n))], -np.inf, np.inf)
+            return
+        rate_upper = physics.capacity_bps(receiver.full_snr, 1.0)
+        rate_columns = layout.add(n * K, 0.0, rate_upper.ravel(),
+                                  np.minimum(cumulative_rate, rate_upper).ravel()).reshape(n, K)
+        previous_rate = np.vstack((rate_columns[:1], rate_columns[:-1]))
+        first = np.vstack((np.zeros((1, K)), np.ones((n - 1, K))))
+        rows.add(n * K, [(rate_columns, 1.0), (previous_rate, -first),
+                         (self.rate[chain_links, intervals], -1.0)], 0.0, 0.0)
+        cumulative_snr = np.cumsum(per_power * np.take_along_axis(np.clip(power[receiver.links], 0, 1),
+                                                                  receiver.chain, axis=0), axis=0)
+        snr_columns = layout.add(n * K, 0.0, 1.0, np.clip(cumulative_snr / receiver.full_snr, 0, 1).ravel())
+        snr_columns = snr_columns.reshape(n, K)
+        previous_scale = np.vstack((np.zeros((1, K)), receiver.full_snr[:-1])) / receiver.full_snr
+        previous_snr = np.vstack((snr_columns[:1], snr_columns[:-1]))
+        # A_j - A_{j-1} - a_{sigma_j} = 0, divided by the scale of A_j
+        rows.add(n * K, [(snr_columns, 1.0), (previous_snr, -previous_scale),
+                         (self.power[chain_links, intervals], -per_power / receiver.full_snr)], 0.0, 0.0)
+        self.chain_rates.append(rate_columns.ravel())
+        self.chain_snr.append(snr_columns.ravel())
+        self.chain_scale.append(receiver.full_snr.ravel())
+
+    def _add_face(self, face: _Face, power: np.ndarray) -> None:
+        """A face beyond the chain: its rates sum to at most ``B log2(1 + y)``, ``y`` their SNR over the
+        full set's scale."""
+        network = self.network
+        receiver = network.receivers[face.receiver]
+        members = np.asarray(face.members)
+        scale = receiver.full_snr[-1, face.intervals]
+        per_power = network.snr_per_power[members][:, face.intervals]
+        snr_now = np.sum(np.clip(power[members][:, face.intervals], 0, 1) * per_power, axis=0)
+        y = self.layout.add(len(face.intervals), 0.0, 1.0, np.clip(snr_now / scale, 0.0, 1.0))
+        self.rows.add(len(y), [(y, 1.0), (self.power[members][:, face.intervals].T, -(per_power / scale).T)], 0.0, 0.0)
+        self.face_rows.add(len(y), [(self.rate[members][:, face.intervals].T, 1.0)], -np.inf, np.inf)
+        self.face_snr.append(y)
+        self.face_scale.append(scale)
+
+    def _add_buffer(self, node, rate: np.ndarray) -> None:
+        """The node's data, as in :mod:`.transcription` (in units of ``B T``): a source that receives
+        nothing sends its load; a relay's buffer ``s`` balances what it receives and sends,
+        ``0 <= s <= M``, empty at the end."""
+        network, K = self.network, self.network.K
+        outgoing, incoming = network.outgoing[node.id], network.incoming[node.id]
+        data_scale_bits = network.problem.bandwidth_Hz * network.problem.horizon_s
+        load = node.data_bits / data_scale_bits
+        if not len(incoming):
+            self._data_rows[node.id] = self.rows.add(1, [(self.rate[outgoing].ravel(), 1.0 / K)], load, load)
+            return
+        upper = np.full(K, node.buffer_bits / data_scale_bits)
+        upper[-1] = 0.0
+        sent = np.sum(np.maximum(rate[outgoing], 0), axis=0)
+        received = np.sum(np.maximum(rate[incoming], 0), axis=0)
+        buffer = self.layout.add(K, 0.0, upper, np.clip(load + np.cumsum(received - sent) / K, 0.0, upper))
+        previous = np.concatenate(([buffer[0]], buffer[:-1]))
+        first = np.concatenate(([0.0], np.ones(K - 1)))
+        initial = np.zeros(K)
+        initial[0] = load
+        self._data_rows[node.id] = self.rows.add(K, [
+            (buffer, 1.0), (previous, -first),
+            (self.rate[incoming].T, -1.0 / K), (self.rate[outgoing].T, 1.0 / K)], initial, initial)
+
+    def _assemble(self) -> None:
+        """The casadi expressions of the objective and the constraints, and their bounds."""
+        import casadi
+
+        def joined(parts: list, dtype=float) -> np.ndarray:
+            return np.concatenate(parts) if parts else np.zeros(0, dtype=dtype)
+
+        size = self.layout.size
+        z = self.z = casadi.MX.sym("z", size)
+        self.linear_matrix = self.rows.matrix(size)
+        self.chain_rates, self.chain_snr = joined(self.chain_rates, int), joined(self.chain_snr, int)
+        self.chain_scale = joined(self.chain_scale)
+        self.face_matrix = self.face_rows.matrix(size) if self.face_rows.count else None
+        self.face_snr, self.face_scale = joined(self.face_snr, int), joined(self.face_scale)
         parts = [casadi.mtimes(self.linear_matrix, z)]
         if len(self.chain_rates):
             parts.append(z[self.chain_rates.tolist()]
@@ -583,38 +630,37 @@ class _Nlp:
                          - casadi.log1p(casadi.DM(self.face_scale) * z[self.face_snr.tolist()]) / _LN2)
         self.g = casadi.vertcat(*parts)
         nonlinear_rows = len(self.chain_rates) + len(self.face_snr)
-        self.lbg = np.concatenate(rows.lower + [np.full(nonlinear_rows, -np.inf)])
-        self.ubg = np.concatenate(rows.upper + [np.zeros(nonlinear_rows)])
-        self.objective_weights = np.zeros(layout.size)
-        if with_powers:
-            self.objective_weights[self.power[active].ravel()] = np.repeat(unit_weight[active], K)
+        self.lbg = np.concatenate(self.rows.lower + [np.full(nonlinear_rows, -np.inf)])
+        self.ubg = np.concatenate(self.rows.upper + [np.zeros(nonlinear_rows)])
+        self.objective_weights = np.zeros(size)
+        if self.with_powers:
+            self.objective_weights[self.power[self.active].ravel()] = np.repeat(self.unit_weight[self.active],
+                                                                                self.network.K)
             self.objective = casadi.dot(casadi.DM(self.objective_weights), z)
         else:
-            self.least_power_columns = np.concatenate(least_power_columns)
-            self.least_power_weights = np.concatenate(least_power_weights)
+            self.prefix_matrix = self.prefix_rows.matrix(size)
+            self.least_power_weights = joined(self.least_power_weights)
             self.objective = casadi.dot(casadi.DM(self.least_power_weights),
-                                        casadi.expm1(_LN2 * z[self.least_power_columns.tolist()]))
+                                        casadi.expm1(_LN2 * casadi.mtimes(self.prefix_matrix, z)))
 
     def objective_value(self, z: np.ndarray) -> float:
         """The objective at ``z`` [energy units of the NLP]."""
         if self.with_powers:
             return float(self.objective_weights @ z)
-        return float(self.least_power_weights @ np.expm1(_LN2 * z[self.least_power_columns]))
+        return float(self.least_power_weights @ np.expm1(_LN2 * _times(self.prefix_matrix, z)))
 
     def objective_gradient(self, z: np.ndarray) -> np.ndarray:
         if self.with_powers:
             return self.objective_weights
-        gradient = np.zeros(len(z))
-        np.add.at(gradient, self.least_power_columns,
-                  self.least_power_weights * _LN2 * np.exp2(z[self.least_power_columns]))
-        return gradient
+        slope = self.least_power_weights * _LN2 * np.exp2(_times(self.prefix_matrix, z))
+        return _times_transpose(self.prefix_matrix, slope, len(z))
 
     def solve(self) -> NlpResult:
         problem = self.network.problem
         return solve_nlp(self.z, self.objective, self.g, x0=np.concatenate(self.layout.guess),
                          lbx=np.concatenate(self.layout.lower), ubx=np.concatenate(self.layout.upper),
                          lbg=self.lbg, ubg=self.ubg, max_iterations=problem.max_iterations,
-                         tolerance=problem.ipopt_tolerance * _TIGHTER_TOLERANCE)
+                         tolerance=problem.ipopt_tolerance * _TIGHTER_TOLERANCE, ipopt_options=_IPOPT_OPTIONS)
 
     def link_values(self, result: NlpResult) -> tuple[np.ndarray, np.ndarray]:
         """Scaled powers and rates per link (L, K) of a solution (0 on links not taken in)."""
@@ -653,7 +699,7 @@ class _Nlp:
 
     def _jacobian_transpose(self, z: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """``J(z)^T lam`` of :meth:`_constraints`."""
-        count = self.linear.count
+        count = self.rows.count
         result = _times_transpose(self.linear_matrix, lam[:count], len(z))
         chain_lam = lam[count:count + len(self.chain_rates)]
         np.add.at(result, self.chain_rates, chain_lam)
