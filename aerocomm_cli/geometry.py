@@ -240,16 +240,23 @@ def closest_approach_m(first: np.ndarray, second: np.ndarray) -> float:
     return best
 
 
-def closest_approach_in_time_m(first: np.ndarray, second: np.ndarray) -> float:
+def closest_approach_in_time_m(first: np.ndarray, second: np.ndarray) -> float | np.ndarray:
     """Smallest distance between two nodes at the same instants [m].
 
-    ``first`` and ``second`` are their positions on one time grid (n x 3 each); between
-    grid points both move straight, so the relative motion is a segment and the smallest
-    distance within each step is exact.
+    ``first`` and ``second`` are their positions on one time grid (n x 3 each, or a stack of such,
+    ... x n x 3, for many pairs at once: then one distance per pair); between grid points both move
+    straight, so the relative motion is a segment and the smallest distance within each step is
+    exact (the origin projected onto the segment).
     """
-    relative = first - second
-    return float(np.min(_segment_distances(relative[:-1], relative[1:], np.zeros((1, 3)), np.zeros((1, 3))))) \
-        if len(relative) > 1 else float(np.linalg.norm(relative[0]))
+    relative = np.asarray(first, dtype=float) - np.asarray(second, dtype=float)
+    if relative.shape[-2] == 1:
+        closest = np.linalg.norm(relative[..., 0, :], axis=-1)
+    else:
+        start, step = relative[..., :-1, :], np.diff(relative, axis=-2)
+        length2 = np.sum(step * step, axis=-1)
+        along = np.clip(-np.sum(start * step, axis=-1) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+        closest = np.min(np.linalg.norm(start + along[..., None] * step, axis=-1), axis=-1)
+    return float(closest) if np.ndim(closest) == 0 else closest
 
 
 def _segments(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,6 +19,8 @@ from aerocomm_cli.units import KMH_PER_MPS, format_data, format_speed
 
 _PATH_TOLERANCE = 1e-9
 _FIXED_SPEED_TOLERANCE = 1e-9
+_SEPARATION_PAIRS_AT_ONCE = 64
+"""Pairs of given trajectories compared at once by the separation check (arrays pairs x samples x 3)."""
 """A fixed speed must fly its path in the horizon to this relative precision."""
 
 
@@ -411,15 +413,33 @@ def _check_separation(problem: Problem) -> None:
     so its whole path is compared with the other's.
     """
     times_s = _separation_times(problem)
+    flown: dict[str, np.ndarray] = {}  # positions on the time grid of a given trajectory, per node or AP
+    closest: dict[frozenset, float] = {}  # per pair of ends: both directions of a link are one check
+
+    def positions(end: str) -> np.ndarray:
+        if end not in flown:
+            if problem.is_access_point(end):
+                flown[end] = geometry.points(geometry.Static(dict(problem.access_points)[end]), 0.0 * times_s)
+            else:
+                node = problem.node(end)
+                flown[end] = geometry.points(node.path, node.cruise_speed_mps(problem.horizon_s) * times_s)
+        return flown[end]
+
+    def given(end: str) -> bool:
+        return problem.is_access_point(end) or problem.node(end).fixed_speed
+
+    pairs = list(dict.fromkeys(frozenset(link) for link in problem.links if all(map(given, link))))
+    for begin in range(0, len(pairs), _SEPARATION_PAIRS_AT_ONCE):
+        chunk = [tuple(pair) for pair in pairs[begin:begin + _SEPARATION_PAIRS_AT_ONCE]]
+        distances = geometry.closest_approach_in_time_m(np.stack([positions(a) for a, _ in chunk]),
+                                                        np.stack([positions(b) for _, b in chunk]))
+        closest.update(zip(map(frozenset, chunk), np.atleast_1d(distances), strict=True))
     for source, receiver in problem.links:
         first = problem.node(source)
         other = None if problem.is_access_point(receiver) else problem.node(receiver)
         partner = geometry.Static(dict(problem.access_points)[receiver]) if other is None else other.path
         if first.fixed_speed and (other is None or other.fixed_speed):
-            distance = geometry.closest_approach_in_time_m(
-                geometry.points(first.path, first.cruise_speed_mps(problem.horizon_s) * times_s),
-                geometry.points(partner, (0.0 if other is None else other.cruise_speed_mps(problem.horizon_s))
-                                * times_s))
+            distance = closest[frozenset((source, receiver))]
             when = "at some instant"
         else:
             distance = geometry.closest_approach_m(first.path.polyline(), partner.polyline())
