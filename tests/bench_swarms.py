@@ -4,7 +4,7 @@ Not a test: it measures, on this machine, and prints a table against the targets
 Every solve runs in a fresh process on :func:`aerocomm_cli.swarms.swarm` (the generator of the
 shipped swarm scenarios), so its time and peak memory are its own:
 
-* ``network``, fixed speeds with relaying, 200 intervals, N = 4, 8, 16, 32 (targets: 16 nodes at
+* ``network``, fixed speeds with relaying, 200 intervals, N = 4, 8, 16, 24, 32 (targets: 16 nodes at
   most 10 s, 32 nodes at most 120 s and 4 GB), and ``transcription`` on the same networks while it
   finishes within :data:`TRANSCRIPTION_CAP_S` (the ratio of the two);
 * ``mac`` without relaying at 400 intervals, 64 nodes (target at most 10 s);
@@ -57,7 +57,8 @@ def run(timeout_s: float, **options) -> dict:
     except subprocess.TimeoutExpired:
         return {"timeout": True, "seconds": timeout_s}
     if done.returncode != 0:
-        return {"error": done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"}
+        last = done.stderr.strip().splitlines()[-1] if done.stderr.strip() else f"exit {done.returncode}"
+        return {"error": last.split("Error: ", 1)[-1]}  # without the exception's class
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
@@ -65,7 +66,7 @@ def main(argv: list[str]) -> int:
     quick = "--quick" in argv
     console = Console(width=140)
     rows: list[tuple[str, dict, str]] = []
-    sizes = (4, 8, 16, 32) if quick else (4, 8, 16, 24, 32, 48, 64)
+    sizes = (4, 8, 16, 24, 32) if quick else (4, 8, 16, 24, 32, 48, 64)
     transcription_finishes = True
     for nodes in sizes:
         cap = 120.0 if quick and nodes >= 32 else TEN_MINUTES_S
@@ -95,7 +96,8 @@ def main(argv: list[str]) -> int:
             table.add_row(name, f"> {measured['seconds']:.0f}", "", "", "", "", "", target, "")
             continue
         if "error" in measured:
-            table.add_row(name, "error", "", "", "", measured["error"][:60], "", target, "")
+            table.add_row(name, "refused" if "memory" in measured["error"] else "error", "", "", "",
+                          measured["error"][:120], "", target, "")
             continue
         gap = measured.get("duality_gap_J")
         versus = (f"{measured['ratio']:.1f}x slower, energy {measured['energy_rel']:+.1e}"
