@@ -63,6 +63,9 @@ _LAZY_ABOVE_TRANSMITTERS = 4
 _MAX_ROUNDS = 30
 _FACE_TOLERANCE_REL = 1e-7
 """A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
+_IPOPT_OPTIONS = {"mumps_pivot_order": 5}
+"""METIS orders these KKT systems better than QAMD: 8 relaying nodes with free speeds at 200
+intervals 61.8 -> 53.3 s, the same iterates."""
 _FACES_PER_CHUNK = 2048
 """Faces scanned at once by the lazy search (its arrays are faces x intervals)."""
 
@@ -407,7 +410,7 @@ def optimize(
         # loads alone (a data sweep) share the built solver.
         key = None if maximize_load_scale else _structure_key(problem, faces, free_speed)
         result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
-                           cache_key=key)
+                           cache_key=key, ipopt_options=_IPOPT_OPTIONS)
         iterations += max(result.iterations, 0)
         decisions = extract(result)
         outcome = Outcome(
