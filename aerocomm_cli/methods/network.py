@@ -104,10 +104,11 @@ def unsuitable(problem: Problem) -> str | None:
 
 
 def estimated_memory_bytes(problem: Problem) -> float:
-    """Peak resident memory of a solve [byte]: ``100 MB + 2 kB * links * intervals``, every link counted
-    (the prices may call all of them in). Measured (swarms at 200 intervals, with verification):
-    16 relaying nodes 163 MB (estimate 202 MB), 32 relaying nodes 376 MB (estimate 519 MB)."""
-    return 100e6 + 2e3 * len(problem.links) * problem.intervals
+    """Peak resident memory of a solve [byte]: ``200 MB + 2 kB * links * intervals``, every link counted
+    (the prices may call all of them in). Measured (``make bench-swarms``: fresh processes, build, solve
+    and verification, relaying swarms at 200 intervals): 8 nodes 175 MB (estimate 226 MB), 16 nodes
+    283 MB (302 MB), 32 nodes 290 MB (610 MB), 48 nodes 475 MB (1.12 GB)."""
+    return 200e6 + 2e3 * len(problem.links) * problem.intervals
 
 
 # --------------------------------------------------------------------------- the data of the NLP
