@@ -32,8 +32,8 @@ from rich.table import Table
 
 from aerocomm_cli import __version__
 from aerocomm_cli.methods import METHODS, choose
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario
+from aerocomm_cli.problem import Problem, build_problem
+from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.solution import subset_masks
 from aerocomm_cli.sweep import load_sweep, run_sweep
 
@@ -89,9 +89,7 @@ def ours(path: Path, method: str, intervals: int, repeats: int) -> dict:
     return median_run(run, repeats)
 
 
-def relay_network(count: int, intervals: int):
-    from aerocomm_cli.scenario import scenario_from_dict
-
+def relay_network(count: int, intervals: int) -> Problem:
     raw = {
         "name": "relay-line", "horizon": "20 min",
         "radio": {"noise_power": "1e-10 W", "bandwidth": "100 kHz", "path_loss_exponent": 1.5},
@@ -103,11 +101,10 @@ def relay_network(count: int, intervals: int):
     return build_problem(scenario_from_dict(raw))
 
 
-def relay(repeats: int) -> dict:
-    problem = relay_network(6, 200)
-
+def method_run(method: str, problem, repeats: int) -> dict:
+    """The median of ``repeats`` solves of ``problem`` by ``method``: build and solve times, energy, iterations."""
     def run():
-        solution = METHODS["transcription"].solve(problem)
+        solution = METHODS[method].solve(problem)
         return {"build_s": solution.stats.build_time_s, "solve_s": solution.stats.solve_time_s,
                 "total_J": solution.total_J, "iterations": solution.stats.iterations}
 
@@ -119,38 +116,11 @@ SWARM_TARGETS_S = {MAC_64: 10.0}
 """Swarm targets (issue 16): the median wall time of each solve at most this [s] on the 2-core machine."""
 
 
-def mac_swarm(count: int, intervals: int):
-    """``count`` UAVs at a fixed 65 km/h on parallel tracks 200 m apart beside one AP, 0.25 MB each, no
-    relaying (as in tests/test_mac_swarm.py); built from one node, whatever the scenarios' node cap."""
-    from dataclasses import replace
+def mac_64() -> Problem:
+    """The shipped ``scenarios/mac_64.yaml``, from its generator (:mod:`aerocomm_cli.swarms`)."""
+    from aerocomm_cli import swarms
 
-    from aerocomm_cli.scenario import scenario_from_dict
-
-    raw = {
-        "name": f"mac-{count}", "horizon": "20 min",
-        "radio": {"noise_power": "1e-10 W", "bandwidth": "100 kHz", "path_loss_exponent": 1.5},
-        "nodes": [{"id": "U1", "mass": "3 kg", "max_power": "100 W", "buffer": "1 GB", "altitude": "1000 m",
-                   "lateral": "200 m", "drag": {"parasitic": 9.26e-4, "induced": 2250}, "speed": "65 km/h",
-                   "data": "0.25 MB"}],
-        "solver": {"intervals": intervals},
-    }
-    base = build_problem(scenario_from_dict(raw))
-    node = base.nodes[0]
-    (start, end) = node.path.waypoints
-    nodes = tuple(replace(node, id=f"U{i + 1}", path=replace(node.path, waypoints=(
-        (start[0], 200.0 * (i + 1), start[2]), (end[0], 200.0 * (i + 1), end[2])))) for i in range(count))
-    return replace(base, nodes=nodes, links=tuple((n.id, "AP") for n in nodes))
-
-
-def mac_swarm_run(repeats: int) -> dict:
-    problem = mac_swarm(64, 400)
-
-    def run():
-        solution = METHODS["mac"].solve(problem)
-        return {"build_s": solution.stats.build_time_s, "solve_s": solution.stats.solve_time_s,
-                "total_J": solution.total_J, "iterations": solution.stats.iterations}
-
-    return median_run(run, repeats)
+    return build_problem(scenario_from_dict(swarms.swarm(**swarms.SHIPPED["mac_64.yaml"])))
 
 
 def sweep_wall(repeats: int) -> dict:
@@ -419,8 +389,8 @@ MEMORY_PROBE = """
 import json, sys
 sys.path.insert(0, {tests!r})
 from aerocomm_cli import methods
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario
+from aerocomm_cli.problem import Problem, build_problem
+from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 import bench
 problem = {problem}
 methods.solve(problem)
@@ -480,8 +450,8 @@ def main() -> int:
     add(case, "auto = transcription", ours(CHAIN, "auto", 200, 3), same_model=True)
     if have_peer:
         add(case, "peer: CVXPY + Clarabel", peer(CHAIN, 200, peer_position_domain, 3))
-    add("6-node relay network, 200", "transcription (Ipopt)", relay(3))
-    add(MAC_64, "mac (exact)", mac_swarm_run(3))
+    add("6-node relay network, 200", "transcription (Ipopt)", method_run("transcription", relay_network(6, 200), 3))
+    add(MAC_64, "mac (exact)", method_run("mac", mac_64(), 3))
     add("18-point data sweep", "sweep, --jobs 2", sweep_wall(3))
     with tempfile.TemporaryDirectory() as scratch:  # whole processes, start-up included (median of 5)
         for case, who, measured in processes(Path(scratch), have_peer):

@@ -23,6 +23,12 @@ _CACHE_SIZE = 8
 _SOLVERS: dict[Hashable, casadi.Function] = {}
 """Built Ipopt solvers by structure key, least recently used first (per process)."""
 
+METIS = {"mumps_pivot_order": 5}
+"""``ipopt_options`` that order MUMPS's factorizations with METIS instead of the default QAMD: measured
+faster on network NLPs (15 % at 16 relaying nodes, the free-speed transcription of 8 relaying nodes
+61.8 -> 53.3 s, the same iterates) and on the position form's load-scale NLP (14x); QAMD stays the
+default, as the position form's energy NLP is faster with it."""
+
 _STATUS = {
     "Solve_Succeeded": "optimal",
     "Solved_To_Acceptable_Level": "acceptable",

@@ -49,7 +49,7 @@ taken as idle.
 Unknowns (scaled to about 1): per link the rate ``r / B``; per relaying node its buffer over
 ``B T``; with powers also per link ``p / P_max`` and per receiver, interval and chain position
 ``R_j / B`` and ``A_j`` over its largest value (every chain member at full power). Ipopt orders its
-KKT systems with METIS. Buffers and data are those of
+KKT systems with METIS (:mod:`._ipopt`). Buffers and data are those of
 :mod:`.transcription`.
 """
 
@@ -62,7 +62,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
-from aerocomm_cli.methods._ipopt import NlpResult, solve_nlp
+from aerocomm_cli.methods._ipopt import METIS, NlpResult, solve_nlp
 from aerocomm_cli.polymatroid import membership
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
@@ -84,9 +84,6 @@ the energy of a unit of power over an interval."""
 _TIGHTER_TOLERANCE = 1e-2
 """Ipopt runs to ``solver.ipopt_tolerance`` times this: its stopping test scales with the multipliers,
 and at 1e-9 the duality gap of 32 relaying nodes was 1.2e-4 of the energy (1e-11: 1e-7 at 16 nodes)."""
-_IPOPT_OPTIONS = {"mumps_pivot_order": 5}
-"""METIS orders the KKT systems of swarms better than the default (QAMD): 15 % less time per solve
-at 16 relaying nodes."""
 _FIRST_NEIGHBOURS = 1
 """With relaying, each node starts with its links to access points and, at every interval, to this
 many neighbours (:func:`_first_links`); the prices of the solution then call in any other link that
@@ -661,7 +658,7 @@ class _Nlp:
         return solve_nlp(self.z, self.objective, self.g, x0=np.concatenate(self.layout.guess),
                          lbx=np.concatenate(self.layout.lower), ubx=np.concatenate(self.layout.upper),
                          lbg=self.lbg, ubg=self.ubg, max_iterations=problem.max_iterations,
-                         tolerance=problem.ipopt_tolerance * _TIGHTER_TOLERANCE, ipopt_options=_IPOPT_OPTIONS)
+                         tolerance=problem.ipopt_tolerance * _TIGHTER_TOLERANCE, ipopt_options=METIS)
 
     def link_values(self, result: NlpResult) -> tuple[np.ndarray, np.ndarray]:
         """Scaled powers and rates per link (L, K) of a solution (0 on links not taken in)."""

@@ -35,7 +35,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
-from aerocomm_cli.methods._ipopt import ScaledNlp
+from aerocomm_cli.methods._ipopt import METIS, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, subset_masks
@@ -94,10 +94,8 @@ def load_scale(problem: Problem) -> float:
         If Ipopt fails otherwise.
     """
     form = _PositionForm(problem, None, maximize_load_scale=True)
-    # Measured on the ferry: with QAMD ordering MUMPS takes 14x longer on this (linear-objective)
-    # NLP than with METIS; the energy NLP is faster with QAMD.
     result = form.nlp.solve(form.objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
-                            ipopt_options={"mumps_pivot_order": 5})
+                            ipopt_options=METIS)  # 14x faster than QAMD here (measured on the ferry)
     if not result.converged:
         error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
         raise error(f"{NAME}: load scale: Ipopt stopped with {result.stopped}")

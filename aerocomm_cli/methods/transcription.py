@@ -52,7 +52,7 @@ import numpy as np
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
-from aerocomm_cli.methods._ipopt import NlpResult, ScaledNlp
+from aerocomm_cli.methods._ipopt import METIS, NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, received_snr, subset_masks
@@ -63,9 +63,6 @@ _LAZY_ABOVE_TRANSMITTERS = 4
 _MAX_ROUNDS = 30
 _FACE_TOLERANCE_REL = 1e-7
 """A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
-_IPOPT_OPTIONS = {"mumps_pivot_order": 5}
-"""METIS orders these KKT systems better than QAMD: 8 relaying nodes with free speeds at 200
-intervals 61.8 -> 53.3 s, the same iterates."""
 _FACES_PER_CHUNK = 2048
 """Faces scanned at once by the lazy search (its arrays are faces x intervals)."""
 
@@ -410,7 +407,7 @@ def optimize(
         # loads alone (a data sweep) share the built solver.
         key = None if maximize_load_scale else _structure_key(problem, faces, free_speed)
         result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
-                           cache_key=key, ipopt_options=_IPOPT_OPTIONS)
+                           cache_key=key, ipopt_options=METIS)
         iterations += max(result.iterations, 0)
         decisions = extract(result)
         outcome = Outcome(
