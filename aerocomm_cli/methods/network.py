@@ -56,13 +56,14 @@ KKT systems with METIS (:mod:`._ipopt`). Buffers and data are those of
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.methods._ipopt import METIS, NlpResult, solve_nlp
+from aerocomm_cli.methods._sparse import Layout, Rows, times, times_transpose
 from aerocomm_cli.polymatroid import membership
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
@@ -109,66 +110,6 @@ def estimated_memory_bytes(problem: Problem) -> float:
 
 
 # --------------------------------------------------------------------------- the data of the NLP
-
-
-@dataclass
-class _Layout:
-    """Where each block of unknowns sits in the NLP's vector, and its scale."""
-
-    size: int = 0
-    lower: list = field(default_factory=list)
-    upper: list = field(default_factory=list)
-    guess: list = field(default_factory=list)
-
-    def add(self, count: int, lower, upper, guess) -> np.ndarray:
-        """Append ``count`` unknowns (scaled bounds and guess); returns their indices."""
-        indices = np.arange(self.size, self.size + count)
-        self.size += count
-        for store, values in ((self.lower, lower), (self.upper, upper), (self.guess, guess)):
-            store.append(np.broadcast_to(np.asarray(values, dtype=float), (count,)))
-        return indices
-
-
-class _Rows:
-    """Sparse linear rows ``lower <= sum coefficient * z <= upper``, as triplets."""
-
-    def __init__(self) -> None:
-        self.count = 0
-        self._rows, self._columns, self._values = [], [], []
-        self.lower, self.upper = [], []
-
-    def add(self, rows: int, entries: list[tuple[np.ndarray, np.ndarray]], lower, upper) -> np.ndarray:
-        """``rows`` new rows; ``entries`` lists (column indices (rows, c), coefficients (rows, c))."""
-        indices = np.arange(self.count, self.count + rows)
-        for columns, values in entries:
-            columns = np.asarray(columns).reshape(rows, -1)
-            values = np.asarray(values, dtype=float)
-            values = np.broadcast_to(values if values.ndim == 0 else values.reshape(rows, -1), columns.shape)
-            self._rows.append(np.repeat(indices, columns.shape[1]))
-            self._columns.append(columns.ravel())
-            self._values.append(values.ravel())
-        self.lower.append(np.broadcast_to(np.asarray(lower, dtype=float), (rows,)))
-        self.upper.append(np.broadcast_to(np.asarray(upper, dtype=float), (rows,)))
-        self.count += rows
-        return indices
-
-    def matrix(self, columns: int):
-        """The rows as a sparse casadi DM (duplicates summed)."""
-        import casadi
-
-        rows = np.concatenate(self._rows) if self._rows else np.zeros(0, dtype=int)
-        cols = np.concatenate(self._columns) if self._columns else np.zeros(0, dtype=int)
-        values = np.concatenate(self._values) if self._values else np.zeros(0)
-        keep = values != 0
-        rows, cols, values = rows[keep], cols[keep], values[keep]
-        key = cols.astype(np.int64) * max(self.count, 1) + rows
-        key, start = np.unique(key, return_inverse=True)
-        summed = np.zeros(len(key))
-        np.add.at(summed, start, values)
-        cols, rows = np.divmod(key, max(self.count, 1))
-        colind = np.searchsorted(cols, np.arange(columns + 1))
-        sparsity = casadi.Sparsity(self.count, columns, colind.tolist(), rows.tolist())
-        return casadi.DM(sparsity, summed)
 
 
 @dataclass
@@ -492,7 +433,7 @@ class _Nlp:
                  with_powers: bool = True) -> None:
         K, L = network.K, len(network.links)
         self.network, self.with_powers = network, with_powers
-        self.layout, self.rows, self.face_rows, self.prefix_rows = _Layout(), _Rows(), _Rows(), _Rows()
+        self.layout, self.rows, self.face_rows, self.prefix_rows = Layout(), Rows(), Rows(), Rows()
         self.active = active = np.flatnonzero(network.active)
         self.unit_weight = network.max_power_W * network.dt_s / network.energy_scale_J  # objective per p / P_max
         self.power = np.full((L, K), -1)
@@ -645,13 +586,13 @@ class _Nlp:
         """The objective at ``z`` [energy units of the NLP]."""
         if self.with_powers:
             return float(self.objective_weights @ z)
-        return float(self.least_power_weights @ np.expm1(_LN2 * _times(self.prefix_matrix, z)))
+        return float(self.least_power_weights @ np.expm1(_LN2 * times(self.prefix_matrix, z)))
 
     def objective_gradient(self, z: np.ndarray) -> np.ndarray:
         if self.with_powers:
             return self.objective_weights
-        slope = self.least_power_weights * _LN2 * np.exp2(_times(self.prefix_matrix, z))
-        return _times_transpose(self.prefix_matrix, slope, len(z))
+        slope = self.least_power_weights * _LN2 * np.exp2(times(self.prefix_matrix, z))
+        return times_transpose(self.prefix_matrix, slope, len(z))
 
     def solve(self) -> NlpResult:
         problem = self.network.problem
@@ -688,24 +629,24 @@ class _Nlp:
         return (lagrangian + float(np.sum(drop))) * self.network.energy_scale_J
 
     def _constraints(self, z: np.ndarray) -> np.ndarray:
-        linear = _times(self.linear_matrix, z)
+        linear = times(self.linear_matrix, z)
         chain = z[self.chain_rates] - np.log1p(self.chain_scale * z[self.chain_snr]) / _LN2
         parts = [linear, chain]
         if self.face_matrix is not None:
-            parts.append(_times(self.face_matrix, z) - np.log1p(self.face_scale * z[self.face_snr]) / _LN2)
+            parts.append(times(self.face_matrix, z) - np.log1p(self.face_scale * z[self.face_snr]) / _LN2)
         return np.concatenate(parts)
 
     def _jacobian_transpose(self, z: np.ndarray, lam: np.ndarray) -> np.ndarray:
         """``J(z)^T lam`` of :meth:`_constraints`."""
         count = self.rows.count
-        result = _times_transpose(self.linear_matrix, lam[:count], len(z))
+        result = times_transpose(self.linear_matrix, lam[:count], len(z))
         chain_lam = lam[count:count + len(self.chain_rates)]
         np.add.at(result, self.chain_rates, chain_lam)
         np.add.at(result, self.chain_snr,
                   -chain_lam * self.chain_scale / ((1.0 + self.chain_scale * z[self.chain_snr]) * _LN2))
         if self.face_matrix is not None:
             face_lam = lam[count + len(self.chain_rates):]
-            result += _times_transpose(self.face_matrix, face_lam, len(z))
+            result += times_transpose(self.face_matrix, face_lam, len(z))
             np.add.at(result, self.face_snr,
                       -face_lam * self.face_scale / ((1.0 + self.face_scale * z[self.face_snr]) * _LN2))
         return result
@@ -715,18 +656,3 @@ class _Nlp:
         data_scale_bits = self.network.problem.bandwidth_Hz * self.network.problem.horizon_s
         return {node: -self.network.energy_scale_J * float(result.lam_g[rows[0]]) / data_scale_bits
                 for node, rows in self._data_rows.items()}
-
-
-def _times(matrix, vector: np.ndarray) -> np.ndarray:
-    """A casadi DM sparse matrix times a numpy vector."""
-    import casadi
-
-    return np.asarray(casadi.mtimes(matrix, casadi.DM(vector))).ravel()
-
-
-def _times_transpose(matrix, vector: np.ndarray, size: int) -> np.ndarray:
-    import casadi
-
-    if not len(vector):
-        return np.zeros(size)
-    return np.asarray(casadi.mtimes(matrix.T, casadi.DM(vector))).ravel()
