@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -982,6 +983,13 @@ def _summary_table(solution: Solution) -> Table:
 def main() -> None:
     """Console-script entry point.
 
+    numpy's OpenBLAS runs on one thread in an ``aerocomm`` process, unless ``OPENBLAS_NUM_THREADS``
+    says otherwise: the arrays here are vectors and sparse systems, where OpenBLAS's thread pool
+    only costs (20 ms of every start-up, and threads that spin on the core a figure or sweep worker
+    needs), and a sweep's processes would each start one per core. The transcription, ``network``
+    and ``mac`` take the same time either way (measured on the bench's 6-node relay network and
+    64-node MAC).
+
     Once the command is done (or fails), what is still alive is frozen out of the garbage collector
     (:func:`gc.freeze`): the collections the interpreter runs as it exits then skip the objects numpy,
     pydantic and h5py made, a tenth of a second of a short command. Every file is closed by then, and
@@ -989,6 +997,7 @@ def main() -> None:
     """
     import gc
 
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # read once, when numpy is first imported
     try:
         app()
     finally:

@@ -412,7 +412,6 @@ def _check_separation(problem: Problem) -> None:
     where a node may vary its speed, anywhere on its path can be reached at some instant,
     so its whole path is compared with the other's.
     """
-    times_s = _separation_times(problem)
     flown: dict[str, np.ndarray] = {}  # positions on the time grid of a given trajectory, per node or AP
     closest: dict[frozenset, float] = {}  # per pair of ends: both directions of a link are one check
 
@@ -429,6 +428,7 @@ def _check_separation(problem: Problem) -> None:
         return problem.is_access_point(end) or problem.node(end).fixed_speed
 
     pairs = list(dict.fromkeys(frozenset(link) for link in problem.links if all(map(given, link))))
+    times_s = _separation_times(problem) if pairs else None
     for begin in range(0, len(pairs), _SEPARATION_PAIRS_AT_ONCE):
         chunk = [tuple(pair) for pair in pairs[begin:begin + _SEPARATION_PAIRS_AT_ONCE]]
         distances = geometry.closest_approach_in_time_m(np.stack([positions(a) for a, _ in chunk]),
@@ -457,7 +457,9 @@ def _separation_times(problem: Problem) -> np.ndarray:
         if isinstance(node.path, geometry.Polyline) and node.fixed_speed:
             vertex_m = np.concatenate(([0.0], np.cumsum(node.path.segment_lengths_m)))
             times.append(vertex_m / node.cruise_speed_mps(problem.horizon_s))
-    return np.unique(np.clip(np.concatenate(times), 0.0, problem.horizon_s))
+    times_s = np.sort(np.clip(np.concatenate(times), 0.0, problem.horizon_s))
+    # np.unique would do, but loads numpy.ma (15 ms of a start-up that loads it for nothing else)
+    return times_s[np.concatenate(([True], np.diff(times_s) > 0))]
 
 
 def _fly_cruise_speed(node: NodeSpec, horizon_s: float) -> NodeSpec:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -97,6 +98,21 @@ def test_a_numeric_solve_loads_neither_casadi_nor_matplotlib(tmp_path):
         f"solution.save(Path({str(tmp_path)!r}), plots=False)\n"
     )
     assert not loaded["casadi"] and not loaded["matplotlib"] and not loaded["dask"]
+
+
+@pytest.mark.parametrize("asked", [None, "3"])
+def test_an_aerocomm_process_runs_numpy_on_one_blas_thread_unless_told_otherwise(asked):
+    """``main()`` sets ``OPENBLAS_NUM_THREADS`` before anything loads numpy; a user's own value stays."""
+    environment = {key: value for key, value in os.environ.items() if key != "OPENBLAS_NUM_THREADS"}
+    if asked is not None:
+        environment["OPENBLAS_NUM_THREADS"] = asked
+    code = ("import os, sys\nsys.argv = ['aerocomm', '--version']\nfrom aerocomm_cli.cli import main\n"
+            "numpy_before = 'numpy' in sys.modules\n"
+            "try:\n    main()\nexcept SystemExit:\n    pass\n"
+            "print(numpy_before, os.environ.get('OPENBLAS_NUM_THREADS'))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, env=environment,
+                          check=True)
+    assert done.stdout.split()[-2:] == ["False", asked or "1"]
 
 
 def test_the_methods_load_on_demand_and_stay_listed_in_order():

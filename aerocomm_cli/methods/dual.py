@@ -150,7 +150,9 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         low = float(np.min(-drag_slope_max - base)) - 1.0  # every cell at u_max: the most time
         high = float(np.max(-drag_slope_min - base)) + 1.0  # every cell at u_min: the least time
         u = start
-        lam = float(np.clip(np.median(-base - (-2 * parasitic / start**3 + 2 * induced * start)), low, high))
+        # the middle of the cells' own time prices (np.median would load numpy.ma, 10 ms of a start-up)
+        own = -base - (-2 * parasitic / start**3 + 2 * induced * start)
+        lam = float(np.clip(np.partition(own, own.size // 2)[own.size // 2], low, high))
         for _ in range(200):
             u = slowness(base + lam, u)
             excess = np.sum(u) * cell_m - horizon
