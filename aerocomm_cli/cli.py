@@ -355,7 +355,8 @@ def solve(
     from aerocomm_cli.files import figure_files, folder_name
 
     scenario, solution = _load_and_solve(file, set_, as_json)
-    folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value)
+    folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
+                           workers=os.cpu_count() or 1)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
@@ -559,7 +560,8 @@ def plot(
 
     if at and not capacity_region_receivers(solution):
         raise ScenarioError("--at", "this result has no capacity-region figure (no receiver hears two transmitters)")
-    figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at))
+    figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at),
+                            workers=os.cpu_count() or 1)
     for path in figures:
         stdout.print(f"wrote {path}", markup=False, highlight=False)
 

@@ -12,7 +12,11 @@ MB, Mbit/s, kJ.
 
 from __future__ import annotations
 
+import multiprocessing
+import sys
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import NamedTuple
 
@@ -28,6 +32,7 @@ from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
+from aerocomm_cli.errors import OutputError
 from aerocomm_cli.files import FIGURE_FORMATS, atomic_path, figure_files  # noqa: F401 - figure_files re-exported
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution, midpoints_m, received_snr
@@ -168,15 +173,39 @@ def draw(make: Callable[[], Figure]) -> Figure:
 
 
 def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
-                  region_minutes: tuple[float, ...] = ()) -> list[Path]:
+                  region_minutes: tuple[float, ...] = (), workers: int = 1) -> list[Path]:
     """Write every figure that applies to ``solution`` into ``folder`` (:func:`save_figure`); returns the paths.
 
-    ``region_minutes`` as in :func:`figure_makers`.
+    ``region_minutes`` as in :func:`figure_makers`. ``workers`` > 1 draws that many figures at
+    once, in processes forked from this one (matplotlib is loaded already), one figure per task:
+    the figures are independent, and drawing is most of what a short ``solve`` does. Where this
+    process cannot fork (not Linux), they are drawn here one after the other.
+
+    Raises
+    ------
+    OutputError
+        If a figure cannot be written, or a drawing process dies.
     """
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
-    return [save_figure(make, Path(folder) / f"{name}.{fmt}")
-            for name, make in figure_makers(solution, problem, region_minutes).items()]
+    makers = figure_makers(solution, problem, region_minutes)
+    targets = {name: Path(folder) / f"{name}.{fmt}" for name in makers}
+    workers = min(workers, len(makers))
+    if workers < 2 or sys.platform != "linux":  # fork is the start method that keeps matplotlib loaded
+        return [save_figure(make, targets[name]) for name, make in makers.items()]
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        tasks = [pool.submit(_write_figure, solution, problem, region_minutes, name, target)
+                 for name, target in targets.items()]
+        try:
+            return [task.result() for task in tasks]
+        except BrokenProcessPool as error:
+            raise OutputError(f"cannot write the figures into {folder}: a drawing process died ({error})") from None
+
+
+def _write_figure(solution: Solution, problem: Problem, region_minutes: tuple[float, ...], name: str,
+                  target: Path) -> Path:
+    """One task of :func:`write_figures`: the figure ``name`` written to ``target``."""
+    return save_figure(figure_makers(solution, problem, region_minutes)[name], target)
 
 
 def _multiple_access(solution: Solution) -> list:

@@ -239,8 +239,10 @@ class Solution:
         """The ``summary.json`` mapping (:func:`summary`)."""
         return summary(self)
 
-    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png") -> Path:
+    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png", workers: int = 1) -> Path:
         """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``, as one unit.
+
+        ``workers``: processes that draw the figures at once (:func:`aerocomm_cli.plots.write_figures`).
 
         They are written into a temporary folder beside ``folder`` that then takes its place
         (:func:`aerocomm_cli.files.atomic_folder`): ``folder`` holds the whole old result or the
@@ -267,7 +269,7 @@ class Solution:
             if plots:  # matplotlib is imported only to draw
                 from aerocomm_cli.plots import write_figures
 
-                write_figures(self, self._problem(), new, format)
+                write_figures(self, self._problem(), new, format, workers=workers)
         return folder
 
     def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:

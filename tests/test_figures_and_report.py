@@ -6,17 +6,19 @@ import dataclasses
 import os
 import subprocess
 import sys
+from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods, report
+from aerocomm_cli import methods, plots, report
 from aerocomm_cli.cli import app
+from aerocomm_cli.errors import OutputError
 from aerocomm_cli.hdf5 import read_solution, write_solution
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS, one_error_line
 
 CASES = {
     "one-node": (PAPER_SINGLE, "paper-single-node"),
@@ -172,3 +174,66 @@ def test_plot_draws_the_capacity_region_at_the_chosen_instants(solved, runner, t
     assert labels[:2] == ["t = 8.0 min", "t = 10.0 min"]
     outside = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--at", "30"])
     assert outside.exit_code == 1 and "--at: expected instants within 0..20 min" in outside.stderr
+
+
+class _CountingPool(ProcessPoolExecutor):
+    """A process pool that counts the tasks it is given."""
+
+    tasks = 0
+
+    def submit(self, *args, **kwargs):
+        type(self).tasks += 1
+        return super().submit(*args, **kwargs)
+
+
+def _die(*args):
+    """A drawing task whose process dies."""
+    os._exit(9)
+
+
+@pytest.fixture(scope="module")
+def mac_solution():
+    from aerocomm_cli import api
+
+    return api.solve(api.load(SCENARIOS / "paper_two_node_mac.yaml"))
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
+def test_figures_drawn_by_several_processes_are_byte_for_byte_the_ones_drawn_here(mac_solution, tmp_path,
+                                                                                    monkeypatch):
+    monkeypatch.setattr(plots, "ProcessPoolExecutor", _CountingPool)
+    _CountingPool.tasks = 0
+    at = (8.0, 10.0)  # the capacity region's instants go to the processes too
+    here = plots.write_figures(mac_solution, mac_solution.problem, tmp_path / "here", region_minutes=at)
+    assert _CountingPool.tasks == 0
+    forked = plots.write_figures(mac_solution, mac_solution.problem, tmp_path / "forked", region_minutes=at,
+                                 workers=3)
+    assert _CountingPool.tasks == len(EXPECTED_FIGURES["two-node-mac"])  # one task per figure
+    assert [path.name for path in forked] == [path.name for path in here]
+    assert {path.stem for path in here} == EXPECTED_FIGURES["two-node-mac"]
+    for mine, theirs in zip(here, forked, strict=True):
+        assert mine.read_bytes() == theirs.read_bytes(), mine.name
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
+@pytest.mark.parametrize("workers", [1, 3])
+def test_a_figure_that_cannot_be_written_is_one_output_error_however_many_draw(mac_solution, tmp_path, workers):
+    (tmp_path / "mac_AP.png").mkdir()  # a folder where the figure goes
+    with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):
+        plots.write_figures(mac_solution, mac_solution.problem, tmp_path, workers=workers)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
+def test_solve_draws_in_one_process_per_cpu_and_a_dying_one_is_one_error_line(runner, tmp_path, monkeypatch):
+    monkeypatch.setattr(os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(plots, "ProcessPoolExecutor", _CountingPool)
+    _CountingPool.tasks = 0
+    done = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=200", "-o", str(tmp_path)])
+    assert done.exit_code == 0, done.output
+    assert _CountingPool.tasks == len(EXPECTED_FIGURES["one-node"])
+    before = {path.name: path.read_bytes() for path in (tmp_path / "paper-single-node").iterdir()}
+    monkeypatch.setattr(plots, "_write_figure", _die)
+    died = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=100", "-o", str(tmp_path)])
+    line = one_error_line(died)
+    assert "a drawing process died" in line and str(tmp_path) in line
+    assert {path.name: path.read_bytes() for path in (tmp_path / "paper-single-node").iterdir()} == before
