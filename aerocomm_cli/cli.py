@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import replace
 from enum import Enum
 from functools import wraps
@@ -354,9 +354,11 @@ def solve(
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
     from aerocomm_cli.files import figure_files, folder_name
 
-    scenario, solution = _load_and_solve(file, set_, as_json)
-    folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
-                           workers=os.cpu_count() or 1)
+    cpus = os.cpu_count() or 1
+    with _drawing_ahead(cpus, plots=not no_plots) as drawing:
+        scenario, solution = _load_and_solve(file, set_, as_json)
+        folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
+                               workers=cpus, drawing=drawing)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
@@ -365,6 +367,17 @@ def solve(
         stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {figures} figures",
                      markup=False, highlight=False)
     _fail_unless_verified(solution, folder / "solution.h5")
+
+
+def _drawing_ahead(cpus: int, plots: bool) -> Any:
+    """Where figures are drawn and a core is spare, a :class:`~aerocomm_cli.drawing.FigureProcess`
+    (matplotlib loads in it while this process solves) that draws them with a process per CPU;
+    else a context that is ``None``."""
+    if not plots or cpus < 2:
+        return nullcontext()
+    from aerocomm_cli.drawing import FigureProcess
+
+    return FigureProcess(workers=cpus)
 
 
 @app.command("compare")

@@ -198,8 +198,8 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
                  for name, target in targets.items()]
         try:
             return [task.result() for task in tasks]
-        except BrokenProcessPool as error:
-            raise OutputError(f"cannot write the figures into {folder}: a drawing process died ({error})") from None
+        except BrokenProcessPool:
+            raise OutputError(f"cannot write the figures into {folder}: a drawing process died") from None
 
 
 def _write_figure(solution: Solution, problem: Problem, region_minutes: tuple[float, ...], name: str,

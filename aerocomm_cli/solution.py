@@ -30,6 +30,7 @@ from aerocomm_cli import geometry, physics
 from aerocomm_cli.problem import NodeSpec, Problem
 
 if TYPE_CHECKING:
+    from aerocomm_cli.drawing import FigureProcess
     from aerocomm_cli.verify import Verification
 
 STATUSES = ("optimal", "infeasible", "failed")
@@ -239,10 +240,13 @@ class Solution:
         """The ``summary.json`` mapping (:func:`summary`)."""
         return summary(self)
 
-    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png", workers: int = 1) -> Path:
+    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png", workers: int = 1,
+             drawing: FigureProcess | None = None) -> Path:
         """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``, as one unit.
 
-        ``workers``: processes that draw the figures at once (:func:`aerocomm_cli.plots.write_figures`).
+        ``workers``: processes that draw the figures at once (:func:`aerocomm_cli.plots.write_figures`);
+        ``drawing``: a :class:`~aerocomm_cli.drawing.FigureProcess` started ahead, that draws them
+        instead (with its own workers).
 
         They are written into a temporary folder beside ``folder`` that then takes its place
         (:func:`aerocomm_cli.files.atomic_folder`): ``folder`` holds the whole old result or the
@@ -266,7 +270,9 @@ class Solution:
         with atomic_folder(folder, owns=lambda name: name in ("solution.h5", "summary.json") or is_figure(name)) as new:
             write_solution(new / "solution.h5", self, self.scenario_yaml)
             write_json(new / "summary.json", self.summary())
-            if plots:  # matplotlib is imported only to draw
+            if drawing is not None and plots:
+                drawing.write_figures(self, self._problem(), new, format)
+            elif plots:  # matplotlib is imported only to draw
                 from aerocomm_cli.plots import write_figures
 
                 write_figures(self, self._problem(), new, format, workers=workers)

@@ -72,6 +72,18 @@ def test_a_json_solve_loads_no_rich_casadi_or_matplotlib(tmp_path):
     assert not any(loaded[name] for name in ("casadi", "matplotlib", "dask", "rich", "rich.console")), loaded
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
+def test_a_solve_with_figures_leaves_matplotlib_to_the_processes_that_draw(tmp_path):
+    """With a core to spare, the process that solves never loads matplotlib: the drawing process
+    it forked before reading the scenario did (``aerocomm_cli.drawing``)."""
+    two_cpus = "import os\nos.cpu_count = lambda: 2\n"
+    loaded = _loaded_after(two_cpus + _invoking("solve", "scenarios/paper_single_node.yaml", "--set",
+                                                "solver.intervals=200", "-o", str(tmp_path)), ("matplotlib", "h5py"))
+    assert loaded == {"matplotlib": False, "h5py": True}
+    assert {path.name for path in (tmp_path / "paper-single-node").glob("*.png")} == {
+        "node_U1.png", "buffers.png", "geometry.png", "energy.png"}
+
+
 def test_the_deferred_console_is_built_on_first_use_and_keeps_quiet():
     from aerocomm_cli.cli import _DeferredConsole, Table, escape
 
