@@ -124,3 +124,16 @@ def test_the_warm_start_starts_from_the_prices_and_their_ties():
     warm, fresh = mac.solve(heavier, warm_start=cold), mac.solve(heavier)
     assert warm.stats.iterations < fresh.stats.iterations
     assert warm.transmit_J == pytest.approx(fresh.transmit_J, rel=1e-8)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e-3])
+def test_a_warm_start_whose_prices_buy_no_data_still_reaches_the_optimum(scale):
+    """A replan in a better world than planned starts from prices at which no node sends at all:
+    the prices rise to where each starts to send (this raised IndexError in ``aerocomm simulate``
+    of scenarios/closed_loop_two_node_mac.yaml)."""
+    problem = build_problem(api.load(parallel_tracks(3, "10 MB", 40)))
+    cold = mac.solve(problem)
+    cheap = {node_id: price * scale for node_id, price in cold.prices["data_J_per_MB"].items()}
+    warm = mac.solve(problem, warm_start=replace(cold, prices={**cold.prices, "data_J_per_MB": cheap}))
+    assert warm.certified_global
+    assert warm.transmit_J == pytest.approx(cold.transmit_J, rel=1e-8)

@@ -473,11 +473,14 @@ def _sending_prices(members: list[np.ndarray], silent: np.ndarray, price: np.nda
     for m in (m for m, quiet in zip(members, silent, strict=True) if quiet):
         with np.errstate(divide="ignore"):
             target = 1 / (snr_per_W[:, :, m] * beta[None, :, None])  # K x A x members: the T that makes it send
+        beyond = level[0] + target - reach[:, :, :1]  # above every other price, T grows at slope 1
+        if not received:  # no group sends (start prices below every demand): nothing to lie within
+            rising.append(float(np.min(beyond)))
+            continue
         segment = np.sum(reach[:, :, :, None] > target[:, :, None, :], axis=2) - 1  # level_j+1 <= price < level_j
         j = np.maximum(segment, 0)
         reached, rate = np.take_along_axis(reach, j + 1, axis=2), np.take_along_axis(slope, j, axis=2)
         within = level[j + 1] + (target - reached) / rate
-        beyond = level[0] + target - reach[:, :, :1]  # above every other price, T grows at slope 1
         rising.append(float(np.min(np.where(segment < 0, beyond, within))))
     return np.array(rising)
 
