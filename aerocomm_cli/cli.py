@@ -138,7 +138,8 @@ FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure fil
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
 SetOption = Annotated[
     list[str],
-    typer.Option("--set", help='Override a scenario key: --set nodes.U1.data="60 MB" (repeatable).'),
+    typer.Option("--set", metavar="KEY=VALUE",
+                 help='Override a scenario key: --set nodes.U1.data="60 MB" (repeatable).'),
 ]
 
 

@@ -62,6 +62,8 @@ def test_every_command_has_short_help_verbose_and_quiet(command):
     assert result.exit_code == 0, result.output
     help_text = _text(result.stdout)
     assert "--verbose -v" in help_text and "--quiet -q" in help_text and "--help -h" in help_text
+    assert "<bool>" not in help_text, "a flag takes no value"
+    assert "list[" not in help_text, help_text
 
 
 def test_completion_is_installable():
