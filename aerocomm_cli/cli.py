@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager, nullcontext
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from dataclasses import replace
 from enum import Enum
 from functools import wraps
@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
     from aerocomm_cli import compare as comparing
     from aerocomm_cli.capacity import NetworkCapacity
+    from aerocomm_cli.drawing import FigureProcess
     from aerocomm_cli.problem import Problem
     from aerocomm_cli.scenario import Scenario
     from aerocomm_cli.solution import Solution
@@ -355,11 +356,10 @@ def solve(
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
     from aerocomm_cli.files import figure_files, folder_name
 
-    cpus = os.cpu_count() or 1
-    with _drawing_ahead(cpus, plots=not no_plots) as drawing:
+    with _drawing_ahead(plots=not no_plots) as drawing:
         scenario, solution = _load_and_solve(file, set_, as_json)
         folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
-                               workers=cpus, drawing=drawing)
+                               drawing=drawing)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
@@ -370,10 +370,17 @@ def solve(
     _fail_unless_verified(solution, folder / "solution.h5")
 
 
-def _drawing_ahead(cpus: int, plots: bool) -> Any:
+def _drawing_ahead(plots: bool) -> AbstractContextManager[FigureProcess | None]:
     """Where figures are drawn and a core is spare, a :class:`~aerocomm_cli.drawing.FigureProcess`
     (matplotlib loads in it while this process solves) that draws them with a process per CPU;
-    else a context that is ``None``."""
+    else a context of ``None`` (the figures are drawn in this process).
+
+    Parameters
+    ----------
+    plots
+        Whether figures are drawn at all.
+    """
+    cpus = os.cpu_count() or 1
     if not plots or cpus < 2:
         return nullcontext()
     from aerocomm_cli.drawing import FigureProcess

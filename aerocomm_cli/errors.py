@@ -36,6 +36,10 @@ class ScenarioError(AerocommError):
         where = ": ".join(part for part in (source, key_path) if part)
         super().__init__(f"{where}: {message}" if where else message)
 
+    def __reduce__(self) -> tuple:
+        """Pickled by its parts (it crosses from the processes that solve and draw to the command)."""
+        return type(self), (self.key_path, self.message, self.source)
+
     def in_source(self, source: str) -> ScenarioError:
         """This error, attributed to ``source`` unless it already names one."""
         return self if self.source else ScenarioError(self.key_path, self.message, source)

@@ -13,7 +13,7 @@ MB, Mbit/s, kJ.
 from __future__ import annotations
 
 import multiprocessing
-import sys
+import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -32,9 +32,10 @@ from matplotlib.ticker import MaxNLocator
 from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
-from aerocomm_cli.errors import OutputError
+from aerocomm_cli.drawing import died, start_drawing_process
 from aerocomm_cli.files import FIGURE_FORMATS, atomic_path, figure_files  # noqa: F401 - figure_files re-exported
 from aerocomm_cli.problem import Problem
+from aerocomm_cli.processes import FORKING
 from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution, midpoints_m, received_snr
 from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT, KMH_PER_MPS, S_PER_MIN
 
@@ -174,12 +175,28 @@ def draw(make: Callable[[], Figure]) -> Figure:
 
 def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
                   region_minutes: tuple[float, ...] = (), workers: int = 1) -> list[Path]:
-    """Write every figure that applies to ``solution`` into ``folder`` (:func:`save_figure`); returns the paths.
+    """Write every figure that applies to ``solution`` into ``folder`` (:func:`save_figure`).
 
-    ``region_minutes`` as in :func:`figure_makers`. ``workers`` > 1 draws that many figures at
-    once, in processes forked from this one (matplotlib is loaded already), one figure per task:
-    the figures are independent, and drawing is most of what a short ``solve`` does. Where this
-    process cannot fork (not Linux), they are drawn here one after the other.
+    Parameters
+    ----------
+    solution, problem
+        A solution and the problem it solved.
+    folder
+        Where the figures go, as ``<name>.<fmt>``.
+    fmt
+        ``png``, ``pdf`` or ``svg`` (:data:`FORMATS`).
+    region_minutes
+        The instants of the capacity-region figures [min], as in :func:`figure_makers`.
+    workers
+        Figures drawn at once: above 1, by processes forked from this one (matplotlib is loaded
+        already), a figure per task, as drawing is most of what a short ``solve`` does. They die
+        with this process, and at Ctrl-C. Where this process cannot fork (not Linux), they are
+        drawn here one after the other. Forking a process that runs threads (Jupyter, Dask) can
+        deadlock the child: there, keep 1.
+
+    Returns
+    -------
+    The paths written, in the order of :func:`figure_makers`.
 
     Raises
     ------
@@ -191,15 +208,18 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     makers = figure_makers(solution, problem, region_minutes)
     targets = {name: Path(folder) / f"{name}.{fmt}" for name in makers}
     workers = min(workers, len(makers))
-    if workers < 2 or sys.platform != "linux":  # fork is the start method that keeps matplotlib loaded
+    if workers < 2 or not FORKING:
         return [save_figure(make, targets[name]) for name, make in makers.items()]
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                               initializer=start_drawing_process, initargs=(os.getpid(),))
+    try:
         tasks = [pool.submit(_write_figure, solution, problem, region_minutes, name, target)
                  for name, target in targets.items()]
-        try:
-            return [task.result() for task in tasks]
-        except BrokenProcessPool:
-            raise OutputError(f"cannot write the figures into {folder}: a drawing process died") from None
+        return [task.result() for task in tasks]
+    except BrokenProcessPool:
+        raise died(folder) from None
+    finally:  # after an error (or Ctrl-C), the figures not begun are not drawn
+        pool.shutdown(cancel_futures=True)
 
 
 def _write_figure(solution: Solution, problem: Problem, region_minutes: tuple[float, ...], name: str,

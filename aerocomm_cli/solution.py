@@ -240,13 +240,13 @@ class Solution:
         """The ``summary.json`` mapping (:func:`summary`)."""
         return summary(self)
 
-    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png", workers: int = 1,
+    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png",
              drawing: FigureProcess | None = None) -> Path:
         """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``, as one unit.
 
-        ``workers``: processes that draw the figures at once (:func:`aerocomm_cli.plots.write_figures`);
-        ``drawing``: a :class:`~aerocomm_cli.drawing.FigureProcess` started ahead, that draws them
-        instead (with its own workers).
+        The figures are drawn here, one after the other, or by ``drawing``, a
+        :class:`~aerocomm_cli.drawing.FigureProcess`: a process started earlier (it loads
+        matplotlib meanwhile) that draws them with a process per worker.
 
         They are written into a temporary folder beside ``folder`` that then takes its place
         (:func:`aerocomm_cli.files.atomic_folder`): ``folder`` holds the whole old result or the
@@ -270,12 +270,12 @@ class Solution:
         with atomic_folder(folder, owns=lambda name: name in ("solution.h5", "summary.json") or is_figure(name)) as new:
             write_solution(new / "solution.h5", self, self.scenario_yaml)
             write_json(new / "summary.json", self.summary())
-            if drawing is not None and plots:
+            if plots and drawing is not None:
                 drawing.write_figures(self, self._problem(), new, format)
             elif plots:  # matplotlib is imported only to draw
                 from aerocomm_cli.plots import write_figures
 
-                write_figures(self, self._problem(), new, format, workers=workers)
+                write_figures(self, self._problem(), new, format)
         return folder
 
     def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:

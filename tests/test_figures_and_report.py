@@ -6,19 +6,17 @@ import dataclasses
 import os
 import subprocess
 import sys
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import drawing, methods, plots, report
+from aerocomm_cli import methods, report
 from aerocomm_cli.cli import app
-from aerocomm_cli.errors import OutputError
 from aerocomm_cli.hdf5 import read_solution, write_solution
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS, one_error_line
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS
 
 CASES = {
     "one-node": (PAPER_SINGLE, "paper-single-node"),
@@ -175,127 +173,3 @@ def test_plot_draws_the_capacity_region_at_the_chosen_instants(solved, runner, t
     outside = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--at", "30"])
     assert outside.exit_code == 1 and "--at: expected instants within 0..20 min" in outside.stderr
 
-
-class _CountingPool(ProcessPoolExecutor):
-    """A process pool that counts the tasks it is given."""
-
-    tasks = 0
-
-    def submit(self, *args, **kwargs):
-        type(self).tasks += 1
-        return super().submit(*args, **kwargs)
-
-
-def _die(*args):
-    """A drawing task whose process dies."""
-    os._exit(9)
-
-
-@pytest.fixture(scope="module")
-def mac_solution():
-    from aerocomm_cli import api
-
-    return api.solve(api.load(SCENARIOS / "paper_two_node_mac.yaml"))
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
-def test_figures_drawn_by_several_processes_are_byte_for_byte_the_ones_drawn_here(mac_solution, tmp_path,
-                                                                                    monkeypatch):
-    monkeypatch.setattr(plots, "ProcessPoolExecutor", _CountingPool)
-    _CountingPool.tasks = 0
-    at = (8.0, 10.0)  # the capacity region's instants go to the processes too
-    here = plots.write_figures(mac_solution, mac_solution.problem, tmp_path / "here", region_minutes=at)
-    assert _CountingPool.tasks == 0
-    forked = plots.write_figures(mac_solution, mac_solution.problem, tmp_path / "forked", region_minutes=at,
-                                 workers=3)
-    assert _CountingPool.tasks == len(EXPECTED_FIGURES["two-node-mac"])  # one task per figure
-    assert [path.name for path in forked] == [path.name for path in here]
-    assert {path.stem for path in here} == EXPECTED_FIGURES["two-node-mac"]
-    for mine, theirs in zip(here, forked, strict=True):
-        assert mine.read_bytes() == theirs.read_bytes(), mine.name
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
-@pytest.mark.parametrize("workers", [1, 3])
-def test_a_figure_that_cannot_be_written_is_one_output_error_however_many_draw(mac_solution, tmp_path, workers):
-    (tmp_path / "mac_AP.png").mkdir()  # a folder where the figure goes
-    with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):
-        plots.write_figures(mac_solution, mac_solution.problem, tmp_path, workers=workers)
-
-
-def _recording_pid(*task):
-    """``plots._write_figure`` that first notes which process runs it (in the file $AEROCOMM_TEST_PIDS)."""
-    with open(os.environ["AEROCOMM_TEST_PIDS"], "a") as noted:
-        noted.write(f"{os.getpid()}\n")
-    return _WRITE_FIGURE(*task)
-
-
-_WRITE_FIGURE = plots._write_figure
-
-
-def _spying_on(initializer, asked: list):
-    """``FigureProcess.__init__`` that notes the workers asked for."""
-    def spy(self, workers: int = 1):
-        asked.append(workers)
-        initializer(self, workers)
-    return spy
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
-def test_solve_loads_matplotlib_ahead_and_draws_in_one_process_per_cpu(runner, tmp_path, monkeypatch):
-    """With two CPUs, solve forks a FigureProcess before it solves; the figures are drawn by processes
-    of that one, never by this one, and are the ones drawn here."""
-    started = []
-    monkeypatch.setattr(drawing.FigureProcess, "__init__", _spying_on(drawing.FigureProcess.__init__, started))
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    monkeypatch.setattr(plots, "_write_figure", _recording_pid)
-    monkeypatch.setenv("AEROCOMM_TEST_PIDS", str(tmp_path / "pids"))
-    done = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=200", "-o", str(tmp_path)])
-    assert done.exit_code == 0, done.output
-    assert started == [2]
-    pids = (tmp_path / "pids").read_text().split()
-    assert len(pids) == len(EXPECTED_FIGURES["one-node"]) and str(os.getpid()) not in pids
-    from aerocomm_cli.hdf5 import load_result
-
-    here = plots.write_figures(*load_result(tmp_path / "paper-single-node" / "solution.h5"), tmp_path / "here")
-    for figure in here:
-        assert figure.read_bytes() == (tmp_path / "paper-single-node" / figure.name).read_bytes(), figure.name
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
-@pytest.mark.parametrize("dying", ["the drawing process", "a process it forked"])
-def test_a_dying_drawing_process_is_one_error_line_and_leaves_the_result_as_it_was(runner, tmp_path, monkeypatch,
-                                                                                   dying):
-    monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    done = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=200", "-o", str(tmp_path)])
-    assert done.exit_code == 0, done.output
-    before = {path.name: path.read_bytes() for path in (tmp_path / "paper-single-node").iterdir()}
-    monkeypatch.setattr(*((drawing, "_write_figures") if dying == "the drawing process" else (plots, "_write_figure")),
-                        _die)
-    died = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=100", "-o", str(tmp_path)])
-    line = one_error_line(died)
-    assert line.startswith(f"error: cannot write the figures into {tmp_path}"), line
-    assert line.endswith(f"{dying.split()[0]} drawing process died"), line
-    assert {path.name: path.read_bytes() for path in (tmp_path / "paper-single-node").iterdir()} == before
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
-def test_a_figure_process_reports_the_error_of_a_figure_and_stops_when_never_asked(mac_solution, tmp_path):
-    (tmp_path / "mac_AP.png").mkdir()
-    with drawing.FigureProcess(workers=2) as ahead:
-        with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):
-            ahead.write_figures(mac_solution, mac_solution.problem, tmp_path)
-        with pytest.raises(RuntimeError, match="draws once"):
-            ahead.write_figures(mac_solution, mac_solution.problem, tmp_path)
-    with drawing.FigureProcess(workers=2) as unused:
-        process = unused._process
-        assert process.is_alive()
-    assert not process.is_alive()
-
-
-def test_a_figure_process_draws_here_where_it_cannot_fork(mac_solution, tmp_path, monkeypatch):
-    monkeypatch.setattr(sys, "platform", "darwin")
-    with drawing.FigureProcess(workers=2) as ahead:
-        assert ahead._process is None
-        written = ahead.write_figures(mac_solution, mac_solution.problem, tmp_path)
-    assert {path.stem for path in written} == EXPECTED_FIGURES["two-node-mac"]

@@ -3,7 +3,7 @@
 Each worker process keeps the last optimal solution of each problem shape to
 warm-start its next point. A point's own failure is a row, never an exception; a
 worker that dies fails only the point it was solving. A pool's workers die with the
-sweep (:func:`_worker_start`): a sweep killed with SIGKILL leaves none behind. Dask is
+sweep (:func:`aerocomm_cli.processes.die_with`): a sweep killed with SIGKILL leaves none behind. Dask is
 given deadlines: to answer as a scheduler, to have a worker, and to get one back when
 every worker is lost.
 """
@@ -11,10 +11,7 @@ every worker is lost.
 from __future__ import annotations
 
 import asyncio
-import ctypes
 import os
-import signal
-import sys
 import threading
 import time
 import traceback
@@ -28,9 +25,9 @@ from typing import Any
 from aerocomm_cli import api, hdf5, methods
 from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError
 from aerocomm_cli.problem import build_problem
+from aerocomm_cli.processes import die_with
 from aerocomm_cli.scenario import apply_settings
 from aerocomm_cli.solution import Solution
-from aerocomm_cli.sweep.lock import _running
 from aerocomm_cli.sweep.points import COMPARE_COLUMNS, RESULT_COLUMNS
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
@@ -109,41 +106,9 @@ def _number(value: float) -> float:
     return float(f"{value:.10g}")
 
 
-_PR_SET_PDEATHSIG = 1
-"""``prctl`` option of Linux: the signal a process gets when the thread that forked it exits."""
-_WATCH_S = 0.25
-"""How often a pool worker checks that its parent is still the one that started it [s]."""
-
-
-def _worker_start(sweep: int) -> None:
-    """Make a pool worker die with the sweep that started it (pid ``sweep``), as the pool's initializer.
-
-    On Linux the kernel sends it SIGKILL when its parent exits (``PR_SET_PDEATHSIG``); a parent that
-    died before that was set sends nothing, so the worker then exits at once. Everywhere, a thread
-    ends the worker within :data:`_WATCH_S` of its parent pid changing (the worker was adopted: its
-    parent died). The parent is the sweep, or a fork server of the sweep that dies with it.
-    Windows needs neither: there a worker's queue closes with its parent.
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
-        except (OSError, AttributeError):
-            pass  # no prctl: the watcher below ends the worker
-    parent = os.getppid()
-    if parent != sweep and not _running(sweep):  # the sweep died before the signal was set
-        os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent,), name="aerocomm-watch-parent", daemon=True).start()
-
-
-def _watch_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(_WATCH_S)
-    os._exit(1)
-
-
 def _pool(workers: int) -> ProcessPoolExecutor:
-    """A process pool whose workers die with this process (:func:`_worker_start`)."""
-    return ProcessPoolExecutor(max_workers=workers, initializer=_worker_start, initargs=(os.getpid(),))
+    """A process pool whose workers die with this process (:func:`aerocomm_cli.processes.die_with`)."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=die_with, initargs=(os.getpid(),))
 
 
 def _run_pool(tasks, record, workers: int, warm_start: bool) -> None:

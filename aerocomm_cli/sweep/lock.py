@@ -20,6 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from aerocomm_cli.errors import OutputError
+from aerocomm_cli.processes import running
 from aerocomm_cli.verbosity import say
 
 _HELD: set[int] = set()
@@ -70,23 +71,6 @@ def _unlock(descriptor: int) -> None:
         import fcntl
 
         fcntl.flock(descriptor, fcntl.LOCK_UN)
-
-
-def _running(pid: int) -> bool:
-    """Whether process ``pid`` runs on this host; a zombie (dead, not yet reaped) does not, where
-    ``/proc`` tells. On Windows, where ``os.kill`` would end it, every pid is taken to run."""
-    if sys.platform == "win32":
-        return True
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except OSError:  # another user's
-        return True
-    try:
-        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
-    except (OSError, IndexError):
-        return True
 
 
 def _owner(descriptor: int) -> int | None:
@@ -190,7 +174,7 @@ def _only_writer(folder: Path) -> Iterator[str]:
             try:
                 _try_lock(descriptor)
             except OSError:
-                if owner is None or not serialized or _running(owner):
+                if owner is None or not serialized or running(owner):
                     held_by = f" (pid {owner})" if owner is not None else ""
                     raise OutputError(f"another sweep is writing to {folder}{held_by}: wait for it, or use "
                                       "another --output") from None
@@ -200,7 +184,7 @@ def _only_writer(folder: Path) -> Iterator[str]:
                 note = (f"took over the lock of {folder}: the sweep that held it (pid {owner}) is no longer running "
                         "(a process it started still holds the old lock file)")
             else:
-                if owner is not None and owner != os.getpid() and not _running(owner):
+                if owner is not None and owner != os.getpid() and not running(owner):
                     note = f"resuming {folder}: the sweep that wrote it (pid {owner}) ended without finishing"
             _HELD.add(descriptor)
             _record(descriptor, f"{os.getpid()} {socket.gethostname()}\n")
