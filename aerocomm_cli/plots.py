@@ -190,8 +190,8 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     workers
         Figures drawn at once: above 1, by processes forked from this one (matplotlib is loaded
         already), a figure per task, as drawing is most of what a short ``solve`` does. They die
-        with this process, and at Ctrl-C. Where this process cannot fork (not Linux), they are
-        drawn here one after the other. Forking a process that runs threads (Jupyter, Dask) can
+        with this process, and at Ctrl-C. Where this process cannot fork (not Linux), or no pool
+        of processes can be made, they are drawn here one after the other. Forking a process that runs threads (Jupyter, Dask) can
         deadlock the child: there, keep 1.
 
     Returns
@@ -208,10 +208,15 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     makers = figure_makers(solution, problem, region_minutes)
     targets = {name: Path(folder) / f"{name}.{fmt}" for name in makers}
     workers = min(workers, len(makers))
-    if workers < 2 or not FORKING:
+    pool = None
+    if workers > 1 and FORKING:
+        try:
+            pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
+                                       initializer=start_drawing_process, initargs=(os.getpid(),))
+        except OSError:  # no semaphores for its queues (a container without /dev/shm)
+            pass
+    if pool is None:
         return [save_figure(make, targets[name]) for name, make in makers.items()]
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                               initializer=start_drawing_process, initargs=(os.getpid(),))
     try:
         tasks = [pool.submit(_write_figure, solution, problem, region_minutes, name, target)
                  for name, target in targets.items()]

@@ -230,3 +230,12 @@ def test_ctrl_c_while_drawing_ends_every_process_at_once_with_no_traceback(tmp_p
     assert process.returncode != 0
     assert _empty(tmp_path / "out" / "paper-single-node")
     assert _gone([int(pid) for pid in pids.read_text().split()])
+
+
+def test_where_no_process_pool_can_be_made_the_figures_are_drawn_here(mac_solution, tmp_path, monkeypatch):
+    def no_semaphores(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")  # what a container without /dev/shm answers
+
+    monkeypatch.setattr(plots, "ProcessPoolExecutor", no_semaphores)
+    written = plots.write_figures(mac_solution, mac_solution.problem, tmp_path, workers=4)
+    assert {path.stem for path in written} == MAC_FIGURES and all(path.stat().st_size for path in written)
