@@ -29,7 +29,6 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import StepPatch
 from matplotlib.text import Text
 from matplotlib.ticker import MaxNLocator
-from matplotlib.transforms import Bbox
 
 from aerocomm_cli import physics
 from aerocomm_cli.drawing import died, start_drawing_process
@@ -776,16 +775,17 @@ def _place_labels(axis, renderer, requests: list[_Label], markers: list, lines: 
     Its directions are tried at growing distances; the first spot inside the axes that covers
     no marker other than its own (``(point, radius [pt])``), no label placed before and no line
     (``(start, end)`` segments) wins, else the one that covers the fewest (a marker or a label
-    counts as ten lines).
+    counts as ten lines). Every spot of a label is scored at once (a swarm's top view has 300
+    labels, 700 boxes and 200 lines).
     """
     to_pixels = axis.figure.dpi / 72
     pad = LABEL_BOX_PAD_PT * to_pixels
-    marker_boxes = []
-    for point, radius in markers:
+    marker_boxes = np.zeros((len(markers), 4))  # x0, y0, x1, y1 [pixel]
+    for index, (point, radius) in enumerate(markers):
         x, y = axis.transData.transform(point)
         half = radius * to_pixels
-        marker_boxes.append(Bbox.from_extents(x - half, y - half, x + half, y + half))
-    placed: list[Bbox] = []
+        marker_boxes[index] = (x - half, y - half, x + half, y + half)
+    placed = np.zeros((0, 4))
     segments = (axis.transData.transform(np.reshape(lines, (-1, 2))).reshape(-1, 2, 2) if lines
                 else np.zeros((0, 2, 2)))
     frame = axis.get_window_extent(renderer)
@@ -796,46 +796,52 @@ def _place_labels(axis, renderer, requests: list[_Label], markers: list, lines: 
                               in_layout=False, annotation_clip=False)
         centred = label.get_window_extent(renderer)  # measured once: each spot moves it, at the same size
         width, height = centred.width, centred.height
-        taken = placed + [box for index, box in enumerate(marker_boxes) if index != request.owner]
-        best = None
+        others = marker_boxes if request.owner is None else np.delete(marker_boxes, request.owner, axis=0)
+        taken = np.concatenate((placed, others))
+        spots = []  # in the order tried: offset [pt], alignments, box [pixel]
         for distance in (request.clearance + 2, request.clearance + 7, request.clearance + 14):
             for dx, dy in request.directions:
                 horizontal = "center" if abs(dx) < 0.3 else "left" if dx > 0 else "right"
                 vertical = "center" if abs(dy) < 0.3 else "bottom" if dy > 0 else "top"
                 x0 = centred.x0 + dx * distance * to_pixels + _ALIGNED_SHIFT[horizontal] * width
                 y0 = centred.y0 + dy * distance * to_pixels + _ALIGNED_SHIFT[vertical] * height
-                box = Bbox.from_extents(x0 - pad, y0 - pad, x0 + width + pad, y0 + height + pad)
-                inside = frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
-                cost = (0 if inside else 1000) + 10 * sum(box.overlaps(other) for other in taken) \
-                    + _crossings(segments, box, LINE_CLEARANCE_PT * to_pixels)
-                if best is None or cost < best[0]:
-                    best = (cost, (dx * distance, dy * distance), horizontal, vertical, box)
-                if cost == 0:
-                    break
-            if best[0] == 0:
-                break
-        _, label.xyann, horizontal, vertical, box = best
+                spots.append(((dx * distance, dy * distance), horizontal, vertical,
+                              (x0 - pad, y0 - pad, x0 + width + pad, y0 + height + pad)))
+        boxes = np.array([box for *_, box in spots])
+        inside = ((frame.x0 <= boxes[:, 0]) & (boxes[:, 2] <= frame.x1)
+                  & (frame.y0 <= boxes[:, 1]) & (boxes[:, 3] <= frame.y1))
+        covered = np.sum((boxes[:, None, 0] <= taken[None, :, 2]) & (taken[None, :, 0] <= boxes[:, None, 2])
+                         & (boxes[:, None, 1] <= taken[None, :, 3]) & (taken[None, :, 1] <= boxes[:, None, 3]),
+                         axis=1)
+        cost = np.where(inside, 0, 1000) + 10 * covered + _crossings(segments, boxes, LINE_CLEARANCE_PT * to_pixels)
+        label.xyann, horizontal, vertical, box = spots[int(np.argmin(cost))]  # the first of the least
         label.set_horizontalalignment(horizontal)
         label.set_verticalalignment(vertical)
-        placed.append(box)
+        placed = np.concatenate((placed, [box]))
 
 
-def _crossings(segments: np.ndarray, box: Bbox, margin: float) -> int:
-    """How many of the segments (n x 2 x 2, display coordinates) pass through ``box`` grown by
-    ``margin`` (Liang-Barsky clipping)."""
+def _crossings(segments: np.ndarray, boxes: np.ndarray, margin: float) -> np.ndarray:
+    """How many of the segments (n x 2 x 2, display coordinates) pass through each box (m x 4:
+    x0, y0, x1, y1) grown by ``margin`` (Liang-Barsky clipping); m counts."""
+    # Only a segment whose own box meets the boxes' span can pass through one of them.
+    low_end, high_end = np.minimum(segments[:, 0], segments[:, 1]), np.maximum(segments[:, 0], segments[:, 1])
+    segments = segments[(low_end[:, 0] <= boxes[:, 2].max() + margin) & (high_end[:, 0] >= boxes[:, 0].min() - margin)
+                        & (low_end[:, 1] <= boxes[:, 3].max() + margin) & (high_end[:, 1] >= boxes[:, 1].min() - margin)]
     if not len(segments):
-        return 0
+        return np.zeros(len(boxes), dtype=int)
     start, step = segments[:, 0], segments[:, 1] - segments[:, 0]
-    low, high = np.zeros(len(segments)), np.ones(len(segments))
-    hit = np.ones(len(segments), dtype=bool)
-    for p, q in ((-step[:, 0], start[:, 0] - (box.x0 - margin)), (step[:, 0], (box.x1 + margin) - start[:, 0]),
-                 (-step[:, 1], start[:, 1] - (box.y0 - margin)), (step[:, 1], (box.y1 + margin) - start[:, 1])):
+    x0, y0, x1, y1 = (boxes[:, [side]] for side in range(4))  # m x 1, against the n segments
+    low, high = np.zeros((len(boxes), len(segments))), np.ones((len(boxes), len(segments)))
+    hit = np.ones((len(boxes), len(segments)), dtype=bool)
+    for p, q in ((-step[:, 0], start[:, 0] - (x0 - margin)), (step[:, 0], (x1 + margin) - start[:, 0]),
+                 (-step[:, 1], start[:, 1] - (y0 - margin)), (step[:, 1], (y1 + margin) - start[:, 1])):
+        p = np.broadcast_to(p, q.shape)
         parallel = p == 0
         hit &= ~(parallel & (q < 0))
         ratio = np.divide(q, p, out=np.zeros_like(q), where=~parallel)
         low = np.where(~parallel & (p < 0), np.maximum(low, ratio), low)
         high = np.where(~parallel & (p > 0), np.minimum(high, ratio), high)
-    return int(np.sum(hit & (low <= high)))
+    return np.sum(hit & (low <= high), axis=1)
 
 
 def energy_figure(solution: Solution, problem: Problem) -> Figure:

@@ -212,3 +212,37 @@ def test_a_static_node_has_no_speed_or_force_axes(solved):
     assert len(moving.axes) == 4
     assert not any("speed" in axis.get_ylabel() or "force" in axis.get_ylabel() for axis in static.axes)
 
+
+
+def _passes_through(start, end, box, margin) -> bool:
+    """Whether the segment start-end meets the box (x0, y0, x1, y1) grown by ``margin``: an end inside
+    it, or a crossing of one of its edges (orientation tests, not clipping)."""
+    x0, y0, x1, y1 = box[0] - margin, box[1] - margin, box[2] + margin, box[3] + margin
+    if any(x0 <= x <= x1 and y0 <= y <= y1 for x, y in (start, end)):
+        return True
+
+    def turn(a, b, c):
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+    for a, b in zip(corners, corners[1:] + corners[:1]):
+        if turn(start, end, a) * turn(start, end, b) <= 0 and turn(a, b, start) * turn(a, b, end) <= 0:
+            return True
+    return False
+
+
+@pytest.mark.parametrize("margin", [0.0, 2.5])
+def test_the_lines_a_label_would_cover_are_counted_as_a_second_method_counts_them(margin):
+    """plots._crossings (clipping of every segment against every spot at once, after a cull by the
+    spots' span) against orientation tests of each segment and box."""
+    rng = np.random.default_rng(7)
+    segments = rng.uniform(0, 100, size=(300, 2, 2))
+    segments[:40, 1] = segments[:40, 0] + rng.uniform(-3, 3, size=(40, 2))  # short ones
+    segments[40:60, 1, 1] = segments[40:60, 0, 1]  # horizontal
+    segments[60:80, 1, 0] = segments[60:80, 0, 0]  # vertical
+    corner = rng.uniform(0, 90, size=(24, 2))
+    boxes = np.column_stack((corner, corner + rng.uniform(1, 10, size=(24, 2))))
+    counted = plots._crossings(segments, boxes, margin)
+    expected = [sum(_passes_through(s, e, box, margin) for s, e in segments) for box in boxes]
+    assert counted.tolist() == expected
+    assert plots._crossings(np.zeros((0, 2, 2)), boxes, margin).tolist() == [0] * 24
