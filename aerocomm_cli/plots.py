@@ -128,6 +128,9 @@ _SHORTEST_ARROW = 0.01
 EDGE_PAD_PT = 4.0
 """Room between what a figure laid out by hand (:func:`_fit_column`) shows and its edges, and
 between its rows [pt]."""
+MAC_NAMED_MOST = 12
+"""A multiple-access figure names its transmitters in legends up to this many; beyond, a legend
+of 64 would cover the figure, and the title says how many there are."""
 PNG_OPTIONS = {"compress_level": 3}
 """How PNGs are compressed: zlib level 3 writes them in about three quarters of the time of
 the default (6), about 10 % larger; the pixels are the same."""
@@ -888,12 +891,15 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
         _stairs(rate_axis, link.rate_bps / BITS_PER_MBIT, minutes, color=color, label=f"{link.source}")
     power_axis.axhline(max(problem.node(link.source).max_power_W for link in links), color="gray", **BOUND,
                        label="max power")
+    named = len(links) <= MAC_NAMED_MOST
+    crowd = "" if named else f", {len(links)} transmitters, colours by node"
     power_axis.set_ylabel("transmit power [W]")
-    power_axis.set_title(f"(a) transmit powers to {receiver}")
-    _legend_outside(power_axis)
+    power_axis.set_title(f"(a) transmit powers to {receiver}{crowd}")
+    _legend_outside(power_axis, **({} if named else {"handles": power_axis.get_lines()[-1:]}))
     rate_axis.set_ylabel("data rate [Mbit/s]")
-    rate_axis.set_title(f"(b) data rates to {receiver}")
-    _legend_outside(rate_axis)
+    rate_axis.set_title(f"(b) data rates to {receiver}{crowd}")
+    if named:
+        _legend_outside(rate_axis)
     if order.rho is not None:
         order_axis.plot(minutes[:-1], order.rho, marker=".", markersize=3, linestyle="none", color="black")
         order_axis.set_ylim(-0.05, 1.05)
@@ -906,9 +912,12 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
             order_axis.plot(minutes[:-1], order.rank[:, index], marker=".", markersize=3, linestyle="none",
                             label=source)
         order_axis.set_ylabel("decoding rank")
-        order_axis.set_yticks(range(len(order.transmitters)))
         order_axis.set_title("(c) SIC decoding order: 0 = decoded first (most interference)")
-        _legend_outside(order_axis)
+        if named:
+            order_axis.set_yticks(range(len(order.transmitters)))
+            _legend_outside(order_axis)
+        else:
+            order_axis.yaxis.set_major_locator(MaxNLocator(integer=True))
     order_axis.set_xlabel("time [min]")
     figure.suptitle(f"{solution.scenario}: multiple-access channel at {receiver}")
     return figure

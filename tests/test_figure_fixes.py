@@ -229,3 +229,21 @@ def test_every_figure_fits_its_canvas(solved, case):
         boxes += [text.get_window_extent(renderer) for axis in figure.axes for text in axis.texts]
         for box in boxes:
             assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, (name, box)
+
+
+def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(recwarn):
+    """64 names in three legends covered the figure, and 64 rank ticks overlapped: the figure now
+    says how many transmitters it shows, keeps the max-power legend, and ticks ranks sparsely."""
+    solution = api.solve(api.load(SCENARIOS / "mac_64.yaml", ["solver.intervals=40"]))
+    figure = plots.draw(lambda: plots.mac_figure(solution, solution.problem, "AP"))
+    FigureCanvasAgg(figure).draw()
+    power_axis, rate_axis, order_axis = figure.axes
+    assert [text.get_text() for text in power_axis.get_legend().get_texts()] == ["max power"]
+    assert rate_axis.get_legend() is None and order_axis.get_legend() is None
+    assert power_axis.get_title() == "(a) transmit powers to AP, 64 transmitters, colours by node"
+    ranks = [tick for tick in order_axis.get_yticks() if order_axis.get_ylim()[0] <= tick <= order_axis.get_ylim()[1]]
+    assert len(ranks) <= 12 and all(float(tick).is_integer() for tick in ranks)
+    assert not [w for w in recwarn if "constrained_layout not applied" in str(w.message)]
+    two = api.solve(api.load(SCENARIOS / "paper_two_node_mac.yaml", ["solver.intervals=40"]))
+    named = plots.draw(lambda: plots.mac_figure(two, two.problem, "AP"))
+    assert [t.get_text() for t in named.axes[0].get_legend().get_texts()] == ["U1", "U2", "max power"]
