@@ -131,6 +131,10 @@ between its rows [pt]."""
 MAC_NAMED_MOST = 12
 """A multiple-access figure names its transmitters in legends up to this many; beyond, a legend
 of 64 would cover the figure, and the title says how many there are."""
+GEOMETRY_NAMED_MOST = 12
+"""The geometry figure names its nodes (legend, static nodes' ids) and labels each snapshot with
+its time up to this many nodes; beyond, 300 labels would hide the paths: the legend counts the
+nodes and gives the snapshots' times once."""
 PNG_OPTIONS = {"compress_level": 3}
 """How PNGs are compressed: zlib level 3 writes them in about three quarters of the time of
 the default (6), about 10 % larger; the pixels are the same."""
@@ -600,6 +604,7 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     markers: dict = {top: [], side: []}  # (point, radius [pt]): what labels must not cover
     lines: dict = {top: [], side: []}  # (start, end): segments that labels should not cover
     snapshots_at: dict = {}  # node id -> [(point in the top view, minute, heading, index of its marker)]
+    named = len(solution.nodes) <= GEOMETRY_NAMED_MOST
     for axis, (i, j) in ((top, (0, 1)), (side, (horizontal, 2))):
         view = [i, j]
         shortest = _SHORTEST_ARROW * max(spans[i], spans[j], GEOMETRY_MIN_EXTENT_KM)
@@ -609,7 +614,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
                 point = planned[node.id]
                 axis.plot(point[:, i], point[:, j], linestyle="none", color=color, **MARKERS["static"])
                 radius = MARKERS["static"]["markersize"] / 2
-                labels[axis].append(_Label(point[0, view], node.id, color, radius, owner=len(markers[axis])))
+                if named:
+                    labels[axis].append(_Label(point[0, view], node.id, color, radius, owner=len(markers[axis])))
                 markers[axis].append((point[0, view], radius))
                 continue
             axis.plot(planned[node.id][:, i], planned[node.id][:, j], color=color, **PLANNED_PATH)
@@ -651,7 +657,9 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
     side.set_xlabel(f"{names[horizontal]} [km]")
     side.set_ylabel("altitude z [km]")
     side.set_title(f"(b) side view: altitude against {names[horizontal]}")
-    _legend_outside(top, handles=_geometry_legend(solution, static), fontsize=SMALL_FONT)
+    horizon_min = solution.time_s[-1] / S_PER_MIN
+    shown_at = None if named else _format_minutes([times_min[k] for k in instants], horizon_min)
+    _legend_outside(top, handles=_geometry_legend(solution, static, shown_at), fontsize=SMALL_FONT)
     scale = matplotlib.cm.ScalarMappable(norm=matplotlib.colors.Normalize(0, peak_bps / BITS_PER_MBIT), cmap=colormap)
     colorbar_axis = figure.add_axes((0.0, 0.0, 1.0, 1.0))  # placed by the layout below
     figure.colorbar(scale, cax=colorbar_axis, orientation="horizontal", label="link rate [Mbit/s]")
@@ -672,9 +680,8 @@ def geometry_figure(solution: Solution, problem: Problem, snapshots: int = 5) ->
         side.set_xlim(top.get_xlim())
     lay_out()  # again with the limits of equal scale, which set the top view's tick labels
     renderer = figure.canvas.get_renderer()
-    horizon_min = solution.time_s[-1] / S_PER_MIN
     snapshot_radius = MARKERS["snapshot"]["markersize"] / 2
-    for node_id, seen in snapshots_at.items():
+    for node_id, seen in snapshots_at.items() if named else ():
         color = node_color([node.id for node in solution.nodes].index(node_id))
         for (where, _, heading, owner), minutes in _merge_close(top, seen):
             labels[top].append(_Label(where, _format_minutes(minutes, horizon_min), color, snapshot_radius, owner,
@@ -714,15 +721,23 @@ def _geometry_limits(axis, points: np.ndarray, ground: bool) -> None:
     axis.autoscale_view()
 
 
-def _geometry_legend(solution: Solution, static: dict[str, bool]) -> list:
-    handles = [Line2D([], [], color=node_color(index), linestyle="none", **MARKERS["static"],
-                      label=f"{node.id} (static)") if static[node.id]
-               else Line2D([], [], color=node_color(index), linewidth=1.2, label=f"{node.id} (flown)")
-               for index, node in enumerate(solution.nodes)]
+def _geometry_legend(solution: Solution, static: dict[str, bool], shown_at: str | None = None) -> list:
+    """The geometry figure's legend: each node by name, or (``shown_at``, the snapshots' times,
+    given for a crowd of nodes) how many are flown and static, and when the snapshots are."""
+    if shown_at is None:
+        handles = [Line2D([], [], color=node_color(index), linestyle="none", **MARKERS["static"],
+                          label=f"{node.id} (static)") if static[node.id]
+                   else Line2D([], [], color=node_color(index), linewidth=1.2, label=f"{node.id} (flown)")
+                   for index, node in enumerate(solution.nodes)]
+    else:
+        flying, standing = sum(not value for value in static.values()), sum(static.values())
+        handles = [Line2D([], [], color="gray", linewidth=1.2, label=f"{flying} nodes flown, colours by node")]
+        handles += [Line2D([], [], color="gray", linestyle="none", **MARKERS["static"],
+                           label=f"{standing} static nodes")] if standing else []
     if not all(static.values()):
         handles.append(Line2D([], [], color="gray", **PLANNED_PATH, label="planned path"))
         handles.append(Line2D([], [], color="gray", linestyle="none", **MARKERS["snapshot"],
-                              label="at the labelled times"))
+                              label="at the labelled times" if shown_at is None else f"at {shown_at}"))
     handles.append(Line2D([], [], linestyle="none", **MARKERS["access_point"], label="access point"))
     return handles
 

@@ -231,10 +231,15 @@ def test_every_figure_fits_its_canvas(solved, case):
             assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, (name, box)
 
 
-def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(recwarn):
+@pytest.fixture(scope="module")
+def swarm_64():
+    return api.solve(api.load(SCENARIOS / "mac_64.yaml", ["solver.intervals=40"]))
+
+
+def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(swarm_64, recwarn):
     """64 names in three legends covered the figure, and 64 rank ticks overlapped: the figure now
     says how many transmitters it shows, keeps the max-power legend, and ticks ranks sparsely."""
-    solution = api.solve(api.load(SCENARIOS / "mac_64.yaml", ["solver.intervals=40"]))
+    solution = swarm_64
     figure = plots.draw(lambda: plots.mac_figure(solution, solution.problem, "AP"))
     FigureCanvasAgg(figure).draw()
     power_axis, rate_axis, order_axis = figure.axes
@@ -247,3 +252,18 @@ def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(rec
     two = api.solve(api.load(SCENARIOS / "paper_two_node_mac.yaml", ["solver.intervals=40"]))
     named = plots.draw(lambda: plots.mac_figure(two, two.problem, "AP"))
     assert [t.get_text() for t in named.axes[0].get_legend().get_texts()] == ["U1", "U2", "max power"]
+
+
+def test_the_geometry_of_64_nodes_counts_them_and_gives_the_snapshot_times_once(swarm_64):
+    """A legend of 64 names ran off the figure and 320 time labels hid the paths: beyond
+    GEOMETRY_NAMED_MOST nodes the legend counts them and says when the snapshots are."""
+    figure = plots.draw(lambda: plots.geometry_figure(swarm_64, swarm_64.problem))
+    top, side = figure.axes[:2]
+    legend = [text.get_text() for text in top.get_legend().get_texts()]
+    assert legend == ["64 nodes flown, colours by node", "planned path", "at 0, 5, 10, 15, 20 min", "access point"]
+    for axis in (top, side):  # the arrows are annotations without text
+        assert [text.get_text() for text in axis.texts if text.get_text()] == ["AP"]
+    few = api.solve(api.load(SCENARIOS / "relay_far_node.yaml", ["solver.intervals=40"]))
+    named = plots.draw(lambda: plots.geometry_figure(few, few.problem))
+    assert [text.get_text() for text in named.axes[0].get_legend().get_texts()][:2] == ["U1 (flown)", "U2 (flown)"]
+    assert any(text.get_text().endswith(" min") for text in named.axes[0].texts)
