@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from aerocomm_cli import plots
+from aerocomm_cli import figure_layout, plots
 from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT
@@ -233,7 +233,7 @@ def _passes_through(start, end, box, margin) -> bool:
 
 @pytest.mark.parametrize("margin", [0.0, 2.5])
 def test_the_lines_a_label_would_cover_are_counted_as_a_second_method_counts_them(margin):
-    """plots._crossings (clipping of every segment against every spot at once, after a cull by the
+    """figure_layout.crossings (clipping of every segment against every spot at once, after a cull by the
     spots' span) against orientation tests of each segment and box."""
     rng = np.random.default_rng(7)
     segments = rng.uniform(0, 100, size=(300, 2, 2))
@@ -242,7 +242,7 @@ def test_the_lines_a_label_would_cover_are_counted_as_a_second_method_counts_the
     segments[60:80, 1, 0] = segments[60:80, 0, 0]  # vertical
     corner = rng.uniform(0, 90, size=(24, 2))
     boxes = np.column_stack((corner, corner + rng.uniform(1, 10, size=(24, 2))))
-    counted = plots._crossings(segments, boxes, margin)
+    counted = figure_layout.crossings(segments, boxes, margin)
     expected = [sum(_passes_through(s, e, box, margin) for s, e in segments) for box in boxes]
     assert counted.tolist() == expected
-    assert plots._crossings(np.zeros((0, 2, 2)), boxes, margin).tolist() == [0] * 24
+    assert figure_layout.crossings(np.zeros((0, 2, 2)), boxes, margin).tolist() == [0] * 24
