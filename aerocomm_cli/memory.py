@@ -105,7 +105,7 @@ LAZY_ROUNDS_KEPT = 2
 size of the last one (measured: 1 or 2 where any face is added)."""
 
 LAZY_ABOVE_TRANSMITTERS = 4
-"""``subset_constraints: auto`` imposes every face up to this many transmitters (as the transcription)."""
+"""``subset_constraints: auto`` imposes every face up to this many transmitters (:func:`lazy_faces`)."""
 
 ADDED_FACE_SIZE = 0.75
 """The mean size of a face the lazy search adds, as a fraction of the receiver's transmitters."""
@@ -139,7 +139,9 @@ def format_bytes(size_bytes: float, digits: int = 3) -> str:
 # --------------------------------------------------------------------------- the transcription
 
 
-def _lazy(problem: Problem, transmitters: int) -> bool:
+def lazy_faces(problem: Problem, transmitters: int) -> bool:
+    """Whether the transcription searches a receiver's faces lazily rather than imposing them all
+    (``subset_constraints``: ``lazy``, or ``auto`` above :data:`LAZY_ABOVE_TRANSMITTERS`)."""
     return problem.subset_constraints == "lazy" or (
         problem.subset_constraints == "auto" and transmitters > LAZY_ABOVE_TRANSMITTERS)
 
@@ -168,7 +170,7 @@ def transcription_entries(problem: Problem) -> tuple[float, float, float, float]
     first = last = faces_first = faces_last = 0.0
     for receiver in problem.receivers:
         count = len(problem.incoming(receiver))
-        if _lazy(problem, count):
+        if lazy_faces(problem, count):
             chains = range(2, count) if not problem.relaying else range(0)
             faces = count + (1 if count else 0) + len(chains)
             entries = count * _face_entries(1) + (_face_entries(count) if count else 0.0)

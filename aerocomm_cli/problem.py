@@ -19,8 +19,6 @@ from aerocomm_cli.units import KMH_PER_MPS, format_data, format_speed
 
 _PATH_TOLERANCE = 1e-9
 _FIXED_SPEED_TOLERANCE = 1e-9
-_SEPARATION_PAIRS_AT_ONCE = 64
-"""Pairs of given trajectories compared at once by the separation check (arrays pairs x samples x 3)."""
 """A fixed speed must fly its path in the horizon to this relative precision."""
 
 
@@ -403,6 +401,8 @@ _SEPARATION_TOLERANCE_M = 1e-6
 
 _SEPARATION_SAMPLES = 20_001
 """Instants at which fixed trajectories are compared (and every path's vertices)."""
+_SEPARATION_PAIRS_AT_ONCE = 64
+"""Pairs of given trajectories compared at once by the separation check (arrays pairs x samples x 3)."""
 
 
 def _check_separation(problem: Problem) -> None:

@@ -62,6 +62,7 @@ import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
+from aerocomm_cli.methods import transcription
 from aerocomm_cli.methods._ipopt import METIS, NlpResult, solve_nlp
 from aerocomm_cli.methods._sparse import Layout, Rows, times, times_transpose
 from aerocomm_cli.polymatroid import membership
@@ -69,8 +70,6 @@ from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
 
 NAME = "network"
-_FACE_TOLERANCE_REL = 1e-7
-"""A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
 _MAX_ROUNDS = 20
 _IDLE_RATE = 1e-7
 """Rates below this fraction of B are idle (0) in the solution."""
@@ -151,11 +150,10 @@ class _Network:
                               + np.zeros(K) for source, receiver in self.links]).reshape(len(self.links), K)
         # received SNR per unit of scaled power p / P_max
         self.snr_per_power = self.gain * self.max_power_W[:, None] / problem.noise_power_W
-        self.energy_scale_J = 1e3
-        """The unit of the NLP's objective [J]."""
+        self.energy_scale_J = 1.0
+        """The unit of the NLP's objective [J], set by :func:`solve` from its first guess."""
         self.largest_rate = np.maximum(physics.capacity_bps(self.snr_per_power, 1.0), 0.0)
         """(L, K): each link's rate at full power and no interference [B]."""
-        self.restrict(np.ones(len(self.links), dtype=bool))
 
     def restrict(self, active: np.ndarray) -> None:
         """Take only the ``active`` links (bool, per link) into the NLP."""
@@ -191,8 +189,6 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     SolverError
         If Ipopt fails.
     """
-    from aerocomm_cli.methods import transcription
-
     reason = unsuitable(problem)
     if reason is not None:
         raise ScenarioError("nodes", f"{NAME} cannot solve this scenario: {reason}")
@@ -235,7 +231,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         new = _violated_faces(network, power, rate, faces)
         faces += new
         reduced, saving = _link_prices(network, nlp, result, rate)
-        weight = (network.max_power_W * network.dt_s / network.energy_scale_J)[:, None]
+        weight = nlp.unit_weight[:, None]
         improving = ~network.active & np.any(reduced < -_PRICE_TOLERANCE_REL * weight, axis=1)
         if saving[improving].sum() <= _NEGLIGIBLE_SAVING_REL * nlp.objective_value(result.x):
             improving[:] = False  # what they could save is within the certificate's tolerance
@@ -330,6 +326,11 @@ def _least_powers(network: _Network, rate: np.ndarray) -> tuple[np.ndarray, np.n
     return least, over
 
 
+def _chain_slope(cumulative: np.ndarray) -> np.ndarray:
+    """h'(R) = ln 2 * 2^R: the least power's slope in a decoding chain's sum rate R [units of B]."""
+    return _LN2 * np.exp2(cumulative)
+
+
 def _link_prices(network: _Network, nlp: _Nlp, result: NlpResult, rate: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray]:
     """Per link and interval (L, K): the marginal energy of a bit/s on it less its value at the solution,
@@ -361,7 +362,7 @@ def _link_prices(network: _Network, nlp: _Nlp, result: NlpResult, rate: np.ndarr
     budget = np.zeros((len(network.links), K))
     for node_id, rows in nlp._budget_rows.items():
         budget[network.outgoing[node_id]] = np.maximum(lam[rows], 0.0)
-    weight = (network.max_power_W * network.dt_s / network.energy_scale_J)[:, None] + budget
+    weight = nlp.unit_weight[:, None] + budget
     with np.errstate(divide="ignore"):
         snr_price = np.where(network.snr_per_power > 0, weight / network.snr_per_power, np.inf)
     source = np.array([row_of[s] for s, _ in network.links])
@@ -373,19 +374,18 @@ def _link_prices(network: _Network, nlp: _Nlp, result: NlpResult, rate: np.ndarr
         candidates = np.array([network.index[link] for link in problem.incoming(receiver_id)])
         links = np.asarray(receiver.links, dtype=int)
         n = len(links)
-        slope = lambda cumulative: _LN2 * np.exp2(cumulative)  # noqa: E731  h'(R), R in units of B
         if n:
             ordered_gain = np.take_along_axis(network.gain[links], receiver.chain, axis=0)
             ordered_rate = np.take_along_axis(np.maximum(rate[links], 0.0), receiver.chain, axis=0)
             cumulative = np.vstack((np.zeros((1, K)), np.cumsum(ordered_rate, axis=0)))  # R_0..R_n
             ordered_price = np.take_along_axis(snr_price[links], receiver.chain, axis=0)
-            step = ordered_price * (slope(cumulative[1:]) - slope(cumulative[:-1]))
+            step = ordered_price * (_chain_slope(cumulative[1:]) - _chain_slope(cumulative[:-1]))
             suffix = np.vstack((np.cumsum(step[::-1], axis=0)[::-1], np.zeros((1, K))))  # sum_{i >= j}, j = 1..n+1
         for link in candidates:
             if n:
                 place = np.sum(ordered_gain < network.gain[link], axis=0)  # j - 1: members weaker than the link
                 columns = np.arange(K)
-                cost[link] = snr_price[link] * slope(cumulative[place, columns]) + suffix[place, columns]
+                cost[link] = snr_price[link] * _chain_slope(cumulative[place, columns]) + suffix[place, columns]
             else:
                 cost[link] = snr_price[link] * _LN2
     reduced = cost - value
@@ -409,7 +409,7 @@ def _violated_faces(network: _Network, power: np.ndarray, rate: np.ndarray, face
             continue
         snr = power[receiver.links] * network.snr_per_power[receiver.links]
         found = membership(rate[receiver.links] * problem.bandwidth_Hz, snr, problem.bandwidth_Hz)
-        violated = found.excess_bps > _FACE_TOLERANCE_REL * problem.bandwidth_Hz
+        violated = found.excess_bps > transcription.FACE_TOLERANCE_REL * problem.bandwidth_Hz
         groups: dict[tuple[int, ...], list[int]] = {}
         for k in np.flatnonzero(violated):
             members = tuple(int(receiver.links[i]) for i in np.flatnonzero(found.members[:, k]))

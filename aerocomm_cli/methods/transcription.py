@@ -50,8 +50,9 @@ import casadi
 import numpy as np
 
 from aerocomm_cli import physics
-from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
+from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
+from aerocomm_cli.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import METIS, NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
@@ -59,9 +60,8 @@ from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3
-_LAZY_ABOVE_TRANSMITTERS = 4
 _MAX_ROUNDS = 30
-_FACE_TOLERANCE_REL = 1e-7
+FACE_TOLERANCE_REL = 1e-7
 """A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
 _FACES_PER_CHUNK = 2048
 """Faces scanned at once by the lazy search (its arrays are faces x intervals)."""
@@ -189,21 +189,16 @@ def fixed_trajectory_start(problem: Problem) -> tuple[Decisions, int] | None:
     ``waterfill``): 8 relaying nodes at 200 intervals take about a second by ``network``, 12 s here.
     """
     from aerocomm_cli import methods
-    from aerocomm_cli.errors import AerocommError
 
     if not _cruise_can_deliver(problem):
         return None
     cruise = replace(problem, method="auto", refine=False, nodes=tuple(
         replace(node, speed_min_mps=node.cruise_speed_mps(problem.horizon_s),
                 speed_max_mps=node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes))
-    method = methods.choose(cruise)
     try:
-        solution = method.solve(cruise) if method.NAME != NAME else None
+        solution = methods.choose(cruise).solve(cruise)
     except AerocommError:  # infeasible at cruise speed, or a solver failure: start from cruise_guess
         return None
-    if solution is None:
-        outcome = optimize(problem, free_speed=False, guess=cruise_guess(problem))
-        return (outcome.decisions, outcome.iterations) if outcome.result.converged else None
     return decisions_of(problem, solution), solution.stats.iterations
 
 
@@ -212,7 +207,6 @@ def single_node_start(problem: Problem, base: Decisions) -> Decisions | None:
     points, solved exactly by ``dual``): one more start for a network of two or more free nodes, None
     for fewer (or where no node's own optimum could be found)."""
     from aerocomm_cli import methods
-    from aerocomm_cli.errors import AerocommError
 
     free = [node for node in problem.nodes if not node.fixed_speed]
     if len(free) < 2:
@@ -334,10 +328,7 @@ def initial_faces(problem: Problem) -> Faces:
     for receiver in problem.receivers:
         incoming = list(problem.incoming(receiver))
         count = len(incoming)
-        lazy = problem.subset_constraints == "lazy" or (
-            problem.subset_constraints == "auto" and count > _LAZY_ABOVE_TRANSMITTERS
-        )
-        if lazy:
+        if lazy_faces(problem, count):
             chosen = {(i,) for i in range(count)} | ({tuple(range(count))} if count else set())
             faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
             if not problem.relaying:  # measured: with relaying the chains add more faces than they save
@@ -444,7 +435,7 @@ def _violated_faces(problem: Problem, decisions: Decisions, faces: Faces) -> Fac
             continue
         masks = subset_masks(len(incoming))
         rates = np.array([link.rate_bps for link in incoming])
-        limit_bps = _FACE_TOLERANCE_REL * problem.bandwidth_Hz
+        limit_bps = FACE_TOLERANCE_REL * problem.bandwidth_Hz
         new = {}
         # In chunks of faces, as verify scans them: 2^16 faces x 400 intervals would be dense arrays of GB.
         for begin in range(0, len(masks), _FACES_PER_CHUNK):
