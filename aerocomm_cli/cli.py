@@ -422,8 +422,7 @@ def compare_command(
 def _comparison_table(result: comparing.Comparison) -> Table:
     """One row per policy (and per node of a network): feasibility, data, energies, the optimum's savings."""
     optimum = result.optimum
-    kind = "certified global optimum" if optimum.certified_global else "local optimum"
-    caption = [f"optimal: method {optimum.method} ({kind}), {len(optimum.time_s) - 1} intervals; the cruise "
+    caption = [f"optimal: method {optimum.method} ({_optimality(optimum)}), {len(optimum.time_s) - 1} intervals; the cruise "
                "policies on the same grid. ok: delivers every node's data; data: delivered to access points; "
                "tx: transmit; prop: propulsion; saves: what the optimum saves, of the policy's energy",
                _prices_line(optimum)]
@@ -959,8 +958,16 @@ def _MB(bits: float, decimals: int = 3) -> str:
     return f"{bits / BITS_PER_MB:.{decimals}f}"
 
 
+def _optimality(solution: Solution) -> str:
+    """What a solution claims: a certified global optimum (within its duality gap, where the method
+    proves one) or a local one."""
+    gap_J = solution.stats.duality_gap_J
+    gap = f", duality gap {gap_J:.2g} J" if gap_J is not None else ""
+    return ("certified global optimum" if solution.certified_global else "local optimum") + gap
+
+
 def _summary_table(solution: Solution) -> Table:
-    optimum = "certified global optimum" if solution.certified_global else "local optimum"
+    optimum = _optimality(solution)
     stats = solution.stats
     table = Table(
         title=escape(f"{solution.scenario}: {solution.status}"),

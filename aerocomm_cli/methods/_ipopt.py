@@ -151,6 +151,48 @@ def solve_nlp(
                      np.asarray(result["lam_g"], dtype=float).ravel())
 
 
+CERTIFICATE_GAP_REL = 1e-5
+"""A convex NLP's solution is certified global where its duality gap is within this fraction of its
+objective (of 1 J, if that is larger)."""
+
+
+def lagrangian_lower_bound(z: np.ndarray, lam_g: np.ndarray, *, lbx: np.ndarray, ubx: np.ndarray,
+                           lbg: np.ndarray, ubg: np.ndarray, evaluate) -> float:
+    """A lower bound on the optimum of a convex NLP from Ipopt's constraint multipliers [objective units].
+
+    ``L(z) = f(z) + sum_i lam_i (g_i(z) - b_i)``, ``b_i`` the bound a multiplier's sign says is active
+    (a multiplier of the wrong sign for a one-sided row is dropped). For multipliers of those signs
+    ``L`` is convex and at most ``f`` on the feasible set, so its least value over the box
+    ``lbx <= z <= ubx`` is a lower bound, and convexity gives
+    ``min_box L >= L(z*) + sum_j min(grad_j (lbx_j - z_j), grad_j (ubx_j - z_j))``.
+    Valid only where ``f`` and every ``g_i`` bounded above are convex, every ``g_i`` bounded below is
+    concave and every equality is affine; ``-inf`` where the box is unbounded in a direction the
+    gradient falls.
+
+    Parameters
+    ----------
+    z, lam_g : numpy.ndarray
+        Ipopt's solution and constraint multipliers (CasADi's sign convention, :class:`NlpResult`).
+    lbx, ubx, lbg, ubg : numpy.ndarray
+        The bounds of the unknowns (those implied by the constraints may be tighter) and the rows.
+    evaluate : callable
+        ``evaluate(z, lam) -> (f, g, grad_f + J^T lam)``: the objective, the constraints and the
+        gradient of the Lagrangian's sum at ``z``.
+    """
+    z = np.clip(z, lbx, ubx)  # Ipopt relaxes the bounds by 1e-8
+    lam = np.array(lam_g, dtype=float)
+    lam[(lam > 0) & ~np.isfinite(ubg)] = 0.0
+    lam[(lam < 0) & ~np.isfinite(lbg)] = 0.0
+    bound = np.where(lam > 0, ubg, lbg)
+    bound = np.where(lam == 0, 0.0, bound)
+    objective, values, gradient = evaluate(z, lam)
+    lagrangian = float(objective) + float(lam @ (np.asarray(values) - bound))
+    with np.errstate(invalid="ignore"):
+        drop = np.minimum(gradient * (lbx - z), gradient * (ubx - z))
+    drop = np.where(gradient == 0, 0.0, drop)
+    return lagrangian + float(np.sum(drop))
+
+
 class ScaledNlp:
     """Collects scaled variables and constraints of one NLP, then solves it with Ipopt.
 
@@ -165,6 +207,7 @@ class ScaledNlp:
         self._lower: list[np.ndarray] = []
         self._upper: list[np.ndarray] = []
         self._guess: list[np.ndarray] = []
+        self._implied_upper: list[np.ndarray] = []
         self._size = 0
         self._constraints: list[casadi.MX] = []
         self._constraint_lower: list[np.ndarray] = []
@@ -172,8 +215,11 @@ class ScaledNlp:
         self._constraint_blocks: dict[str, tuple[slice, float]] = {}
         self._constraint_size = 0
 
-    def variable(self, name: str, size: int, *, scale: float, lower, upper, guess) -> casadi.MX:
-        """Declare ``size`` unknowns [physical units]; returns their expression in physical units."""
+    def variable(self, name: str, size: int, *, scale: float, lower, upper, guess, implied_upper=None) -> casadi.MX:
+        """Declare ``size`` unknowns [physical units]; returns their expression in physical units.
+
+        ``implied_upper``: an upper bound the constraints imply where ``upper`` is infinite, not given to
+        Ipopt but used by :meth:`lower_bound` (whose box must be bounded where the Lagrangian falls)."""
         symbol = casadi.MX.sym(name, size)
         self._symbols.append(symbol)
         self._blocks[name] = (slice(self._size, self._size + size), scale)
@@ -181,6 +227,8 @@ class ScaledNlp:
         self._lower.append(np.broadcast_to(np.asarray(lower, dtype=float) / scale, (size,)))
         self._upper.append(np.broadcast_to(np.asarray(upper, dtype=float) / scale, (size,)))
         self._guess.append(np.broadcast_to(np.asarray(guess, dtype=float) / scale, (size,)))
+        implied = upper if implied_upper is None else np.minimum(upper, implied_upper)
+        self._implied_upper.append(np.broadcast_to(np.asarray(implied, dtype=float) / scale, (size,)))
         return symbol * scale
 
     def constrain(self, expression, lower, upper, *, scale: float, name: str | None = None) -> None:
@@ -211,6 +259,25 @@ class ScaledNlp:
         of the constraint undone, not the objective's)."""
         block, scale = self._constraint_blocks[name]
         return result.lam_g[block] / scale
+
+    def lower_bound(self, objective, result: NlpResult) -> float:
+        """A lower bound on the optimum from ``result``'s multipliers [scaled objective units], valid where
+        the NLP is convex (:func:`lagrangian_lower_bound`)."""
+        x = self.x
+        constraints = casadi.vertcat(*self._constraints) if self._constraints else casadi.MX(0, 1)
+        lam = casadi.MX.sym("lam", constraints.numel())
+        gradient = casadi.gradient(objective, x) + casadi.jtimes(constraints, x, lam, True)
+        function = casadi.Function("lagrangian", [x, lam], [objective, constraints, gradient])
+
+        def evaluate(z: np.ndarray, multipliers: np.ndarray):
+            value, rows, slope = function(z, multipliers)
+            return float(value), np.asarray(rows, dtype=float).ravel(), np.asarray(slope, dtype=float).ravel()
+
+        empty = np.zeros(0)
+        return lagrangian_lower_bound(
+            result.x, result.lam_g, lbx=np.concatenate(self._lower), ubx=np.concatenate(self._implied_upper),
+            lbg=np.concatenate(self._constraint_lower) if self._constraints else empty,
+            ubg=np.concatenate(self._constraint_upper) if self._constraints else empty, evaluate=evaluate)
 
     def solve(self, objective, *, max_iterations: int, tolerance: float,
               cache_key: Hashable | None = None, ipopt_options: dict[str, Any] | None = None) -> NlpResult:

@@ -30,7 +30,8 @@ problem is solved again until no face is violated by more than 1e-7 B.
 
 **Links by their prices (column generation).** With relaying a network of ``N`` nodes has about
 ``N^2`` links, most of which carry nothing at the optimum. The first round takes each node's links
-to access points and to its three best neighbours (by mean gain). The multipliers of the solution
+to access points, to its best neighbour closer to one, and along a route to one (:func:`_first_links`);
+every node that holds or may receive data keeps its data rows in every round. The multipliers of the solution
 price every link left out: the value of a bit moved from its source's buffer to its receiver's,
 against the marginal energy of carrying it, that of the receiver's chain with the link inserted at
 its place by gain (:func:`_link_prices`). Every left-out link whose marginal energy falls short of
@@ -63,7 +64,7 @@ import numpy as np
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.methods import transcription
-from aerocomm_cli.methods._ipopt import METIS, NlpResult, solve_nlp
+from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, lagrangian_lower_bound, solve_nlp
 from aerocomm_cli.methods._sparse import Layout, Rows, times, times_transpose
 from aerocomm_cli.polymatroid import membership
 from aerocomm_cli.problem import Problem
@@ -73,8 +74,6 @@ NAME = "network"
 _MAX_ROUNDS = 20
 _IDLE_RATE = 1e-7
 """Rates below this fraction of B are idle (0) in the solution."""
-_GAP_TOLERANCE_REL = 1e-5
-"""``certified_global`` needs a duality gap within this fraction of the transmit energy."""
 _NEGLIGIBLE_SAVING_REL = 1e-6
 """Links that would save at most this fraction of the energy (all together) are left out: the
 certificate counts what they could save."""
@@ -247,7 +246,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     # fall a hair below the bound
     gap_J = abs(transmit_J - nlp.lower_bound_J(result) - left_out_J)
     converged = not new and not improving.any() and result.status == "optimal"
-    certified = converged and gap_J <= _GAP_TOLERANCE_REL * max(transmit_J, 1.0)
+    certified = converged and gap_J <= CERTIFICATE_GAP_REL * max(transmit_J, 1.0)
     stats = SolverStats(
         "ipopt", result.return_status, iterations, build_time_s, time.perf_counter() - started - build_time_s,
         problem.intervals, rounds=rounds, face_constraints=nlp.face_constraints, duality_gap_J=gap_J,
@@ -289,7 +288,30 @@ def _first_links(network: _Network) -> np.ndarray:
         ranked = np.argsort(-np.where(closer, network.gain[to_nodes], -np.inf), axis=0)[:_FIRST_NEIGHBOURS]
         chosen = np.take_along_axis(closer, ranked, axis=0)
         active[to_nodes[np.unique(ranked[chosen])]] = True
-    return active
+    return active | _route_links(network)
+
+
+def _route_links(network: _Network) -> np.ndarray:
+    """Links (bool per link) that give every node a route to an access point where the scenario's links
+    allow one: access points first, then in rounds every node not yet routed takes its link of the best
+    mean gain to a node already routed (a tree of fewest hops)."""
+    problem = network.problem
+    chosen = np.zeros(len(network.links), dtype=bool)
+    routed = set(problem.access_point_ids)
+    mean_gain = network.gain.mean(axis=1)
+    waiting = [node.id for node in problem.nodes]
+    while waiting:
+        found = {}
+        for node_id in waiting:
+            onward = [network.index[link] for link in problem.outgoing(node_id) if link[1] in routed]
+            if onward:
+                found[node_id] = max(onward, key=lambda i: mean_gain[i])
+        if not found:
+            break  # the rest have no route at all: the scenario check refuses such data
+        chosen[list(found.values())] = True
+        routed.update(found)
+        waiting = [node_id for node_id in waiting if node_id not in found]
+    return chosen
 
 
 def _least_powers(network: _Network, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -460,9 +482,11 @@ class _Nlp:
             outgoing = network.outgoing[node.id]
             if len(outgoing) > 1 and with_powers:
                 self._budget_rows[node.id] = self.rows.add(K, [(self.power[outgoing].T, 1.0)], -np.inf, 1.0)
+        # Every node that holds data or may receive some keeps its data rows, whatever links this round
+        # takes in: without them a node left with no outgoing link would drop its data.
         self._data_rows = {}
         for node in network.problem.nodes:
-            if len(network.outgoing[node.id]):
+            if node.data_bits > 0 or len(network.outgoing[node.id]) or len(network.incoming[node.id]):
                 self._add_buffer(node, rate)
         self._assemble()
 
@@ -608,25 +632,16 @@ class _Nlp:
         return power, rate
 
     def lower_bound_J(self, result: NlpResult) -> float:
-        """A lower bound on the transmit energy of the convex problem's optimum from Ipopt's multipliers [J].
+        """A lower bound on the optimum of this round's convex problem (its transmit energy), from Ipopt's
+        multipliers [J] (:func:`._ipopt.lagrangian_lower_bound`)."""
+        def evaluate(z: np.ndarray, lam: np.ndarray):
+            return (self.objective_value(z), self._constraints(z),
+                    self.objective_gradient(z) + self._jacobian_transpose(z, lam))
 
-        ``L(z) = f(z) + sum_i lam_i (g_i(z) - b_i)``, ``b_i`` the bound a multiplier's sign says is
-        active (a multiplier of the wrong sign for a one-sided row is dropped). For ``lam`` of those
-        signs ``L`` is convex and at most ``f`` on the feasible set, so ``min_box L`` is a lower bound;
-        convexity gives ``min_box L >= L(z*) + sum_j min(grad_j (lo_j - z_j), grad_j (hi_j - z_j))``.
-        """
-        lower, upper = np.concatenate(self.layout.lower), np.concatenate(self.layout.upper)
-        z = np.clip(result.x, lower, upper)  # Ipopt relaxes the bounds by 1e-8
-        lam = result.lam_g.copy()
-        lam[(lam > 0) & ~np.isfinite(self.ubg)] = 0.0
-        lam[(lam < 0) & ~np.isfinite(self.lbg)] = 0.0
-        bound = np.where(lam > 0, self.ubg, self.lbg)
-        bound = np.where(lam == 0, 0.0, bound)
-        values = self._constraints(z)
-        lagrangian = self.objective_value(z) + float(lam @ (values - bound))
-        gradient = self.objective_gradient(z) + self._jacobian_transpose(z, lam)
-        drop = np.minimum(gradient * (lower - z), gradient * (upper - z))
-        return (lagrangian + float(np.sum(drop))) * self.network.energy_scale_J
+        bound = lagrangian_lower_bound(result.x, result.lam_g, lbx=np.concatenate(self.layout.lower),
+                                       ubx=np.concatenate(self.layout.upper), lbg=self.lbg, ubg=self.ubg,
+                                       evaluate=evaluate)
+        return bound * self.network.energy_scale_J
 
     def _constraints(self, z: np.ndarray) -> np.ndarray:
         linear = times(self.linear_matrix, z)

@@ -53,7 +53,7 @@ from aerocomm_cli import physics
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.memory import lazy_faces
-from aerocomm_cli.methods._ipopt import METIS, NlpResult, ScaledNlp
+from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, received_snr, subset_masks
@@ -118,6 +118,8 @@ class Outcome:
     rounds: int
     faces: int
     build_time_s: float
+    lower_bound_J: float | None = None
+    """With every speed fixed (convex), a lower bound on the optimum from the multipliers [J]."""
 
 
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
@@ -157,9 +159,14 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         objective_spread_J=spread_J, rounds=outcome.rounds,
         face_constraints=outcome.faces,
     )
-    free = any(not node.fixed_speed for node in problem.nodes)
-    certified = not free and outcome.result.status == "optimal"
-    return to_solution(problem, outcome.decisions, certified_global=certified, stats=stats)
+    solution = to_solution(problem, outcome.decisions, certified_global=False, stats=stats)
+    if outcome.lower_bound_J is None:
+        return solution
+    # convex: certified where the energy reported is within the tolerance of the proven bound
+    # (|.|: idle rates a hair below 0 clipped may leave the energy a hair under the bound)
+    gap_J = abs(solution.total_J - outcome.lower_bound_J)
+    certified = outcome.result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
+    return replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
 
 
 def _without_relaying(problem: Problem) -> list[Outcome]:
@@ -408,6 +415,8 @@ def optimize(
             return outcome
         violated = _violated_faces(problem, decisions, faces)
         if not violated:
+            if not free_speed and not maximize_load_scale:  # convex, and a relaxation of the full region
+                outcome = replace(outcome, lower_bound_J=nlp.lower_bound(objective, result) * _ENERGY_SCALE_J)
             return outcome
         for receiver, new in violated.items():
             for face, mask in new.items():
@@ -517,9 +526,12 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         source = problem.node(link[0])
         power[link] = nlp.variable(f"power:{link}", K, scale=source.max_power_W, lower=0.0,
                                    upper=source.max_power_W, guess=guess.power_W[link])
-        rate[link] = nlp.variable(f"rate:{link}", K, scale=problem.bandwidth_Hz, lower=0.0, upper=np.inf,
-                                  guess=guess.rate_bps[link])
         gain = problem.link_gain(link[0], link[1], midpoint[link[0]], midpoint.get(link[1], 0.0))
+        # at fixed positions the singleton face bounds the rate by that of full power (for the certificate)
+        largest_bps = (physics.capacity_bps(gain * source.max_power_W / problem.noise_power_W, problem.bandwidth_Hz)
+                       if isinstance(gain, (float, np.ndarray)) else None)
+        rate[link] = nlp.variable(f"rate:{link}", K, scale=problem.bandwidth_Hz, lower=0.0, upper=np.inf,
+                                  guess=guess.rate_bps[link], implied_upper=largest_bps)
         snr[link] = gain * power[link] / problem.noise_power_W
     for node in problem.nodes:
         outgoing = [link for link in problem.links if link[0] == node.id]
@@ -536,9 +548,10 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
             nlp.constrain(slack, 0.0, np.inf, scale=problem.bandwidth_Hz)
     data_scale = problem.bandwidth_Hz * problem.horizon_s  # what one band carries in the horizon [bit]
     for node in problem.nodes:
-        if not problem.outgoing(node.id):
+        if not problem.outgoing(node.id) and not problem.incoming(node.id):
             continue  # no links at all: the routes check gave it no data
-        sent = sum(rate[link] for link in problem.outgoing(node.id))
+        # a node that receives but cannot send holds what it receives: its buffer keeps it at 0
+        sent = sum((rate[link] for link in problem.outgoing(node.id)), casadi.MX.zeros(K))
         if not problem.incoming(node.id):
             # A buffer that receives nothing only drains: 0 <= s <= M holds once it empties at T.
             if maximize_load_scale:
@@ -550,7 +563,7 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
         received = sum(rate[link] for link in problem.incoming(node.id))
         upper = np.full(K, node.buffer_bits)
         upper[-1] = 0.0
-        guess_sent = sum(guess.rate_bps[link] for link in problem.outgoing(node.id))
+        guess_sent = sum((guess.rate_bps[link] for link in problem.outgoing(node.id)), np.zeros(K))
         guess_buffer = np.clip(node.data_bits - dt_s * np.cumsum(guess_sent), 0.0, node.buffer_bits)
         buffer = nlp.variable(f"buffer:{node.id}", K, scale=data_scale, lower=0.0, upper=upper, guess=guess_buffer)
         initial = np.zeros(K)
