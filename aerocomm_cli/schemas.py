@@ -130,7 +130,7 @@ SOLVER_FIELDS = {
     "inner_iterations": "iterations of an inner solver, summed (mac: projected Newton steps); 0 where there is none",
     "grids": "interval counts solved, coarsest first (more than one with solver.refine)",
     "duality_gap_J": "objective minus a lower bound proven from the multipliers [J], where the method proves "
-                     "one (ferry, network, transcription at fixed speeds); null otherwise",
+                     "one (ferry, network, position, transcription at fixed speeds); null otherwise",
 }
 """Description of every :class:`~aerocomm_cli.solution.SolverStats` field (tests check that none is missing)."""
 

@@ -29,13 +29,14 @@ Ipopt's KKT point is therefore the global optimum. Unknowns are scaled to O(1):
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import casadi
 import numpy as np
 
 from aerocomm_cli import physics
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
-from aerocomm_cli.methods._ipopt import METIS, ScaledNlp
+from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, subset_masks
@@ -74,13 +75,16 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     time_s = np.concatenate(([0.0], np.cumsum(tau_s)))
     speeds = {node.id: (np.concatenate(([node.initial_speed_mps], form.cell_m / tau_s)) if node is form.mover
                         else np.zeros(problem.intervals + 1)) for node in problem.nodes}
-    return build_solution(
-        problem, method=NAME, certified_global=result.status == "optimal", time_s=time_s, speeds_mps=speeds,
-        link_power_W=power_W, link_rate_bps=rate_bps,
-        stats=SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s,
-                          problem.intervals, face_constraints=form.faces),
-        prices=form.prices(result),
+    stats = SolverStats("ipopt", result.return_status, result.iterations, build_time_s, result.solve_time_s,
+                        problem.intervals, face_constraints=form.faces)
+    solution = build_solution(
+        problem, method=NAME, certified_global=False, time_s=time_s, speeds_mps=speeds,
+        link_power_W=power_W, link_rate_bps=rate_bps, stats=stats, prices=form.prices(result),
     )
+    # convex: certified where the energy is within the tolerance of the bound the multipliers prove
+    gap_J = abs(solution.total_J - form.nlp.lower_bound(form.objective, result) * _ENERGY_SCALE_J)
+    certified = result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
+    return replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
 
 
 def load_scale(problem: Problem) -> float:
@@ -134,14 +138,18 @@ class _PositionForm:
         energy_J, bits = {}, {}
         for link in problem.links:
             source = problem.node(link[0])
+            # the power cap and the singleton face bound energy and bits over the longest cell time
+            most_J = source.max_power_W * self.longest_s
             energy_J[link] = nlp.variable(f"energy:{link}", cells, scale=source.max_power_W * time_scale_s,
-                                          lower=0.0, upper=np.inf, guess=energy_guess_J[link])
+                                          lower=0.0, upper=np.inf, guess=energy_guess_J[link], implied_upper=most_J)
             if link in self.implicit:  # the link's capacity itself: no variable, no face
                 bits[link] = physics.bits_in_interval(tau_s, gain[link] * energy_J[link], 1.0, problem.noise_power_W,
                                                       problem.bandwidth_Hz)
             else:
+                most_bits = physics.bits_in_interval(self.longest_s, gain[link] * most_J, 1.0, problem.noise_power_W,
+                                                     problem.bandwidth_Hz)
                 bits[link] = nlp.variable(f"bits:{link}", cells, scale=bits_scale, lower=0.0, upper=np.inf,
-                                          guess=bits_guess[link])
+                                          guess=bits_guess[link], implied_upper=most_bits)
         largest_scale = min((node.buffer_bits / node.data_bits for node in problem.nodes if node.data_bits > 0),
                             default=np.inf)  # a load cannot exceed its buffer
         scale = nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=largest_scale,

@@ -1,12 +1,14 @@
-"""Certificates of the fixed-trajectory methods hold for the whole problem the scenario states.
+"""Certificates of the Ipopt methods hold for the whole problem the scenario states, within their gaps.
 
 ``network`` starts from a subset of the links and prices the rest in; ``transcription`` at fixed
-speeds is convex and bounds its optimum from its multipliers. On explicit link sets in which some
+speeds and ``position`` are convex and bound their optima from their multipliers. On explicit link sets in which some
 nodes start without a route, with dead ends, ground nodes and two access points, every node's data
 must still be delivered, the two methods must agree, and neither may claim more than its gap.
 """
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -161,3 +163,15 @@ def test_the_lagrangian_bound_is_the_optimum_of_a_small_convex_problem():
     unbounded = {"lbx": np.zeros(2), "ubx": np.array([3.0, np.inf]), "ubg": np.array([np.inf])}
     assert lagrangian_lower_bound(np.array([2.5, 0.5]), np.array([-2.0]), lbg=np.array([3.0]),
                                   evaluate=evaluate, **unbounded) == -np.inf
+
+
+@pytest.mark.parametrize("name", ["paper_single_node", "ground_sensors_ferry"])
+def test_position_states_a_gap_that_the_exact_methods_optimum_respects(name):
+    scenario = api.load(Path(__file__).resolve().parents[1] / "scenarios" / f"{name}.yaml")
+    convex = api.solve(scenario, method="position")
+    exact = api.solve(scenario)  # dual or ferry: exact, on the same grid
+    assert exact.method in ("dual", "ferry")
+    gap_J = convex.stats.duality_gap_J
+    assert convex.certified_global and 0 <= gap_J <= CERTIFICATE_GAP_REL * convex.total_J
+    # the optimum is at least the bound: nothing feasible beats position's energy by more than its gap
+    assert exact.total_J >= convex.total_J - gap_J - 1e-7 * convex.total_J
