@@ -14,12 +14,13 @@ import numpy as np
 from aerocomm_cli import geometry, physics
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.gain_map import GainMap, read_gain_map
-from aerocomm_cli.scenario import CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
-from aerocomm_cli.units import KMH_PER_MPS, format_data, format_speed
+from aerocomm_cli.scenario import CRUISE, CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
+from aerocomm_cli.units import KMH_PER_MPS, distinct_decimals, distinct_significant_digits, format_data, format_speed
 
 _PATH_TOLERANCE = 1e-9
-_FIXED_SPEED_TOLERANCE = 1e-9
-"""A fixed speed must fly its path in the horizon to this relative precision."""
+_FIXED_SPEED_TOLERANCE = 1e-6
+"""A fixed speed must fly its path in the horizon to this relative precision (a speed typed to 7
+significant digits); the node then flies the exact cruise speed."""
 
 
 @dataclass(frozen=True)
@@ -317,7 +318,19 @@ def _node_spec(node: Node, horizon_s: float, default_center: geometry.Point) -> 
         return NodeSpec(id=node.id, path=geometry.Static(tuple(node.position)), speed_min_mps=0.0, speed_max_mps=0.0,
                         initial_speed_mps=0.0, data_bits=node.data, buffer_bits=node.buffer, mass_kg=0.0,
                         max_power_W=node.max_power, parasitic_drag=0.0, induced_drag=0.0)
+    cruise = node.speed == CRUISE
+    if cruise and node.path is None and node.initial_speed is None:
+        raise ScenarioError(f"nodes.{node.id}.speed", "speed cruise is the speed that flies the path in the horizon: "
+                            "give the node a path (or an initial_speed, which sets the default path's length)")
     initial_speed = node.start_speed
+    path = _path(node, horizon_s, initial_speed, default_center)
+    speed_min_mps, speed_max_mps = (path.length_m / horizon_s,) * 2 if cruise else (node.speed.min, node.speed.max)
+    if cruise and initial_speed is not None and not abs(initial_speed - speed_min_mps) <= (
+            _FIXED_SPEED_TOLERANCE * speed_min_mps):
+        raise ScenarioError(f"nodes.{node.id}.initial_speed",
+                            f"{format_speed(initial_speed)} differs from the cruise speed "
+                            f"{format_speed(speed_min_mps)} ({speed_min_mps:.10g} m/s)")
+    initial_speed = speed_min_mps if cruise else initial_speed
     if isinstance(node.drag, DragPhysical):
         drag = node.drag
         parasitic = physics.parasitic_drag_coefficient(drag.air_density, drag.zero_lift_drag, drag.wing_area)
@@ -329,9 +342,9 @@ def _node_spec(node: Node, horizon_s: float, default_center: geometry.Point) -> 
     final = {"free": None, "initial": initial_speed}.get(node.final_speed, node.final_speed)  # type: ignore[arg-type]
     return NodeSpec(
         id=node.id,
-        path=_path(node, horizon_s, initial_speed, default_center),
-        speed_min_mps=node.speed.min,
-        speed_max_mps=node.speed.max,
+        path=path,
+        speed_min_mps=speed_min_mps,
+        speed_max_mps=speed_max_mps,
         initial_speed_mps=initial_speed,
         final_speed_mps=final,
         data_bits=node.data,
@@ -482,19 +495,28 @@ def _check_thrust(node: NodeSpec) -> None:
         )
 
 
+def _trimmed(value: float, decimals: int) -> str:
+    """``value`` to ``decimals`` decimals without trailing zeros: ``20.00`` -> ``20``."""
+    return f"{value:.{decimals}f}".rstrip("0").rstrip(".")
+
+
 def _check_path(node: NodeSpec, horizon_s: float) -> None:
     if node.static:
         return
     length_km = node.path_length_m / 1e3
     minutes = horizon_s / 60
     if node.fixed_speed:
-        if not abs(node.path_length_m / node.speed_min_mps - horizon_s) <= _FIXED_SPEED_TOLERANCE * horizon_s:
+        flown_s, cruise_mps = node.path_length_m / node.speed_min_mps, node.path_length_m / horizon_s
+        if not abs(flown_s - horizon_s) <= _FIXED_SPEED_TOLERANCE * horizon_s:
+            time_digits = distinct_significant_digits(flown_s / 60, minutes, least=6)
+            given_kmh, cruise_kmh = node.speed_min_mps * KMH_PER_MPS, cruise_mps * KMH_PER_MPS
+            speed_digits = distinct_significant_digits(given_kmh, cruise_kmh)
             raise ScenarioError(
                 f"nodes.{node.id}.speed",
-                f"at a fixed {format_speed(node.speed_min_mps)} the {length_km:.6g} km path takes "
-                f"{node.path_length_m / node.speed_min_mps / 60:.6g} min, not the {minutes:g} min horizon: "
-                f"the speed that flies it in the horizon is {node.path_length_m / horizon_s:.10g} m/s "
-                f"({format_speed(node.path_length_m / horizon_s)})"
+                f"at a fixed {given_kmh:.{speed_digits}g} km/h the {length_km:.6g} km path takes "
+                f"{flown_s / 60:.{time_digits}g} min, not the {minutes:.{time_digits}g} min horizon: the speed "
+                f"that flies it in the horizon is {cruise_kmh:.{speed_digits}g} km/h ({cruise_mps:.10g} m/s; "
+                "speed: cruise names it)"
             )
         if node.final_speed_mps is not None and node.final_speed_mps != node.speed_min_mps:
             raise ScenarioError(f"nodes.{node.id}.final_speed",
@@ -509,15 +531,17 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
     shortest_s = node.path_length_m / node.speed_max_mps
     longest_s = node.path_length_m / node.speed_min_mps
     if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
+        decimals = distinct_decimals(shortest_s / 60, minutes)
         raise ScenarioError(
             f"nodes.{node.id}.path",
-            f"the {length_km:.3f} km path takes at least {shortest_s / 60:.2f} min at "
-            f"{node.speed_max_mps * KMH_PER_MPS:g} km/h, longer than the {minutes:g} min horizon"
+            f"the {length_km:.3f} km path takes at least {shortest_s / 60:.{decimals}f} min at "
+            f"{node.speed_max_mps * KMH_PER_MPS:g} km/h, longer than the {_trimmed(minutes, decimals)} min horizon"
         )
     if longest_s < horizon_s * (1 - _PATH_TOLERANCE):
+        decimals = distinct_decimals(longest_s / 60, minutes)
         raise ScenarioError(
             f"nodes.{node.id}.path",
-            f"the {length_km:.3f} km path takes at most {longest_s / 60:.2f} min at "
-            f"{node.speed_min_mps * KMH_PER_MPS:g} km/h, shorter than the {minutes:g} min horizon "
+            f"the {length_km:.3f} km path takes at most {longest_s / 60:.{decimals}f} min at "
+            f"{node.speed_min_mps * KMH_PER_MPS:g} km/h, shorter than the {_trimmed(minutes, decimals)} min horizon "
             "(fixed-wing nodes cannot hover)"
         )

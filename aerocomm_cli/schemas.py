@@ -336,7 +336,8 @@ each of these is bad input (exit 1, one line naming the key path):
   start at a node, and are not given twice or from a node to itself; every node with data has a route
   to an access point;
 - a path can be flown in the horizon within the speed limits, and a fixed speed flies it in the
-  horizon exactly (to 1e-9; the message gives the speed that would); `final_speed` lies within the
+  horizon (to 1e-6, and the node then flies the exact cruise speed; the message gives the speed that
+  would, and `speed: cruise` names it); `final_speed` lies within the
   speed range (and equals a fixed speed); no path has a zero-length leg or circle;
 - no node comes to zero distance of one of its link partners (the gain would be infinite): at some
   instant for given trajectories, anywhere on the paths where a node is free to vary its speed.

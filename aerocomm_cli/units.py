@@ -193,6 +193,23 @@ def distinct_digits(*amounts_bits: float) -> int:
     return 9
 
 
+def distinct_significant_digits(*values: float, least: int = 4) -> int:
+    """The fewest significant digits (``least`` to 17) at which ``values`` print apart (``:.{n}g``), so that
+    a message comparing two numbers never shows them equal."""
+    for digits in range(least, 18):
+        if len({f"{value:.{digits}g}" for value in values}) == len(set(values)):
+            return digits
+    return 17
+
+
+def distinct_decimals(*values: float, least: int = 2) -> int:
+    """The fewest decimals (``least`` to 12) at which ``values`` print apart (``:.{n}f``)."""
+    for decimals in range(least, 13):
+        if len({f"{value:.{decimals}f}" for value in values}) == len(set(values)):
+            return decimals
+    return 12
+
+
 def format_speed(speed_mps: float) -> str:
     """``18.0556`` -> ``"65 km/h"``."""
     return f"{speed_mps * KMH_PER_MPS:.4g} km/h"

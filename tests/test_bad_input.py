@@ -373,7 +373,7 @@ def test_values_out_of_range(tmp_path, override, key_path, expected):
 def test_a_negative_fixed_speed(tmp_path):
     line = bad_override(tmp_path, "nodes.U1.speed=-65 km/h", scenario=PAPER_FIXED)
     assert "nodes.U1.speed" in line
-    assert "expected a positive speed" in line
+    assert "a positive speed or cruise" in line
 
 
 def test_a_negative_fixed_speed_is_reported_as_written(tmp_path):
@@ -555,7 +555,29 @@ def test_a_fixed_speed_whose_path_does_not_match_the_horizon(tmp_path):
     line = bad_override(tmp_path, "nodes.U1.path.start=-5 km", "nodes.U1.path.end=5 km", scenario=PAPER_FIXED)
     assert names_key(line, "nodes.U1.speed")
     assert "at a fixed 65 km/h the 10 km path takes 9.23077 min, not the 20 min horizon" in line
-    assert "the speed that flies it in the horizon is 8.333333333 m/s (30 km/h)" in line
+    assert "the speed that flies it in the horizon is 30 km/h (8.333333333 m/s; speed: cruise names it)" in line
+
+
+def test_a_fixed_speed_off_by_more_than_a_millionth_prints_digits_that_differ(tmp_path):
+    # 21.66666 km in 20 min is 64.99998 km/h: 65.0002 km/h is 3.4e-6 too fast
+    line = bad_override(tmp_path, "nodes.U1.path.start=-10.83333km", "nodes.U1.path.end=10.83333km",
+                        "nodes.U1.speed=65.0002 km/h", scenario=PAPER_FIXED)
+    assert names_key(line, "nodes.U1.speed"), line
+    assert "at a fixed 65.0002 km/h the 21.6667 km path takes 19.9999 min, not the 20 min horizon" in line
+    assert "is 65 km/h (18.05555 m/s; speed: cruise names it)" in line
+
+
+def test_speed_cruise_needs_a_path_or_an_initial_speed(tmp_path):
+    line = bad_override(tmp_path, "nodes.U1.speed=cruise", scenario=PAPER_FIXED)
+    assert names_key(line, "nodes.U1.speed"), line
+    assert "give the node a path" in line
+
+
+def test_an_initial_speed_other_than_the_cruise_speed_is_refused(tmp_path):
+    line = bad_override(tmp_path, "nodes.U1.speed=cruise", "nodes.U1.path.start=-10km", "nodes.U1.path.end=10km",
+                        "nodes.U1.initial_speed=65 km/h", scenario=PAPER_FIXED)
+    assert names_key(line, "nodes.U1.initial_speed"), line
+    assert "65 km/h differs from the cruise speed 60 km/h" in line
 
 
 # --------------------------------------------------------------------------- validate

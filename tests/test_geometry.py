@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from aerocomm_cli import geometry, methods
+from aerocomm_cli import api, geometry, methods
 from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.problem import build_problem
@@ -335,7 +335,7 @@ def test_a_fixed_speed_that_does_not_fly_a_3d_path_in_the_horizon_names_the_spee
     line, _ = bad_file(tmp_path, _ferry_text(**{"    speed: {min: 12 m/s, max: 27.78 m/s}\n    initial_speed: 16 m/s":
                                                 "    speed: 15 m/s"}))
     assert names_key(line, "nodes.R.speed"), line
-    assert "the speed that flies it in the horizon is 16 m/s" in line
+    assert "the speed that flies it in the horizon is 57.6 km/h (16 m/s; speed: cruise names it)" in line
 
 
 def test_a_sensor_under_a_fixed_speed_track_at_its_altitude_is_zero_distance_at_an_instant(tmp_path):
@@ -364,3 +364,22 @@ def test_validate_prints_a_network_that_is_itself_valid(runner, tmp_path):
     copy_path = tmp_path / "again.yaml"
     copy_path.write_text(yaml.safe_dump(normalized))
     assert build_problem(load_scenario(copy_path)[0]).links == build_problem(load_scenario(FERRY)[0]).links
+
+
+def _diagonal_node(speed) -> dict:
+    """A node on a 1.41421 km diagonal in 400 s (cruise 3.5355339059 m/s) at the paper's airframe."""
+    return {"name": "diagonal", "horizon": "400 s",
+            "radio": {"noise_power": "1e-10 W", "bandwidth": "100 kHz", "antenna_gain": 1, "path_loss_exponent": 2},
+            "access_point": {"position": ["0 m", "0 m", "0 m"]},
+            "nodes": [{"id": "U1", "path": {"from": ["-500 m", "-500 m", "100 m"], "to": ["500 m", "500 m", "100 m"]},
+                       "speed": speed, "data": "1 MB", "mass": "3 kg", "max_power": "100 W", "buffer": "1 GB",
+                       "drag": {"parasitic": 9.26e-4, "induced": 2250}}]}
+
+
+def test_a_fixed_speed_typed_to_seven_digits_flies_the_exact_cruise_speed():
+    typed = api.solve(api.load(_diagonal_node("3.5355339 m/s")))
+    cruise = api.solve(api.load(_diagonal_node("cruise")))
+    exact_mps = np.hypot(1000.0, 1000.0) / 400.0
+    assert typed.node("U1").speed_mps[1:] == pytest.approx(exact_mps, rel=1e-12)
+    assert typed.node("U1").distance_m[-1] == pytest.approx(np.hypot(1000.0, 1000.0), rel=1e-12)
+    assert typed.total_J == pytest.approx(cruise.total_J, rel=1e-12)

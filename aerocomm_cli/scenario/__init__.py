@@ -28,6 +28,7 @@ from aerocomm_cli.scenario.overrides import (
 )
 from aerocomm_cli.scenario.schema import (
     ACCESS_POINT,
+    CRUISE,
     FLIGHT_KEYS,
     AlongTrackPath,
     CirclePath,
@@ -53,6 +54,7 @@ from aerocomm_cli.scenario.yaml_io import dump_yaml, parse_yaml_mapping, read_ya
 
 __all__ = [
     "ACCESS_POINT",
+    "CRUISE",
     "MAX_INTERVALS",
     "MAX_NODES",
     "AccessPoint",

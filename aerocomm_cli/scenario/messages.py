@@ -56,13 +56,14 @@ def _short(value: Any, limit: int = 60) -> str:
     return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
-_ERROR_PRIORITY = {"extra_forbidden": 0, "missing": 2, "none_required": 3}
+_ERROR_PRIORITY = {"extra_forbidden": 0, "missing": 2, "none_required": 3, "literal_error": 4}
 
 
 def _most_relevant(errors: list[dict[str, Any]]) -> dict[str, Any]:
     """The error to report: an unknown key first (a misspelt required key is also
     reported missing under its right name), then wrong values, then missing keys;
-    the ``None`` branch of an optional field is noise."""
+    the ``None`` branch of an optional field is noise, and so is a word (``speed: cruise``)
+    beside a mapping or a number that was meant."""
     return min(errors, key=lambda err: _ERROR_PRIORITY.get(err["type"], 1))
 
 

@@ -205,6 +205,10 @@ class DragPhysical(_Model):
     aspect_ratio: PositiveNumber = Field(description="AR [-]")
 
 
+CRUISE = "cruise"
+"""``speed: cruise``: the one fixed speed that flies the node's path in the horizon."""
+
+
 class SpeedRange(_Model):
     """Admissible speeds; ``min == max`` is a fixed speed."""
 
@@ -225,12 +229,12 @@ class SpeedRange(_Model):
 
 
 def _speed_range(value: object) -> object:
-    """A single value means a fixed speed."""
-    if isinstance(value, dict):
+    """A single value means a fixed speed; ``cruise`` the fixed speed that flies the path in the horizon."""
+    if isinstance(value, dict) or value == CRUISE:
         return value
     fixed = units.SPEED.parse(value)
     if not fixed > 0:
-        raise ValueError(f"expected a positive speed, got {value!r}")
+        raise ValueError(f"expected {{min, max}}, a positive speed or cruise, got {value!r}")
     return {"min": fixed, "max": fixed}
 
 
@@ -379,10 +383,12 @@ class Node(_Model):
     position: Point | None = Field(None, description="[x, y, z] [m]: a static node (ground sensor, mast)")
     altitude: Length | None = Field(None, description="z of an along-track path [m]")
     lateral: Length | None = Field(None, description="y of an along-track path [m]; default 0")
-    speed: Annotated[SpeedRange, BeforeValidator(_speed_range)] | None = Field(
-        None, description="{min, max} along the path, or a single value for a fixed speed [m/s]"
+    speed: Annotated[SpeedRange | Literal["cruise"], BeforeValidator(_speed_range)] | None = Field(
+        None, description="{min, max} along the path, a single value for a fixed speed [m/s], or cruise: the fixed "
+        "speed that flies the path in the horizon"
     )
-    initial_speed: PositiveSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range")
+    initial_speed: PositiveSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range "
+                                                "(with speed cruise, the cruise speed)")
     final_speed: FinalSpeed = Field("free", description="v(T): free (the paper), initial (v(T) = v(0)), or a speed")
     path: PathSpec | None = Field(
         None, description="{start, end} along x, {from, to}, {waypoints} or {circle}; default: along x, symmetric "
@@ -396,15 +402,17 @@ class Node(_Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> Node:
-        if self.speed is not None and self.initial_speed is not None and not (
+        if isinstance(self.speed, SpeedRange) and self.initial_speed is not None and not (
             self.speed.min * (1 - 1e-12) <= self.initial_speed <= self.speed.max * (1 + 1e-12)
         ):
-            raise ValueError(
-                f"initial_speed {self.initial_speed * KMH_PER_MPS:g} km/h is outside speed "
-                f"{self.speed.min * KMH_PER_MPS:g}..{self.speed.max * KMH_PER_MPS:g} km/h"
-            )
+            speeds_kmh = (self.initial_speed * KMH_PER_MPS, self.speed.min * KMH_PER_MPS, self.speed.max * KMH_PER_MPS)
+            digits = units.distinct_significant_digits(*speeds_kmh, least=6)
+            raise ValueError("initial_speed {:.{d}g} km/h is outside speed {:.{d}g}..{:.{d}g} km/h".format(
+                *speeds_kmh, d=digits))
         if self.data > self.buffer:
-            raise ValueError(f"data {self.data / BITS_PER_MB:g} MB exceeds buffer {self.buffer / BITS_PER_MB:g} MB")
+            digits = units.distinct_significant_digits(self.data / BITS_PER_MB, self.buffer / BITS_PER_MB, least=6)
+            raise ValueError(f"data {self.data / BITS_PER_MB:.{digits}g} MB exceeds buffer "
+                             f"{self.buffer / BITS_PER_MB:.{digits}g} MB")
         return self
 
     @property
@@ -412,10 +420,13 @@ class Node(_Model):
         return self.position is not None
 
     @property
-    def start_speed(self) -> float:
-        """v(0) [m/s]: ``initial_speed``, or the midpoint of the speed range."""
+    def start_speed(self) -> float | None:
+        """v(0) [m/s]: ``initial_speed``, or the midpoint of the speed range (None for a cruise speed, which
+        the path decides)."""
         if self.initial_speed is not None:
             return self.initial_speed
+        if self.speed == CRUISE:
+            return None
         return 0.5 * (self.speed.min + self.speed.max)  # type: ignore[union-attr]
 
 
@@ -584,7 +595,7 @@ def scenario_json_schema() -> dict[str, Any]:
     properties["altitude"]["description"] = ("required for an along-track path ({start, end} or the default "
                                              f"path): {properties['altitude']['description']}")
     # A speed is a range {min, max} or one value (a fixed speed).
-    properties["speed"]["anyOf"] = [{"$ref": "#/$defs/SpeedRange"},
+    properties["speed"]["anyOf"] = [{"$ref": "#/$defs/SpeedRange"}, {"const": CRUISE},
                                     *quantity_json_schema(units.SPEED, positive=True)["anyOf"], {"type": "null"}]
     # A node with a position is static: none of a flying node's keys (node_defaults gives it none).
     node["if"] = {"required": ["position"], "properties": {"position": {"type": "array"}}}
