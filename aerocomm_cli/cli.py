@@ -37,6 +37,7 @@ if TYPE_CHECKING:
     from aerocomm_cli.capacity import NetworkCapacity
     from aerocomm_cli.drawing import FigureProcess
     from aerocomm_cli.problem import Problem
+    from aerocomm_cli.result_folders import Claim
     from aerocomm_cli.scenario import Scenario
     from aerocomm_cli.solution import Solution
 
@@ -144,6 +145,8 @@ SetOption = Annotated[
 ]
 
 
+ForceOption = Annotated[bool, typer.Option(
+    "--force", help="Replace the results of another scenario text in the result folder.")]
 VerboseOption = Annotated[bool, typer.Option(
     "--verbose", "-v", help="Tell what the method does, with the Ipopt log (on stderr: --json stays pure JSON).")]
 QuietOption = Annotated[bool, typer.Option(
@@ -352,14 +355,15 @@ def solve(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON, nothing else.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
     fmt: FormatOption = FigureFormat.png,
+    force: ForceOption = False,
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
-    from aerocomm_cli.files import figure_files, folder_name
+    from aerocomm_cli.files import figure_files
+    from aerocomm_cli.result_folders import is_solution_file
 
     with _drawing_ahead(plots=not no_plots) as drawing:
-        scenario, solution = _load_and_solve(file, set_, as_json)
-        folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
-                               drawing=drawing)
+        claim, solution = _load_and_solve(file, set_, as_json, output, is_solution_file, force)
+        folder = solution.save(claim.prepare(), plots=not no_plots, format=fmt.value, drawing=drawing)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
@@ -395,21 +399,26 @@ def compare_command(
     set_: SetOption = [],
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
     as_json: Annotated[bool, typer.Option("--json", help="Print comparison.json, nothing else.")] = False,
+    force: ForceOption = False,
 ) -> None:
     """Solve a scenario and today's policies on its grid: one table, comparison.json and comparison.png."""
     from aerocomm_cli import compare as comparing
-    from aerocomm_cli.files import folder_name, write_json
+    from aerocomm_cli.files import write_json
+    from aerocomm_cli.result_folders import is_comparison_file
 
-    scenario, optimum = _load_and_solve(file, set_, as_json)
+    claim, optimum = _load_and_solve(file, set_, as_json, output, is_comparison_file, force)
     with _about(file):
-        with _live_status(f"solving today's policies for {scenario.name}"):
+        with _live_status(f"solving today's policies for {optimum.scenario}"):
             result = comparing.compare(optimum.problem, optimum)
-    folder = output / folder_name(scenario.name)
+    folder = claim.prepare()
     summary = result.summary()
-    write_json(folder / "comparison.json", summary)
+    from aerocomm_cli.files import atomic_folder, write_scenario_record
     from aerocomm_cli.overview_figures import write_comparison_figure
 
-    write_comparison_figure(summary, folder / "comparison.png")
+    with atomic_folder(folder, owns=is_comparison_file) as temporary:  # both files, or neither
+        write_json(temporary / "comparison.json", summary)
+        write_comparison_figure(summary, temporary / "comparison.png")
+        write_scenario_record(temporary, claim.scenario_text)
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     else:
@@ -471,16 +480,29 @@ def _prices_line(solution: Solution) -> str:
             f"horizon (paths fixed): {'-' if horizon is None else f'{horizon:.2f} J/s'}")
 
 
-def _load_and_solve(file: Path, overrides: list[str], as_json: bool) -> tuple[Scenario, Solution]:
-    """Load and solve ``file``; where it is infeasible or the solver fails, ``--json`` still gets
-    the summary's shape (status and why) before the error is reported."""
+def _claim_folder(output: Path, scenario: Scenario, overrides: list[str], owns: Callable[[str], bool],
+                  force: bool) -> Claim:
+    """The result folder of ``scenario`` (with ``overrides``) for a command writing the files ``owns``
+    claims (:mod:`aerocomm_cli.result_folders`), checked before any work is done."""
+    from aerocomm_cli import api
+    from aerocomm_cli.result_folders import claim, result_folder
+
+    return claim(result_folder(output, scenario.name, overrides), api.scenario_yaml(scenario), owns, force=force)
+
+
+def _load_and_solve(file: Path, overrides: list[str], as_json: bool, output: Path, owns: Callable[[str], bool],
+                    force: bool) -> tuple[Claim, Solution]:
+    """Load ``file``, claim its result folder (:func:`_claim_folder`) and solve it; where it is infeasible
+    or the solver fails, ``--json`` still gets the summary's shape (status and why) before the error is
+    reported."""
     from aerocomm_cli import api
 
     scenario = api.load(file, overrides)
+    claim = _claim_folder(output, scenario, overrides, owns, force)
     with _about(file):
         try:
             with _live_status(f"solving {scenario.name}"):
-                return scenario, api.solve(scenario)
+                return claim, api.solve(scenario)
         except (InfeasibleError, SolverError) as error:
             if as_json:
                 status = "infeasible" if isinstance(error, InfeasibleError) else "failed"
@@ -810,18 +832,20 @@ def simulate(
     address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the aggregates as JSON, nothing else.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
+    force: ForceOption = False,
 ) -> None:
     """Fly the plan blindly, re-plan it closed loop, and compare both with the clairvoyant optimum over
     Monte Carlo worlds; write simulation.h5, simulation.json and figures."""
     if address is not None and executor is not Executor.dask:
         raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
     from aerocomm_cli import api, simulation
-    from aerocomm_cli.files import folder_name
+    from aerocomm_cli.result_folders import is_simulation_file
 
     scenario = api.load(file, set_)
     if scenario.simulation is None:
         raise ScenarioError("simulation", "the scenario has no simulation section (replan_every, runs, seed, truth, "
                             "estimator): see docs/simulation.md", str(file))
+    claim = _claim_folder(output, scenario, set_, is_simulation_file, force)
     total = runs or scenario.simulation.runs
     slow = any(not node.fixed_speed for node in api.build_problem(scenario).nodes) and len(scenario.nodes) > 1
     bar, task = _runs_bar(f"{scenario.name}" + (" (free-speed network: Ipopt replans, slow)" if slow else ""), total,
@@ -829,7 +853,7 @@ def simulate(
     with _about(file), bar:
         result = simulation.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
                                      address=address, progress=lambda done, _: bar.update(task, completed=done))
-    folder = output / folder_name(scenario.name)
+    folder = claim.prepare()
     result.save(folder, figures=not no_plots)
     summary = result.summary()
     if as_json:

@@ -293,11 +293,6 @@ def _fsync(folder: Path) -> None:
         os.close(handle)
 
 
-def folder_name(name: str) -> str:
-    """A scenario or sweep name as a safe folder name."""
-    return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "unnamed"
-
-
 FIGURE_FORMATS = ("png", "pdf", "svg")
 """File formats of figures (:func:`aerocomm_cli.plots.write_figures`); here, away from matplotlib,
 so that ``--help`` and ``solve --no-plots`` do not import it."""
@@ -308,6 +303,34 @@ _FIGURE_NAMES = re.compile(r"(node_.+|buffers|geometry|energy|mac_.+|capacity_re
 def is_figure(name: str) -> bool:
     """Whether a file name is one :func:`aerocomm_cli.plots.write_figures` may write."""
     return _FIGURE_NAMES.fullmatch(name) is not None
+
+
+SCENARIO_RECORD = "scenario.yaml"
+"""The file of a result folder that holds the scenario text of its results, after overrides; every
+writer of a result (solution, comparison, simulation) writes it with its files."""
+
+
+def is_solution_file(name: str) -> bool:
+    """Whether a file name is one of the files a solution's save writes (:meth:`~aerocomm_cli.solution.Solution.save`)."""
+    return name in ("solution.h5", "summary.json", SCENARIO_RECORD) or is_figure(name)
+
+
+def is_comparison_file(name: str) -> bool:
+    """Whether a file name is one of the files ``compare`` writes."""
+    return name in ("comparison.json", "comparison.png", SCENARIO_RECORD)
+
+
+_SIMULATION_FILES = re.compile(r"simulation(\.h5|\.json|_\w+\.png)")
+
+
+def is_simulation_file(name: str) -> bool:
+    """Whether a file name is one of the files ``simulate`` writes."""
+    return name == SCENARIO_RECORD or _SIMULATION_FILES.fullmatch(name) is not None
+
+
+def write_scenario_record(folder: str | Path, scenario_text: str) -> None:
+    """Write :data:`SCENARIO_RECORD` into ``folder`` (a result's temporary folder, :func:`atomic_folder`)."""
+    write_bytes(Path(folder) / SCENARIO_RECORD, scenario_text.encode("utf-8"))
 
 
 def figure_files(folder: str | Path) -> list[Path]:

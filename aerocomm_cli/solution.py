@@ -242,7 +242,8 @@ class Solution:
 
     def save(self, folder: str | Path, *, plots: bool = True, format: str = "png",
              drawing: FigureProcess | None = None) -> Path:
-        """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``, as one unit.
+        """Write ``solution.h5``, ``summary.json``, ``scenario.yaml`` (the scenario text) and (``plots``) the
+        figures into ``folder``, as one unit.
 
         The figures are drawn here, one after the other, or by ``drawing``, a
         :class:`~aerocomm_cli.drawing.FigureProcess`: a process started earlier (it loads
@@ -263,13 +264,15 @@ class Solution:
             If any file cannot be written (no permission, a full disk, a folder in the place of a
             file); ``folder`` is then untouched.
         """
-        from aerocomm_cli.files import atomic_folder, is_figure, write_json
+        from aerocomm_cli.files import atomic_folder, is_solution_file, write_json, write_scenario_record
         from aerocomm_cli.hdf5 import write_solution
 
         folder = Path(folder)
-        with atomic_folder(folder, owns=lambda name: name in ("solution.h5", "summary.json") or is_figure(name)) as new:
+        with atomic_folder(folder, owns=is_solution_file) as new:
             write_solution(new / "solution.h5", self, self.scenario_yaml)
             write_json(new / "summary.json", self.summary())
+            if self.scenario_yaml:
+                write_scenario_record(new, self.scenario_yaml)
             if plots and drawing is not None:
                 drawing.write_figures(self, self._problem(), new, format)
             elif plots:  # matplotlib is imported only to draw

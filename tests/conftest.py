@@ -13,6 +13,13 @@ PAPER_SINGLE = SCENARIOS / "paper_single_node.yaml"
 PAPER_FIXED = SCENARIOS / "paper_single_node_fixed_speed.yaml"
 
 
+def result_folder(output: Path, name: str, *overrides: str) -> Path:
+    """Where a command writes the results of scenario ``name`` run with ``--set`` ``overrides``."""
+    from aerocomm_cli.result_folders import result_folder as folder_of
+
+    return folder_of(output, name, overrides)
+
+
 @pytest.fixture
 def runner() -> CliRunner:
     return CliRunner()

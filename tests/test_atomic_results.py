@@ -22,6 +22,7 @@ import pytest
 import aerocomm_cli as ac
 from aerocomm_cli import files
 from aerocomm_cli.errors import OutputError
+from aerocomm_cli.scenario import dump_yaml, read_yaml_mapping, resolve_overrides
 from conftest import PAPER_SINGLE, ROOT, SCENARIOS
 
 NAME = "paper-single-node"
@@ -51,11 +52,16 @@ def _snapshot(folder: Path) -> dict[str, bytes | None]:
 
 def _aerocomm(output: Path, *settings: str, plots: bool = False, hook: bool = False,
               file_size_limit: int | None = None) -> subprocess.CompletedProcess:
-    """Run ``aerocomm solve`` on the paper's scenario at 50 intervals in a fresh process."""
+    """Run ``aerocomm solve`` on the paper's scenario at 50 intervals in a fresh process, ``settings``
+    written into the file (so that every variant goes to the folder of the paper's name)."""
     limit = (lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
              if file_size_limit else None)
     command = ["-c", HOOK] if hook else ["-m", "aerocomm_cli"]
-    arguments = ["solve", str(PAPER_SINGLE), "-o", str(output), *(f"--set={s}" for s in (*FAST, *settings))]
+    variant = output.parent / f".{output.name}.scenarios" / "-".join(("paper", *settings)).replace(" ", "_")
+    variant.mkdir(parents=True, exist_ok=True)
+    raw = read_yaml_mapping(PAPER_SINGLE)
+    (variant / PAPER_SINGLE.name).write_text(dump_yaml(resolve_overrides(raw, (*FAST, *settings), str(PAPER_SINGLE))), encoding="utf-8")
+    arguments = ["solve", str(variant / PAPER_SINGLE.name), "-o", str(output)]
     return subprocess.run([sys.executable, *command, *arguments, *([] if plots else ["--no-plots"])],
                           capture_output=True, text=True, cwd=ROOT, preexec_fn=limit, check=False,
                           env={**os.environ, "MPLBACKEND": "Agg"})
@@ -67,7 +73,10 @@ def _state(folder: Path, old: dict[str, bytes | None]) -> str:
     now = _snapshot(folder)
     if now == old:
         return "old"
-    assert sorted(now) == ["notes.txt", "solution.h5", "summary.json"], f"a mixed folder: {sorted(now)}"
+    assert sorted(set(now) - {"scenario.yaml"}) == ["notes.txt", "solution.h5", "summary.json"], (
+        f"a mixed folder: {sorted(now)}")
+    if "scenario.yaml" in now:  # written by the command with the result, of the same scenario
+        assert f"data: {NEW_BITS / 8e6:g} MB".encode() in now["scenario.yaml"] or b"data: 75 MB" in now["scenario.yaml"]
     assert now["notes.txt"] == NOTES
     with h5py.File(folder / "solution.h5") as handle:
         stored = float(handle["nodes/U1"].attrs["data_bits"])
@@ -250,7 +259,7 @@ def test_simulation_results_are_written_as_a_unit(tmp_path):
     (folder / "solution.h5").write_bytes(NOTES)  # another command's file stays
     (folder / "simulation_fan.png").write_bytes(NOTES)  # an older simulation's figure goes
     result.save(folder, figures=False)
-    assert sorted(path.name for path in folder.iterdir()) == ["simulation.h5", "simulation.json", "solution.h5"]
+    assert sorted(path.name for path in folder.iterdir()) == ["scenario.yaml", "simulation.h5", "simulation.json", "solution.h5"]
     old = _snapshot(folder)
     soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
     resource.setrlimit(resource.RLIMIT_FSIZE, (10 * 1024, hard))

@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_SINGLE, SCENARIOS, result_folder
 
 TWO_NODES = SCENARIOS / "paper_two_node_mac.yaml"
 runner = CliRunner()
@@ -105,7 +105,7 @@ def test_verify_prints_each_metrics_threshold_and_marks_the_failed_rows(tmp_path
     solved = runner.invoke(app, ["solve", str(SCENARIOS / "paper_two_node_mac.yaml"), "--set", "solver.intervals=120",
                                  "--no-plots", "-o", str(tmp_path), "-q"])
     assert solved.exit_code == 3  # 120 intervals: the discretization error is above 1e-3
-    result = runner.invoke(app, ["verify", str(tmp_path / "paper-two-node-mac" / "solution.h5")])
+    result = runner.invoke(app, ["verify", str(result_folder(tmp_path, "paper-two-node-mac", "solver.intervals=120") / "solution.h5")])
     assert result.exit_code == 3
     rows = {line.split("│")[1].strip(): [cell.strip() for cell in line.split("│")[2:-1]]
             for line in result.stdout.splitlines() if line.startswith("│")}

@@ -12,7 +12,7 @@ import aerocomm_cli as ac
 from aerocomm_cli import compare, methods
 from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import read_solution
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 PATH = "{start: -10833.333333333334, end: 10833.333333333334}"
@@ -300,7 +300,7 @@ def test_compare_json_prints_the_file(runner, tmp_path):
                                  "--set", "nodes.U1.data=50 MB"])
     assert result.exit_code == 0, result.output
     printed = json.loads(result.output)
-    assert printed == json.loads((tmp_path / "paper-single-node" / "comparison.json").read_text())
+    assert printed == json.loads((result_folder(tmp_path, "paper-single-node", "nodes.U1.data=50 MB") / "comparison.json").read_text())
     assert list(printed["policies"]) == ["optimal", "cruise-waterfill", "cruise-constant-power", "cruise-full-power"]
 
 

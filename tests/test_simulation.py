@@ -18,6 +18,7 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.simulation import SHORT_FRACTION, simulate
 from aerocomm_cli.simulation.world import POLICIES
+from conftest import result_folder
 
 CHANNEL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "
                   "shadowing: {std: 4 dB, correlation_distance: 500 m}}")
@@ -166,7 +167,7 @@ def test_simulate_command_writes_its_files_and_prints_the_aggregates(tmp_path):
         assert isinstance(entry["runs_short"], int)
     assert summary["policies"]["clairvoyant"]["energy_above_clairvoyant_rel"]["mean"] == 0.0
     assert set(summary["replan_latency_s"]) >= {"median", "p99", "max"}
-    folder = out / "closed-loop-single-node"
+    folder = result_folder(out, "closed-loop-single-node", "solver.intervals=60")
     assert json.loads((folder / "simulation.json").read_text()) == summary
     with h5py.File(folder / "simulation.h5") as handle:
         assert handle.attrs["format"] == "aerocomm-simulation"

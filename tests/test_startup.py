@@ -18,6 +18,7 @@ import pytest
 import yaml
 
 from aerocomm_cli import units
+from conftest import result_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 HEAVY = ("casadi", "scipy", "matplotlib", "h5py", "dask", "pint")
@@ -80,7 +81,7 @@ def test_a_solve_with_figures_leaves_matplotlib_to_the_processes_that_draw(tmp_p
     loaded = _loaded_after(two_cpus + _invoking("solve", "scenarios/paper_single_node.yaml", "--set",
                                                 "solver.intervals=200", "-o", str(tmp_path)), ("matplotlib", "h5py"))
     assert loaded == {"matplotlib": False, "h5py": True}
-    assert {path.name for path in (tmp_path / "paper-single-node").glob("*.png")} == {
+    assert {path.name for path in result_folder(tmp_path, "paper-single-node", "solver.intervals=200").glob("*.png")} == {
         "node_U1.png", "buffers.png", "geometry.png", "energy.png"}
 
 

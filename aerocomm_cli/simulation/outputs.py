@@ -20,14 +20,13 @@
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from aerocomm_cli import __version__
-from aerocomm_cli.files import atomic_folder, atomic_hdf5, write_json
+from aerocomm_cli.files import atomic_folder, atomic_hdf5, is_simulation_file, write_json, write_scenario_record
 from aerocomm_cli.simulation.world import POLICIES
 
 if TYPE_CHECKING:
@@ -47,12 +46,9 @@ _LINK_ARRAYS = {
 }
 
 
-_SIMULATION_FILES = re.compile(r"simulation(\.h5|\.json|_\w+\.png)")
-"""The names of the files :func:`save` writes."""
-
 
 def save(result: SimulationResult, folder: str | Path, *, figures: bool = True) -> list[str]:
-    """Write ``simulation.h5``, ``simulation.json`` and (with ``figures``) the figures into ``folder``
+    """Write ``simulation.h5``, ``simulation.json``, ``scenario.yaml`` and (with ``figures``) the figures into ``folder``
     as one unit (:func:`aerocomm_cli.files.atomic_folder`); returns the paths.
 
     Files of an older simulation in the folder go (its figures too, with ``figures=False``);
@@ -65,10 +61,12 @@ def save(result: SimulationResult, folder: str | Path, *, figures: bool = True) 
     """
     folder = Path(folder)
     summary = result.summary()
-    with atomic_folder(folder, owns=_SIMULATION_FILES.fullmatch) as temporary:
+    with atomic_folder(folder, owns=is_simulation_file) as temporary:
         written = [write_hdf5(result, temporary / "simulation.h5", summary)]
         write_json(temporary / "simulation.json", summary)
         written.append(temporary / "simulation.json")
+        if result.scenario_yaml:
+            write_scenario_record(temporary, result.scenario_yaml)
         if figures:
             from aerocomm_cli.simulation.figures import draw_figures
 

@@ -32,7 +32,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from aerocomm_cli import verbosity
-from aerocomm_cli.files import folder_name, make_folder
+from aerocomm_cli.files import make_folder
+from aerocomm_cli.result_folders import safe_name
 from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
 from aerocomm_cli.sweep.lock import _only_writer
 from aerocomm_cli.sweep.points import (
@@ -132,7 +133,7 @@ def run_sweep(
     """
     with ExitStack() as stack:
         client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
-        folder = make_folder(Path(output) / folder_name(sweep.name))
+        folder = make_folder(Path(output) / safe_name(sweep.name))
         with _only_writer(folder) as note:
             _run(sweep, folder, client, jobs, force, warm_start, on_progress, [note] if note else [])
     return folder
