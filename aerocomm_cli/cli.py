@@ -964,7 +964,7 @@ def examples_copy(
     example = shipped.find(name)
     target = shipped.copy(example.name, folder)
     base = f", with its base scenario {folder / example.base}" if example.base else ""
-    stdout.print(f"wrote {target}{base}; run it: aerocomm {'sweep' if example.is_sweep else 'solve'} {target}",
+    stdout.print(f"wrote {target}{base}; run it: aerocomm {example.command} {target}",
                  markup=False, highlight=False)
 
 

@@ -47,12 +47,16 @@ class Example:
         Its path in the package, ``/``-separated: ``sweeps/data_load.yaml``.
     base : str or None
         For a sweep, the package path of its base scenario (``paper_single_node.yaml``).
+    command : str
+        The command that runs it: ``sweep``, ``simulate`` (a scenario with a ``simulation`` section)
+        or ``solve``.
     """
 
     name: str
     description: str
     file: str
     base: str | None = None
+    command: str = "solve"
 
     @property
     def is_sweep(self) -> bool:
@@ -80,7 +84,8 @@ def _example(file: str) -> Example:
         if base.startswith("../") or posixpath.isabs(base) or not _resource(base).is_file():
             raise ScenarioError("base", f"names {raw.get('base')!r}, which is not a shipped scenario",
                                 f"{PACKAGE}:{file}")
-    return Example(file[: -len(SUFFIX)], description, file, base)
+    command = "sweep" if base is not None else "simulate" if "simulation" in raw else "solve"
+    return Example(file[: -len(SUFFIX)], description, file, base, command)
 
 
 def _files(folder: Traversable, prefix: str = "") -> list[str]:

@@ -20,6 +20,14 @@ def result_folder(output: Path, name: str, *overrides: str) -> Path:
     return folder_of(output, name, overrides)
 
 
+def the_result(output: Path, name: str) -> Path:
+    """The one folder a command wrote in ``output`` for scenario ``name``, with or without ``--set``
+    (``output / name`` where there is none)."""
+    written = [folder for folder in (output / name, *sorted(output.glob(f"{name}-set-*"))) if folder.exists()]
+    assert len(written) <= 1, f"several results of {name}: {written}"
+    return written[0] if written else output / name
+
+
 @pytest.fixture
 def runner() -> CliRunner:
     return CliRunner()

@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS, result_folder
+from conftest import PAPER_SINGLE, SCENARIOS, result_folder, the_result
 
 TWO_NODES = SCENARIOS / "paper_two_node_mac.yaml"
 runner = CliRunner()
@@ -43,7 +43,7 @@ def test_quiet_prints_nothing_but_errors(tmp_path):
     result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--no-plots", "-o", str(tmp_path), "--quiet"])
     assert result.exit_code == 0, result.output
     assert result.stdout == "" and result.stderr == ""
-    assert (tmp_path / "paper-single-node" / "solution.h5").exists()
+    assert (the_result(tmp_path, "paper-single-node") / "solution.h5").exists()
     failing = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "nodes.U1.data=\"500 MB\"", "--no-plots",
                                   "-o", str(tmp_path), "-q"])
     assert failing.exit_code == 2 and failing.stdout == ""
@@ -83,7 +83,7 @@ def test_help_texts_show_what_they_say():
 def test_plot_at_takes_units(tmp_path):
     solved = runner.invoke(app, ["solve", str(TWO_NODES), "--no-plots", "-o", str(tmp_path), "-q"])
     assert solved.exit_code == 0, solved.output
-    result_file = tmp_path / "paper-two-node-mac" / "solution.h5"
+    result_file = the_result(tmp_path, "paper-two-node-mac") / "solution.h5"
     figures = tmp_path / "figures"
     result = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "8 min", "--at", "600 s",
                                  "--at", "12"])

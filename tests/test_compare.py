@@ -12,7 +12,7 @@ import aerocomm_cli as ac
 from aerocomm_cli import compare, methods
 from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import read_solution
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 PATH = "{start: -10833.333333333334, end: 10833.333333333334}"
@@ -281,7 +281,7 @@ def test_compare_command_writes_the_table_json_and_figure(runner, tmp_path):
     for name in ("optimal", "cruise-waterfill", "cruise-constant-power", "cruise-full-power", "orthogonal"):
         assert name in result.output
     assert "J/MB" in result.output and "J/s" in result.output
-    folder = tmp_path / "paper-two-node-mac"
+    folder = the_result(tmp_path, "paper-two-node-mac")
     data = json.loads((folder / "comparison.json").read_text())
     assert (folder / "comparison.png").stat().st_size > 10_000
     assert data["scenario"] == "paper-two-node-mac"
@@ -317,7 +317,7 @@ def test_compare_exit_codes_follow_solve(runner, tmp_path):
     assert json.loads(infeasible.stdout)["status"] == "infeasible"
     bad = runner.invoke(app, ["compare", str(PAPER_SINGLE), "--set", "nodes.U1.data=lots"])
     assert bad.exit_code == 1 and "nodes.U1.data" in bad.output
-    assert not (tmp_path / "paper-single-node").exists()
+    assert not (the_result(tmp_path, "paper-single-node")).exists()
 
 
 # --------------------------------------------------------------------------- sweeps

@@ -177,3 +177,17 @@ def test_outputs_md_names_every_summary_key_and_sweep_column(saved: Path) -> Non
     for figure in saved.glob("*.png"):
         stem = re.sub(r"_(U\d|AP)$", "", figure.stem)
         assert f"`{stem}" in text, f"docs/outputs.md does not describe {figure.name}"
+
+
+def test_the_docs_index_names_every_method_and_counts_them():
+    import re
+
+    from aerocomm_cli.methods import METHODS
+
+    index = (DOCS / "README.md").read_text(encoding="utf-8")
+    match = re.search(r"the (\w+) methods \(([^)]*)\)", index)
+    assert match, "docs/README.md lists the methods"
+    named = re.findall(r"`(\w+)`", match[2])
+    assert named == list(METHODS)
+    words = {5: "five", 6: "six", 7: "seven", 8: "eight", 9: "nine"}
+    assert match[1] == words[len(METHODS)]

@@ -19,7 +19,7 @@ from aerocomm_cli import api, drawing, plots
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import OutputError, ScenarioError
 from aerocomm_cli.processes import FORKING, running
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS, one_error_line
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS, one_error_line, the_result
 
 forking = pytest.mark.skipif(not FORKING, reason="figures are drawn in forked processes on Linux only")
 MAC_FIGURES = {"node_U1", "node_U2", "buffers", "geometry", "energy", "mac_AP", "capacity_region_AP"}
@@ -105,9 +105,9 @@ def test_solve_loads_matplotlib_ahead_and_draws_in_one_process_per_cpu(runner, t
     assert len(pids) == len(NODE_FIGURES) and str(os.getpid()) not in pids
     from aerocomm_cli.hdf5 import load_result
 
-    here = plots.write_figures(*load_result(tmp_path / "paper-single-node" / "solution.h5"), tmp_path / "here")
+    here = plots.write_figures(*load_result(the_result(tmp_path, "paper-single-node") / "solution.h5"), tmp_path / "here")
     for figure in here:
-        assert figure.read_bytes() == (tmp_path / "paper-single-node" / figure.name).read_bytes(), figure.name
+        assert figure.read_bytes() == (the_result(tmp_path, "paper-single-node") / figure.name).read_bytes(), figure.name
 
 
 @forking
@@ -117,14 +117,14 @@ def test_a_dying_drawing_process_is_one_error_line_and_leaves_the_result_as_it_w
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     done = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=200", "-o", str(tmp_path)])
     assert done.exit_code == 0, done.output
-    before = {path.name: path.read_bytes() for path in (tmp_path / "paper-single-node").iterdir()}
+    before = {path.name: path.read_bytes() for path in (the_result(tmp_path, "paper-single-node")).iterdir()}
     monkeypatch.setattr(*((drawing, "_write_figures") if dying == "the drawing process" else (plots, "_write_figure")),
                         _die)
-    died = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=100", "-o", str(tmp_path)])
+    died = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "solver.intervals=200", "-o", str(tmp_path)])
     line = one_error_line(died)
     assert line.startswith(f"error: cannot write the figures into {tmp_path}"), line
     assert line.endswith(": a process drawing them died"), line
-    assert {path.name: path.read_bytes() for path in (tmp_path / "paper-single-node").iterdir()} == before
+    assert {path.name: path.read_bytes() for path in (the_result(tmp_path, "paper-single-node")).iterdir()} == before
 
 
 @forking
@@ -208,9 +208,9 @@ def test_a_drawing_process_killed_while_its_processes_draw_is_one_line_and_leave
                            then="os.kill(os.getppid(), signal.SIGKILL); time.sleep(60)")
     done = subprocess.run([sys.executable, "-c", driver], capture_output=True, text=True, cwd=ROOT, timeout=120)
     assert done.returncode == 1, done.stderr
-    assert done.stderr == (f"error: cannot write the figures into {tmp_path / 'out' / 'paper-single-node'}: "
+    assert done.stderr == (f"error: cannot write the figures into {the_result(tmp_path / 'out', 'paper-single-node')}: "
                            "a process drawing them died\n")
-    assert _empty(tmp_path / "out" / "paper-single-node")
+    assert _empty(the_result(tmp_path / "out", "paper-single-node"))
     workers = [int(pid) for pid in pids.read_text().split()]
     assert workers and _gone(workers)
 
@@ -228,7 +228,7 @@ def test_ctrl_c_while_drawing_ends_every_process_at_once_with_no_traceback(tmp_p
     _, stderr = process.communicate(timeout=30)  # not a minute of drawing
     assert "Traceback" not in stderr and "Exception ignored" not in stderr, stderr
     assert process.returncode != 0
-    assert _empty(tmp_path / "out" / "paper-single-node")
+    assert _empty(the_result(tmp_path / "out", "paper-single-node"))
     assert _gone([int(pid) for pid in pids.read_text().split()])
 
 

@@ -16,7 +16,7 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import read_solution, write_solution
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS, the_result
 
 CASES = {
     "one-node": (PAPER_SINGLE, "paper-single-node"),
@@ -78,7 +78,8 @@ def test_plot_writes_other_formats(solved, runner, tmp_path, fmt):
 def test_no_plots_writes_no_figures(runner, tmp_path):
     result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0
-    assert sorted(p.name for p in (tmp_path / "paper-single-node").iterdir()) == ["solution.h5", "summary.json"]
+    assert sorted(p.name for p in the_result(tmp_path, "paper-single-node").iterdir()) == [
+        "scenario.yaml", "solution.h5", "summary.json"]
 
 
 def test_plotting_runs_headless_without_a_display(solved, tmp_path):
@@ -145,6 +146,39 @@ def test_reproduction_report_matches_the_tests_tolerances(tmp_path):
     for case in ("one node, 30 MB", "one node, 50 MB", "two nodes, 25 MB each"):
         assert case in section
     assert "| cruise-full-power | 50.00 MB | 136.93 kJ |" in section  # the MAC at full power from t = 0
+    assert_the_readme_quotes(by_quantity)
+
+
+README_ROWS = {  # the README's rows of the paper's cases -> the report row that prints the same number
+    "total energy": ("one node, 75 MB, 30..100 km/h", "total energy"),
+    "transmit energy": ("one node, 75 MB, 30..100 km/h", "transmit energy"),
+    "propulsion energy": ("one node, 75 MB, 30..100 km/h", "propulsion energy"),
+    "extra propulsion over 65 km/h cruise": ("one node, 75 MB, 30..100 km/h", "extra propulsion over 65 km/h cruise"),
+    "75 MB at a fixed 65 km/h": ("one node, 75 MB, fixed 65 km/h", "feasibility"),
+    "most data, 30..100 km/h": ("most data, 30..100 km/h", "data"),
+    "most data, fixed 65 km/h": ("most data, fixed 65 km/h", "data"),
+    "transmit energy used by that most data": ("most data, fixed 65 km/h", "transmit energy used"),
+    "U1 transmit energy": ("two nodes, 25 MB each, fixed 65 km/h", "U1 transmit energy"),
+    "U2 transmit energy": ("two nodes, 25 MB each, fixed 65 km/h", "U2 transmit energy"),
+    "Ipopt iterations": ("two nodes, 25 MB each, fixed 65 km/h", "Ipopt iterations"),
+}
+
+
+def assert_the_readme_quotes(by_quantity) -> None:
+    """Every number the README quotes for the paper's cases is the one the reproduction prints."""
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    quoted = {}
+    for line in readme.splitlines():
+        cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
+        if line.startswith("| ") and len(cells) == 3 and cells[0] in README_ROWS | {"SIC priority rho(t) while both "
+                                                                                     "transmit": None}:
+            quoted[cells[0]] = cells[2]
+    assert set(README_ROWS) <= set(quoted), set(README_ROWS) - set(quoted)
+    for quantity, key in README_ROWS.items():
+        assert quoted[quantity] == by_quantity[key].ours, quantity
+    rho = by_quantity["two nodes, 25 MB each, fixed 65 km/h", "SIC priority rho(t) while both transmit"].ours
+    assert quoted["SIC priority rho(t) while both transmit"] == "0 to round-off (below 1e-12)"
+    assert float(rho.removeprefix("at most ")) < 1e-12
 
 
 def test_the_committed_report_is_current():

@@ -17,7 +17,7 @@ from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verify import verify
-from conftest import PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
 SPLIT = SCENARIOS / "split_over_two_relays.yaml"
@@ -261,7 +261,7 @@ def test_capacity_of_one_node_on_a_circle_and_of_the_ferry_network(runner):
 def test_verify_recomputes_positions_from_the_path_geometry(tmp_path, runner):
     result = runner.invoke(app, ["solve", str(CIRCLE), "--output", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0, result.output
-    file = tmp_path / "loiter-circle" / "solution.h5"
+    file = the_result(tmp_path, "loiter-circle") / "solution.h5"
     with h5py.File(file, "r+") as h5:
         position = h5["nodes/U1/position"]
         moved = position[()]

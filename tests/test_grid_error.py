@@ -17,6 +17,7 @@ import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.methods import METHODS
 from aerocomm_cli.problem import build_problem
+from conftest import the_result
 
 DRIFTING = """
 name: s1-39-short
@@ -65,7 +66,7 @@ def test_summary_and_verify_report_the_estimate_and_its_skip(tmp_path):
                                  "-o", str(tmp_path)])
     summary = json.loads(result.output)
     assert summary["verification"]["grid_error_rel"] == pytest.approx(6.36e-4, rel=0.01)
-    shown = runner.invoke(app, ["verify", str(tmp_path / "paper-single-node" / "solution.h5")])
+    shown = runner.invoke(app, ["verify", str(the_result(tmp_path, "paper-single-node") / "solution.h5")])
     assert shown.exit_code == 0, shown.output
     assert "grid_error_rel" in shown.output
     relay = runner.invoke(app, ["solve", "scenarios/relay_chain.yaml", "--set", "solver.intervals=40",

@@ -17,7 +17,7 @@ from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.hdf5 import read_solution
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, the_result
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 RELAY = SCENARIOS / "relay_far_node.yaml"
@@ -304,12 +304,12 @@ def test_hdf5_holds_links_and_the_decoding_order(runner, tmp_path):
     result = runner.invoke(app, ["solve", str(RELAY), "--output", str(tmp_path)])
     assert result.exit_code == 0, result.output
     assert "relayed" in result.stdout
-    solution, text = read_solution(tmp_path / "relay-far-node" / "solution.h5")
+    solution, text = read_solution(the_result(tmp_path, "relay-far-node") / "solution.h5")
     assert yaml.safe_load(text)["relaying"] is True
     assert {link.name for link in solution.links} == {"U1->AP", "U1->U2", "U2->AP", "U2->U1"}
     assert solution.link("U2", "U1").rate_bps.shape == (200,)
     assert {order.receiver for order in solution.decoding} == {"AP"}
-    summary = json.loads((tmp_path / "relay-far-node" / "summary.json").read_text())
+    summary = json.loads((the_result(tmp_path, "relay-far-node") / "summary.json").read_text())
     assert summary["nodes"]["U1"]["relayed_bits"] == pytest.approx(solution.node("U1").relayed_bits)
 
 

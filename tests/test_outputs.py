@@ -16,7 +16,7 @@ from aerocomm_cli import __version__
 from aerocomm_cli.cli import app
 from aerocomm_cli.files import atomic_path
 from aerocomm_cli.hdf5 import read_solution
-from conftest import PAPER_SINGLE, ROOT
+from conftest import PAPER_SINGLE, ROOT, the_result
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,7 @@ def solved(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("out")
     result = CliRunner().invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(out)])
-    return result, out / "paper-single-node"
+    return result, the_result(out, "paper-single-node")
 
 
 def test_solve_prints_a_summary_table(solved):
@@ -97,9 +97,9 @@ def test_json_flag_prints_only_the_summary(runner, tmp_path):
                                  "--set", "nodes.U1.data=60 MB"])
     assert result.exit_code == 0
     printed = json.loads(result.stdout)
-    assert printed == json.loads((tmp_path / "paper-single-node" / "summary.json").read_text())
+    assert printed == json.loads((the_result(tmp_path, "paper-single-node") / "summary.json").read_text())
     assert printed["nodes"]["U1"]["data_bits"] == 60 * ref.MB
-    with h5py.File(tmp_path / "paper-single-node" / "solution.h5") as file:
+    with h5py.File(the_result(tmp_path, "paper-single-node") / "solution.h5") as file:
         assert "60 MB" in file["scenario_yaml"][()].decode()
 
 
@@ -170,10 +170,14 @@ def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
 def test_a_new_result_removes_the_figures_of_the_old_one(runner, tmp_path):
     first = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path)])
     assert first.exit_code == 0, first.output
-    folder = tmp_path / "paper-single-node"
+    folder = the_result(tmp_path, "paper-single-node")
     (folder / "notes.txt").write_text("mine\n")
     assert (folder / "node_U1.png").exists()
-    again = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path), "--no-plots",
-                                "--set", "nodes.U1.data=5 MB"])
+    edited = tmp_path / "edited" / PAPER_SINGLE.name  # the same scenario, its data changed in the file
+    edited.parent.mkdir()
+    edited.write_text(PAPER_SINGLE.read_text().replace("data: 75 MB", "data: 5 MB"))
+    again = runner.invoke(app, ["solve", str(edited), "--output", str(tmp_path), "--no-plots"])
     assert again.exit_code == 0, again.output
-    assert sorted(path.name for path in folder.iterdir()) == ["notes.txt", "solution.h5", "summary.json"]
+    assert sorted(path.name for path in folder.iterdir()) == ["notes.txt", "scenario.yaml", "solution.h5",
+                                                              "summary.json"]
+    assert "data: 5 MB" in (folder / "scenario.yaml").read_text()

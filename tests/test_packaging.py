@@ -87,6 +87,8 @@ def test_copy_writes_a_file_identical_to_the_shipped_one(runner, tmp_path, name)
     copy = tmp_path / "mine" / SHIPPED[name].relative_to(SCENARIOS)
     assert copy.read_bytes() == SHIPPED[name].read_bytes()
     assert str(copy) in result.stdout
+    command = "sweep" if name.startswith("sweeps/") else "simulate" if "\nsimulation:" in copy.read_text() else "solve"
+    assert f"run it: aerocomm {command} {copy}" in result.stdout
     written = {path.relative_to(tmp_path / "mine") for path in (tmp_path / "mine").rglob("*") if path.is_file()}
     if name.startswith("sweeps/"):  # with the base scenario, where its `base: ../...` points
         assert written == {copy.relative_to(tmp_path / "mine"), Path("paper_single_node.yaml")}

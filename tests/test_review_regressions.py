@@ -13,7 +13,7 @@ from aerocomm_cli.errors import InfeasibleError, ScenarioError
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from aerocomm_cli.sweep import load_sweep, read_rows, run_sweep
-from conftest import PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 
@@ -171,7 +171,7 @@ def test_a_result_file_without_newer_solver_fields_is_still_read(runner, tmp_pat
 
     result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0, result.output
-    path = tmp_path / "paper-single-node" / "solution.h5"
+    path = the_result(tmp_path, "paper-single-node") / "solution.h5"
     with h5py.File(path, "r+") as file:
         for name in ("face_constraints", "inner_iterations"):
             del file["solver"].attrs[name]
@@ -189,7 +189,7 @@ def test_plot_at_on_a_result_without_a_capacity_region_is_bad_input_and_writes_n
     result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0
     out = tmp_path / "figures"
-    plotted = runner.invoke(app, ["plot", str(tmp_path / "paper-single-node" / "solution.h5"), "-o", str(out),
+    plotted = runner.invoke(app, ["plot", str(the_result(tmp_path, "paper-single-node") / "solution.h5"), "-o", str(out),
                                   "--at", "5"])
     assert plotted.exit_code == 1 and "no capacity-region figure" in plotted.stderr
     assert not out.exists()

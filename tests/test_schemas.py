@@ -33,7 +33,7 @@ from aerocomm_cli.schemas import (
     validate_summary,
 )
 from aerocomm_cli.solution import SolverStats
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS, the_result
 
 SHIPPED = sorted(SCENARIOS.glob("*.yaml"))
 """The scenario files (not the sweeps in scenarios/sweeps/)."""
@@ -246,7 +246,7 @@ def test_summary_json_written_by_solve_validates(tmp_path: Path, summary_validat
     result = CliRunner().invoke(app, ["solve", str(SCENARIOS / "paper_two_node_mac.yaml"), "--output", str(tmp_path),
                                       "--no-plots", "--set", "solver.intervals=120"])
     assert result.exit_code in (0, 3), result.output
-    written = json.loads((tmp_path / "paper-two-node-mac" / "summary.json").read_text(encoding="utf-8"))
+    written = json.loads((the_result(tmp_path, "paper-two-node-mac") / "summary.json").read_text(encoding="utf-8"))
     summary_validator(written)
     assert written["decoding"]["AP"]["transmitters"] == ["U1", "U2"]
 

@@ -23,7 +23,7 @@ from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verify import verify
-from conftest import PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 SHIPPED = sorted(path for path in SCENARIOS.glob("*.yaml") if not path.stem.startswith(("swarm_", "mac_64")))
 """The shipped scenarios but the swarms (tests/test_network_method.py; make bench-swarms)."""
@@ -55,7 +55,7 @@ def test_every_shipped_result_verifies_with_its_discretization_error(results, ru
 
 
 def test_a_corrupted_rate_fails_verify_and_names_the_constraint(results, runner, tmp_path):
-    source = results / "paper-two-node-mac" / "solution.h5"
+    source = the_result(results, "paper-two-node-mac") / "solution.h5"
     corrupted = tmp_path / "solution.h5"
     corrupted.write_bytes(source.read_bytes())
     with h5py.File(corrupted, "r+") as file:
@@ -126,7 +126,7 @@ def test_a_tampered_result_fails_verify_and_says_what(results, runner, tmp_path,
 
 @pytest.mark.parametrize("tolerance", ["nan", "inf", "-1", "0"])
 def test_verify_refuses_a_tolerance_that_cannot_fail(results, runner, tolerance):
-    result = runner.invoke(app, ["verify", str(results / "paper-single-node" / "solution.h5"),
+    result = runner.invoke(app, ["verify", str(the_result(results, "paper-single-node") / "solution.h5"),
                                  "--tolerance", tolerance])
     assert result.exit_code == 1, result.output
     assert "--tolerance" in result.stderr
@@ -159,9 +159,9 @@ def test_an_unreachable_tolerance_is_a_marked_failure_with_exit_3(runner, tmp_pa
                                  "--set", "solver.tolerance=1e-12"])
     assert result.exit_code == 3
     assert "discretization error too large: " in result.stderr
-    summary = json.loads((tmp_path / "paper-single-node" / "summary.json").read_text())
+    summary = json.loads((the_result(tmp_path, "paper-single-node") / "summary.json").read_text())
     assert summary["status"] == "failed" and summary["verification"]["passed"] is False
-    with h5py.File(tmp_path / "paper-single-node" / "solution.h5") as file:
+    with h5py.File(the_result(tmp_path, "paper-single-node") / "solution.h5") as file:
         assert file.attrs["status"] == "failed"
         assert any("discretization" in str(line) for line in file.attrs["failures"])
 
@@ -302,6 +302,6 @@ def test_random_corruptions_of_a_valid_file_are_rejected_cleanly(tmp_path_factor
 
 
 def test_load_result_rebuilds_the_problem(results):
-    solution, problem = load_result(results / "paper-single-node" / "solution.h5")
+    solution, problem = load_result(the_result(results, "paper-single-node") / "solution.h5")
     assert problem.nodes[0].data_bits == 75 * 8e6
     assert solution.node("U1").data_bits == problem.nodes[0].data_bits
