@@ -463,9 +463,10 @@ def _comparison_table(result: comparing.Comparison) -> Table:
 
 def _prices_line(solution: Solution) -> str:
     """The marginal prices of a summary, in words."""
+    from aerocomm_cli.prices import describe_data
+
     prices = solution.summary()["prices"]
-    data = ", ".join(f"{node_id} {'-' if value is None else f'{value:.1f}'} J/MB"
-                     for node_id, value in prices["data_J_per_MB"].items())
+    data = describe_data(prices)
     horizon = prices["horizon_J_per_s"]
     return (f"marginal prices ({prices['source'] or 'none'}): one more MB of data: {data}; one more second of "
             f"horizon (paths fixed): {'-' if horizon is None else f'{horizon:.2f} J/s'}")

@@ -21,6 +21,7 @@ from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.files import atomic_path, make_folder
 from aerocomm_cli.overview_figures import write_comparison_figure
 from aerocomm_cli.plots import write_figures
+from aerocomm_cli.prices import describe_data
 from aerocomm_cli.units import BITS_PER_MB, J_PER_KJ
 
 @dataclass(frozen=True)
@@ -202,8 +203,7 @@ def comparison_markdown(comparisons) -> list[str]:
                 f"{_share(savings['transmit']) if name != 'optimal' else ''} | "
                 f"{_share(savings['total']) if name != 'optimal' else ''} |")
         prices = summary["prices"]
-        data = ", ".join(f"{node} {value:.1f} J/MB" for node, value in prices["data_J_per_MB"].items()
-                         if value is not None)
+        data = describe_data(prices)
         horizon = prices["horizon_J_per_s"]
         lines += ["", f"Marginal prices of the optimum: {data}"
                   + (f"; {horizon:.2f} J per second of horizon." if horizon is not None else "."), "",

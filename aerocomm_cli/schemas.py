@@ -33,6 +33,7 @@ from aerocomm_cli.scenario.schema import (
     SolverOptions,
     scenario_json_schema,
 )
+from aerocomm_cli.prices import KINDS as PRICE_KINDS
 from aerocomm_cli.solution import STATUSES, SolverStats
 
 __all__ = [
@@ -106,8 +107,18 @@ class PricesSummary(_Part):
     """The optimum's marginal prices, from the method's multipliers; null where the method has none."""
 
     data_J_per_MB: dict[str, float | None] = Field(
-        description="per node id: the energy one more megabyte of its data would cost [J/MB]; null where the "
-        "method gives no price (or the node has no data)")
+        description="per node id: the derivative of the optimal energy in its data load, the energy one more "
+        "megabyte of its data would cost [J/MB] (data_kind says which derivative); null where the method gives "
+        "no price or the node's data cannot reach an access point")
+    data_kind: dict[str, Literal[PRICE_KINDS] | None] = Field(  # type: ignore[valid-type]
+        default_factory=dict,
+        description="per node id: derivative, right_derivative (no data: the derivative from above, the price of "
+        "the first bit), subgradient (a kink: between the one-sided derivatives of data_subgradient_J_per_MB) or "
+        "multiplier (not checked for a kink); null without a price; absent in older results")
+    data_subgradient_J_per_MB: dict[str, list[float | None]] = Field(
+        default_factory=dict,
+        description="per node id whose price is a subgradient: [left, right], the derivatives from below and "
+        "from above [J/MB] (right null: no more data fits)")
     horizon_J_per_s: float | None = Field(
         description="the energy one more second of horizon would save or cost, with the paths fixed [J/s]; null "
         "where the method gives none")

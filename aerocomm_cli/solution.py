@@ -197,8 +197,9 @@ class Solution:
     decoding : tuple[DecodingOrder, ...]
         For every receiver with two or more transmitters.
     prices : dict
-        The optimum's marginal prices, from the method's multipliers (:func:`prices_summary`):
-        ``data_J_per_MB`` (per node) and ``horizon_J_per_s``; empty where the method gives none.
+        The optimum's marginal prices (:func:`aerocomm_cli.prices.summary`): ``data_J_per_MB``,
+        ``data_kind`` and ``data_subgradient_J_per_MB`` per node, and ``horizon_J_per_s``; empty where
+        the method gives none.
     """
 
     scenario: str
@@ -339,7 +340,7 @@ def build_solution(
     link_power_W, link_rate_bps
         Per link of ``problem.links``, K powers [W] and rates [bit/s].
     prices
-        The method's marginal prices (:func:`prices_summary`), if it has multipliers.
+        The method's marginal prices (:func:`aerocomm_cli.prices.summary`), if it has multipliers.
     """
     links = tuple(
         LinkTrajectory(source, receiver, np.asarray(link_power_W[source, receiver], dtype=float),
@@ -360,21 +361,6 @@ def propulsion_J(node: NodeSpec, durations_s: np.ndarray, speed_mps: np.ndarray)
         node.mass_kg, speed_mps[:-1]
     )
     return float(np.sum(node.drag_power_W(flown_mps) * durations_s) + np.sum(kinetic_step_J))
-
-
-def prices_summary(problem: Problem, data_J_per_bit: dict[str, float] | None, horizon_J_per_s: float | None,
-                   source: str) -> dict[str, Any]:
-    """The ``prices`` mapping of a summary: the energy of one more megabyte of each node's data [J/MB] and
-    of one more second of horizon with the paths fixed [J/s]; None where the method has no multiplier."""
-    from aerocomm_cli.units import BITS_PER_MB
-
-    data = data_J_per_bit or {}
-    return {
-        "data_J_per_MB": {node.id: (None if data.get(node.id) is None else float(data[node.id]) * BITS_PER_MB)
-                          for node in problem.nodes},
-        "horizon_J_per_s": None if horizon_J_per_s is None else float(horizon_J_per_s),
-        "source": source,
-    }
 
 
 def _node_trajectory(
@@ -506,7 +492,8 @@ def summary(solution: Solution) -> dict[str, Any]:
         },
         "decoding": {order.receiver: _decoding_summary(order) for order in solution.decoding},
         "prices": solution.prices or {"data_J_per_MB": {node.id: None for node in solution.nodes},
-                                      "horizon_J_per_s": None, "source": None},
+                                      "data_kind": {node.id: None for node in solution.nodes},
+                                      "data_subgradient_J_per_MB": {}, "horizon_J_per_s": None, "source": None},
         "solver": {f.name: _plain(getattr(solution.stats, f.name)) for f in fields(solution.stats)},
         "verification": {"passed": not solution.failures, "failures": list(solution.failures),
                          **{key: None if value != value else value for key, value in solution.check.items()}},

@@ -32,10 +32,11 @@ import time
 
 import numpy as np
 
+from aerocomm_cli import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import band_powers_W, full_power_levels_W, optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
 from aerocomm_cli.units import BITS_PER_MB
 
 NAME = "dual"
@@ -274,12 +275,40 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     time_s = np.concatenate(([0.0], np.cumsum(tau_s)))
     speed_mps = np.concatenate(([node.initial_speed_mps], 1 / u))
     links = problem.outgoing(node.id)
+    split = band_powers(mu)
+    # The Lagrangian is E + lambda (sum tau - T) - mu (sum bits - D): dE/dD = mu, dE/dT = -lambda.
+    if demand <= 0:  # the first bit, where the channel is best (the slowness does not matter to first order)
+        price = prices.DataPrice(1 / (float(np.max(snr_per_W)) * bits_per_s), prices.RIGHT_DERIVATIVE)
+    else:
+        free_u = (u > slow_min) & (u < slow_max)
+        free_p = (split > 0) & (mu * bits_per_s < full_level_W)
+        curvature = _data_curvature(r, u, np.where(free_u, 1 / (6 * parasitic / u**4 + 2 * induced), 0.0),
+                                    bits_per_s**2 * np.sum(np.where(free_p, snr_per_W / (1 + snr_per_W * split), 0.0),
+                                                           axis=0))
+        price = prices.DataPrice(mu, prices.DERIVATIVE if curvature else prices.MULTIPLIER)
     elapsed = time.perf_counter() - started
-    return build_solution(
+    solution = build_solution(
         problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
-        link_power_W=dict(zip(links, band_powers(mu), strict=True)),
-        link_rate_bps=dict(zip(links, bits_per_s * np.log1p(snr_per_W * band_powers(mu)), strict=True)),
+        link_power_W=dict(zip(links, split, strict=True)),
+        link_rate_bps=dict(zip(links, bits_per_s * np.log1p(snr_per_W * split), strict=True)),
         stats=SolverStats("newton-multipliers", "converged", iterations, 0.0, elapsed, cells),
-        # The Lagrangian is E + lambda (sum tau - T) - mu (sum bits - D): dE/dD = mu, dE/dT = -lambda.
-        prices=prices_summary(problem, {node.id: mu}, -lam, "multipliers"),
+        prices=prices.summary(problem, {node.id: price}, -lam, "multipliers"),
     )
+    # without curvature a range of data prices may deliver the same data (a kink): re-solves just below and above tell
+    return prices.completed(problem, solution, prices.warm_then_cold(solve, solution), two_sided=True)
+
+
+def _data_curvature(rate: np.ndarray, slowness: np.ndarray, slowness_slope: np.ndarray,
+                    rate_slope: np.ndarray) -> bool:
+    """Does the data delivered grow with its price, the time price following to keep the horizon?
+
+    Per cell, ``rate`` r [bit/s], ``slowness`` u [s/m], ``slowness_slope`` ``-du/dg`` (0 at a speed
+    bound) and ``rate_slope`` ``dr/dmu``. Along the horizon, ``d bits/d mu`` is proportional to
+    ``sum (r^2 w + u dr/dmu) - (sum r w)^2 / sum w`` (``w = -du/dg``), at least ``sum u dr/dmu``
+    (Cauchy-Schwarz): 0 only where every power sits at a bound and the free cells share one rate.
+    Then the data price need not be unique: a kink.
+    """
+    total = float(np.sum(rate**2 * slowness_slope + slowness * rate_slope))
+    weight = float(np.sum(slowness_slope))
+    along = total - (float(np.sum(rate * slowness_slope)) ** 2 / weight if weight > 0 else 0.0)
+    return along > 1e-9 * max(total, 1e-300)

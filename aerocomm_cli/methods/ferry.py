@@ -67,10 +67,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
+from aerocomm_cli import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods import position
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
 
 NAME = "ferry"
 _MAX_ITERATIONS = 150
@@ -158,7 +159,7 @@ def _prices(model: _Model, result: _Result) -> dict:
         horizon += mover.mass_kg * kinetic_mps2 / problem.horizon_s
     else:  # every cell time fixed by the final speed alone (one cell): no other horizon is feasible
         horizon = None
-    return prices_summary(problem, data, horizon, "multipliers")
+    return prices.summary(problem, prices.multipliers(problem, data), horizon, "multipliers")
 
 
 def _active_links(problem: Problem) -> tuple[tuple[str, str], ...]:

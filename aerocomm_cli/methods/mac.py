@@ -75,10 +75,11 @@ from typing import NamedTuple
 
 import numpy as np
 
+from aerocomm_cli import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import full_power_levels_W, horizon_price_J_per_s
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
 from aerocomm_cli.units import BITS_PER_MB
 
 NAME = "mac"
@@ -106,6 +107,8 @@ of its price has no curvature for Newton (every power at a bound)."""
 _ABOVE_SENDING = 1e-9
 """A silent group's price is raised this far [-] above the price at which it starts to send (and is
 raised where it is further below)."""
+_AT_BOUND_REL = 1e-9
+"""A power within this share of its node's cap of 0 or of the cap sits at that bound [-]."""
 
 
 def unsuitable(problem: Problem) -> str | None:
@@ -138,7 +141,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     row = {node.id: i for i, node in enumerate(nodes)}
     column = {ap: a for a, ap in enumerate(aps)}
     speeds = {n.id: np.full(K + 1, n.cruise_speed_mps(problem.horizon_s)) for n in nodes}
-    return build_solution(
+    solution = build_solution(
         problem, method=NAME, certified_global=result.certified, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
         speeds_mps=speeds,
         link_power_W={(s, r): result.power_W[:, row[s], column[r]] for s, r in problem.links},
@@ -147,6 +150,8 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
                           result.outer_iterations, 0.0, elapsed, K, inner_iterations=result.inner_iterations),
         prices=_prices(problem, result),
     )
+    # a node whose every power sits at a bound may be at a kink (a range of prices buys its data): re-solves tell
+    return prices.completed(problem, solution, prices.warm_then_cold(solve, solution), two_sided=True)
 
 
 def _start_prices(problem: Problem, warm_start: Solution | None) -> np.ndarray | None:
@@ -159,15 +164,25 @@ def _start_prices(problem: Problem, warm_start: Solution | None) -> np.ndarray |
 
 
 def _prices(problem: Problem, result: Offload) -> dict:
-    """dE/dD_n = mu_n (the Lagrangian is E - sum_n mu_n (delivered_n - D_n)); a node without data has
-    no price here (its first bit would interfere with the others: None); dE/dT by the envelope theorem
+    """dE/dD_n = mu_n (the Lagrangian is E - sum_n mu_n (delivered_n - D_n)), a derivative where some power
+    of node n lies strictly between 0 and its cap (what it delivers then grows with its price), else
+    unchecked (kind ``multiplier``); without data the price at which it starts to send, the derivative
+    from above (:func:`_sending_prices`); dE/dT by the envelope theorem
     (:func:`aerocomm_cli.methods.waterfill.horizon_price_J_per_s`)."""
     mu = result.price_J_per_bit
-    prices = {node.id: float(mu[i]) for i, node in enumerate(problem.nodes)}
-    horizon = horizon_price_J_per_s(problem, prices, result.power_W.transpose(1, 2, 0),
-                                    result.rate_bps.transpose(1, 2, 0))
-    return prices_summary(problem, {node_id: price for node_id, price in prices.items()
-                                    if problem.node(node_id).data_bits > 0}, horizon, "multipliers")
+    horizon = horizon_price_J_per_s(problem, {node.id: float(mu[i]) for i, node in enumerate(problem.nodes)},
+                                    result.power_W.transpose(1, 2, 0), result.rate_bps.transpose(1, 2, 0))
+    total_W = result.power_W.sum(axis=2)  # K x N
+    cap_W = np.array([node.max_power_W for node in problem.nodes])
+    inside = np.any((result.power_W > _AT_BOUND_REL * cap_W[None, :, None])
+                    & (total_W < (1 - _AT_BOUND_REL) * cap_W)[:, :, None], axis=(0, 2))
+    data = {}
+    for i, node in enumerate(problem.nodes):
+        if node.data_bits > 0:
+            data[node.id] = prices.DataPrice(float(mu[i]), prices.DERIVATIVE if inside[i] else prices.MULTIPLIER)
+        elif np.isfinite(result.first_bit_price_J_per_bit[i]):
+            data[node.id] = prices.DataPrice(float(result.first_bit_price_J_per_bit[i]), prices.RIGHT_DERIVATIVE)
+    return prices.summary(problem, data, horizon, "multipliers")
 
 
 @dataclass(frozen=True)
@@ -187,6 +202,9 @@ class Offload:
         projected Newton steps on the intervals' powers, summed.
     duration_s : float
         Length of every interval [s].
+    first_bit_price_J_per_bit : np.ndarray
+        Per node without data, the price at which it would start to send [J/bit]: its data's derivative
+        from above (NaN for a node with data, or without a link).
     certified : bool
         True when the KKT conditions hold: every demand met, the rates on the face of every
         region the prices select, and every interval's powers stationary (to ``_STATIONARY``).
@@ -198,6 +216,7 @@ class Offload:
     outer_iterations: int
     inner_iterations: int
     duration_s: float
+    first_bit_price_J_per_bit: np.ndarray
     certified: bool
 
     @property
@@ -423,8 +442,15 @@ def offload(gain: np.ndarray, linked: np.ndarray, max_power_W: np.ndarray, deman
                                                                                 strict=True))
     bits = rate.sum(axis=(0, 1)) * dt
     met = bool(np.all(np.abs(bits - demand)[sending] <= 10 * _TOLERANCE * demand[sending]))
+    first_bit = np.full(N, np.nan)
+    quiet = np.flatnonzero(~sending & mask.any(0))  # without data, with a link: priced where they would start to send
+    if len(quiet):
+        groups = [*members, *(np.array([i]) for i in quiet)]
+        silent = np.arange(len(groups)) >= len(members)
+        group_price = np.array([point.mu[m[0]] for m in members] + [0.0] * len(quiet))
+        first_bit[quiet] = _sending_prices(groups, silent, group_price, point, snr_per_W, beta)
     return Offload(point.power.transpose(0, 2, 1), rate.transpose(0, 2, 1), point.mu, outer, inner, dt,
-                   certified=met and point.stationary)
+                   first_bit, certified=met and point.stationary)
 
 
 def _shared_between_twins(power: np.ndarray, mu: np.ndarray, twins: list[np.ndarray], demand: np.ndarray,

@@ -61,14 +61,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import physics, prices
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.methods import transcription
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, lagrangian_lower_bound, solve_nlp
 from aerocomm_cli.methods._sparse import Layout, Rows, times, times_transpose
 from aerocomm_cli.polymatroid import membership
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
 
 NAME = "network"
 _MAX_ROUNDS = 20
@@ -261,7 +261,8 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         link_power_W={link: np.clip(power[i] * network.max_power_W[i], 0.0, network.max_power_W[i])
                       for i, link in enumerate(network.links)},
         link_rate_bps={link: np.maximum(rate[i], 0.0) * problem.bandwidth_Hz for i, link in enumerate(network.links)},
-        stats=stats, prices=prices_summary(problem, nlp.data_prices_J_per_bit(result), None, "multipliers"),
+        stats=stats, prices=prices.summary(problem, prices.multipliers(problem, nlp.data_prices_J_per_bit(result)),
+                                           None, "multipliers"),
     )
 
 

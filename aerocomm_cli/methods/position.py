@@ -34,12 +34,12 @@ from dataclasses import replace
 import casadi
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import physics, prices
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
@@ -214,7 +214,7 @@ class _PositionForm:
         # At a fixed speed every cell time is fixed, Ipopt drops the time row with them and its
         # multiplier says nothing (it reads 0): no horizon price then (ferry and waterfill have one).
         horizon = None if self.mover.fixed_speed else -_ENERGY_SCALE_J * float(self.nlp.multiplier(result, "time")[0])
-        return prices_summary(self.problem, data, horizon, "multipliers")
+        return prices.summary(self.problem, prices.multipliers(self.problem, data), horizon, "multipliers")
 
     def decisions(self, result) -> tuple[np.ndarray, dict, dict]:
         """Cell times [s], and powers [W] and rates [bit/s] per link, from Ipopt's point."""

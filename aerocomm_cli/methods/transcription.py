@@ -49,14 +49,14 @@ from dataclasses import dataclass, replace
 import casadi
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import physics, prices
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, received_snr, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3
@@ -258,7 +258,7 @@ def to_solution(problem: Problem, decisions: Decisions, *, certified_global: boo
         time_s=np.linspace(0.0, problem.horizon_s, K + 1), speeds_mps=speeds,
         link_power_W=decisions.power_W, link_rate_bps=decisions.rate_bps, stats=stats,
         # no multiplier for the horizon: the grid is in time (dt = T/K enters every constraint)
-        prices=prices_summary(problem, decisions.data_price_J_per_bit, None, "multipliers")
+        prices=prices.summary(problem, prices.multipliers(problem, decisions.data_price_J_per_bit), None, "multipliers")
         if decisions.data_price_J_per_bit is not None else None,
     )
 

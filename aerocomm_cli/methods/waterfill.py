@@ -17,13 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import physics, prices
 from aerocomm_cli.problem import NodeSpec, Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary
+from aerocomm_cli.solution import Solution, SolverStats, build_solution
 
 NAME = "waterfill"
 _RELATIVE_TOLERANCE = 1e-12
 _MAX_BISECTIONS = 200
+_AT_BOUND_REL = 1e-9
+"""A band's power within this share of the water level of 0 or of full power sits at that bound [-]."""
 
 
 def unsuitable(problem: Problem) -> str | None:
@@ -140,28 +142,54 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     time_s = np.linspace(0.0, problem.horizon_s, intervals + 1)
     speed_mps = np.full(intervals + 1, node.cruise_speed_mps(problem.horizon_s))
     links = problem.outgoing(node.id)
-    price_J_per_bit = data_price_J_per_bit(problem, level_W, gain)
-    horizon_J_per_s = horizon_price_J_per_s(problem, {node.id: price_J_per_bit}, np.atleast_2d(power_W)[None],
+    price = data_price(problem, node, level_W, gain)
+    horizon_J_per_s = horizon_price_J_per_s(problem, {node.id: price.J_per_bit or 0.0}, np.atleast_2d(power_W)[None],
                                             np.atleast_2d(rate_bps)[None])
     elapsed = time.perf_counter() - started
     return build_solution(
         problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps={node.id: speed_mps},
         link_power_W=dict(zip(links, power_W, strict=True)), link_rate_bps=dict(zip(links, rate_bps, strict=True)),
         stats=SolverStats("bisection", "converged", bisections, 0.0, elapsed, intervals),
-        prices=prices_summary(problem, {node.id: price_J_per_bit}, horizon_J_per_s, "multipliers"),
+        prices=prices.summary(problem, {node.id: price}, horizon_J_per_s, "multipliers"),
     )
 
 
-def data_price_J_per_bit(problem: Problem, level_W: float, gain: np.ndarray) -> float:
-    """dE/dD of water-filling [J/bit]: the data constraint's multiplier ``mu = w ln 2 / B``.
+def data_price(problem: Problem, node: NodeSpec, level_W: float, gain: np.ndarray) -> prices.DataPrice:
+    """dE/dD of water-filling [J/bit], exact, and what kind of derivative it is (:mod:`aerocomm_cli.prices`).
 
-    Stationarity of ``p - mu B log2(1 + eta p / sigma^2)`` at ``p = w - sigma^2/eta`` gives
-    ``1 = mu B / (ln 2 (sigma^2/eta + p)) = mu B / (w ln 2)``. Without data (w = 0) it is the price
-    of the first bit, sent where the channel is best: ``w`` the lowest ``sigma^2/eta``.
+    The data constraint's multiplier is ``mu = w ln 2 / B``: stationarity of
+    ``p - mu B log2(1 + eta p / sigma^2)`` at ``p = w - sigma^2/eta`` gives
+    ``1 = mu B / (ln 2 (sigma^2/eta + p)) = mu B / (w ln 2)``. The data delivered grows with the level
+    wherever a band's power lies strictly between 0 and full power, and then ``mu`` is the derivative.
+    Where every power sits at a bound, a range of levels delivers the same data: a kink, from the
+    highest full-power level below ``w`` (where a full band would start to drop) to the lowest
+    ``sigma^2/eta`` above it (where an idle band would start to send). Without data it is the
+    derivative from above, the price of the first bit, sent where the channel is best: ``w`` the
+    lowest ``sigma^2/eta``.
+
+    Parameters
+    ----------
+    level_W
+        The water level ``w`` of the optimum [W] (0 without data).
+    gain
+        ``eta`` of each of the node's bands (row) in each interval (column) [-].
     """
-    if level_W <= 0:
-        level_W = float(np.min(problem.noise_power_W / np.atleast_2d(gain)))
-    return level_W * math.log(2) / problem.bandwidth_Hz
+    per_W = math.log(2) / problem.bandwidth_Hz  # J/bit per watt of water level
+    floors_W = problem.noise_power_W / np.atleast_2d(gain)
+    if not floors_W.size:
+        return prices.DataPrice(None, None)
+    if node.data_bits <= 0:
+        return prices.DataPrice(float(np.min(floors_W)) * per_W, prices.RIGHT_DERIVATIVE)
+    full_W = np.broadcast_to(full_power_levels_W(floors_W, node.max_power_W), floors_W.shape)
+    used = floors_W < full_W  # a band whose floor lies above its cell's full-power level never sends
+    low, high = level_W * (1 - _AT_BOUND_REL), level_W * (1 + _AT_BOUND_REL)
+    if np.any(used & (floors_W < low) & (level_W < full_W * (1 - _AT_BOUND_REL))):
+        return prices.DataPrice(level_W * per_W, prices.DERIVATIVE)
+    dropping = full_W[used & (full_W <= high)]
+    starting = floors_W[used & (floors_W >= low)]
+    left_W = float(np.max(dropping)) if dropping.size else 0.0
+    right_W = float(np.min(starting)) if starting.size else None
+    return prices.one_sided(level_W * per_W, left_W * per_W, None if right_W is None else right_W * per_W)
 
 
 def horizon_price_J_per_s(problem: Problem, price_J_per_bit: dict[str, float], power_W: np.ndarray,
