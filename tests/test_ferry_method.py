@@ -218,8 +218,9 @@ def test_a_network_without_data_only_flies(speed):
     problem = build_problem(scenario_from_dict(raw))
     solution, reference = assert_agrees_with_position(problem)
     assert all(np.all(link.power_W == 0.0) for link in solution.links)
-    # no link carries data, so no multiplier prices it; the horizon prices the flight alone
-    assert all(price is None for price in solution.prices["data_J_per_MB"].values())
+    # no link carries data: each node's price is that of its first bit, from above; the horizon prices the flight alone
+    assert all(price > 0 for price in solution.prices["data_J_per_MB"].values())
+    assert set(solution.prices["data_kind"].values()) == {"right_derivative"}
     if speed:  # d(T Omega(L/T))/dT = -2 C1 v^3 + 2 C2 / v (position reports 0 at a fixed speed)
         relay = problem.node("R")
         v = relay.speed_min_mps

@@ -15,7 +15,7 @@ from types import ModuleType
 
 import numpy as np
 
-from aerocomm_cli import limits, memory, solution, verbosity, verify
+from aerocomm_cli import limits, memory, prices, solution, verbosity, verify
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.units import format_data, format_duration
@@ -189,7 +189,8 @@ def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
     if solution.method not in GRID_ERROR_METHODS or problem.intervals < 4:
         return float("nan")
     try:
-        coarse = METHODS[solution.method].solve(replace(problem, intervals=problem.intervals // 2))
+        with prices.multipliers_only():  # only its energy is used
+            coarse = METHODS[solution.method].solve(replace(problem, intervals=problem.intervals // 2))
     except AerocommError:
         return float("nan")
     return abs(coarse.total_J - solution.total_J) / max(abs(solution.total_J), 1e-300)

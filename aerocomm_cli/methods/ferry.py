@@ -52,10 +52,12 @@ bounds (those bounds move with T), plus the change of the given kinetic energy: 
 scenario must keep within the speed range, is the fixed speed and follows it.
 
 A relay with no data of its own whose buffer stays empty over the first cells has no unique
-price: its first buffer multiplier may lie anywhere between the one-sided derivatives of the
-energy in its load, and the interior point returns one point of that range (Ipopt, for
-``position``, another); it is not then the cost of one more megabyte. A node with no data that
-receives nothing has no row (its links carry nothing): no price.
+multiplier: its first buffer multiplier may lie anywhere between the one-sided derivatives of the
+energy in its load (the one from below that of a negative load, which it would have to receive at
+once), and the interior point returns one point of that range; a node with no data that receives
+nothing has no row at all. Solves take milliseconds, so each such node is priced by a re-solve with
+a small load, and every node with data is checked for a kink by re-solves just below and above its
+load (:func:`aerocomm_cli.prices.completed`).
 """
 
 from __future__ import annotations
@@ -129,13 +131,14 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     gap_J = result.gap * model.energy_scale_J
     status = (f"optimal: duality gap {gap_J:.2e} J ({gap_J / max(abs(energy_J), 1e-300):.1e} of the energy), "
               f"largest violation {result.infeasibility:.1e}")
-    return build_solution(
+    solution = build_solution(
         problem, method=NAME, certified_global=True, time_s=time_s, speeds_mps=speeds,
         link_power_W=power_W, link_rate_bps=rate_bps,
         stats=SolverStats("interior-point", status, result.iterations, built - started, solved - built,
                           problem.intervals, face_constraints=model.F * model.K, duality_gap_J=gap_J),
         prices=_prices(model, result),
     )
+    return prices.completed(problem, solution, solve, two_sided=True)  # re-solves of milliseconds (Prices)
 
 
 def _prices(model: _Model, result: _Result) -> dict:

@@ -255,7 +255,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     speeds = {node.id: np.full(K + 1, node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes}
     for node in problem.nodes:
         speeds[node.id][0] = node.initial_speed_mps
-    return build_solution(
+    solution = build_solution(
         problem, method=NAME, certified_global=certified, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
         speeds_mps=speeds,
         link_power_W={link: np.clip(power[i] * network.max_power_W[i], 0.0, network.max_power_W[i])
@@ -264,6 +264,9 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         stats=stats, prices=prices.summary(problem, prices.multipliers(problem, nlp.data_prices_J_per_bit(result)),
                                            None, "multipliers"),
     )
+    # a node without data: its buffer's multiplier is degenerate; priced by a re-solve with a small load
+    return prices.completed(problem, solution, prices.warm_then_cold(solve, solution),
+                            step_share=prices.IPOPT_LOAD_STEP_SHARE)
 
 
 def _first_links(network: _Network) -> np.ndarray:

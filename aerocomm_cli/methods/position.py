@@ -84,7 +84,10 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     # convex: certified where the energy is within the tolerance of the bound the multipliers prove
     gap_J = abs(solution.total_J - form.nlp.lower_bound(form.objective, result) * _ENERGY_SCALE_J)
     certified = result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
-    return replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    solution = replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    # a node without data: its multiplier is degenerate (or it has none); priced by a re-solve with a small load
+    return prices.completed(problem, solution, prices.warm_then_cold(solve, solution),
+                            step_share=prices.IPOPT_LOAD_STEP_SHARE)
 
 
 def load_scale(problem: Problem) -> float:

@@ -160,13 +160,16 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         face_constraints=outcome.faces,
     )
     solution = to_solution(problem, outcome.decisions, certified_global=False, stats=stats)
-    if outcome.lower_bound_J is None:
-        return solution
-    # convex: certified where the energy reported is within the tolerance of the proven bound
-    # (|.|: idle rates a hair below 0 clipped may leave the energy a hair under the bound)
-    gap_J = abs(solution.total_J - outcome.lower_bound_J)
-    certified = outcome.result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
-    return replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    if outcome.lower_bound_J is not None:
+        # convex: certified where the energy reported is within the tolerance of the proven bound
+        # (|.|: idle rates a hair below 0 clipped may leave the energy a hair under the bound)
+        gap_J = abs(solution.total_J - outcome.lower_bound_J)
+        certified = outcome.result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
+        solution = replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    # a node without data: its buffer's multiplier is degenerate; priced by a re-solve with a small load, from
+    # this solution alone (with free speeds: the local optimum near it)
+    return prices.completed(problem, solution, lambda again: solve(replace(again, multistart=1), warm_start=solution),
+                            step_share=prices.IPOPT_LOAD_STEP_SHARE)
 
 
 def _without_relaying(problem: Problem) -> list[Outcome]:
@@ -203,7 +206,8 @@ def fixed_trajectory_start(problem: Problem) -> tuple[Decisions, int] | None:
         replace(node, speed_min_mps=node.cruise_speed_mps(problem.horizon_s),
                 speed_max_mps=node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes))
     try:
-        solution = methods.choose(cruise).solve(cruise)
+        with prices.multipliers_only():  # a start: its prices are not used
+            solution = methods.choose(cruise).solve(cruise)
     except AerocommError:  # infeasible at cruise speed, or a solver failure: start from cruise_guess
         return None
     return decisions_of(problem, solution), solution.stats.iterations
@@ -226,7 +230,8 @@ def single_node_start(problem: Problem, base: Decisions) -> Decisions | None:
             continue
         alone = replace(problem, method="auto", refine=False, nodes=(node,), links=direct)
         try:
-            solution = methods.choose(alone).solve(alone)
+            with prices.multipliers_only():  # a start: its prices are not used
+                solution = methods.choose(alone).solve(alone)
         except AerocommError:  # it cannot deliver its data alone: keep the base speeds
             continue
         flown = np.interp(edges_s, solution.time_s, solution.node(node.id).distance_m)
