@@ -91,7 +91,7 @@ class DataPrice:
         One of :data:`KINDS`; None with no price.
     left_J_per_bit, right_J_per_bit : float or None
         At a kink, the derivatives from below and from above [J/bit] (``right`` None: the load
-        cannot grow).
+        cannot grow, or the method could not solve a larger one).
     """
 
     J_per_bit: float | None
@@ -151,19 +151,20 @@ def data_prices(prices: Mapping[str, Any]) -> dict[str, DataPrice]:
 
 
 def describe_data(prices: Mapping[str, Any]) -> str:
-    """Each node's data price in words, for a table's caption: ``U1 5314 J/MB``; at zero load the
-    price of the first megabyte is the same number; at a kink the interval, ``U1 120.1 to 130.5 J/MB
-    (kink)``; ``-`` without a price."""
-    def shown(value: float | None) -> str:
-        return "unbounded" if value is None else f"{value:.4g}"
+    """Each node's data price in words, for a table's caption: ``U1 5314.0 J/MB`` (``F 0.0048 J/MB``
+    below 1 J/MB); at a kink the interval, ``U1 120.1 to 130.5 J/MB (kink)`` (``U1 at least 120.1 J/MB
+    (kink)`` where no more data fits); ``-`` without a price."""
+    def shown(value: float) -> str:
+        return f"{value:.1f}" if abs(value) >= 1 else f"{value:.2g}"
 
     words = []
     for node_id, price in data_prices(prices).items():
-        if price.J_per_bit is None:
+        if price.J_per_bit is None or not math.isfinite(price.J_per_bit):
             words.append(f"{node_id} - J/MB")
-        elif price.kind == SUBGRADIENT:
-            words.append(f"{node_id} {shown(_per_MB(price.left_J_per_bit))} to {shown(_per_MB(price.right_J_per_bit))}"
-                         " J/MB (kink)")
+        elif price.kind == SUBGRADIENT and price.left_J_per_bit is not None:
+            left = shown(price.left_J_per_bit * BITS_PER_MB)
+            words.append(f"{node_id} at least {left} J/MB (kink)" if price.right_J_per_bit is None else
+                         f"{node_id} {left} to {shown(price.right_J_per_bit * BITS_PER_MB)} J/MB (kink)")
         else:
             words.append(f"{node_id} {shown(_per_MB(price.J_per_bit))} J/MB")
     return ", ".join(words)
@@ -258,8 +259,8 @@ def completed(problem: Problem, solution: Solution, resolve: Callable[[Problem],
     data = data_prices(solution.prices)
 
     def price_at(node_id: str, data_bits: float) -> float | None:
-        """The multiplier of ``node_id`` at load ``data_bits`` [J/bit]; None where that load does not
-        solve (it does not fit: the price from above is unbounded)."""
+        """The multiplier of ``node_id`` at load ``data_bits`` [J/bit]; None where the method cannot solve
+        that load (it does not fit, and the price from above is unbounded; or the method failed)."""
         try:
             with multipliers_only():
                 again = resolve(with_load(problem, node_id, data_bits))

@@ -81,7 +81,7 @@ def mac_scenario(seed: int) -> dict:
     nodes = [flying(f"U{i + 1}", 700 * i + rng.uniform(0, 500), rng.uniform(700, 1200),
                     0.0 if i == count - 1 else rng.uniform(3, 15), f"{rng.uniform(55, 75):.1f} km/h")
              for i in range(count)]
-    return scenario("mac", nodes, 60)
+    return scenario("mac", nodes, 40)
 
 
 def ferry_scenario(seed: int, intervals: int = 60) -> dict:
@@ -237,7 +237,7 @@ def test_at_a_kink_the_price_is_a_subgradient_between_the_one_sided_derivatives(
     assert right == pytest.approx((above - solution.total_J) / h, rel=AGREEMENT_REL)
     assert right > 4 * left  # the next interval's channel is far worse
     line = _prices_line(solution)
-    assert f"U1 {left:.4g} to {right:.4g} J/MB (kink)" in line, line
+    assert f"U1 {left:.1f} to {right:.1f} J/MB (kink)" in line, line
 
 
 # --------------------------------------------------------------------------- the horizon
