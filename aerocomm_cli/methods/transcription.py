@@ -597,12 +597,12 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
                   for link in problem.links}
         rates = {link: np.maximum(nlp.value(result, f"rate:{link}"), 0.0) for link in problem.links}
         scale = float(nlp.value(result, "load_scale")[0]) if maximize_load_scale else 1.0
-        prices = None
+        multipliers_J_per_bit = None
         if not maximize_load_scale and len(result.lam_g):  # the objective is in kJ; it grows by -lam per unit bound
-            prices = {node.id: -_ENERGY_SCALE_J * float(nlp.multiplier(
+            multipliers_J_per_bit = {node.id: -_ENERGY_SCALE_J * float(nlp.multiplier(
                 result, f"data:{node.id}" if not problem.incoming(node.id) else f"buffer:{node.id}")[0])
                 for node in problem.nodes if problem.outgoing(node.id)}
-        return Decisions(speeds, powers, rates, scale, prices)
+        return Decisions(speeds, powers, rates, scale, multipliers_J_per_bit)
 
     return nlp, objective, extract
 
