@@ -34,12 +34,12 @@ from dataclasses import replace
 import casadi
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import physics, prices
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
@@ -84,7 +84,10 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     # convex: certified where the energy is within the tolerance of the bound the multipliers prove
     gap_J = abs(solution.total_J - form.nlp.lower_bound(form.objective, result) * _ENERGY_SCALE_J)
     certified = result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
-    return replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    solution = replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    # a node without data: its multiplier is degenerate (or it has none); priced by a re-solve with a small load
+    return prices.completed(problem, solution, prices.warm_then_cold(solve, solution),
+                            step_share=prices.IPOPT_LOAD_STEP_SHARE)
 
 
 def load_scale(problem: Problem) -> float:
@@ -214,7 +217,7 @@ class _PositionForm:
         # At a fixed speed every cell time is fixed, Ipopt drops the time row with them and its
         # multiplier says nothing (it reads 0): no horizon price then (ferry and waterfill have one).
         horizon = None if self.mover.fixed_speed else -_ENERGY_SCALE_J * float(self.nlp.multiplier(result, "time")[0])
-        return prices_summary(self.problem, data, horizon, "multipliers")
+        return prices.summary(self.problem, prices.multipliers(self.problem, data), horizon, "multipliers")
 
     def decisions(self, result) -> tuple[np.ndarray, dict, dict]:
         """Cell times [s], and powers [W] and rates [bit/s] per link, from Ipopt's point."""

@@ -49,14 +49,14 @@ from dataclasses import dataclass, replace
 import casadi
 import numpy as np
 
-from aerocomm_cli import physics
+from aerocomm_cli import physics, prices
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, prices_summary, received_snr, subset_masks
+from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3
@@ -160,13 +160,16 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         face_constraints=outcome.faces,
     )
     solution = to_solution(problem, outcome.decisions, certified_global=False, stats=stats)
-    if outcome.lower_bound_J is None:
-        return solution
-    # convex: certified where the energy reported is within the tolerance of the proven bound
-    # (|.|: idle rates a hair below 0 clipped may leave the energy a hair under the bound)
-    gap_J = abs(solution.total_J - outcome.lower_bound_J)
-    certified = outcome.result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
-    return replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    if outcome.lower_bound_J is not None:
+        # convex: certified where the energy reported is within the tolerance of the proven bound
+        # (|.|: idle rates a hair below 0 clipped may leave the energy a hair under the bound)
+        gap_J = abs(solution.total_J - outcome.lower_bound_J)
+        certified = outcome.result.status == "optimal" and gap_J <= CERTIFICATE_GAP_REL * max(abs(solution.total_J), 1.0)
+        solution = replace(solution, certified_global=certified, stats=replace(stats, duality_gap_J=gap_J))
+    # a node without data: its buffer's multiplier is degenerate; priced by a re-solve with a small load, from
+    # this solution alone (with free speeds: the local optimum near it)
+    return prices.completed(problem, solution, lambda again: solve(replace(again, multistart=1), warm_start=solution),
+                            step_share=prices.IPOPT_LOAD_STEP_SHARE)
 
 
 def _without_relaying(problem: Problem) -> list[Outcome]:
@@ -203,7 +206,8 @@ def fixed_trajectory_start(problem: Problem) -> tuple[Decisions, int] | None:
         replace(node, speed_min_mps=node.cruise_speed_mps(problem.horizon_s),
                 speed_max_mps=node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes))
     try:
-        solution = methods.choose(cruise).solve(cruise)
+        with prices.multipliers_only():  # a start: its prices are not used
+            solution = methods.choose(cruise).solve(cruise)
     except AerocommError:  # infeasible at cruise speed, or a solver failure: start from cruise_guess
         return None
     return decisions_of(problem, solution), solution.stats.iterations
@@ -226,7 +230,8 @@ def single_node_start(problem: Problem, base: Decisions) -> Decisions | None:
             continue
         alone = replace(problem, method="auto", refine=False, nodes=(node,), links=direct)
         try:
-            solution = methods.choose(alone).solve(alone)
+            with prices.multipliers_only():  # a start: its prices are not used
+                solution = methods.choose(alone).solve(alone)
         except AerocommError:  # it cannot deliver its data alone: keep the base speeds
             continue
         flown = np.interp(edges_s, solution.time_s, solution.node(node.id).distance_m)
@@ -258,7 +263,7 @@ def to_solution(problem: Problem, decisions: Decisions, *, certified_global: boo
         time_s=np.linspace(0.0, problem.horizon_s, K + 1), speeds_mps=speeds,
         link_power_W=decisions.power_W, link_rate_bps=decisions.rate_bps, stats=stats,
         # no multiplier for the horizon: the grid is in time (dt = T/K enters every constraint)
-        prices=prices_summary(problem, decisions.data_price_J_per_bit, None, "multipliers")
+        prices=prices.summary(problem, prices.multipliers(problem, decisions.data_price_J_per_bit), None, "multipliers")
         if decisions.data_price_J_per_bit is not None else None,
     )
 
@@ -592,12 +597,12 @@ def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize
                   for link in problem.links}
         rates = {link: np.maximum(nlp.value(result, f"rate:{link}"), 0.0) for link in problem.links}
         scale = float(nlp.value(result, "load_scale")[0]) if maximize_load_scale else 1.0
-        prices = None
+        multipliers_J_per_bit = None
         if not maximize_load_scale and len(result.lam_g):  # the objective is in kJ; it grows by -lam per unit bound
-            prices = {node.id: -_ENERGY_SCALE_J * float(nlp.multiplier(
+            multipliers_J_per_bit = {node.id: -_ENERGY_SCALE_J * float(nlp.multiplier(
                 result, f"data:{node.id}" if not problem.incoming(node.id) else f"buffer:{node.id}")[0])
                 for node in problem.nodes if problem.outgoing(node.id)}
-        return Decisions(speeds, powers, rates, scale, prices)
+        return Decisions(speeds, powers, rates, scale, multipliers_J_per_bit)
 
     return nlp, objective, extract
 
