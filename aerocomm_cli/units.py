@@ -17,6 +17,7 @@ import functools
 import math
 import re
 from dataclasses import dataclass
+from collections.abc import Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
@@ -201,3 +202,87 @@ def format_speed(speed_mps: float) -> str:
 def format_duration(seconds: float) -> str:
     """``1200`` -> ``"20 min"``; ``360000`` -> ``"100 h"``."""
     return f"{seconds / 3600:.4g} h" if seconds >= 7200 else f"{seconds / 60:.4g} min"
+
+
+ENERGY_UNITS = (("J", 1.0), ("kJ", 1e3), ("MJ", 1e6))
+"""The units a column of energies can read in, with their size [J]."""
+ROUND_OFF_J = 1e-6
+"""Energies below this magnitude [J] are round-off of zero and print as 0."""
+_MOST_DECIMALS = 6
+"""Past this many decimals a number prints in scientific notation."""
+
+
+def energy_unit(values_J: Iterable[float | None], default: str = "kJ") -> tuple[str, float]:
+    """The unit a column of energies reads in, chosen by its largest magnitude: J below 1 kJ, kJ
+    below 1 MJ, MJ from there on; ``default`` for a column with nothing but zeros and gaps.
+
+    Parameters
+    ----------
+    values_J
+        The column's energies [J]; None and non-finite values are gaps.
+    default
+        The unit of a column without a nonzero energy (one of :data:`ENERGY_UNITS`).
+
+    Returns
+    -------
+    unit, factor
+        The unit's symbol and its size [J] (divide an energy by it).
+    """
+    largest = max((abs(value) for value in values_J if value is not None and math.isfinite(value)), default=0.0)
+    if largest < ROUND_OFF_J:
+        return next((unit, factor) for unit, factor in ENERGY_UNITS if unit == default)
+    return next((unit, factor) for unit, factor in reversed(ENERGY_UNITS) if largest >= factor or unit == "J")
+
+
+def readable(value: float, decimals: int = 3, digits: int = 3) -> str:
+    """``value`` with ``decimals`` decimals, or more where it takes them to show ``digits``
+    significant digits (``0.00036`` with 3 decimals is ``"0.000360"``, not ``"0.000"``); in
+    scientific notation past six decimals.
+
+    Parameters
+    ----------
+    value
+        The number, in the unit of its column.
+    decimals
+        The decimals every value gets at least.
+    digits
+        The significant digits a small nonzero value keeps.
+    """
+    if value == 0 or not math.isfinite(value):
+        return f"{value:.{decimals}f}"
+    places = max(decimals, digits - 1 - math.floor(math.log10(abs(value))))
+    return f"{value:.{places}f}" if places <= _MOST_DECIMALS else f"{value:.{digits - 1}e}"
+
+
+def energy_column(values_J: Sequence[float | None], decimals: int = 3, digits: int = 3, default: str = "kJ",
+                  missing: str = "") -> tuple[str, list[str]]:
+    """A table column of energies in the unit they read in (:func:`energy_unit`), each value
+    :func:`readable`; round-off below :data:`ROUND_OFF_J` prints as 0.
+
+    Parameters
+    ----------
+    values_J
+        The energies [J]; None for a cell without one.
+    decimals, digits
+        As for :func:`readable`.
+    default
+        The unit of a column of zeros.
+    missing
+        The text of a cell without an energy.
+
+    Returns
+    -------
+    unit, cells
+        The unit's symbol, for the column's header, and one text per value.
+    """
+    unit, factor = energy_unit(values_J, default)
+    return unit, [missing if value is None else readable((value if abs(value) >= ROUND_OFF_J else 0.0) / factor,
+                                                         decimals, digits) for value in values_J]
+
+
+def format_energy(energy_J: float, digits: int = 5) -> str:
+    """One energy in the unit it reads in, with ``digits`` significant digits: ``309572.2`` ->
+    ``"309.57 kJ"``, ``0.36`` -> ``"0.36 J"``."""
+    unit, factor = energy_unit([energy_J], "J")
+    value = energy_J / factor if abs(energy_J) >= ROUND_OFF_J else 0.0
+    return f"{value:.{digits}g} {unit}"
