@@ -10,7 +10,11 @@ API (``docs/api.md``)::
     solution.save("results/paper-single-node")
     dataset = ac.read("results/paper-single-node/solution.h5").to_xarray()
 
-Names (and ``__version__``) are looked up on first use, so ``import aerocomm_cli`` stays cheap.
+``simulate`` does what ``aerocomm simulate`` does; :mod:`aerocomm_cli.api` also has ``verify``,
+``compare``, ``capacity`` and ``sweep`` (here those names are the modules that compute them, as
+``from aerocomm_cli import compare`` has always imported). Names (and ``__version__``) are looked up
+on first use, so ``import aerocomm_cli`` stays cheap (no numpy, casadi or matplotlib), and
+``dir(aerocomm_cli)`` lists them.
 """
 
 from importlib import import_module
@@ -20,6 +24,7 @@ _PUBLIC = {
     "load": "aerocomm_cli.api",
     "solve": "aerocomm_cli.api",
     "read": "aerocomm_cli.api",
+    "simulate": "aerocomm_cli.api",
     "Scenario": "aerocomm_cli.scenario",
     "Solution": "aerocomm_cli.solution",
     "AerocommError": "aerocomm_cli.errors",
@@ -52,3 +57,8 @@ def __getattr__(name: str) -> Any:
     if name in _PUBLIC:
         return getattr(import_module(_PUBLIC[name]), name)
     raise AttributeError(f"module 'aerocomm_cli' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    """The public API (which :func:`__getattr__` imports on first use) and the module's dunder names."""
+    return sorted({*(name for name in globals() if name.startswith("__")), *__all__})

@@ -1,8 +1,10 @@
-"""The public API: load a scenario, solve it, read a result back.
+"""The public API: load a scenario, solve it, read a result back, and what the other commands do.
 
-Every command (``solve``, ``sweep``, ``reproduce``, ...) is built on these three
-functions and on the methods of :class:`~aerocomm_cli.solution.Solution`
-(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframe``)::
+Every command (``solve``, ``sweep``, ``reproduce``, ...) is built on :func:`load`,
+:func:`solve` and :func:`read` and on the methods of :class:`~aerocomm_cli.solution.Solution`
+(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframe``);
+:func:`verify`, :func:`compare`, :func:`capacity`, :func:`simulate` and :func:`sweep` do what the
+commands of those names do, and return what they print::
 
     import aerocomm_cli as ac
 
@@ -19,7 +21,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
@@ -36,6 +38,12 @@ from aerocomm_cli.scenario import (
     scenario_from_dict,
 )
 from aerocomm_cli.solution import Solution
+
+if TYPE_CHECKING:
+    from aerocomm_cli.capacity import NetworkCapacity, NodeCapacity
+    from aerocomm_cli.compare import Comparison
+    from aerocomm_cli.simulation import SimulationResult
+    from aerocomm_cli.verify import Verification
 
 
 def load(source: str | os.PathLike[str] | Mapping[str, Any], overrides: Sequence[str] = ()) -> Scenario:
@@ -120,6 +128,128 @@ def read(path: str | os.PathLike[str]) -> Solution:
     source = f"{path} (stored scenario)"
     problem = build_problem(scenario_from_dict(parse_yaml_mapping(yaml_text, source), source=source))
     return replace(solution, problem=problem, scenario_yaml=yaml_text)
+
+
+def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
+           tolerance: float | None = None) -> Verification:
+    """Re-check a result independently of the solver, as ``aerocomm verify`` does.
+
+    Parameters
+    ----------
+    result
+        A ``solution.h5`` (its seal, units and totals, the ``summary.json`` beside it, and the
+        solution), or a :class:`Solution` (the solution only).
+    refinement
+        Sub-intervals per interval of the fine grid the channel is checked on.
+    tolerance
+        The largest discretization error that passes (default: the scenario's ``solver.tolerance``).
+
+    Returns
+    -------
+    Verification
+        Every metric with its threshold, the failed checks and what was not checked (``notes``);
+        ``summary()`` is the ``verify --json`` mapping.
+
+    Raises
+    ------
+    ScenarioError
+        If the tolerance is not positive and finite, or the file is not a result (one line naming the part).
+    """
+    from aerocomm_cli import integrity
+    from aerocomm_cli.verify import verify as verify_solution
+
+    if tolerance is not None and not 0 < tolerance < float("inf"):
+        raise ScenarioError("tolerance", f"expected a positive, finite tolerance, got {tolerance:g}", "verify()")
+    if isinstance(result, Solution):
+        solution, problem, file_check = result, result._problem(), None
+    else:
+        from aerocomm_cli.hdf5 import load_result
+
+        solution, problem = load_result(result)
+        file_check = integrity.check_file(result)  # digest, units, totals, summary.json
+    tolerance = problem.tolerance if tolerance is None else tolerance
+    verification = methods.with_grid_error(problem, solution, verify_solution(
+        problem, solution, refinement=refinement, tolerance=tolerance), tolerance)
+    return verification if file_check is None else integrity.merged(verification, file_check)
+
+
+def compare(source: Scenario | Solution) -> Comparison:
+    """The optimum against today's policies on its own grid, as ``aerocomm compare`` computes it.
+
+    Parameters
+    ----------
+    source
+        A scenario (from :func:`load`; it is solved first) or a solution (from :func:`solve` or :func:`read`).
+
+    Returns
+    -------
+    Comparison
+        One :class:`~aerocomm_cli.compare.PolicyResult` per policy; ``summary()`` is ``comparison.json``.
+
+    Raises
+    ------
+    InfeasibleError, SolverError
+        If the optimum itself is infeasible or fails (a policy never raises: it is reported infeasible).
+    """
+    from aerocomm_cli.compare import compare as compare_policies
+
+    optimum = source if isinstance(source, Solution) else solve(source)
+    return compare_policies(optimum._problem(), optimum)
+
+
+def capacity(scenario: Scenario) -> NodeCapacity | NetworkCapacity:
+    """The most data the horizon allows, as ``aerocomm capacity`` finds it.
+
+    Returns
+    -------
+    NodeCapacity or NetworkCapacity
+        For one node, the most data with its speed range and at the fixed speed that flies its path
+        in the horizon; for a network, the largest scale of all data loads at the scenario's speeds
+        and at cruise speeds.
+    """
+    from aerocomm_cli.capacity import network_capacity, single_node_capacity
+
+    problem = build_problem(scenario)
+    return network_capacity(problem) if len(problem.nodes) > 1 else single_node_capacity(problem)
+
+
+def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = None,
+             jobs: int | None = 1) -> SimulationResult:
+    """Fly the plan blindly, re-plan it closed loop, and the clairvoyant optimum through Monte Carlo
+    worlds, as ``aerocomm simulate`` does (:func:`aerocomm_cli.simulation.simulate`).
+
+    Parameters
+    ----------
+    scenario
+        With a ``simulation`` section.
+    runs, seed
+        Override ``simulation.runs`` and ``simulation.seed``.
+    jobs
+        Processes; 1 runs in this one.
+    """
+    from aerocomm_cli.simulation import simulate as simulate_runs
+
+    return simulate_runs(scenario, runs=runs, seed=seed, jobs=jobs)
+
+
+def sweep(source: str | os.PathLike[str], output: str | os.PathLike[str] = "results", *, jobs: int | None = None,
+          force: bool = False) -> Path:
+    """Solve every point of a sweep file, as ``aerocomm sweep`` does; returns the folder of its ``sweep.csv``.
+
+    Parameters
+    ----------
+    source
+        The sweep file (``base``, ``vary``).
+    output
+        The folder the sweep's folder goes in.
+    jobs
+        Worker processes (default: the CPU count).
+    force
+        Solve every point again, forgetting the rows of an earlier run.
+    """
+    from aerocomm_cli.sweep import load_sweep, run_sweep
+
+    return run_sweep(load_sweep(source), output, jobs=jobs, force=force)
 
 
 def scenario_yaml(scenario: Scenario) -> str:

@@ -140,6 +140,16 @@ class Comparison:
     def policy(self, name: str) -> PolicyResult:
         return next(policy for policy in self.policies if policy.name == name)
 
+    def __repr__(self) -> str:
+        from aerocomm_cli.notebook import comparison_text
+
+        return comparison_text(self)
+
+    def _repr_html_(self) -> str:
+        from aerocomm_cli.notebook import comparison_html
+
+        return comparison_html(self)
+
     @property
     def names(self) -> tuple[str, ...]:
         return tuple(policy.name for policy in self.policies)
@@ -181,7 +191,7 @@ class Comparison:
             "notes": {policy.name: policy.note for policy in self.policies if policy.note},
             "prices": self.optimum.summary()["prices"],
             "optimum": {"method": self.optimum.method, "certified_global": self.optimum.certified_global,
-                        "intervals": len(self.optimum.time_s) - 1,
+                        "duality_gap_J": self.optimum.stats.duality_gap_J, "intervals": len(self.optimum.time_s) - 1,
                         "above_baselines": list(self.optimum_above)},
         }
 

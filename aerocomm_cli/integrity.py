@@ -103,10 +103,18 @@ def check_file(path: str | Path) -> FileCheck:
 
 
 def merged(verification: Verification, check: FileCheck) -> Verification:
-    """``verification`` with the metrics, thresholds and failures of ``check`` (its failures first)."""
+    """``verification`` with the metrics, thresholds (of the metrics measured), failures and notes of ``check``
+    (its failures first)."""
     return replace(verification, metrics={**verification.metrics, **check.metrics},
-                   thresholds={**verification.thresholds, **THRESHOLDS},
-                   failures=check.failures + verification.failures)
+                   thresholds={**verification.thresholds, **{key: limit for key, limit in THRESHOLDS.items()
+                                                             if _checked(check.metrics.get(key))}},
+                   failures=check.failures + verification.failures, notes=verification.notes + check.notes)
+
+
+def _checked(value: float | None) -> bool:
+    """Whether a file metric was measured: a skipped one (NaN: no digest, no summary.json) has no
+    threshold to fail, as ``grid_error_rel`` where it is skipped."""
+    return value is not None and value == value
 
 
 def _units(file: h5py.File) -> list[str]:

@@ -106,6 +106,10 @@ class LinkTrajectory:
     def name(self) -> str:
         return f"{self.source}->{self.receiver}"
 
+    def __repr__(self) -> str:
+        return (f"<LinkTrajectory {self.name}: {len(self.power_W)} intervals, peak power "
+                f"{self.power_W.max(initial=0.0):.4g} W>")
+
 
 @dataclass(frozen=True)
 class NodeTrajectory:
@@ -148,6 +152,13 @@ class NodeTrajectory:
     def total_J(self) -> float:
         return self.transmit_J + self.propulsion_J
 
+    def __repr__(self) -> str:
+        from aerocomm_cli.units import format_data, format_energy
+
+        return (f"<NodeTrajectory {self.id}: {len(self.power_W)} intervals, energy {format_energy(self.total_J)} "
+                f"(transmit {format_energy(self.transmit_J)}, propulsion {format_energy(self.propulsion_J)}), "
+                f"delivered {format_data(self.delivered_bits)} of {format_data(self.data_bits)}>")
+
 
 @dataclass(frozen=True)
 class DecodingOrder:
@@ -170,6 +181,9 @@ class DecodingOrder:
     transmitters: tuple[str, ...]
     rank: np.ndarray
     rho: np.ndarray | None
+
+    def __repr__(self) -> str:
+        return f"<DecodingOrder at {self.receiver}: {', '.join(self.transmitters)} over {len(self.rank)} intervals>"
 
 
 @dataclass(frozen=True)
@@ -232,6 +246,18 @@ class Solution:
 
     def node(self, node_id: str) -> NodeTrajectory:
         return next(node for node in self.nodes if node.id == node_id)
+
+    def __repr__(self) -> str:
+        """A few lines: name, status, method, what it claims, energies, size (:mod:`aerocomm_cli.notebook`)."""
+        from aerocomm_cli.notebook import solution_text
+
+        return solution_text(self)
+
+    def _repr_html_(self) -> str:
+        """The summary table, for a notebook."""
+        from aerocomm_cli.notebook import solution_html
+
+        return solution_html(self)
 
     def link(self, source: str, receiver: str) -> LinkTrajectory:
         return next(link for link in self.links if (link.source, link.receiver) == (source, receiver))

@@ -78,6 +78,8 @@ class Verification:
     failures: tuple[str, ...]
     thresholds: dict[str, float] = field(default_factory=dict)
     """The largest value each metric with a limit may have (the others are for information)."""
+    notes: tuple[str, ...] = ()
+    """What was not checked, and why (a result file without a digest, or without a summary.json beside it)."""
 
     @property
     def passed(self) -> bool:
@@ -86,6 +88,24 @@ class Verification:
     def failed(self, key: str) -> bool:
         """Is metric ``key`` beyond its threshold (NaN is)?"""
         return key in self.thresholds and not self.metrics.get(key, np.nan) <= self.thresholds[key]
+
+    def summary(self) -> dict[str, Any]:
+        """The ``verify --json`` mapping: ``passed``, ``failures``, ``notes``, and per metric its ``value``
+        (None where skipped), ``threshold`` (None where it has none) and whether it ``failed``."""
+        return {
+            "passed": self.passed,
+            "failures": list(self.failures),
+            "notes": list(self.notes),
+            "metrics": {key: {"value": None if value != value else float(value),
+                              "threshold": None if key not in self.thresholds else float(self.thresholds[key]),
+                              "failed": self.failed(key)}
+                        for key, value in self.metrics.items()},
+        }
+
+    def __repr__(self) -> str:
+        failed = f"fails {len(self.failures)} checks: {'; '.join(self.failures)[:200]}" if self.failures else "passed"
+        return f"<Verification {failed}; {len(self.metrics)} metrics, data_error_rel " \
+               f"{self.metrics.get('data_error_rel', float('nan')):.3g}>"
 
 
 _EXACT_METRICS = ("bound_violation_rel", "path_end_error_rel", "energy_mismatch_rel", "buffer_mismatch_rel",

@@ -533,6 +533,11 @@ class Scenario(_Model):
     _source_yaml: str = PrivateAttr("")
     """The effective YAML it was loaded from (after overrides), for provenance; see ``aerocomm_cli.api``."""
 
+    def __repr__(self) -> str:  # a few lines, not every field of every node (aerocomm_cli.notebook)
+        from aerocomm_cli.notebook import scenario_text
+
+        return scenario_text(self)
+
     def access_point_list(self) -> list[NamedAccessPoint]:
         """Every access point with its id (the one-AP form is ``AP``)."""
         if self.access_points is not None:

@@ -36,6 +36,11 @@ class RunResult:
     run: int
     flights: dict[str, Flight]
 
+    def __repr__(self) -> str:
+        return f"<RunResult {self.run}: " + ", ".join(f"{policy} {flight.total_J / 1e3:.2f} kJ, delivered "
+                                                      f"{flight.delivered_fraction:.1%}"
+                                                      for policy, flight in self.flights.items()) + ">"
+
 
 @dataclass(frozen=True)
 class SimulationResult:
@@ -65,6 +70,16 @@ class SimulationResult:
     def summary(self) -> dict[str, Any]:
         """The aggregates (``simulation.json``; see :func:`aggregate`)."""
         return aggregate(self)
+
+    def __repr__(self) -> str:
+        from aerocomm_cli.notebook import simulation_text
+
+        return simulation_text(self)
+
+    def _repr_html_(self) -> str:
+        from aerocomm_cli.notebook import simulation_html
+
+        return simulation_html(self)
 
     def save(self, folder: str | os.PathLike[str], *, figures: bool = True) -> list[str]:
         """Write ``simulation.h5``, ``simulation.json`` and (with ``figures``) the figures into ``folder``;

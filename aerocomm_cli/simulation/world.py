@@ -124,6 +124,10 @@ class Flight:
     def replans(self) -> int:
         return len(self.replan_latency_s)
 
+    def __repr__(self) -> str:
+        return (f"<Flight {self.policy}: {len(self.time_s) - 1} steps, {self.total_J / 1e3:.2f} kJ, delivered "
+                f"{self.delivered_fraction:.1%}, {self.replans} replans>")
+
 
 def position_world(problem: Problem) -> bool:
     """True when the world is the cells of one moving node's path (one mover, free to vary its speed)."""
