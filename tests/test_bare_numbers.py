@@ -1,0 +1,44 @@
+"""A bare number in ``--set`` for a key with units is SI: what it was read as, in words."""
+
+from __future__ import annotations
+
+import pytest
+
+from aerocomm_cli.scenario.bare_numbers import bare_number_notes, unit_of
+
+
+@pytest.mark.parametrize(("override", "note"), [
+    ("nodes.U1.data=60", 'note: nodes.U1.data=60 read as 60 bit (SI); write nodes.U1.data="60 MB" for megabytes'),
+    ("nodes.U1.speed.max=30", "note: nodes.U1.speed.max=30 read as 30 m/s (SI); write "
+                              'nodes.U1.speed.max="30 km/h" for kilometres per hour'),
+    ("nodes.U1.speed=20", "note: nodes.U1.speed=20 read as 20 m/s (SI)"),
+    ("horizon=1200", "note: horizon=1200 read as 1200 s (SI)"),
+    ("radio.bandwidth=1e5", "note: radio.bandwidth=1e5 read as 1e5 Hz (SI)"),  # YAML reads 1e5 as text
+    ("nodes.U1.mass=3", "note: nodes.U1.mass=3 read as 3 kg (SI)"),
+    ("node_defaults.buffer=8e9", "note: node_defaults.buffer=8e9 read as 8e9 bit (SI)"),
+    ("access_point.position=[0, 0, 100]", "note: access_point.position=[0, 0, 100] read as [0, 0, 100] m (SI)"),
+    ("access_point.position.2=100", "note: access_point.position.2=100 read as 100 m (SI)"),
+    ("nodes.U1.final_speed=10", "note: nodes.U1.final_speed=10 read as 10 m/s (SI)"),
+    ("solver.memory_limit=4000000000", "note: solver.memory_limit=4000000000 read as 4000000000 bytes;"),
+    ('nodes.U1.data="60"', "note: nodes.U1.data=60 read as 60 bit (SI)"),
+])
+def test_a_bare_number_for_a_key_with_units_is_noted_as_read(override, note):
+    notes = bare_number_notes([override])
+    assert len(notes) == 1 and notes[0].startswith(note), notes
+
+
+@pytest.mark.parametrize("override", [
+    "nodes.U1.data=60 MB", 'nodes.U1.data="60 MB"', "solver.intervals=800", "radio.path_loss_exponent=1.5",
+    "nodes.U1.data=true", "nodes.U1.id=7", "solver.method=dual", "no.such.key=3", "nodes.U1.data=", "nodes.U1.data",
+    "solver.tolerance=1e-3", "nodes.U1.speed.max=nan",
+])
+def test_no_note_for_a_value_with_units_a_unitless_key_or_a_malformed_override(override):
+    assert bare_number_notes([override]) == []
+
+
+def test_the_unit_is_the_schemas_for_every_form_of_a_key():
+    assert unit_of("nodes.S1.position.0") == ("m", "km")
+    assert unit_of("access_points.AP.position", listed=True) == ("m", "km")
+    assert unit_of("nodes.U1.path.circle.start_angle") == ("radian", "deg")
+    assert unit_of("simulation.truth.gain_error.std") == ("dB", "dB")
+    assert unit_of("solver.intervals") is None and unit_of("radio.path_loss_exponent") is None
