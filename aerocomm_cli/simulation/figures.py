@@ -27,11 +27,11 @@ _GRID_POINTS = 400
 """The fan chart resamples every run on this many instants of the horizon."""
 
 
-def draw_figures(result: SimulationResult, folder: Path) -> list[Path]:
-    """Write the three figures into ``folder``; returns their paths."""
-    return [save_figure(lambda: fan_chart(result), folder / "simulation_fan.png"),
-            save_figure(lambda: energy_histogram(result), folder / "simulation_energy.png"),
-            save_figure(lambda: delivered_figure(result), folder / "simulation_delivered.png")]
+def draw_figures(result: SimulationResult, folder: Path, format: str = "png") -> list[Path]:
+    """Write the three figures into ``folder`` as ``format`` files (png, pdf or svg); returns their paths."""
+    return [save_figure(lambda: fan_chart(result), folder / f"simulation_fan.{format}"),
+            save_figure(lambda: energy_histogram(result), folder / f"simulation_energy.{format}"),
+            save_figure(lambda: delivered_figure(result), folder / f"simulation_delivered.{format}")]
 
 
 def fan_chart(result: SimulationResult) -> Figure:

@@ -21,12 +21,15 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from aerocomm_cli import __version__
+from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.files import atomic_folder, atomic_hdf5, write_json
 from aerocomm_cli.simulation.world import POLICIES
 
@@ -136,8 +139,94 @@ def _dataset(group: Any, name: str, values: Any, units: str, long_name: str) -> 
 
 
 def read_summary(path: str | Path) -> dict[str, Any]:
-    """The aggregates stored in a ``simulation.h5``."""
+    """The aggregates stored in a ``simulation.h5`` (as ``simulation.json`` has them).
+
+    Raises
+    ------
+    ScenarioError
+        If the file is not a simulation aerocomm wrote.
+    """
     import h5py
 
-    with h5py.File(path, "r") as handle:
-        return json.loads(handle.attrs["summary"])
+    with _reading(path), h5py.File(path, "r") as handle:
+        summary = json.loads(handle.attrs["summary"])
+        if not isinstance(summary, dict):
+            raise TypeError("the summary attribute is not a JSON mapping")
+        return summary
+
+
+def read_result(path: str | Path) -> SimulationResult:
+    """The :class:`~aerocomm_cli.simulation.SimulationResult` stored in a ``simulation.h5``: every run's
+    flights, and the nominal plan rebuilt from its stored speeds, powers and rates on the problem of the
+    stored scenario (its solver statistics are not stored: ``stats.solver`` is ``stored``).
+
+    Raises
+    ------
+    ScenarioError
+        If the file is not a simulation aerocomm wrote.
+    """
+    import h5py
+
+    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.scenario import parse_yaml_mapping, scenario_from_dict
+    from aerocomm_cli.simulation import RunResult, SimulationResult
+    from aerocomm_cli.simulation.world import Flight
+    from aerocomm_cli.solution import SolverStats, build_solution
+
+    with _reading(path), h5py.File(path, "r") as handle:
+        attrs = handle.attrs
+        if _text(attrs.get("format")) != FORMAT:
+            raise ValueError(f"the root attribute format is not {FORMAT!r}")
+        scenario_text = _text(handle["scenario_yaml"][()])
+        where = f"{path} (stored scenario)"
+        scenario = scenario_from_dict(parse_yaml_mapping(scenario_text, where), source=where)
+        problem = build_problem(scenario)
+        summary = json.loads(attrs["summary"])
+        settings = scenario.simulation.model_copy(update={"runs": int(attrs["runs"]), "seed": int(attrs["seed"])})
+        group = handle["nominal"]
+        time_s = group["time"][()]
+        nominal = build_solution(
+            problem, method=summary["nominal"]["method"], certified_global=True, time_s=time_s,
+            speeds_mps={node.id: group[f"nodes/{node.id}/speed"][()] for node in problem.nodes},
+            link_power_W={link: group[f"links/{link[0]}->{link[1]}/power"][()] for link in problem.links},
+            link_rate_bps={link: group[f"links/{link[0]}->{link[1]}/rate"][()] for link in problem.links},
+            stats=SolverStats("stored", "rebuilt from simulation.h5", 0, 0.0, 0.0, len(time_s) - 1))
+        runs = []
+        for run_name in sorted(handle["runs"]):
+            flights = {}
+            for policy in POLICIES:
+                flight = handle["runs"][run_name][policy]
+                flights[policy] = Flight(
+                    policy=policy, time_s=flight["time"][()],
+                    distance_m={node_id: flight[f"nodes/{node_id}/distance"][()] for node_id in flight["nodes"]},
+                    speed_mps={node_id: flight[f"nodes/{node_id}/speed"][()] for node_id in flight["nodes"]},
+                    buffer_bits={node_id: flight[f"nodes/{node_id}/buffer"][()] for node_id in flight["nodes"]},
+                    power_W={name: flight[f"links/{name}/power"][()] for name in flight.get("links", {})},
+                    rate_bps={name: flight[f"links/{name}/rate"][()] for name in flight.get("links", {})},
+                    data_bits=float(flight.attrs["data_bits"]), delivered_bits=float(flight.attrs["delivered_bits"]),
+                    transmit_J=float(flight.attrs["transmit_J"]), propulsion_J=float(flight.attrs["propulsion_J"]),
+                    replan_latency_s=[float(value) for value in flight["replan_latency"][()]]
+                    if "replan_latency" in flight else [],
+                    infeasible_replans=int(flight.attrs["infeasible_replans"]),
+                    demand_over_capacity=float(flight.attrs["demand_over_capacity"]))
+            runs.append(RunResult(int(run_name), flights))
+        if not runs:
+            raise ValueError("it holds no runs")
+    return SimulationResult(problem.name, settings, nominal, runs, scenario_text, problem)
+
+
+@contextmanager
+def _reading(path: str | Path) -> Iterator[None]:
+    """Turn what a file that is not a simulation makes h5py, json or numpy raise into one line."""
+    try:
+        yield
+    except ScenarioError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, AttributeError, IndexError, RuntimeError) as error:
+        detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
+        raise ScenarioError("", f"expected a simulation.h5 written by aerocomm simulate ({detail})",
+                            str(path)) from None
+
+
+def _text(value: Any) -> str:
+    return value.decode("utf-8") if isinstance(value, bytes) else str(value)

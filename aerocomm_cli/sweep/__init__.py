@@ -53,11 +53,12 @@ from aerocomm_cli.sweep.store import (
     _write_header,
     _write_in_point_order,
     read_rows,
+    typed_rows,
 )
 
 __all__ = [
     "MAX_POINTS", "RESULT_COLUMNS", "Axis", "Outputs", "Point", "Progress", "Range", "Sweep", "SweepFile",
-    "load_sweep", "read_rows", "run_sweep", "solve_point",
+    "load_sweep", "read_rows", "run_sweep", "solve_point", "typed_rows",
 ]
 
 

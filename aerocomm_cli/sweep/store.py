@@ -145,3 +145,35 @@ def _parse(table: Path, text: str, reader: Callable[[Iterable[str]], Iterable[An
     except csv.Error as error:
         raise ScenarioError("", f"cannot read {table}: {error}; move it away, or use --force to start over",
                             None) from None
+
+
+_INTEGER_COLUMNS = ("point", "iterations")
+
+
+def typed_rows(sweep: Sweep, table: str | Path) -> list[dict[str, Any]]:
+    """The rows of a ``sweep.csv`` with each cell as the value it stands for (``sweep --json``): numbers
+    as numbers (``point`` and ``iterations`` as integers), ``certified_global`` and ``<policy>_feasible``
+    as booleans, ``key``, the status, method, message and a swept key's text values as text, and an
+    empty cell as None.
+
+    Raises
+    ------
+    ScenarioError
+        If it cannot be read as a CSV table.
+    """
+    texts = {"key", "status", "method", "message"} | {column for axis in sweep.axes if not axis.numeric
+                                                        for column in axis.columns}
+
+    def value(column: str, cell: str) -> Any:
+        if column in texts:
+            return cell
+        if cell == "":
+            return None
+        if column == "certified_global" or column.endswith("_feasible"):
+            return {"True": True, "False": False}.get(cell, cell)
+        try:
+            return int(cell) if column in _INTEGER_COLUMNS else float(cell)
+        except ValueError:
+            return cell
+
+    return [{column: value(column, cell) for column, cell in row.items()} for row in read_rows(table)]
