@@ -29,12 +29,10 @@ from aerocomm_cli.errors import (
     VerificationError,
 )
 from aerocomm_cli.files import FIGURE_FORMATS
+from aerocomm_cli import tables
+from aerocomm_cli.tables import Table, escape
 
 if TYPE_CHECKING:
-    from rich.table import Table as RichTable
-
-    from aerocomm_cli import compare as comparing
-    from aerocomm_cli.capacity import NetworkCapacity
     from aerocomm_cli.drawing import FigureProcess
     from aerocomm_cli.problem import Problem
     from aerocomm_cli.scenario import Scenario
@@ -49,20 +47,29 @@ class _DeferredConsole:
 
     Parameters
     ----------
+    fit_when_piped
+        Where the output is not a terminal (a pipe, a file), print as wide as what is printed needs
+        (:data:`PIPED_WIDTH` at most): a table is then never cut to 80 columns with "…".
     **options
         The keyword arguments of :class:`rich.console.Console`.
     """
 
-    def __init__(self, **options: Any) -> None:
-        self.__dict__.update(_options={"quiet": False, **options}, _console=None)
+    def __init__(self, *, fit_when_piped: bool = False, **options: Any) -> None:
+        self.__dict__.update(_options={"quiet": False, **options}, _console=None, _fit_when_piped=fit_when_piped)
 
     @property
     def console(self) -> Any:
-        """The rich console, built on first use."""
+        """The rich console, built on first use; its width follows where the output goes now (a command
+        run in-process, as tests do, may print to a terminal or not)."""
         if self._console is None:
             from rich.console import Console
 
             self.__dict__["_console"] = Console(**self._options)
+            columns = os.environ.get("COLUMNS", "")
+            self.__dict__["_terminal_width"] = self._options.get("width") or (
+                int(columns) if columns.isdigit() else None)
+        if self._fit_when_piped:  # on a terminal, its width (None: as it is now) or the one COLUMNS gives
+            self._console.width = self._terminal_width if self._console.is_terminal else PIPED_WIDTH
         return self._console
 
     @property
@@ -84,20 +91,6 @@ class _DeferredConsole:
             self._options["quiet"] = value
         else:
             setattr(self.console, name, value)
-
-
-def Table(*args: Any, **kwargs: Any) -> RichTable:  # noqa: N802 - stands for rich's class, imported on first use
-    """A :class:`rich.table.Table`; rich's table module is imported by the first command that draws one."""
-    from rich.table import Table as RichTable
-
-    return RichTable(*args, **kwargs)
-
-
-def escape(text: str) -> str:
-    """``text`` with rich markup escaped (:func:`rich.markup.escape`, imported on first use)."""
-    from rich.markup import escape as escape_markup
-
-    return escape_markup(text)
 
 
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
@@ -131,7 +124,10 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-stdout = _DeferredConsole(soft_wrap=True)
+PIPED_WIDTH = 100_000
+"""The width of stdout where it is not a terminal: tables take the width they need (rich lays a table
+out in the width its columns need, not in the console's)."""
+stdout = _DeferredConsole(fit_when_piped=True, soft_wrap=True)
 stderr = _DeferredConsole(stderr=True)
 
 FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
@@ -270,6 +266,7 @@ def validate(
     from aerocomm_cli.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
+    told = False
     for path in files:
         if _is_sweep_file(path):
             if set_:
@@ -278,9 +275,12 @@ def validate(
 
             definition = sweeps.load_sweep(path)
             stdout.print(f"# {path}: a valid sweep of {len(definition.points)} points", markup=False, highlight=False)
-            stdout.print(_points_table(definition))
+            stdout.print(tables.points_table(definition))
             continue
         scenario, _ = load_scenario(path, set_)
+        if not told:
+            _tell_bare_numbers(set_)  # once, when the first scenario has read them
+            told = True
         with _about(path):
             problem = build_problem(scenario)
             methods.choose(problem)
@@ -288,22 +288,24 @@ def validate(
         stdout.print(yaml.safe_dump(_normalized(scenario, problem), sort_keys=False).rstrip(), markup=False, highlight=False)
 
 
+def _tell_bare_numbers(overrides: list[str]) -> None:
+    """Say on stderr what each bare number of ``--set`` for a key with units was read as (``nodes.U1.data=60``
+    is 60 bit), once the scenario has loaded; nothing with --quiet (:mod:`aerocomm_cli.scenario.bare_numbers`)."""
+    from aerocomm_cli import verbosity
+
+    if not overrides or verbosity.level() == verbosity.QUIET:
+        return
+    from aerocomm_cli.scenario.bare_numbers import bare_number_notes
+
+    for note in bare_number_notes(overrides):
+        typer.echo(note, err=True)
+
+
 def _is_sweep_file(path: Path) -> bool:
     """A sweep file names a ``base`` scenario and what to ``vary``; a scenario has neither."""
     from aerocomm_cli.scenario import read_yaml_mapping
 
     return {"base", "vary"} <= set(read_yaml_mapping(path))
-
-
-def _points_table(definition: Any) -> Table:
-    """The points of a sweep, one row each, with the swept values as the sweep file writes them."""
-    table = Table(title=escape(f"{definition.name}: {len(definition.points)} points"))
-    table.add_column("point", justify="right")
-    for axis in definition.axes:
-        table.add_column(escape(axis.column), justify="right")
-    for point in definition.points:
-        table.add_row(str(point.index), *(escape(str(value)) for value in point.shown))
-    return table
 
 
 def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
@@ -363,11 +365,17 @@ def solve(
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
-        stdout.print(_summary_table(solution))
+        stdout.print(tables.summary_table(solution.summary(), relaying=_relays(solution)))
         figures = len(figure_files(folder))
         stdout.print(f"wrote {folder / 'solution.h5'}, {folder / 'summary.json'} and {figures} figures",
                      markup=False, highlight=False)
     _fail_unless_verified(solution, folder / "solution.h5")
+
+
+def _relays(solution: Solution) -> bool:
+    """Whether a node of ``solution`` may receive: its table then shows what each relayed and sent on to APs."""
+    ids = {node.id for node in solution.nodes}
+    return any(node.relayed_bits > 0 for node in solution.nodes) or any(link.receiver in ids for link in solution.links)
 
 
 def _drawing_ahead(plots: bool) -> AbstractContextManager[FigureProcess | None]:
@@ -413,62 +421,10 @@ def compare_command(
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
     else:
-        stdout.print(_comparison_table(result))
+        stdout.print(tables.comparison_table(summary))
         stdout.print(f"wrote {folder / 'comparison.json'} and {folder / 'comparison.png'}", markup=False,
                      highlight=False)
     _fail_unless_verified(optimum, folder / "comparison.json")
-
-
-def _comparison_table(result: comparing.Comparison) -> Table:
-    """One row per policy (and per node of a network): feasibility, data, energies, the optimum's savings."""
-    optimum = result.optimum
-    caption = [f"optimal: method {optimum.method} ({_optimality(optimum)}), {len(optimum.time_s) - 1} intervals; the cruise "
-               "policies on the same grid. ok: delivers every node's data; data: delivered to access points; "
-               "tx: transmit; prop: propulsion; saves: what the optimum saves, of the policy's energy",
-               _prices_line(optimum)]
-    if result.optimum_above:
-        caption.append(f"the (local) optimum spends more than {', '.join(result.optimum_above)}")
-    caption += [f"{name}: {note}" for name, note in ((p.name, p.note) for p in result.policies)
-                if note and name in ("orthogonal", "no-relaying")]
-    table = Table(title=escape(f"{result.scenario}: the optimum against today's policies"),
-                  caption=escape("\n".join(caption)),
-                  show_edge=False, pad_edge=False)
-    for header in ("policy", "ok", "data\n[MB]", "tx\n[kJ]", "prop\n[kJ]", "total\n[kJ]", "saves\ntx",
-                   "saves\ntotal"):
-        table.add_column(escape(header), justify="left" if header in ("policy", "ok") else "right", no_wrap=True)
-
-    def energy(value: float | None) -> str:
-        return "-" if value is None else _kJ(value, 1)
-
-    def share(value: float | None) -> str:
-        return "" if value is None else f"{value:.1%}"
-
-    several = len(optimum.nodes) > 1
-    for index, policy in enumerate(result.policies):
-        if several and index:
-            table.add_section()
-        savings = result.savings(policy)
-        feasible = {True: "yes", False: "[bold red]no[/]", None: "n/a"}[policy.feasible]
-        table.add_row(escape(str(policy.name)), feasible,
-                      "-" if policy.delivered_bits is None else _MB(policy.delivered_bits, 2),
-                      energy(policy.transmit_total_J), energy(policy.propulsion_total_J), energy(policy.total_J),
-                      share(savings["transmit"]) if policy.name != "optimal" else "",
-                      share(savings["total"]) if policy.name != "optimal" else "")
-        if several:
-            for node_id in policy.transmit_J:
-                table.add_row(escape(f"  {node_id}"), "", "", energy(policy.transmit_J[node_id]),
-                              energy(policy.propulsion_J[node_id]), energy(policy.node_total_J(node_id)), "", "")
-    return table
-
-
-def _prices_line(solution: Solution) -> str:
-    """The marginal prices of a summary, in words."""
-    prices = solution.summary()["prices"]
-    data = ", ".join(f"{node_id} {'-' if value is None else f'{value:.1f}'} J/MB"
-                     for node_id, value in prices["data_J_per_MB"].items())
-    horizon = prices["horizon_J_per_s"]
-    return (f"marginal prices ({prices['source'] or 'none'}): one more MB of data: {data}; one more second of "
-            f"horizon (paths fixed): {'-' if horizon is None else f'{horizon:.2f} J/s'}")
 
 
 def _load_and_solve(file: Path, overrides: list[str], as_json: bool) -> tuple[Scenario, Solution]:
@@ -477,6 +433,7 @@ def _load_and_solve(file: Path, overrides: list[str], as_json: bool) -> tuple[Sc
     from aerocomm_cli import api
 
     scenario = api.load(file, overrides)
+    _tell_bare_numbers(overrides)
     with _about(file):
         try:
             with _live_status(f"solving {scenario.name}"):
@@ -506,51 +463,58 @@ def verify_command(
     result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)],
     tolerance: Annotated[float | None, typer.Option(help="Discretization tolerance (default: the scenario's).")] = None,
     refinement: Annotated[int, typer.Option(min=10, max=1000, help="Sub-intervals per interval of the fine grid.")] = 10,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the checks as JSON, nothing else.")] = False,
 ) -> None:
     """Re-check a result independently of the solver, on a grid 10 times finer."""
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("--tolerance", f"expected a positive, finite tolerance, got {tolerance:g}")
-    from aerocomm_cli import integrity, verify
-    from aerocomm_cli.hdf5 import load_result
-    from aerocomm_cli.methods import with_grid_error
+    from aerocomm_cli import api
 
-    solution, problem = load_result(result)
-    file_check = integrity.check_file(result)  # digest, units, totals, summary.json; exit 1 if malformed
-    tolerance = tolerance if tolerance is not None else problem.tolerance
-    verification = integrity.merged(with_grid_error(problem, solution, verify.verify(
-        problem, solution, refinement=refinement, tolerance=tolerance), tolerance), file_check)
-    for note in file_check.notes:
-        stdout.print(f"note: {note}", markup=False, highlight=False)
-    table = Table(title=escape(f"{result}: {'verified' if verification.passed else 'FAILS verification'}"))
-    table.add_column("check")
-    table.add_column("value", justify="right")
-    table.add_column("threshold", justify="right")
-    table.add_column("")
-    for key, value in verification.metrics.items():
-        limit = verification.thresholds.get(key)
-        table.add_row(escape(str(key)), "skipped" if value != value else f"{value:.3g}",
-                      "" if limit is None else f"{limit:.3g}",
-                      "FAIL" if verification.failed(key) else ("ok" if limit is not None else ""))
-    stdout.print(table)
-    _fail_unless_verified(replace(solution, failures=verification.failures), result)
+    verification = api.verify(result, refinement=refinement, tolerance=tolerance)
+    report = {"file": str(result), **verification.summary()}
+    if as_json:
+        typer.echo(json.dumps(report, indent=2))
+    else:
+        for note in verification.notes:
+            stdout.print(f"note: {note}", markup=False, highlight=False)
+        stdout.print(tables.verification_table(report))
+    if verification.failures:
+        raise VerificationError(f"{result}: the result does not verify: " + "; ".join(verification.failures))
+
+
+ResultArgument = Annotated[Path, typer.Argument(
+    help="A result: solution.h5, simulation.h5, summary.json, comparison.json or simulation.json.",
+    show_default=False)]
 
 
 @app.command()
 @_reports_errors
-def show(result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)]) -> None:
-    """Print the summary table of a result file, without solving again."""
-    from aerocomm_cli.hdf5 import read_solution
+def show(
+    result: ResultArgument,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the result's summary as JSON, nothing else.")] = False,
+) -> None:
+    """Print the summary table of a result file (a solve, a comparison or a simulation), without solving again."""
+    from aerocomm_cli.results import read_mapping
 
-    solution, _ = read_solution(result)
-    stdout.print(_summary_table(solution))
-    for failure in solution.failures:
+    kind, summary = read_mapping(result)
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+        return
+    try:
+        table = tables.TABLE_OF_KIND[kind](summary)
+    except (KeyError, TypeError, ValueError, AttributeError) as error:  # a JSON file of the right keys, edited
+        detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
+        raise ScenarioError("", f"expected a {kind} written by aerocomm ({detail})", str(result)) from None
+    stdout.print(table)
+    for failure in summary.get("verification", {}).get("failures", []) if kind in ("solution", "summary") else ():
         stdout.print(f"failed check: {failure}", markup=False, highlight=False)
 
 
 @app.command()
 @_reports_errors
 def plot(
-    result: Annotated[Path, typer.Argument(help="A solution.h5 file.", show_default=False)],
+    result: Annotated[Path, typer.Argument(help="A result: solution.h5, simulation.h5 or comparison.json.",
+                                           show_default=False)],
     output: Annotated[Path | None, typer.Option("--output", "-o", help="Folder for the figures "
                                                 "(default: next to the file).")] = None,
     fmt: FormatOption = FigureFormat.png,
@@ -558,7 +522,41 @@ def plot(
                                           'or "90 s"; a bare number is in minutes (repeatable; default: three '
                                           'where both transmit).')] = [],
 ) -> None:
-    """Draw the figures of a result file: trajectories, buffers, geometry, energy, MAC and capacity regions."""
+    """Draw the figures of a result file: of a solve (trajectories, buffers, geometry, energy, MAC and capacity
+    regions), a comparison (comparison.png) or a simulation (fan chart, energy, data delivered)."""
+    from aerocomm_cli.results import kind_of
+
+    kind = kind_of(result)
+    if kind != "solution" and at:
+        raise ScenarioError("--at", f"applies to the capacity-region figures of a solution.h5, not to a {kind}")
+    folder = output or result.parent
+    if kind == "comparison":
+        from aerocomm_cli.overview_figures import write_comparison_figure
+        from aerocomm_cli.results import read_mapping
+
+        _, comparison = read_mapping(result)
+        try:
+            figures = [write_comparison_figure(comparison, folder / f"comparison.{fmt.value}")]
+        except (KeyError, TypeError, ValueError, AttributeError) as error:  # a comparison.json edited
+            detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
+            raise ScenarioError("", f"expected a comparison written by aerocomm ({detail})", str(result)) from None
+    elif kind == "simulation":
+        from aerocomm_cli.simulation.figures import draw_figures
+        from aerocomm_cli.simulation.outputs import read_result
+
+        figures = draw_figures(read_result(result), folder, fmt.value)
+    elif kind in ("summary", "simulation-summary"):
+        written, beside = {"summary": ("summary.json", "solution.h5"),
+                           "simulation-summary": ("simulation.json", "simulation.h5")}[kind]
+        raise ScenarioError("", f"a {written} holds no trajectories to draw: plot the {beside} beside it", str(result))
+    else:
+        figures = _solution_figures(result, folder, fmt.value, at)
+    for path in figures:
+        stdout.print(f"wrote {path}", markup=False, highlight=False)
+
+
+def _solution_figures(result: Path, folder: Path, fmt: str, at: list[str]) -> list[Path]:
+    """Draw the figures of a ``solution.h5`` into ``folder``; ``at``: the capacity-region instants as given."""
     from aerocomm_cli.units import TIME, split_number_unit
 
     def minutes(text: str) -> float:
@@ -568,22 +566,19 @@ def plot(
         except ValueError as error:
             raise ScenarioError("--at", str(error)) from None
 
-    at = [minutes(text) for text in at]
+    at_min = [minutes(text) for text in at]
     from aerocomm_cli.hdf5 import load_result
 
     solution, problem = load_result(result)
     horizon_min = solution.time_s[-1] / 60
-    outside = [minute for minute in at if not 0 <= minute <= horizon_min]
+    outside = [minute for minute in at_min if not 0 <= minute <= horizon_min]
     if outside:
         raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
     from aerocomm_cli.plots import capacity_region_receivers, write_figures
 
-    if at and not capacity_region_receivers(solution):
+    if at_min and not capacity_region_receivers(solution):
         raise ScenarioError("--at", "this result has no capacity-region figure (no receiver hears two transmitters)")
-    figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at),
-                            workers=os.cpu_count() or 1)
-    for path in figures:
-        stdout.print(f"wrote {path}", markup=False, highlight=False)
+    return write_figures(solution, problem, folder, fmt, region_minutes=tuple(at_min), workers=os.cpu_count() or 1)
 
 
 @app.command()
@@ -595,70 +590,30 @@ def capacity(
 ) -> None:
     """The most data the horizon allows: for one node, with its speed range and at a fixed speed; for a
     network, the largest scale of all data loads, with the speed ranges and at cruise speeds."""
-    from aerocomm_cli.capacity import capacity_summary, network_capacity, single_node_capacity
+    from aerocomm_cli.capacity import capacity_summary, network_capacity, network_capacity_summary, single_node_capacity
     from aerocomm_cli.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
-    from aerocomm_cli.units import format_data, format_duration, format_speed
+    from aerocomm_cli.units import format_data
 
     scenario, _ = load_scenario(file, set_)
+    _tell_bare_numbers(set_)
     with _about(file):
         problem = build_problem(scenario)
-        if len(problem.nodes) > 1:
-            with _live_status(f"finding the capacity of {problem.name}"):
-                limits = network_capacity(problem)
-            _network_capacity(problem, limits, as_json)
-            return
         with _live_status(f"finding the capacity of {problem.name}"):
-            limits = single_node_capacity(problem)
+            network = len(problem.nodes) > 1
+            limits = network_capacity(problem) if network else single_node_capacity(problem)
     if as_json:
-        typer.echo(json.dumps(capacity_summary(limits), indent=2))
+        typer.echo(json.dumps(network_capacity_summary(limits) if network else capacity_summary(limits), indent=2))
         return
-    table = Table(
-        title=escape(f"{problem.name}: feasibility limits in {format_duration(problem.horizon_s)}"),
-        caption=("both limits are exact (certified global): full power all the way, time spent where the channel "
-                 "is best" if limits.variable_speed_certified_global else "with thrust bounds the variable-speed "
-                 "limit is a local optimum of the transcription; the fixed-speed limit is exact"),
-    )
-    for header in ("node", "speed", "max data [MB]", "transmit energy [kJ]"):
-        table.add_column(escape(header), justify="left" if header in ("node", "speed") else "right")
-    node = problem.nodes[0]
-    speeds = f"fixed {format_speed(node.speed_min_mps)}" if node.fixed_speed else (
-        f"{format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}")
-    table.add_row(escape(str(limits.node_id)), speeds, _MB(limits.variable_speed_bits, 2),
-                  _kJ(limits.variable_speed_transmit_J, 2))
-    table.add_row("", f"fixed {format_speed(limits.fixed_speed_mps)}", _MB(limits.fixed_speed_bits, 2),
-                  _kJ(limits.fixed_speed_transmit_J, 2))
-    stdout.print(table)
+    if network:
+        stdout.print(tables.network_capacity_table(problem, limits))
+        return
+    stdout.print(tables.node_capacity_table(problem, limits))
     stdout.print(
         f"a free speed profile offloads {limits.gain_percent:.1f}% more than the fixed speed; "
-        f"{limits.node_id} is asked for {format_data(node.data_bits)}",
+        f"{limits.node_id} is asked for {format_data(problem.nodes[0].data_bits)}",
         markup=False, highlight=False,
     )
-
-
-def _network_capacity(problem: Problem, limits: NetworkCapacity, as_json: bool) -> None:
-    from aerocomm_cli.capacity import network_capacity_summary
-    from aerocomm_cli.units import format_data, format_duration
-
-    if as_json:
-        typer.echo(json.dumps(network_capacity_summary(limits), indent=2))
-        return
-    table = Table(
-        title=escape(f"{problem.name}: largest feasible scale of all data loads in "
-                     f"{format_duration(problem.horizon_s)}"),
-        caption="at fixed (cruise) speeds the problem is convex: certified global",
-    )
-    for header in ("speeds", "scale", "optimum"):
-        table.add_column(header, justify="right" if header == "scale" else "left")
-    for label, scale, certified in (
-        ("scenario's ranges", limits.variable_speed_scale, limits.variable_speed_certified_global),
-        ("fixed cruise speeds", limits.fixed_speed_scale, True),
-    ):
-        table.add_row(label, f"{scale:.4f}", "certified global" if certified else "local")
-    for node in problem.nodes:
-        table.add_row(escape(f"  {node.id}: {format_data(node.data_bits)}"),
-                      format_data(node.data_bits * limits.variable_speed_scale), "")
-    stdout.print(table)
 
 
 @app.command()
@@ -673,6 +628,8 @@ def sweep(
     warm_start: Annotated[bool, typer.Option(help="Start each point from the worker's previous solution.")] = True,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="List and validate the points; solve and write nothing.")]
     = False,
+    as_json: Annotated[bool, typer.Option("--json", help="Print the outcome and every row as JSON, nothing else.")]
+    = False,
 ) -> None:
     """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
     if address is not None and executor is not Executor.dask:
@@ -682,11 +639,16 @@ def sweep(
 
     definition = sweeps.load_sweep(file)
     if dry_run:  # load_sweep validated every point
-        stdout.print(_points_table(definition))
+        if as_json:
+            typer.echo(json.dumps({"sweep": definition.name, "points": [
+                {"point": point.index, "key": point.key, "values": definition.cells(point)}
+                for point in definition.points]}, indent=2))
+            return
+        stdout.print(tables.points_table(definition))
         stdout.print(f"{len(definition.points)} points, every one valid; nothing solved or written",
                      markup=False, highlight=False)
         return
-    bar, task = _sweep_bar(definition.name, len(definition.points))
+    bar, task = _sweep_bar(definition.name, len(definition.points), hidden=as_json)
     reported: list[sweeps.Progress] = []
 
     shown_notes = 0
@@ -714,12 +676,26 @@ def sweep(
         if bar.live.is_started:
             bar.stop()
     final = reported[-1]  # the bar's last counts: the summary says the same
-    stdout.print(f"{final.total} points: {_sweep_counts(final)}; wrote {folder / 'sweep.csv'} and "
-                 f"{folder / 'sweep.png'}" + (f" and {folder / 'sweep_savings.png'}" if definition.compare else ""),
-                 markup=False, highlight=False)
+    if as_json:
+        typer.echo(json.dumps(_sweep_report(definition, folder, final), indent=2))
+    else:
+        stdout.print(f"{final.total} points: {_sweep_counts(final)}; wrote {folder / 'sweep.csv'} and "
+                     f"{folder / 'sweep.png'}" + (f" and {folder / 'sweep_savings.png'}" if definition.compare else ""),
+                     markup=False, highlight=False)
     if final.failed:
         raise SolverError(f"{final.failed} of {final.total} points failed; their rows in {folder / 'sweep.csv'} "
                           "say why")
+
+
+def _sweep_report(definition: Any, folder: Path, final: Any) -> dict[str, Any]:
+    """The ``sweep --json`` mapping: the sweep, its files, the outcome counts and every row of sweep.csv."""
+    from aerocomm_cli import sweep as sweeps
+
+    figures = ["sweep.png"] + (["sweep_savings.png"] if definition.compare else [])
+    return {"sweep": definition.name, "folder": str(folder), "table": str(folder / "sweep.csv"),
+            "figures": [str(folder / name) for name in figures],
+            "points": final.total, "solved": final.optimal, "infeasible": final.infeasible, "failed": final.failed,
+            "done_before": final.skipped, "rows": sweeps.typed_rows(definition, folder / "sweep.csv")}
 
 
 def _sweep_counts(progress: Any, *, zeros: bool = True) -> str:
@@ -771,9 +747,9 @@ def _sweep_time_text(elapsed_s: float | None, solved: int, pending: int, solved_
     return f"{_clock(elapsed_s)}, ~{_clock(max(left_s, 0.0))} left"
 
 
-def _sweep_bar(name: str, total: int) -> tuple[Any, Any]:
-    """The sweep's progress bar on stderr (hidden with --quiet) and its task, not started: points with a
-    row of ``total``, their outcomes (:func:`_sweep_counts`), and the time taken and left
+def _sweep_bar(name: str, total: int, hidden: bool = False) -> tuple[Any, Any]:
+    """The sweep's progress bar on stderr (``hidden`` with --json, and with --quiet) and its task, not started:
+    points with a row of ``total``, their outcomes (:func:`_sweep_counts`), and the time taken and left
     (:func:`_sweep_time_text`; rich's own remaining-time column shows -:--:-- until it has a rate, and
     counts the points of an earlier run as speed)."""
     from rich.progress import BarColumn, MofNCompleteColumn, ProgressColumn, TextColumn
@@ -790,7 +766,7 @@ def _sweep_bar(name: str, total: int) -> tuple[Any, Any]:
 
     bar = RichProgress(TextColumn("{task.description}", markup=False), BarColumn(bar_width=20), MofNCompleteColumn(),
                        TextColumn("{task.fields[counts]}", markup=False), SweepTimeColumn(), console=stderr.console,
-                       transient=False, disable=verbosity.level() == verbosity.QUIET)
+                       transient=False, disable=hidden or verbosity.level() == verbosity.QUIET)
     task = bar.add_task(name, total=total, start=False, counts="", solved_now=0, pending=total, solved_at_s=0.0)
     return bar, task
 
@@ -819,6 +795,7 @@ def simulate(
     from aerocomm_cli.files import folder_name
 
     scenario = api.load(file, set_)
+    _tell_bare_numbers(set_)
     if scenario.simulation is None:
         raise ScenarioError("simulation", "the scenario has no simulation section (replan_every, runs, seed, truth, "
                             "estimator): see docs/simulation.md", str(file))
@@ -835,7 +812,7 @@ def simulate(
     if as_json:
         typer.echo(json.dumps(summary, indent=2))
         return
-    stdout.print(_simulation_table(summary))
+    stdout.print(tables.simulation_table(summary))
     latency = summary["replan_latency_s"]
     stdout.print(f"replans: median {latency['median'] * 1e3:.2f} ms, p99 {latency['p99'] * 1e3:.2f} ms, max "
                  f"{latency['max'] * 1e3:.2f} ms over {latency['count']}; wrote {folder / 'simulation.h5'}, "
@@ -855,25 +832,6 @@ def _runs_bar(name: str, total: int, hidden: bool = False) -> tuple[Any, Any]:
                        console=stderr.console, transient=False,
                        disable=hidden or verbosity.level() == verbosity.QUIET)
     return bar, bar.add_task(name, total=total)
-
-
-def _simulation_table(summary: dict[str, Any]) -> Table:
-    from aerocomm_cli.units import J_PER_KJ
-
-    table = Table(title=f"{escape(summary['scenario'])}: {summary['runs']} runs, seed {summary['seed']}, re-planning "
-                        f"every {summary['replan_every_s']:g} s ({summary['estimator']})",
-                  caption=escape("delivered: fraction of the data, least-mean over runs; energy: total [kJ]; above: "
-                                 "energy above the clairvoyant optimum of the same run"))
-    for header in ("policy", "delivered", "short", "energy", "p95", "above", "p95 ", "replans"):
-        table.add_column(header, justify="left" if header == "policy" else "right", no_wrap=True)
-    for policy, entry in summary["policies"].items():
-        above = entry["energy_above_clairvoyant_rel"]
-        table.add_row(escape(str(policy)),
-                      f"{entry['delivered_fraction']['min']:.1%}-{entry['delivered_fraction']['mean']:.1%}",
-                      str(entry["runs_short"]), f"{entry['energy_J']['mean'] / J_PER_KJ:.1f}",
-                      f"{entry['energy_J']['p95'] / J_PER_KJ:.1f}", f"{above['mean']:+.1%}", f"{above['p95']:+.1%}",
-                      f"{entry['replans']['mean']:.0f}")
-    return table
 
 
 @app.command()
@@ -942,72 +900,6 @@ def examples_copy(
     base = f", with its base scenario {folder / example.base}" if example.base else ""
     stdout.print(f"wrote {target}{base}; run it: aerocomm {'sweep' if example.is_sweep else 'solve'} {target}",
                  markup=False, highlight=False)
-
-
-def _kJ(energy_J: float, decimals: int = 3) -> str:
-    """Energy in kJ for tables; round-off below a microjoule shows as 0."""
-    from aerocomm_cli.units import J_PER_KJ
-
-    return f"{(energy_J if abs(energy_J) > 1e-6 else 0.0) / J_PER_KJ:.{decimals}f}"
-
-
-def _MB(bits: float, decimals: int = 3) -> str:
-    """Data in MB for tables."""
-    from aerocomm_cli.units import BITS_PER_MB
-
-    return f"{bits / BITS_PER_MB:.{decimals}f}"
-
-
-def _optimality(solution: Solution) -> str:
-    """What a solution claims: a certified global optimum (within its duality gap, where the method
-    proves one) or a local one."""
-    gap_J = solution.stats.duality_gap_J
-    gap = f", duality gap {gap_J:.2g} J" if gap_J is not None else ""
-    return ("certified global optimum" if solution.certified_global else "local optimum") + gap
-
-
-def _summary_table(solution: Solution) -> Table:
-    optimum = _optimality(solution)
-    stats = solution.stats
-    table = Table(
-        title=escape(f"{solution.scenario}: {solution.status}"),
-        caption=escape(
-            f"method {solution.method} ({optimum}); {stats.solver} {stats.return_status}, "
-            f"{stats.iterations} iterations, {stats.solve_time_s:.3f} s solve, {stats.intervals} intervals\n"
-            + _prices_line(solution)
-        ),
-    )
-    relaying = any(node.relayed_bits > 0 for node in solution.nodes) or any(
-        link.receiver in {node.id for node in solution.nodes} for link in solution.links)
-    columns = {
-        "node": lambda n: n.id,
-        "data\n[MB]": lambda n: _MB(n.data_bits),
-        "relayed\n[MB]": lambda n: _MB(n.relayed_bits),
-        "to APs\n[MB]" if relaying else "delivered\n[MB]": lambda n: _MB(n.delivered_bits),
-        "transmit\n[kJ]": lambda n: _kJ(n.transmit_J),
-        "propulsion\n[kJ]": lambda n: _kJ(n.propulsion_J),
-        "extra\nprop.\n[kJ]": lambda n: _kJ(n.extra_propulsion_J),
-        "total\n[kJ]": lambda n: _kJ(n.total_J),
-    }
-    if not relaying:
-        del columns["relayed\n[MB]"]
-    for header in columns:
-        table.add_column(escape(header), justify="left" if header == "node" else "right")
-    for node in solution.nodes:
-        table.add_row(*(escape(str(cell(node))) for cell in columns.values()))
-    if len(solution.nodes) > 1:
-        table.add_section()
-        totals = {
-            "node": "all",
-            "data\n[MB]": _MB(sum(n.data_bits for n in solution.nodes)),
-            "to APs\n[MB]" if relaying else "delivered\n[MB]": _MB(sum(n.delivered_bits for n in solution.nodes)),
-            "transmit\n[kJ]": _kJ(solution.transmit_J),
-            "propulsion\n[kJ]": _kJ(solution.propulsion_J),
-            "extra\nprop.\n[kJ]": _kJ(sum(n.extra_propulsion_J for n in solution.nodes)),
-            "total\n[kJ]": _kJ(solution.total_J),
-        }
-        table.add_row(*(totals.get(header, "") for header in columns))
-    return table
 
 
 def main() -> None:

@@ -1,10 +1,14 @@
-"""A bare number in ``--set`` for a key with units is SI: what it was read as, in words."""
+"""A bare number in ``--set`` for a key with units is SI, and the command says on stderr what it was read as."""
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
+from aerocomm_cli.cli import app
 from aerocomm_cli.scenario.bare_numbers import bare_number_notes, unit_of
+from conftest import PAPER_SINGLE, SCENARIOS
 
 
 @pytest.mark.parametrize(("override", "note"), [
@@ -42,3 +46,35 @@ def test_the_unit_is_the_schemas_for_every_form_of_a_key():
     assert unit_of("nodes.U1.path.circle.start_angle") == ("radian", "deg")
     assert unit_of("simulation.truth.gain_error.std") == ("dB", "dB")
     assert unit_of("solver.intervals") is None and unit_of("radio.path_loss_exponent") is None
+
+
+def test_solve_says_on_stderr_what_a_bare_number_was_read_as(runner, tmp_path):
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--set", "nodes.U1.data=60000000", "--set",
+                                 "solver.intervals=100", "--json", "-o", str(tmp_path), "--no-plots"])
+    assert result.exit_code == 0, result.output
+    assert result.stderr.splitlines() == [
+        'note: nodes.U1.data=60000000 read as 60000000 bit (SI); write nodes.U1.data="60000000 MB" for megabytes']
+    assert json.loads(result.stdout)["nodes"]["U1"]["data_bits"] == 6e7  # stdout stays pure JSON
+
+
+@pytest.mark.parametrize("command", [["validate"], ["capacity"], ["compare"]])
+def test_every_command_that_takes_set_says_it(runner, tmp_path, command):
+    arguments = [*command, str(PAPER_SINGLE), "--set", "nodes.U1.data=6e8"]
+    if command == ["compare"]:
+        arguments += ["-o", str(tmp_path)]
+    result = runner.invoke(app, arguments)
+    assert result.exit_code == 0, result.output
+    assert "note: nodes.U1.data=6e8 read as 6e8 bit (SI)" in result.stderr
+
+
+def test_quiet_says_nothing_and_units_need_no_note(runner, tmp_path):
+    quiet = runner.invoke(app, ["validate", str(PAPER_SINGLE), "--set", "nodes.U1.data=6e8", "-q"])
+    with_units = runner.invoke(app, ["validate", str(PAPER_SINGLE), "--set", "nodes.U1.data=75 MB"])
+    assert quiet.exit_code == with_units.exit_code == 0
+    assert quiet.stderr == with_units.stderr == ""
+
+
+def test_a_scenario_that_does_not_load_gets_its_error_only(runner):
+    result = runner.invoke(app, ["validate", str(SCENARIOS / "paper_single_node.yaml"), "--set", "nodes.U9.data=60"])
+    assert result.exit_code == 1
+    assert result.stderr.splitlines()[0].startswith("error: ") and len(result.stderr.splitlines()) == 1
