@@ -164,7 +164,11 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
         solution, problem, file_check = result, result._problem(), None
     else:
         from aerocomm_cli.hdf5 import load_result
+        from aerocomm_cli.results import FILE_OF_KIND, kind_of
 
+        kind = kind_of(result, expected="a solution.h5")
+        if kind != "solution":
+            raise ScenarioError("", f"expected a solution.h5 to re-check, got a {FILE_OF_KIND[kind]}", str(result))
         solution, problem = load_result(result)
         file_check = integrity.check_file(result)  # digest, units, totals, summary.json
     tolerance = problem.tolerance if tolerance is None else tolerance

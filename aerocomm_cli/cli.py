@@ -524,11 +524,12 @@ def plot(
 ) -> None:
     """Draw the figures of a result file: of a solve (trajectories, buffers, geometry, energy, MAC and capacity
     regions), a comparison (comparison.png) or a simulation (fan chart, energy, data delivered)."""
-    from aerocomm_cli.results import kind_of
+    from aerocomm_cli.results import FILE_OF_KIND, kind_of
 
     kind = kind_of(result)
     if kind != "solution" and at:
-        raise ScenarioError("--at", f"applies to the capacity-region figures of a solution.h5, not to a {kind}")
+        raise ScenarioError("--at", f"applies to the capacity-region figures of a solution.h5, not to a "
+                            f"{FILE_OF_KIND[kind]}")
     folder = output or result.parent
     if kind == "comparison":
         from aerocomm_cli.overview_figures import write_comparison_figure
@@ -546,9 +547,9 @@ def plot(
 
         figures = draw_figures(read_result(result), folder, fmt.value)
     elif kind in ("summary", "simulation-summary"):
-        written, beside = {"summary": ("summary.json", "solution.h5"),
-                           "simulation-summary": ("simulation.json", "simulation.h5")}[kind]
-        raise ScenarioError("", f"a {written} holds no trajectories to draw: plot the {beside} beside it", str(result))
+        beside = "solution.h5" if kind == "summary" else "simulation.h5"
+        raise ScenarioError("", f"a {FILE_OF_KIND[kind]} holds no trajectories to draw: plot the {beside} beside it",
+                            str(result))
     else:
         figures = _solution_figures(result, folder, fmt.value, at)
     for path in figures:

@@ -455,6 +455,9 @@ def _group(parent: h5py.Group, name: str) -> h5py.Group:
 
 def _read(source: Path) -> tuple[Solution, str]:
     with h5py.File(source, "r") as file:
+        if file.attrs.get("format") in ("aerocomm-simulation", b"aerocomm-simulation"):
+            raise _BadPart("/@format", "expected a solution.h5, got a simulation.h5 (aerocomm show and plot read it; "
+                           "aerocomm_cli.simulation.outputs.read_result in Python)")
         version = _number(_attribute(file, "format_version"), "/@format_version", integer=True)
         if int(version) not in READABLE_VERSIONS:
             raise ValueError(f"format {int(version)}")

@@ -23,9 +23,11 @@ from typing import Any
 
 from aerocomm_cli.errors import ScenarioError
 
-KINDS = ("solution", "summary", "comparison", "simulation", "simulation-summary")
-"""The kinds of result :func:`kind_of` tells apart."""
-EXPECTED = "a solution.h5, simulation.h5, summary.json, comparison.json or simulation.json written by aerocomm"
+FILE_OF_KIND = {"solution": "solution.h5", "summary": "summary.json", "comparison": "comparison.json",
+                "simulation": "simulation.h5", "simulation-summary": "simulation.json"}
+"""The kinds of result :func:`kind_of` tells apart, and the file each is written as."""
+KINDS = tuple(FILE_OF_KIND)
+EXPECTED = "a solution.h5, simulation.h5, summary.json, comparison.json or simulation.json"
 """What a result file may be, for error messages."""
 _JSON_KEYS = {
     "summary": {"scenario", "status", "method", "energy_J", "nodes", "solver", "verification"},
@@ -38,15 +40,20 @@ _LARGEST_JSON_BYTES = 64 * 2**20
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 
 
-def kind_of(path: str | Path) -> str:
+def kind_of(path: str | Path, expected: str = EXPECTED) -> str:
     """The kind of result ``path`` holds: one of :data:`KINDS`.
+
+    Parameters
+    ----------
+    expected
+        What the caller takes, for the message of a file that is no result.
 
     Raises
     ------
     ScenarioError
         If the file is missing, or neither HDF5 nor a JSON result of a known kind.
     """
-    kind, _ = _identified(Path(path))
+    kind, _ = _identified(Path(path), expected)
     return kind
 
 
@@ -74,7 +81,7 @@ def read_mapping(path: str | Path) -> tuple[str, dict[str, Any]]:
     return kind, solution.summary()
 
 
-def _identified(path: Path) -> tuple[str, dict[str, Any] | None]:
+def _identified(path: Path, expected: str = EXPECTED) -> tuple[str, dict[str, Any] | None]:
     """The kind of result in ``path``, and the mapping of a JSON result (None for HDF5)."""
     if not path.is_file():
         raise ScenarioError("", "no such result file", str(path))
@@ -82,26 +89,31 @@ def _identified(path: Path) -> tuple[str, dict[str, Any] | None]:
         with path.open("rb") as handle:
             head = handle.read(len(_HDF5_SIGNATURE))
             if head == _HDF5_SIGNATURE:
-                return _hdf5_kind(path), None
+                return _hdf5_kind(path, expected), None
             handle.seek(0)
             text = handle.read(_LARGEST_JSON_BYTES + 1)
     except OSError as error:
         raise ScenarioError("", f"cannot be read ({error.strerror or error})", str(path)) from None
     if len(text) > _LARGEST_JSON_BYTES:
-        raise ScenarioError("", f"expected {EXPECTED}, got a file of more than 64 MB", str(path))
+        raise _not_a_result(path, expected, "a file of more than 64 MB")
     try:
         mapping = json.loads(text)
     except (UnicodeDecodeError, ValueError):
-        raise ScenarioError("", f"expected {EXPECTED}, got neither HDF5 nor JSON", str(path)) from None
+        raise _not_a_result(path, expected, "neither HDF5 nor JSON") from None
     if not isinstance(mapping, dict):
-        raise ScenarioError("", f"expected {EXPECTED}, got JSON that is not a mapping", str(path))
+        raise _not_a_result(path, expected, "JSON that is not a mapping")
     for kind, keys in _JSON_KEYS.items():
         if keys <= set(mapping):
             return kind, mapping
-    raise ScenarioError("", f"expected {EXPECTED}, got JSON with the keys {sorted(mapping)[:8]}", str(path))
+    raise _not_a_result(path, expected, f"JSON with the keys {sorted(mapping)[:8]}")
 
 
-def _hdf5_kind(path: Path) -> str:
+def _not_a_result(path: Path, expected: str, got: str) -> ScenarioError:
+    """The error of a file that is no result of the kinds ``expected``: what it was instead."""
+    return ScenarioError("", f"not an aerocomm result file: expected {expected}, got {got}", str(path))
+
+
+def _hdf5_kind(path: Path, expected: str) -> str:
     """``simulation`` for a file whose root attribute ``format`` says so; ``solution`` otherwise
     (:func:`aerocomm_cli.hdf5.read_solution` then says what is wrong with it, if anything)."""
     import h5py
@@ -113,8 +125,7 @@ def _hdf5_kind(path: Path) -> str:
             stored = file.attrs.get("format")
     except (OSError, ValueError, TypeError, KeyError, RuntimeError) as error:
         detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
-        raise ScenarioError("", f"expected {EXPECTED}, got an HDF5 file that cannot be read ({detail})",
-                            str(path)) from None
+        raise _not_a_result(path, expected, f"an HDF5 file that cannot be read ({detail})") from None
     if isinstance(stored, bytes):
         stored = stored.decode("utf-8", "replace")
     return "simulation" if stored == FORMAT else "solution"

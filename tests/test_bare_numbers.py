@@ -40,6 +40,15 @@ def test_no_note_for_a_value_with_units_a_unitless_key_or_a_malformed_override(o
     assert bare_number_notes([override]) == []
 
 
+def test_each_bare_number_of_a_mapping_is_noted_with_its_unit():
+    assert bare_number_notes(["nodes.U1.speed={min: 30, max: 100 km/h}"]) == [
+        "note: nodes.U1.speed={min: 30, max: 100 km/h} read as min 30 m/s (a bare number is in SI)"]
+    circle = bare_number_notes(["nodes.U1.path={circle: {center: [0, 0], radius: 500, turns: 1}}"])
+    assert circle == ["note: nodes.U1.path={circle: {center: [0, 0], radius: 500, turns: 1}} read as circle.center "
+                      "[0, 0] m, circle.radius 500 m (a bare number is in SI)"]
+    assert bare_number_notes(["nodes.U1.speed={min: 30 km/h, max: 100 km/h}", "solver={intervals: 100}"]) == []
+
+
 def test_the_unit_is_the_schemas_for_every_form_of_a_key():
     assert unit_of("nodes.S1.position.0") == ("m", "km")
     assert unit_of("access_points.AP.position", listed=True) == ("m", "km")

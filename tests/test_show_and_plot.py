@@ -147,6 +147,27 @@ def test_a_file_that_is_no_result_is_one_error_line(runner, tmp_path, command, m
     assert str(path) in line
 
 
+@pytest.mark.parametrize(("folder", "file"), [("paper-single-node", "summary.json"),
+                                             ("closed-loop-single-node", "simulation.h5"),
+                                             ("paper-two-node-mac", "comparison.json")])
+def test_verify_names_the_kind_of_a_result_it_does_not_re_check(results, runner, folder, file):
+    out, _ = results
+    line = one_error_line(runner.invoke(app, ["verify", str(out / folder / file), "--json"]))
+    assert line.endswith(f"expected a solution.h5 to re-check, got a {file}")
+
+
+def test_reading_a_simulation_as_a_solution_says_what_it_is(results):
+    import aerocomm_cli as ac
+    from aerocomm_cli.errors import ScenarioError
+    from aerocomm_cli.simulation.outputs import read_result
+
+    path = results[0] / "closed-loop-single-node" / "simulation.h5"
+    with pytest.raises(ScenarioError, match="expected a solution.h5, got a simulation.h5"):
+        ac.read(path)
+    again = read_result(path)
+    assert again.summary() == json.loads(path.with_suffix(".json").read_text())
+
+
 def test_verify_json_gives_every_metric_with_its_threshold(results, runner):
     out, _ = results
     checked = runner.invoke(app, ["verify", str(out / "paper-single-node" / "solution.h5"), "--json"])

@@ -52,6 +52,14 @@ def bare_number_notes(overrides: Iterable[str]) -> list[str]:
             key_path, value = _parse_override(text)
         except ScenarioError:
             continue
+        if isinstance(value, dict):  # {min: 30, max: 100}: each bare number of the mapping, at any depth
+            readings = [(key, item, unit_of(f"{key_path}.{key}", listed=isinstance(item, list)))
+                        for key, item in _leaves(value) if _bare(item)]
+            readings = [f"{key} {_shown(item)} {quantity[0]}" for key, item, quantity in readings if quantity]
+            if readings:
+                notes.append(f"note: {key_path}={text.partition('=')[2].strip()} read as {', '.join(readings)} "
+                             "(a bare number is in SI)")
+            continue
         if not _bare(value):
             continue
         quantity = unit_of(key_path, listed=isinstance(value, list))
@@ -65,6 +73,22 @@ def bare_number_notes(overrides: Iterable[str]) -> list[str]:
             note += f'; write {key_path}="{written} {example_unit}"' + (f" for {name}" if name else "")
         notes.append(note)
     return notes
+
+
+def _leaves(mapping: dict[Any, Any], prefix: str = "") -> list[tuple[str, Any]]:
+    """Every value of a nested mapping that is not itself a mapping, with its dotted key."""
+    leaves = []
+    for key, item in mapping.items():
+        if isinstance(item, dict):
+            leaves += _leaves(item, f"{prefix}{key}.")
+        else:
+            leaves.append((f"{prefix}{key}", item))
+    return leaves
+
+
+def _shown(value: Any) -> str:
+    """A value as the user wrote it, near enough: ``30``, ``1e5``, ``[0, 0, 100]``."""
+    return "[" + ", ".join(map(_shown, value)) + "]" if isinstance(value, list) else str(value).strip()
 
 
 def _bare(value: Any) -> bool:
