@@ -13,6 +13,8 @@ from __future__ import annotations
 import functools
 import math
 import re
+import types
+import typing
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -119,6 +121,8 @@ def unit_of(key_path: str, listed: bool = False) -> tuple[str, str] | None:
         None where the key has no units (``solver.intervals``, a dimensionless number), is
         unknown, or its forms disagree on a unit.
     """
+    if not _may_be_a_quantity(key_path.split(".")):
+        return None  # solver.intervals: no JSON Schema to build (it takes 50 ms)
     schema = _schema()
     options = [schema]
     for part in key_path.split("."):
@@ -139,6 +143,46 @@ def unit_of(key_path: str, listed: bool = False) -> tuple[str, str] | None:
     unit = units.pop()
     example_unit = next((example.split(" ", 1)[1] for example in examples if " " in example), "")
     return unit, example_unit
+
+
+def _may_be_a_quantity(parts: list[str]) -> bool:
+    """Whether a key path can address a number that is not an integer (a quantity, or a mapping of
+    them such as a speed range), by the scenario's models: a cheap test before the JSON Schema."""
+    from pydantic import BaseModel
+
+    from aerocomm_cli.scenario.schema import Scenario
+
+    if parts[:1] == ["node_defaults"]:  # not a field of the model: its keys are a node's
+        parts = ["nodes", "0", *parts[1:]]
+    kinds: list[Any] = [Scenario]
+    for part in parts:
+        found: list[Any] = []
+        for kind in _members(kinds):
+            if isinstance(kind, type) and issubclass(kind, BaseModel):
+                field = kind.model_fields.get(part) or next(
+                    (field for field in kind.model_fields.values() if field.alias == part), None)
+                if field is not None:
+                    found.append(field.annotation)
+            elif typing.get_origin(kind) in (list, tuple):
+                found += [arg for arg in typing.get_args(kind) if arg is not Ellipsis]
+        kinds = found
+    return any(kind is float or (isinstance(kind, type) and issubclass(kind, BaseModel)) or typing.get_origin(kind)
+               in (list, tuple) for kind in _members(kinds))
+
+
+def _members(kinds: list[Any]) -> list[Any]:
+    """``kinds`` with every ``Annotated`` unwrapped and every union spread into its members."""
+    spread, pending = [], list(kinds)
+    while pending:
+        kind = pending.pop()
+        origin = typing.get_origin(kind)
+        if origin is typing.Annotated:
+            pending.append(typing.get_args(kind)[0])
+        elif origin in (typing.Union, types.UnionType):
+            pending += list(typing.get_args(kind))
+        else:
+            spread.append(kind)
+    return spread
 
 
 @functools.cache
