@@ -148,7 +148,9 @@ QuietOption = Annotated[bool, typer.Option(
 
 def _reports_errors(command: Callable[..., Any]) -> Callable[..., Any]:
     """Turn an :class:`AerocommError` into a one-line message on stderr and its exit code;
-    give the command ``-v/--verbose`` and ``-q/--quiet`` (:mod:`aerocomm_cli.verbosity`)."""
+    give the command ``-v/--verbose`` and ``-q/--quiet`` (:mod:`aerocomm_cli.verbosity`); once a command
+    with ``--set`` is done, say what each bare number of it was read as (a failing command says only its
+    error)."""
     import inspect
 
     from aerocomm_cli import verbosity
@@ -161,7 +163,9 @@ def _reports_errors(command: Callable[..., Any]) -> Callable[..., Any]:
                 raise ScenarioError("--quiet", "give at most one of --verbose and --quiet")
             stdout.quiet = quiet
             with verbosity.telling(verbosity.VERBOSE if verbose else verbosity.QUIET if quiet else verbosity.NORMAL):
-                return command(*args, **kwargs)
+                done = command(*args, **kwargs)
+                _tell_bare_numbers(kwargs.get("set_") or [])
+                return done
         except AerocommError as error:
             typer.echo(f"error: {error}", err=True)
             raise typer.Exit(error.exit_code) from None
@@ -266,7 +270,6 @@ def validate(
     from aerocomm_cli.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
-    told = False
     for path in files:
         if _is_sweep_file(path):
             if set_:
@@ -278,9 +281,6 @@ def validate(
             stdout.print(tables.points_table(definition))
             continue
         scenario, _ = load_scenario(path, set_)
-        if not told:
-            _tell_bare_numbers(set_)  # once, when the first scenario has read them
-            told = True
         with _about(path):
             problem = build_problem(scenario)
             methods.choose(problem)
@@ -290,7 +290,7 @@ def validate(
 
 def _tell_bare_numbers(overrides: list[str]) -> None:
     """Say on stderr what each bare number of ``--set`` for a key with units was read as (``nodes.U1.data=60``
-    is 60 bit), once the scenario has loaded; nothing with --quiet (:mod:`aerocomm_cli.scenario.bare_numbers`)."""
+    is 60 bit); nothing with --quiet (:mod:`aerocomm_cli.scenario.bare_numbers`)."""
     from aerocomm_cli import verbosity
 
     if not overrides or verbosity.level() == verbosity.QUIET:
@@ -433,7 +433,6 @@ def _load_and_solve(file: Path, overrides: list[str], as_json: bool) -> tuple[Sc
     from aerocomm_cli import api
 
     scenario = api.load(file, overrides)
-    _tell_bare_numbers(overrides)
     with _about(file):
         try:
             with _live_status(f"solving {scenario.name}"):
@@ -597,7 +596,6 @@ def capacity(
     from aerocomm_cli.units import format_data
 
     scenario, _ = load_scenario(file, set_)
-    _tell_bare_numbers(set_)
     with _about(file):
         problem = build_problem(scenario)
         with _live_status(f"finding the capacity of {problem.name}"):
@@ -796,7 +794,6 @@ def simulate(
     from aerocomm_cli.files import folder_name
 
     scenario = api.load(file, set_)
-    _tell_bare_numbers(set_)
     if scenario.simulation is None:
         raise ScenarioError("simulation", "the scenario has no simulation section (replan_every, runs, seed, truth, "
                             "estimator): see docs/simulation.md", str(file))

@@ -8,7 +8,7 @@ import pytest
 
 from aerocomm_cli.cli import app
 from aerocomm_cli.scenario.bare_numbers import bare_number_notes, unit_of
-from conftest import PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_SINGLE, one_error_line
 
 
 @pytest.mark.parametrize(("override", "note"), [
@@ -83,7 +83,11 @@ def test_quiet_says_nothing_and_units_need_no_note(runner, tmp_path):
     assert quiet.stderr == with_units.stderr == ""
 
 
-def test_a_scenario_that_does_not_load_gets_its_error_only(runner):
-    result = runner.invoke(app, ["validate", str(SCENARIOS / "paper_single_node.yaml"), "--set", "nodes.U9.data=60"])
-    assert result.exit_code == 1
-    assert result.stderr.splitlines()[0].startswith("error: ") and len(result.stderr.splitlines()) == 1
+@pytest.mark.parametrize(("arguments", "exit_code"), [
+    (["validate", str(PAPER_SINGLE), "--set", "nodes.U9.data=60"], 1),  # no such node
+    (["validate", str(PAPER_SINGLE), "--set", "nodes.U1.altitude=0"], 1),  # loads, but flies through the AP
+    (["solve", str(PAPER_SINGLE), "--set", "nodes.U1.data=6e9", "--no-plots"], 2),  # 750 MB: infeasible
+])
+def test_a_command_that_fails_says_only_its_error(runner, tmp_path, arguments, exit_code):
+    one_error_line(runner.invoke(app, [*arguments, "-o", str(tmp_path)] if arguments[0] == "solve" else arguments),
+                   exit_code)
