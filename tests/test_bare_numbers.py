@@ -12,11 +12,12 @@ from conftest import PAPER_SINGLE, one_error_line
 
 
 @pytest.mark.parametrize(("override", "note"), [
-    ("nodes.U1.data=60", 'note: nodes.U1.data=60 read as 60 bit (SI); write nodes.U1.data="60 MB" for megabytes'),
-    ("nodes.U1.speed.max=30", "note: nodes.U1.speed.max=30 read as 30 m/s (SI); write "
+    ("nodes.U1.data=60", 'note: nodes.U1.data=60 read as 60 bit (SI) = 7.5e-06 MB; write nodes.U1.data="60 MB" '
+                         "for megabytes"),
+    ("nodes.U1.speed.max=30", "note: nodes.U1.speed.max=30 read as 30 m/s (SI) = 108 km/h; write "
                               'nodes.U1.speed.max="30 km/h" for kilometres per hour'),
     ("nodes.U1.speed=20", "note: nodes.U1.speed=20 read as 20 m/s (SI)"),
-    ("horizon=1200", "note: horizon=1200 read as 1200 s (SI)"),
+    ("horizon=1200", "note: horizon=1200 read as 1200 s (SI) = 20 min"),
     ("radio.bandwidth=1e5", "note: radio.bandwidth=1e5 read as 1e5 Hz (SI)"),  # YAML reads 1e5 as text
     ("nodes.U1.mass=3", "note: nodes.U1.mass=3 read as 3 kg (SI)"),
     ("node_defaults.buffer=8e9", "note: node_defaults.buffer=8e9 read as 8e9 bit (SI)"),
@@ -62,7 +63,8 @@ def test_solve_says_on_stderr_what_a_bare_number_was_read_as(runner, tmp_path):
                                  "solver.intervals=100", "--json", "-o", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0, result.output
     assert result.stderr.splitlines() == [
-        'note: nodes.U1.data=60000000 read as 60000000 bit (SI); write nodes.U1.data="60000000 MB" for megabytes']
+        'note: nodes.U1.data=60000000 read as 60000000 bit (SI) = 7.5 MB; write nodes.U1.data="60000000 MB" for '
+        "megabytes"]
     assert json.loads(result.stdout)["nodes"]["U1"]["data_bits"] == 6e7  # stdout stays pure JSON
 
 

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.units import split_number_unit
+from aerocomm_cli.units import _COMMON, split_number_unit
 
 SI_UNITS = frozenset({"m", "s", "m/s", "bit", "kg", "W", "N", "Hz", "kg/m^3", "m^2", "kg/m", "kg*m^3/s^4", "radian"})
 """The units a bare number is read in that are SI (a memory size is in bytes, a level in dB)."""
@@ -43,7 +43,8 @@ def bare_number_notes(overrides: Iterable[str]) -> list[str]:
     Returns
     -------
     list of str
-        ``note: nodes.U1.data=60 read as 60 bit (SI); write nodes.U1.data="60 MB" for megabytes``;
+        ``note: nodes.U1.data=60 read as 60 bit (SI) = 7.5e-06 MB; write nodes.U1.data="60 MB" for
+        megabytes``;
         nothing for an override that is malformed or names no quantity (loading reports those).
     """
     from aerocomm_cli.scenario.overrides import _parse_override
@@ -70,6 +71,9 @@ def bare_number_notes(overrides: Iterable[str]) -> list[str]:
         unit, example_unit = quantity
         written = value.strip() if isinstance(value, str) else text.partition("=")[2].strip()  # "60" as 60
         note = f"note: {key_path}={written} read as {written} {unit}" + (" (SI)" if unit in SI_UNITS else "")
+        size = _COMMON.get(example_unit, ("", None))
+        if unit in SI_UNITS and size[0] == unit and size[1] and example_unit != unit and not isinstance(value, list):
+            note += f" = {float(written) / size[1]:.6g} {example_unit}"  # 60 bit (SI) = 7.5e-06 MB
         if example_unit and example_unit != unit and not isinstance(value, list):
             name = UNIT_NAMES.get(example_unit)
             note += f'; write {key_path}="{written} {example_unit}"' + (f" for {name}" if name else "")
