@@ -501,7 +501,7 @@ def show(
         return
     try:
         table = tables.TABLE_OF_KIND[kind](summary)
-    except (KeyError, TypeError, ValueError, AttributeError) as error:  # a JSON file of the right keys, edited
+    except (KeyError, IndexError, TypeError, ValueError, AttributeError) as error:  # right keys, edited contents
         detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
         raise ScenarioError("", f"expected a {kind} written by aerocomm ({detail})", str(result)) from None
     stdout.print(table)
@@ -537,7 +537,7 @@ def plot(
         _, comparison = read_mapping(result)
         try:
             figures = [write_comparison_figure(comparison, folder / f"comparison.{fmt.value}")]
-        except (KeyError, TypeError, ValueError, AttributeError) as error:  # a comparison.json edited
+        except (KeyError, IndexError, TypeError, ValueError, AttributeError) as error:  # a comparison.json edited
             detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
             raise ScenarioError("", f"expected a comparison written by aerocomm ({detail})", str(result)) from None
     elif kind == "simulation":

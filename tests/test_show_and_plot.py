@@ -131,6 +131,14 @@ def _edited_comparison(folder):
     return folder / "comparison.json"
 
 
+def _comparison_without_energies(folder):
+    (folder / "comparison.json").write_text(json.dumps({
+        "scenario": "x", "data_bits": 1, "optimum": {"method": "dual", "certified_global": True, "intervals": 4},
+        "prices": {"data_J_per_MB": {}, "horizon_J_per_s": None, "source": None},
+        "policies": {"optimal": {"feasible": True, "delivered_bits": 1, "nodes": {}}}}))
+    return folder / "comparison.json"
+
+
 def _edited_simulation(folder):
     with h5py.File(folder / "simulation.h5", "w") as file:
         file.attrs["format"] = "aerocomm-simulation"
@@ -139,7 +147,8 @@ def _edited_simulation(folder):
 
 
 @pytest.mark.parametrize("command", ["show", "plot"])
-@pytest.mark.parametrize("make", [_unknown_json, _text_file, _foreign_hdf5, _edited_comparison, _edited_simulation],
+@pytest.mark.parametrize("make", [_unknown_json, _text_file, _foreign_hdf5, _edited_comparison,
+                                  _comparison_without_energies, _edited_simulation],
                          ids=lambda make: make.__name__.strip("_"))
 def test_a_file_that_is_no_result_is_one_error_line(runner, tmp_path, command, make):
     path = make(tmp_path)
