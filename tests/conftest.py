@@ -20,6 +20,18 @@ def result_folder(output: Path, name: str, *overrides: str) -> Path:
     return folder_of(output, name, overrides)
 
 
+def written_with(folder: Path, scenario: Path, *overrides: str) -> Path:
+    """A copy of ``scenario`` in ``folder`` with ``overrides`` written into it (so that its results go to
+    the folder of its name, not to a variant's)."""
+    from aerocomm_cli.scenario import dump_yaml, read_yaml_mapping, resolve_overrides
+
+    folder.mkdir(parents=True, exist_ok=True)
+    copy = folder / scenario.name
+    copy.write_text(dump_yaml(resolve_overrides(read_yaml_mapping(scenario), overrides, str(scenario))),
+                    encoding="utf-8")
+    return copy
+
+
 def the_result(output: Path, name: str) -> Path:
     """The one folder a command wrote in ``output`` for scenario ``name``, with or without ``--set``
     (``output / name`` where there is none)."""

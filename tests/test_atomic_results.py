@@ -22,8 +22,7 @@ import pytest
 import aerocomm_cli as ac
 from aerocomm_cli import files
 from aerocomm_cli.errors import OutputError
-from aerocomm_cli.scenario import dump_yaml, read_yaml_mapping, resolve_overrides
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS, written_with
 
 NAME = "paper-single-node"
 FAST = ("solver.intervals=50",)
@@ -57,11 +56,9 @@ def _aerocomm(output: Path, *settings: str, plots: bool = False, hook: bool = Fa
     limit = (lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
              if file_size_limit else None)
     command = ["-c", HOOK] if hook else ["-m", "aerocomm_cli"]
-    variant = output.parent / f".{output.name}.scenarios" / "-".join(("paper", *settings)).replace(" ", "_")
-    variant.mkdir(parents=True, exist_ok=True)
-    raw = read_yaml_mapping(PAPER_SINGLE)
-    (variant / PAPER_SINGLE.name).write_text(dump_yaml(resolve_overrides(raw, (*FAST, *settings), str(PAPER_SINGLE))), encoding="utf-8")
-    arguments = ["solve", str(variant / PAPER_SINGLE.name), "-o", str(output)]
+    variant = written_with(output.parent / f".{output.name}.scenarios" / "-".join(("paper", *settings)).replace(
+        " ", "_"), PAPER_SINGLE, *FAST, *settings)
+    arguments = ["solve", str(variant), "-o", str(output)]
     return subprocess.run([sys.executable, *command, *arguments, *([] if plots else ["--no-plots"])],
                           capture_output=True, text=True, cwd=ROOT, preexec_fn=limit, check=False,
                           env={**os.environ, "MPLBACKEND": "Agg"})

@@ -18,7 +18,7 @@ import pytest
 
 import aerocomm_cli as ac
 from aerocomm_cli import prices
-from aerocomm_cli.cli import _prices_line
+from aerocomm_cli.tables import prices_line
 from aerocomm_cli.hdf5 import read_solution
 from aerocomm_cli.schemas import validate_summary
 from aerocomm_cli.units import BITS_PER_MB
@@ -236,7 +236,7 @@ def test_at_a_kink_the_price_is_a_subgradient_between_the_one_sided_derivatives(
     assert left == pytest.approx((solution.total_J - below) / h, rel=AGREEMENT_REL)
     assert right == pytest.approx((above - solution.total_J) / h, rel=AGREEMENT_REL)
     assert right > 4 * left  # the next interval's channel is far worse
-    line = _prices_line(solution)
+    line = prices_line(solution.summary()["prices"])
     assert f"U1 {left:.1f} to {right:.1f} J/MB (kink)" in line, line
 
 

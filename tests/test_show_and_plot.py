@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS, one_error_line
+from conftest import PAPER_SINGLE, SCENARIOS, one_error_line, written_with
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 CLOSED_LOOP = SCENARIOS / "closed_loop_single_node.yaml"
@@ -29,8 +29,9 @@ def results(tmp_path_factory):
     printed = {
         "solve": runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(out), "--no-plots"]),
         "compare": runner.invoke(app, ["compare", str(MAC), "-o", str(out)]),
-        "simulate": runner.invoke(app, ["simulate", str(CLOSED_LOOP), "--runs", "2", "--jobs", "1", "-o", str(out),
-                                        "--set", "solver.intervals=100"]),
+        "simulate": runner.invoke(app, ["simulate", str(written_with(out.parent / "in", CLOSED_LOOP,
+                                                                      "solver.intervals=100")),
+                                        "--runs", "2", "--jobs", "1", "-o", str(out)]),
     }
     for name, result in printed.items():
         assert result.exit_code == 0, (name, result.output)

@@ -10,7 +10,7 @@ import pytest
 
 from aerocomm_cli.cli import app
 from aerocomm_cli.units import energy_column, energy_unit, format_energy, readable
-from conftest import PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
 NARROW = {"COLUMNS": "40"}
@@ -73,7 +73,7 @@ def test_every_energy_a_solve_prints_is_the_summarys_in_the_column_unit(runner, 
     result = runner.invoke(app, ["solve", str(FERRY), "--set", "nodes.S1.data=0.001 MB", "-o", str(tmp_path),
                                  "--no-plots"])
     assert result.exit_code == 0, result.output
-    summary = json.loads((tmp_path / "ground-sensors-ferry" / "summary.json").read_text())
+    summary = json.loads((the_result(tmp_path, "ground-sensors-ferry") / "summary.json").read_text())
     headers, rows = _headers(result.stdout), _rows(result.stdout)
     keys = {"transmit": "transmit_J", "propulsion": "propulsion_J", "extra prop.": "extra_propulsion_J"}
     for column, header in enumerate(headers[1:]):
@@ -90,7 +90,7 @@ def test_the_comparison_prints_energies_in_units_that_keep_them(runner, tmp_path
     result = runner.invoke(app, ["compare", str(FERRY), "--set", "nodes.S1.data=0.001 MB", "-o", str(tmp_path)],
                            env=NARROW)
     assert result.exit_code == 0, result.output
-    comparison = json.loads((tmp_path / "ground-sensors-ferry" / "comparison.json").read_text())
+    comparison = json.loads((the_result(tmp_path, "ground-sensors-ferry") / "comparison.json").read_text())
     s1 = next(line for line in result.stdout.splitlines() if line.startswith("  S1"))
     transmit_J = comparison["policies"]["optimal"]["nodes"]["S1"]["transmit_J"]
     assert float(s1.split("│")[3]) == pytest.approx(transmit_J / 1e3, rel=5e-2)  # kJ, as its column
