@@ -3,22 +3,29 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: run test check-limits reproduce bench bench-swarms swarms sweep-data sweep-speed sweep-savings sweeps clean
 
-# (Re)install when the package metadata changes.
+# What running needs: the package and its dependencies, (re)installed when the package metadata changes.
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test]'
+	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
 
-## run: solve the paper's single-node case, write results/paper-single-node/
+# What testing adds (pytest, hypothesis, dask, xarray, h5netcdf, pandas, jsonschema): after a runtime
+# (re)install, so `make run` then `make test` adds the extras and `make test` then `make run` installs nothing.
+$(TEST_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	touch $(TEST_STAMP)
+
+## run: install what running needs, solve the paper's single-node case, write results/paper-single-node/
 run: $(STAMP)
 	$(BIN)/aerocomm solve scenarios/paper_single_node.yaml
 
-## test: the paper's feasibility limits, then the whole test suite
-test: check-limits
+## test: install the test extra, check the paper's feasibility limits, then run the whole test suite
+test: $(TEST_STAMP) check-limits
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 ## check-limits: recompute the paper's 78 MB / 56 MB / 120 kJ limits; fail outside tolerance

@@ -231,3 +231,63 @@ def test_a_wheel_installed_in_a_fresh_venv_reproduces_the_paper_from_an_empty_fo
     assert len(list((empty / "out" / "figures").glob("*.png"))) == 7  # 4 of the paper, 3 comparisons
     timings["total"] = round(time.monotonic() - started, 2)
     print("wheel test timings [s]:", timings)
+
+
+# --------------------------------------------------------------------------- make run, make test
+
+def _make_dry_run(folder: Path, target: str) -> list[str]:
+    """The pip installs ``make -n TARGET`` would run in ``folder`` (a copy of the Makefile and pyproject.toml)."""
+    done = subprocess.run(["make", "-n", "-s", target], cwd=folder, capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0, done.stderr
+    return [line.split("pip install", 1)[1].split()[-1] for line in done.stdout.splitlines()
+            if "pip install" in line and "--upgrade pip" not in line]
+
+
+def _stamp(path: Path, seconds_from_now: float) -> None:
+    """Create ``path`` with a modification time ``seconds_from_now`` (later than the copied files), as a touch would."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.touch()
+    when = time.time() + seconds_from_now
+    os.utime(path, (when, when))
+
+
+@pytest.fixture
+def make_folder(tmp_path):
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    for name in ("Makefile", "pyproject.toml"):
+        shutil.copy(ROOT / name, tmp_path / name)
+    return tmp_path
+
+
+def test_make_run_installs_only_what_running_needs_and_make_test_adds_the_test_extra(make_folder):
+    assert _make_dry_run(make_folder, "run") == ["."]
+    assert _make_dry_run(make_folder, "test") == [".", "'.[test]'"]
+
+
+def test_make_test_after_make_run_installs_the_test_extra(make_folder):
+    _stamp(make_folder / ".venv" / ".installed", 5)  # make run installed the runtime dependencies
+    assert _make_dry_run(make_folder, "run") == []
+    assert _make_dry_run(make_folder, "test") == ["'.[test]'"]
+
+
+def test_make_run_after_make_test_installs_nothing_again(make_folder):
+    _stamp(make_folder / ".venv" / ".installed", 5)
+    _stamp(make_folder / ".venv" / ".installed-test", 10)  # make test touches it after the runtime stamp
+    assert _make_dry_run(make_folder, "test") == []
+    assert _make_dry_run(make_folder, "run") == []
+
+
+def test_a_changed_pyproject_installs_again(make_folder):
+    _stamp(make_folder / ".venv" / ".installed", 5)
+    _stamp(make_folder / ".venv" / ".installed-test", 10)
+    _stamp(make_folder / "pyproject.toml", 20)
+    assert _make_dry_run(make_folder, "run") == ["."]
+    assert _make_dry_run(make_folder, "test") == [".", "'.[test]'"]
+
+
+def test_the_readme_gives_the_two_commands_and_what_each_installs():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = readme.split("```sh\n", 1)[1].split("```", 1)[0]
+    assert [line.split()[:2] for line in block.splitlines()] == [["make", "run"], ["make", "test"]]
+    assert "pip install -e ." in readme and "pip install -e '.[test]'" in readme
