@@ -2,7 +2,7 @@
 
 Every command (``solve``, ``sweep``, ``reproduce``, ...) is built on these three
 functions and on the methods of :class:`~aerocomm_cli.solution.Solution`
-(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframe``)::
+(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframes``, ``to_dataframe``)::
 
     import aerocomm_cli as ac
 

@@ -1,5 +1,8 @@
 """Solutions as labelled arrays (xarray) and tidy tables (pandas), for notebooks.
 
+The tables are tidy: one per grid, so that no column mixes grid points with intervals
+(:func:`to_dataframes`: ``samples``, ``intervals``, ``links``, ``nodes``).
+
 xarray and pandas are optional (``pip install 'aerocomm_cli[xarray]'``); they are
 imported only when these functions are called.
 
@@ -9,14 +12,15 @@ interval (powers, rates, thrust) live on ``interval``, the others on ``time``.
 
 Example::
 
-    from aerocomm_cli.hdf5 import read_solution
-    from aerocomm_cli.frames import to_xarray, to_dataframe
+    import aerocomm_cli as ac
 
-    solution, _ = read_solution("out/paper-two-node-mac/solution.h5")
-    ds = to_xarray(solution)
+    solution = ac.read("out/paper-two-node-mac/solution.h5")
+    ds = solution.to_xarray()
     ds.power.sel(node="U1").plot()
     (ds.link_power * ds.duration).sum("interval")  # transmit energy per link [J]
-    to_dataframe(solution).query("kind == 'node' and grid == 'time'")
+    tables = solution.to_dataframes()             # samples, intervals, links, nodes
+    intervals = tables["intervals"]
+    (intervals.power_W * intervals.duration_s).groupby(intervals.node).sum()  # transmit energy per node [J]
 """
 
 from __future__ import annotations
@@ -49,13 +53,6 @@ _NODE_SCALARS = {
     ),
 }
 """Dataset variable -> (:class:`NodeTrajectory` attribute, units, long_name)."""
-
-COLUMNS = (
-    "kind", "id", "grid", "time_s",
-    "distance_m", "x_m", "y_m", "z_m", "speed_mps", "buffer_bits", "power_W", "rate_bps", "thrust_N",
-)
-"""The columns of :func:`to_dataframe`, in order."""
-
 
 def interval_midtimes_s(time_s: np.ndarray) -> np.ndarray:
     """The middle of each interval of the grid ``time_s`` (K values) [s]."""
@@ -123,7 +120,7 @@ def to_xarray(solution: Solution) -> xarray.Dataset:
         values = np.array([getattr(link, attribute) for link in links], dtype=float).reshape(len(links), intervals)
         variables[name] = (("link", "interval"), values, {"units": units, "long_name": LONG_NAMES[name]})
     variables["decoding_rank"] = (
-        ("link", "interval"), _decoding_rank(solution, intervals),
+        ("link", "interval"), decoding_rank(solution),
         {"units": "1", "long_name": "SIC decoding rank of the source at the receiver (0 = decoded first)"},
     )
     attrs = {
@@ -139,9 +136,10 @@ def to_xarray(solution: Solution) -> xarray.Dataset:
     return xr.Dataset(variables, coords=coords, attrs=attrs)
 
 
-def _decoding_rank(solution: Solution, intervals: int) -> np.ndarray:
-    """Per link and interval, its source's SIC rank at its receiver (NaN where there is no order)."""
-    rank = np.full((len(solution.links), intervals), np.nan)
+def decoding_rank(solution: Solution) -> np.ndarray:
+    """Per link and interval (L x K), its source's SIC rank at its receiver: 0 = decoded first; NaN where it
+    sends nothing or the receiver hears a single transmitter."""
+    rank = np.full((len(solution.links), len(solution.time_s) - 1), np.nan)
     row = {(link.source, link.receiver): index for index, link in enumerate(solution.links)}
     for order in solution.decoding:
         for column, transmitter in enumerate(order.transmitters):
@@ -151,55 +149,132 @@ def _decoding_rank(solution: Solution, intervals: int) -> np.ndarray:
     return rank
 
 
-def to_dataframe(solution: Solution) -> pandas.DataFrame:
-    """``solution`` as a tidy :class:`pandas.DataFrame`: one row per node or link and sample.
+SAMPLE_COLUMNS = ("node", "sample", "time_s", "distance_m", "x_m", "y_m", "z_m", "speed_mps", "buffer_bits")
+"""The columns of the ``samples`` table: one row per node and grid point (K+1 per node)."""
+INTERVAL_COLUMNS = ("node", "interval", "start_s", "end_s", "duration_s", "speed_mps", "power_W", "rate_bps",
+                    "thrust_N")
+"""The columns of the ``intervals`` table: one row per node and interval (K per node)."""
+LINK_COLUMNS = ("source", "receiver", "interval", "start_s", "end_s", "duration_s", "power_W", "rate_bps",
+                "decoding_rank")
+"""The columns of the ``links`` table: one row per link and interval (K per link)."""
+NODE_COLUMNS = ("node", "data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J",
+                "extra_propulsion_J")
+"""The columns of the ``nodes`` table: one row per node."""
+TABLES = {"samples": SAMPLE_COLUMNS, "intervals": INTERVAL_COLUMNS, "links": LINK_COLUMNS, "nodes": NODE_COLUMNS}
+"""The tables of :func:`to_dataframes`, by name, and their columns in order."""
 
-    Per node, K+1 rows with ``grid == "time"`` (the grid points: distance, x, y, z,
-    speed, buffer), then K rows with ``grid == "interval"`` at the intervals' mid-times
-    (power, rate, thrust); per link, K ``"interval"`` rows (power, rate). Columns are
-    :data:`COLUMNS`: ``kind`` (``"node"`` or ``"link"``), ``id`` (node id or
-    ``"S->R"``), ``grid``, ``time_s``, then one per quantity with its unit in the
-    name; NaN where a quantity does not apply to the row.
+
+def to_dataframes(solution: Solution) -> dict[str, pandas.DataFrame]:
+    """``solution`` as tidy :class:`pandas.DataFrame` tables, one per grid: every row one observation,
+    every column one variable, its unit in its name.
+
+    * ``samples``: per node and grid point (K+1 rows per node): ``node``, ``sample`` (0..K), ``time_s``
+      [s], ``distance_m``, ``x_m``, ``y_m``, ``z_m`` [m], ``speed_mps`` [m/s] (``sample`` 0: the initial
+      speed), ``buffer_bits`` [bit];
+    * ``intervals``: per node and interval (K rows per node): ``node``, ``interval`` (0..K-1),
+      ``start_s``, ``end_s``, ``duration_s`` [s], ``speed_mps`` (the speed flown on the interval)
+      [m/s], ``power_W`` [W] and ``rate_bps`` [bit/s] (summed over the node's outgoing links),
+      ``thrust_N`` [N];
+    * ``links``: per link and interval (K rows per link): ``source``, ``receiver``, ``interval``,
+      ``start_s``, ``end_s``, ``duration_s`` [s], ``power_W`` [W], ``rate_bps`` [bit/s],
+      ``decoding_rank`` (the source's SIC rank at the receiver, 0 = decoded first; NaN where it
+      sends nothing or the receiver hears one transmitter);
+    * ``nodes``: per node: ``node``, ``data_bits``, ``delivered_bits``, ``relayed_bits`` [bit],
+      ``transmit_J``, ``propulsion_J``, ``extra_propulsion_J`` [J].
+
+    Rows are in the order of the solution's nodes (or links), then in time. The energy of a node's
+    transmissions is ``(power_W * duration_s).sum()`` over its ``intervals`` rows.
+
+    Returns
+    -------
+    dict
+        Table name (:data:`TABLES`) -> its frame.
 
     Raises
     ------
     ImportError
         If pandas is not installed.
     """
+    return {table: to_dataframe(solution, table) for table in TABLES}
+
+
+def to_dataframe(solution: Solution, table: str = "samples") -> pandas.DataFrame:
+    """One tidy table of :func:`to_dataframes`: ``samples`` (the default: per node and grid point),
+    ``intervals`` (per node and interval), ``links`` (per link and interval) or ``nodes`` (per node).
+
+    Raises
+    ------
+    ValueError
+        If ``table`` is none of those.
+    ImportError
+        If pandas is not installed.
+    """
+    if table not in TABLES:
+        raise ValueError(f"no table {table!r}: expected one of {', '.join(TABLES)}")
     try:
         import pandas as pd
     except ImportError as error:
         raise ImportError(f"to_dataframe needs pandas: {_INSTALL}") from error
+    columns = {"samples": _samples, "intervals": _intervals, "links": _links, "nodes": _nodes}[table](solution)
+    return pd.DataFrame(columns, columns=list(TABLES[table]))
 
+
+def _samples(solution: Solution) -> dict[str, np.ndarray]:
     time_s = np.asarray(solution.time_s, dtype=float)
-    midtimes_s = interval_midtimes_s(time_s)
-    blocks = []
-    for node in solution.nodes:
-        position = np.asarray(node.position_m, dtype=float).reshape(len(time_s), 3)
-        blocks.append(_block("node", node.id, "time", time_s, distance_m=node.distance_m, x_m=position[:, 0],
-                             y_m=position[:, 1], z_m=position[:, 2], speed_mps=node.speed_mps,
-                             buffer_bits=node.buffer_bits))
-        blocks.append(_block("node", node.id, "interval", midtimes_s, power_W=node.power_W,
-                             rate_bps=node.rate_bps, thrust_N=node.thrust_N))
-    for link in solution.links:
-        blocks.append(_block("link", link.name, "interval", midtimes_s, power_W=link.power_W,
-                             rate_bps=link.rate_bps))
-    columns = {
-        name: np.concatenate([block[name] for block in blocks]) if blocks else np.array([])
-        for name in COLUMNS
+    nodes = solution.nodes
+    position = np.array([np.asarray(node.position_m, dtype=float).reshape(len(time_s), 3) for node in nodes]
+                        ).reshape(-1, 3) if nodes else np.zeros((0, 3))
+    return {
+        "node": np.repeat(np.array([node.id for node in nodes], dtype=object), len(time_s)),
+        "sample": np.tile(np.arange(len(time_s)), len(nodes)),
+        "time_s": np.tile(time_s, len(nodes)),
+        "distance_m": _stacked(node.distance_m for node in nodes),
+        "x_m": position[:, 0], "y_m": position[:, 1], "z_m": position[:, 2],
+        "speed_mps": _stacked(node.speed_mps for node in nodes),
+        "buffer_bits": _stacked(node.buffer_bits for node in nodes),
     }
-    return pd.DataFrame(columns, columns=list(COLUMNS))
 
 
-def _block(kind: str, identifier: str, grid: str, time_s: np.ndarray, **values: np.ndarray) -> dict[str, np.ndarray]:
-    """The columns of one node's or link's rows on one grid; NaN for the quantities not given."""
-    rows = len(time_s)
-    block: dict[str, np.ndarray] = {
-        "kind": np.full(rows, kind, dtype=object),
-        "id": np.full(rows, identifier, dtype=object),
-        "grid": np.full(rows, grid, dtype=object),
-        "time_s": np.asarray(time_s, dtype=float),
+def _interval_columns(time_s: np.ndarray, rows: int) -> dict[str, np.ndarray]:
+    """``interval``, ``start_s``, ``end_s`` and ``duration_s`` of ``rows`` repetitions of the grid ``time_s``."""
+    return {"interval": np.tile(np.arange(len(time_s) - 1), rows), "start_s": np.tile(time_s[:-1], rows),
+            "end_s": np.tile(time_s[1:], rows), "duration_s": np.tile(np.diff(time_s), rows)}
+
+
+def _intervals(solution: Solution) -> dict[str, np.ndarray]:
+    time_s = np.asarray(solution.time_s, dtype=float)
+    nodes = solution.nodes
+    return {
+        "node": np.repeat(np.array([node.id for node in nodes], dtype=object), len(time_s) - 1),
+        **_interval_columns(time_s, len(nodes)),
+        "speed_mps": _stacked(np.asarray(node.speed_mps, dtype=float)[1:] for node in nodes),
+        "power_W": _stacked(node.power_W for node in nodes),
+        "rate_bps": _stacked(node.rate_bps for node in nodes),
+        "thrust_N": _stacked(node.thrust_N for node in nodes),
     }
-    for name in COLUMNS[4:]:
-        block[name] = np.asarray(values[name], dtype=float) if name in values else np.full(rows, np.nan)
-    return block
+
+
+def _links(solution: Solution) -> dict[str, np.ndarray]:
+    time_s = np.asarray(solution.time_s, dtype=float)
+    links, intervals = solution.links, len(time_s) - 1
+    return {
+        "source": np.repeat(np.array([link.source for link in links], dtype=object), intervals),
+        "receiver": np.repeat(np.array([link.receiver for link in links], dtype=object), intervals),
+        **_interval_columns(time_s, len(links)),
+        "power_W": _stacked(link.power_W for link in links),
+        "rate_bps": _stacked(link.rate_bps for link in links),
+        "decoding_rank": decoding_rank(solution).reshape(-1),
+    }
+
+
+def _nodes(solution: Solution) -> dict[str, np.ndarray]:
+    columns: dict[str, np.ndarray] = {"node": np.array([node.id for node in solution.nodes], dtype=object)}
+    for name in NODE_COLUMNS[1:]:
+        columns[name] = np.array([getattr(node, name) for node in solution.nodes], dtype=float)
+    return columns
+
+
+def _stacked(arrays) -> np.ndarray:
+    """The 1-D ``arrays`` one after the other, as float (empty for none)."""
+    arrays = [np.asarray(array, dtype=float).reshape(-1) for array in arrays]
+    return np.concatenate(arrays) if arrays else np.zeros(0)

@@ -306,11 +306,20 @@ class Solution:
 
         return to_xarray(self)
 
-    def to_dataframe(self) -> Any:
-        """A tidy :class:`pandas.DataFrame` (needs the ``xarray`` extra; :func:`aerocomm_cli.frames.to_dataframe`)."""
+    def to_dataframes(self) -> dict[str, Any]:
+        """Tidy :class:`pandas.DataFrame` tables by name: ``samples`` (per node and grid point), ``intervals``
+        (per node and interval, with ``duration_s``), ``links`` (per link and interval, with ``source`` and
+        ``receiver``), ``nodes`` (per node); needs the ``xarray`` extra (:func:`aerocomm_cli.frames.to_dataframes`)."""
+        from aerocomm_cli.frames import to_dataframes
+
+        return to_dataframes(self)
+
+    def to_dataframe(self, table: str = "samples") -> Any:
+        """One tidy table of :meth:`to_dataframes`: ``samples`` (the default), ``intervals``, ``links`` or
+        ``nodes`` (:func:`aerocomm_cli.frames.to_dataframe`)."""
         from aerocomm_cli.frames import to_dataframe
 
-        return to_dataframe(self)
+        return to_dataframe(self, table)
 
     def _problem(self) -> Problem:
         if self.problem is None:

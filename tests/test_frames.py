@@ -148,55 +148,112 @@ def test_to_xarray_writes_to_netcdf_and_reads_back_identical(mac, tmp_path):
         xr.testing.assert_identical(back.load(), ds)
 
 
-# --------------------------------------------------------------------------- to_dataframe
+# --------------------------------------------------------------------------- to_dataframes, to_dataframe
 
 
-def test_to_dataframe_is_tidy_one_row_per_node_or_link_and_sample(solved):
+def test_to_dataframes_gives_one_tidy_table_per_grid(solved):
     solution, _ = solved
-    df = frames.to_dataframe(solution)
+    tables = frames.to_dataframes(solution)
+    assert list(tables) == ["samples", "intervals", "links", "nodes"]
+    for name, table in tables.items():
+        assert list(table.columns) == list(frames.TABLES[name]), name
     nodes, links = len(solution.nodes), len(solution.links)
-    assert len(df) == nodes * (K + 1 + K) + links * K
-    assert list(df.columns) == ["kind", "id", "grid", "time_s", "distance_m", "x_m", "y_m", "z_m", "speed_mps",
-                                "buffer_bits", "power_W", "rate_bps", "thrust_N"]
-    assert set(df.kind) == {"node", "link"} and set(df.grid) == {"time", "interval"}
-    assert (df[df.kind == "link"].grid == "interval").all()
-    midtimes = 0.5 * (solution.time_s[1:] + solution.time_s[:-1])
+    assert len(tables["samples"]) == nodes * (K + 1)
+    assert len(tables["intervals"]) == nodes * K
+    assert len(tables["links"]) == links * K
+    assert len(tables["nodes"]) == nodes
+    # no column holds grid points and intervals at once, and none says which grid a row is on
+    assert not {"kind", "grid", "id"} & {column for table in tables.values() for column in table.columns}
+    assert "time_s" not in tables["intervals"] and "time_s" not in tables["links"]
+
+
+def test_the_samples_table_has_a_row_per_node_and_grid_point(solved):
+    solution, _ = solved
+    samples = frames.to_dataframe(solution, "samples")
     for node in solution.nodes:
-        rows = df[(df.kind == "node") & (df.id == node.id)]
-        on_time, on_interval = rows[rows.grid == "time"], rows[rows.grid == "interval"]
-        assert len(on_time) == K + 1 and len(on_interval) == K
-        np.testing.assert_array_equal(on_time.time_s, solution.time_s)
-        np.testing.assert_array_equal(on_interval.time_s, midtimes)
-        np.testing.assert_array_equal(on_time.distance_m, node.distance_m)
-        np.testing.assert_array_equal(on_time[["x_m", "y_m", "z_m"]].to_numpy(), node.position_m)
-        np.testing.assert_array_equal(on_time.speed_mps, node.speed_mps)
-        np.testing.assert_array_equal(on_time.buffer_bits, node.buffer_bits)
-        np.testing.assert_array_equal(on_interval.power_W, node.power_W)
-        np.testing.assert_array_equal(on_interval.rate_bps, node.rate_bps)
-        np.testing.assert_array_equal(on_interval.thrust_N, node.thrust_N)
-        assert on_time[["power_W", "rate_bps", "thrust_N"]].isna().all().all()
-        assert on_interval[["distance_m", "x_m", "y_m", "z_m", "speed_mps", "buffer_bits"]].isna().all().all()
+        rows = samples[samples.node == node.id]
+        np.testing.assert_array_equal(rows["sample"], np.arange(K + 1))
+        np.testing.assert_array_equal(rows.time_s, solution.time_s)
+        np.testing.assert_array_equal(rows.distance_m, node.distance_m)
+        np.testing.assert_array_equal(rows[["x_m", "y_m", "z_m"]].to_numpy(), node.position_m)
+        np.testing.assert_array_equal(rows.speed_mps, node.speed_mps)
+        np.testing.assert_array_equal(rows.buffer_bits, node.buffer_bits)
+    assert not samples.isna().any().any()
+
+
+def test_the_intervals_table_has_start_end_and_duration_and_sums_to_the_energies(solved):
+    solution, _ = solved
+    intervals = frames.to_dataframe(solution, "intervals")
+    durations = np.diff(solution.time_s)
+    for node in solution.nodes:
+        rows = intervals[intervals.node == node.id]
+        np.testing.assert_array_equal(rows.interval, np.arange(K))
+        np.testing.assert_array_equal(rows.start_s, solution.time_s[:-1])
+        np.testing.assert_array_equal(rows.end_s, solution.time_s[1:])
+        np.testing.assert_array_equal(rows.duration_s, durations)
+        np.testing.assert_array_equal(rows.speed_mps, node.speed_mps[1:])  # the speed flown on the interval
+        np.testing.assert_array_equal(rows.power_W, node.power_W)
+        np.testing.assert_array_equal(rows.rate_bps, node.rate_bps)
+        np.testing.assert_array_equal(rows.thrust_N, node.thrust_N)
+    energy = (intervals.power_W * intervals.duration_s).groupby(intervals.node).sum()
+    for node in solution.nodes:
+        assert energy[node.id] == pytest.approx(node.transmit_J, rel=1e-12)
+    assert not intervals.isna().any().any()
+
+
+def test_the_links_table_names_source_and_receiver_in_their_own_columns(solved):
+    solution, _ = solved
+    links = frames.to_dataframe(solution, "links")
+    assert not links.source.str.contains("->").any() and not links.receiver.str.contains("->").any()
     for link in solution.links:
-        rows = df[(df.kind == "link") & (df.id == link.name)]
+        rows = links[(links.source == link.source) & (links.receiver == link.receiver)]
         assert len(rows) == K
-        np.testing.assert_array_equal(rows.time_s, midtimes)
+        np.testing.assert_array_equal(rows.interval, np.arange(K))
+        np.testing.assert_array_equal(rows.duration_s, np.diff(solution.time_s))
         np.testing.assert_array_equal(rows.power_W, link.power_W)
         np.testing.assert_array_equal(rows.rate_bps, link.rate_bps)
-        assert rows.drop(columns=["kind", "id", "grid", "time_s", "power_W", "rate_bps"]).isna().all().all()
+    delivered = links[links.receiver == "AP"]
+    assert ((delivered.rate_bps * delivered.duration_s).sum()
+            == pytest.approx(sum(node.delivered_bits for node in solution.nodes), rel=1e-9))
+    for order in solution.decoding:
+        for column, transmitter in enumerate(order.transmitters):
+            rows = links[(links.source == transmitter) & (links.receiver == order.receiver)]
+            np.testing.assert_array_equal(rows.decoding_rank, order.rank[:, column])
 
 
-def test_the_two_frames_agree(mac):
+def test_the_nodes_table_has_a_row_per_node(solved):
+    solution, _ = solved
+    table = frames.to_dataframe(solution, "nodes").set_index("node")
+    assert list(table.index) == [node.id for node in solution.nodes]
+    for node in solution.nodes:
+        for column in table.columns:
+            assert table.loc[node.id, column] == getattr(node, column), column
+
+
+def test_to_dataframe_gives_the_samples_by_default_and_refuses_an_unknown_table(mac):
     solution, _ = mac
-    ds, df = frames.to_xarray(solution), frames.to_dataframe(solution)
-    speeds = df[(df.kind == "node") & (df.grid == "time")].pivot(index="time_s", columns="id", values="speed_mps")
+    pd.testing.assert_frame_equal(solution.to_dataframe(), frames.to_dataframe(solution, "samples"))
+    pd.testing.assert_frame_equal(solution.to_dataframe("links"), solution.to_dataframes()["links"])
+    with pytest.raises(ValueError, match="^no table 'interval': expected one of samples, intervals, links, nodes$"):
+        solution.to_dataframe("interval")
+
+
+def test_the_tables_and_the_dataset_agree(mac):
+    solution, _ = mac
+    ds, tables = frames.to_xarray(solution), frames.to_dataframes(solution)
+    speeds = tables["samples"].pivot(index="time_s", columns="node", values="speed_mps")[list(ds.node.values)]
     np.testing.assert_array_equal(speeds.to_numpy(), ds.speed.transpose("time", "node").to_numpy())
-    powers = df[df.kind == "link"].pivot(index="time_s", columns="id", values="power_W")[list(ds.link.values)]
+    links = tables["links"]
+    powers = links.assign(link=links.source + "->" + links.receiver).pivot(
+        index="interval", columns="link", values="power_W")[list(ds.link.values)]
     np.testing.assert_array_equal(powers.to_numpy(), ds.link_power.transpose("interval", "link").to_numpy())
+    np.testing.assert_array_equal(tables["intervals"].duration_s.to_numpy()[:K], ds.duration.values)
 
 
 @pytest.mark.parametrize(("function", "module", "message"), [
     (frames.to_xarray, "xarray", "to_xarray needs xarray: pip install 'aerocomm_cli[xarray]'"),
     (frames.to_dataframe, "pandas", "to_dataframe needs pandas: pip install 'aerocomm_cli[xarray]'"),
+    (frames.to_dataframes, "pandas", "to_dataframe needs pandas: pip install 'aerocomm_cli[xarray]'"),
 ])
 def test_without_the_optional_packages_the_frames_say_what_to_install(mac, monkeypatch, function, module, message):
     monkeypatch.setitem(sys.modules, module, None)  # import raises ImportError
@@ -214,7 +271,8 @@ def test_a_written_solution_round_trips_to_the_same_dataset(solved, written):
     assert scenario_yaml == text
     assert read.certified_global is solution.certified_global and read.failures == solution.failures
     xr.testing.assert_identical(frames.to_xarray(read), frames.to_xarray(solution))
-    pd.testing.assert_frame_equal(frames.to_dataframe(read), frames.to_dataframe(solution))
+    for table, frame in frames.to_dataframes(solution).items():
+        pd.testing.assert_frame_equal(frames.to_dataframe(read, table), frame)
 
 
 def test_solution_h5_opens_as_a_datatree_with_real_coordinates(solved, written):
