@@ -110,7 +110,7 @@ def atomic_hdf5(target: str | Path) -> Iterator[Any]:
     import h5py
 
     image = io.BytesIO()
-    with h5py.File(image, "w") as handle:
+    with h5py.File(image, "w", track_order=True) as handle:  # groups and attributes list in the order written
         yield handle
     write_bytes(target, image.getbuffer())
 

@@ -29,8 +29,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from aerocomm_cli.hdf5 import LONG_NAMES, NODE_ARRAYS
-from aerocomm_cli.solution import NodeTrajectory, Solution
+from aerocomm_cli import dataset_layout
+from aerocomm_cli.dataset_layout import decoding_rank
+from aerocomm_cli.solution import Solution
 
 if TYPE_CHECKING:
     import pandas
@@ -38,21 +39,6 @@ if TYPE_CHECKING:
 
 _INSTALL = "pip install 'aerocomm_cli[xarray]'"
 
-_NODE_ARRAYS = NODE_ARRAYS
-"""Dataset variable -> :class:`NodeTrajectory` array attribute (units and grid from ``ARRAY_UNITS``):
-the names of ``solution.h5``."""
-
-_NODE_SCALARS = {
-    "data": ("data_bits", "bit", "data to offload, initially in the buffer"),
-    "delivered": ("delivered_bits", "bit", "data delivered to access points (own and relayed)"),
-    "relayed": ("relayed_bits", "bit", "data received from other nodes"),
-    "transmit_energy": ("transmit_J", "J", "transmit energy"),
-    "propulsion_energy": ("propulsion_J", "J", "propulsion energy"),
-    "extra_propulsion_energy": (
-        "extra_propulsion_J", "J", "propulsion energy above flying the path at the one constant speed that fits",
-    ),
-}
-"""Dataset variable -> (:class:`NodeTrajectory` attribute, units, long_name)."""
 
 def interval_midtimes_s(time_s: np.ndarray) -> np.ndarray:
     """The middle of each interval of the grid ``time_s`` (K values) [s]."""
@@ -61,7 +47,8 @@ def interval_midtimes_s(time_s: np.ndarray) -> np.ndarray:
 
 
 def to_xarray(solution: Solution) -> xarray.Dataset:
-    """``solution`` as an :class:`xarray.Dataset`.
+    """``solution`` as an :class:`xarray.Dataset`: what ``solution.h5`` holds at its root
+    (:mod:`aerocomm_cli.dataset_layout`).
 
     Coordinates: ``time`` (K+1 grid points [s]), ``interval`` (K mid-times [s], with
     ``duration(interval)`` [s]), ``node`` (ids), ``link`` (``"S->R"``, with
@@ -71,12 +58,14 @@ def to_xarray(solution: Solution) -> xarray.Dataset:
     time, xyz); ``power``, ``rate``, ``thrust`` (node, interval); ``link_power``,
     ``link_rate`` (link, interval); ``decoding_rank`` (link, interval: the SIC rank of
     the link's source at its receiver, 0 = decoded first; NaN where it sends nothing
-    or the receiver has a single transmitter); per node ``data``, ``delivered``,
-    ``relayed``, ``transmit_energy``, ``propulsion_energy``, ``extra_propulsion_energy``.
-    Every variable and coordinate has ``units`` and ``long_name`` attributes.
+    or the receiver has a single transmitter); ``sic_priority`` (link, interval: for
+    receivers with two transmitters, the share of the time-sharing in which the source is
+    decoded last); per node ``data``, ``delivered``, ``relayed``, ``transmit_energy``,
+    ``propulsion_energy``, ``extra_propulsion_energy``. Every variable has ``units`` and
+    ``long_name`` attributes; the text coordinates only ``long_name``.
 
-    Attributes: scenario, status, method, certified_global (0/1), total_J,
-    transmit_J, propulsion_J, failures (one per line, empty if verified).
+    Attributes: Conventions (CF), title, scenario, status, method, certified_global (0/1),
+    total_J, transmit_J, propulsion_J, failures (one per line, empty if verified).
 
     Raises
     ------
@@ -88,65 +77,12 @@ def to_xarray(solution: Solution) -> xarray.Dataset:
     except ImportError as error:
         raise ImportError(f"to_xarray needs xarray: {_INSTALL}") from error
 
-    time_s = np.asarray(solution.time_s, dtype=float)
-    intervals = len(time_s) - 1
-    node_ids = [node.id for node in solution.nodes]
-    links = solution.links
-    coords = {
-        "time": ("time", time_s, {"units": "s", "long_name": "time at the grid points"}),
-        "interval": ("interval", interval_midtimes_s(time_s),
-                     {"units": "s", "long_name": "time at the middle of the interval"}),
-        "duration": ("interval", np.diff(time_s), {"units": "s", "long_name": "duration of the interval"}),
-        "node": ("node", np.array(node_ids, dtype=object), {"units": "1", "long_name": "node id"}),
-        "link": ("link", np.array([link.name for link in links], dtype=object),
-                 {"units": "1", "long_name": "link source->receiver"}),
-        "source": ("link", np.array([link.source for link in links], dtype=object),
-                   {"units": "1", "long_name": "transmitting node of the link"}),
-        "receiver": ("link", np.array([link.receiver for link in links], dtype=object),
-                     {"units": "1", "long_name": "receiving node or access point of the link"}),
-        "xyz": ("xyz", np.array(["x", "y", "z"], dtype=object), {"units": "1", "long_name": "Cartesian coordinate"}),
-    }
-    variables = {}
-    for name, attribute in _NODE_ARRAYS.items():
-        units, grid = NodeTrajectory.ARRAY_UNITS[attribute]
-        dims = ("node", "time" if grid == "nodes" else "interval") + (("xyz",) if name == "position" else ())
-        shape = (len(node_ids), len(time_s) if grid == "nodes" else intervals) + ((3,) if name == "position" else ())
-        values = np.array([getattr(node, attribute) for node in solution.nodes], dtype=float).reshape(shape)
-        variables[name] = (dims, values, {"units": units, "long_name": LONG_NAMES[name]})
-    for name, (attribute, units, long_name) in _NODE_SCALARS.items():
-        values = np.array([getattr(node, attribute) for node in solution.nodes], dtype=float)
-        variables[name] = ("node", values, {"units": units, "long_name": long_name})
-    for name, attribute, units in (("link_power", "power_W", "W"), ("link_rate", "rate_bps", "bit/s")):
-        values = np.array([getattr(link, attribute) for link in links], dtype=float).reshape(len(links), intervals)
-        variables[name] = (("link", "interval"), values, {"units": units, "long_name": LONG_NAMES[name]})
-    variables["decoding_rank"] = (
-        ("link", "interval"), decoding_rank(solution),
-        {"units": "1", "long_name": "SIC decoding rank of the source at the receiver (0 = decoded first)"},
-    )
-    attrs = {
-        "scenario": solution.scenario,
-        "status": solution.status,
-        "method": solution.method,
-        "certified_global": np.int8(solution.certified_global),
-        "total_J": float(solution.total_J),
-        "transmit_J": float(solution.transmit_J),
-        "propulsion_J": float(solution.propulsion_J),
-        "failures": "\n".join(solution.failures),
-    }
-    return xr.Dataset(variables, coords=coords, attrs=attrs)
+    def plain(variables):
+        return {name: (variable.dims, variable.values, variable.attrs) for name, variable in variables.items()}
 
-
-def decoding_rank(solution: Solution) -> np.ndarray:
-    """Per link and interval (L x K), its source's SIC rank at its receiver: 0 = decoded first; NaN where it
-    sends nothing or the receiver hears a single transmitter."""
-    rank = np.full((len(solution.links), len(solution.time_s) - 1), np.nan)
-    row = {(link.source, link.receiver): index for index, link in enumerate(solution.links)}
-    for order in solution.decoding:
-        for column, transmitter in enumerate(order.transmitters):
-            index = row.get((transmitter, order.receiver))
-            if index is not None:
-                rank[index] = order.rank[:, column]
-    return rank
+    return xr.Dataset(plain(dataset_layout.data_variables(solution)),
+                      coords=plain(dataset_layout.coordinates(solution)),
+                      attrs=dataset_layout.attributes(solution))
 
 
 SAMPLE_COLUMNS = ("node", "sample", "time_s", "distance_m", "x_m", "y_m", "z_m", "speed_mps", "buffer_bits")

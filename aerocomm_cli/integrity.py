@@ -6,8 +6,8 @@
 * its digest (:func:`aerocomm_cli.hdf5.file_digest`): the file is what :func:`~aerocomm_cli.hdf5.write_solution`
   wrote, down to the stored scenario text; a file without one (written before the digest) is
   reported as *not sealed* and checked on the rest;
-* the ``units`` attribute of every array against the layout (:data:`aerocomm_cli.hdf5.NODE_ARRAYS`,
-  :data:`~aerocomm_cli.hdf5.LINK_UNITS`);
+* the ``units`` attribute of every array against the layout (:data:`aerocomm_cli.dataset_layout.UNITS`;
+  for files of formats 2 and 3 :func:`aerocomm_cli.hdf5_group_layout.expected_units`);
 * the root ``total_J``, ``transmit_J`` and ``propulsion_J`` against the nodes' energies;
 * a ``summary.json`` beside it against the summary of the file (:func:`aerocomm_cli.solution.summary`),
   every key they share.
@@ -25,17 +25,14 @@ from typing import Any
 
 import h5py
 
-from aerocomm_cli import hdf5
+from aerocomm_cli import dataset_layout, hdf5, hdf5_group_layout
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.solution import NodeTrajectory, summary
+from aerocomm_cli.solution import summary
 from aerocomm_cli.verify import EXACT_TOLERANCE, Verification
 
 THRESHOLDS = {"digest_mismatch": 0.0, "units_mismatch": 0.0, "totals_mismatch_rel": EXACT_TOLERANCE,
               "summary_mismatch": 0.0}
 """The limit of each metric of :func:`check_file` (NaN: not checked, e.g. no digest or no summary.json)."""
-
-_SCALE_UNITS = {"time": "s", "interval": "s", "xyz": "1"}
-
 
 @dataclass(frozen=True)
 class FileCheck:
@@ -110,25 +107,24 @@ def merged(verification: Verification, check: FileCheck) -> Verification:
 
 
 def _units(file: h5py.File) -> list[str]:
-    """One line per array whose ``units`` attribute is not the layout's."""
-    expected = dict(_SCALE_UNITS)
-    for node_id in file.attrs["node_ids"]:
-        expected.update({f"nodes/{node_id}/{dataset}": NodeTrajectory.ARRAY_UNITS[attribute][0]
-                         for dataset, attribute in hdf5.NODE_ARRAYS.items()})
-    for name in file.attrs["link_names"]:
-        expected.update({f"links/{name}/{dataset}": units for dataset, units in hdf5.LINK_UNITS.items()})
-    for receiver in file.attrs["decoding_receivers"]:
-        expected.update({f"decoding/{receiver}/{dataset}": "1" for dataset in ("transmitter", "rank", "rho")
-                         if dataset in file["decoding"][str(receiver)]})
-    return [f"/{name} units {_text(file[name].attrs.get('units'))!r}, the layout says {units!r}"
+    """One line per array whose ``units`` attribute is not the layout's (text coordinates have none)."""
+    if int(file.attrs["format_version"]) >= 4:
+        expected: dict[str, str | None] = dict(dataset_layout.UNITS)
+    else:
+        expected = dict(hdf5_group_layout.expected_units(file))
+    return [f"/{name} units {_text(file[name].attrs.get('units'))!r}, the layout says "
+            + (repr(units) if units is not None else "it has none")
             for name, units in expected.items() if _text(file[name].attrs.get("units")) != units]
 
 
 def _totals(file: h5py.File) -> tuple[float, list[str]]:
     """The largest relative difference of the root energies to the nodes' sums, and one line per total off."""
-    nodes = [file["nodes"][str(node_id)].attrs for node_id in file.attrs["node_ids"]]
-    sums = {"transmit_J": sum(float(node["transmit_J"]) for node in nodes),
-            "propulsion_J": sum(float(node["propulsion_J"]) for node in nodes)}
+    if int(file.attrs["format_version"]) >= 4:
+        nodes = list(zip(file["transmit_energy"][()].tolist(), file["propulsion_energy"][()].tolist()))
+    else:
+        nodes = hdf5_group_layout.node_energies(file)
+    sums = {"transmit_J": sum(float(transmit) for transmit, _ in nodes),
+            "propulsion_J": sum(float(propulsion) for _, propulsion in nodes)}
     sums["total_J"] = sums["transmit_J"] + sums["propulsion_J"]
     scale = max(abs(sums["transmit_J"]) + abs(sums["propulsion_J"]), 1.0)
     worst, failures = 0.0, []

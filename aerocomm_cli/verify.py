@@ -347,11 +347,11 @@ def _stored_energies(problem: Problem, flights: list[_Flight]) -> Check:
         node, propulsion, transmit = flight.node, flight.propulsion, flight.transmit
         scale_J = max(abs(propulsion) + transmit, 1.0)
         extra_J = propulsion - flight.spec.cruise_propulsion_J(problem.horizon_s)
-        for name, stored, implied in (("transmit_J", node.transmit_J, transmit),
-                                      ("propulsion_J", node.propulsion_J, propulsion),
-                                      ("extra_propulsion_J", node.extra_propulsion_J, extra_J)):
+        for name, stored, implied in (("transmit_energy", node.transmit_J, transmit),
+                                      ("propulsion_energy", node.propulsion_J, propulsion),
+                                      ("extra_propulsion_energy", node.extra_propulsion_J, extra_J)):
             if abs(stored - implied) / scale_J > energy_mismatch:
-                energy_mismatch, where = abs(stored - implied) / scale_J, f"/nodes/{node.id} {name}"
+                energy_mismatch, where = abs(stored - implied) / scale_J, f"/{name} of {node.id}"
     return _exact("stored energies", "energy_mismatch_rel", energy_mismatch,
                   f"the stored energies ({where or 'none'} differs from what the arrays imply)")
 
@@ -369,7 +369,7 @@ def _buffers(flights: list[_Flight], data_scale: float) -> Check:
 def _derived_arrays(problem: Problem, solution: Solution, flights: list[_Flight], data_scale: float) -> Check:
     """The stored positions, thrust, per-node power and rate, data amounts and decoding orders are those
     the speeds and the links' powers and rates imply; the worst one named."""
-    candidates = [(_decoding_mismatch(problem, solution), "/decoding")]
+    candidates = [(_decoding_mismatch(problem, solution), "/decoding_rank or /sic_priority")]
     for flight in flights:
         spec, node, ends, thrust = flight.spec, flight.node, flight.ends, flight.thrust
         length_m = max(spec.path_length_m, 1.0)
@@ -377,15 +377,15 @@ def _derived_arrays(problem: Problem, solution: Solution, flights: list[_Flight]
             ("distance", _largest(ends - node.distance_m) / length_m),
             ("position", _largest(geometry.points(spec.path, ends) - node.position_m) / length_m),
             ("thrust", _largest(thrust - node.thrust_N) / max(_largest(thrust), 1.0)),
-            ("power (the sum over its links)", _largest(flight.power - node.power_W) / max(spec.max_power_W, 1e-300)),
-            ("rate (the sum over its links)", _largest(
+            ("power", _largest(flight.power - node.power_W) / max(spec.max_power_W, 1e-300)),
+            ("rate", _largest(
                 sum((link.rate_bps for link in flight.outgoing), np.zeros_like(flight.flown)) - node.rate_bps)
              / problem.bandwidth_Hz),
-            ("delivered_bits", abs(flight.delivered_bits - node.delivered_bits) / data_scale),
-            ("relayed_bits", abs(flight.relayed_bits - node.relayed_bits) / data_scale),
-            ("data_bits", abs(spec.data_bits - node.data_bits) / data_scale),
+            ("delivered", abs(flight.delivered_bits - node.delivered_bits) / data_scale),
+            ("relayed", abs(flight.relayed_bits - node.relayed_bits) / data_scale),
+            ("data", abs(spec.data_bits - node.data_bits) / data_scale),
         ):
-            candidates.append((value, f"/nodes/{node.id}/{name}"))
+            candidates.append((value, f"/{name} of {node.id}"))
     derived_mismatch, where = max(candidates, key=lambda c: np.inf if np.isnan(c[0]) else c[0])  # NaN is worst
     return _exact("derived arrays", "derived_mismatch_rel", derived_mismatch,
                   "the stored positions, thrust, power, rate, data amounts or decoding order "

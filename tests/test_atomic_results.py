@@ -70,7 +70,7 @@ def _state(folder: Path, old: dict[str, bytes | None]) -> str:
     assert sorted(now) == ["notes.txt", "solution.h5", "summary.json"], f"a mixed folder: {sorted(now)}"
     assert now["notes.txt"] == NOTES
     with h5py.File(folder / "solution.h5") as handle:
-        stored = float(handle["nodes/U1"].attrs["data_bits"])
+        stored = float(handle["data"][0])  # U1's data
     summary = json.loads(now["summary.json"])["nodes"]["U1"]["data_bits"]
     assert (stored, summary) == (NEW_BITS, NEW_BITS), "solution.h5 and summary.json of different results"
     return "new"

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import shutil
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
 from aerocomm_cli import frames, hdf5, methods
+from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
@@ -27,7 +30,7 @@ UNITS = {
     "distance": "m", "position": "m", "speed": "m/s", "buffer": "bit", "power": "W", "rate": "bit/s", "thrust": "N",
     "link_power": "W", "link_rate": "bit/s", "data": "bit", "delivered": "bit", "relayed": "bit",
     "transmit_energy": "J", "propulsion_energy": "J", "extra_propulsion_energy": "J", "decoding_rank": "1",
-    "time": "s", "interval": "s", "duration": "s",
+    "time": "s", "interval": "s", "duration": "s", "sic_priority": "1",
 }
 NODE_ARRAYS = {"distance": "distance_m", "position": "position_m", "speed": "speed_mps", "buffer": "buffer_bits",
                "power": "power_W", "rate": "rate_bps", "thrust": "thrust_N"}
@@ -85,7 +88,8 @@ def test_to_xarray_of_the_two_node_mac_has_the_right_shapes_coordinates_and_unit
     for name, units in UNITS.items():
         assert ds[name].attrs["units"] == units, name
     for name in [*ds.data_vars, *ds.coords]:
-        assert ds[name].attrs["units"] is not None and ds[name].attrs["long_name"], name
+        assert ds[name].attrs["long_name"], name
+        assert ("units" in ds[name].attrs) is (ds[name].dtype.kind not in "OSU"), name  # text has no units
     assert ds.attrs["scenario"] == "paper-two-node-mac" and ds.attrs["method"] == solution.method
     assert ds.attrs["status"] == solution.status and ds.attrs["certified_global"] == 1
     assert ds.attrs["total_J"] == pytest.approx(solution.total_J)
@@ -275,81 +279,126 @@ def test_a_written_solution_round_trips_to_the_same_dataset(solved, written):
         pd.testing.assert_frame_equal(frames.to_dataframe(read, table), frame)
 
 
-def test_solution_h5_opens_as_a_datatree_with_real_coordinates(solved, written):
-    solution, _ = solved
+def test_xarray_open_dataset_of_solution_h5_gives_the_solutions_dataset_at_the_root(solved, written):
+    solution, text = solved
     ds = frames.to_xarray(solution)
+    with xr.open_dataset(written, engine="h5netcdf") as opened:
+        assert not any(dim.startswith("phony_dim") for dim in opened.dims), opened.dims
+        assert opened.attrs["Conventions"] == "CF-1.10"
+        assert opened.attrs["format_version"] == hdf5.FORMAT_VERSION
+        assert set(opened.coords) == set(ds.coords)
+        assert set(opened.data_vars) == set(ds.data_vars) | {"scenario_yaml"}
+        root = opened[list(ds.data_vars)].load()
+        xr.testing.assert_identical(root.drop_attrs(deep=False).assign_attrs(ds.attrs), ds)
+        for key, value in ds.attrs.items():
+            if key != "failures":  # a list of lines in the file
+                assert opened.attrs[key] == value, key
+        assert opened.scenario_yaml.item() == text
+
+
+def test_solution_h5_has_no_attribute_that_grows_with_the_grid_or_the_network(solved, written):
+    solution, _ = solved
+    sizes = {}
+    with h5py.File(written, "r") as file:
+        file.visititems(lambda name, item: sizes.update(
+            {f"{name}@{key}": np.asarray(value).size for key, value in item.attrs.items()
+             if key not in {"DIMENSION_LIST", "REFERENCE_LIST"}}))
+        sizes.update({f"/@{key}": np.asarray(value).size for key, value in file.attrs.items()})
+    assert max(sizes.values()) <= max(len(solution.decoding), len(solution.failures), 1), sizes
+
+
+def test_text_coordinates_have_no_units_and_every_number_has_units(solved, written):
+    with xr.open_dataset(written, engine="h5netcdf") as opened:
+        for name, variable in {**opened.coords, **opened.data_vars}.items():
+            assert variable.attrs["long_name"], name
+            if variable.dtype.kind in "OSU" or name == "scenario_yaml":
+                assert "units" not in variable.attrs, name
+            else:
+                assert variable.attrs["units"] == UNITS[name], name
+
+
+def test_solution_h5_also_opens_as_a_datatree_with_the_solver_and_the_checks(written):
     with xr.open_datatree(written, engine="h5netcdf") as tree:
         every_dim = {dim for node in tree.subtree for dim in node.dataset.dims}
         assert not any(dim.startswith("phony_dim") for dim in every_dim), every_dim
-        assert {"time", "interval", "xyz"} <= every_dim
-        np.testing.assert_array_equal(tree["time"].values, solution.time_s)
-        np.testing.assert_allclose(tree["interval"].values, ds.interval.values)
-        assert list(tree["xyz"].values) == ["x", "y", "z"]
-        assert tree.attrs["format_version"] == hdf5.FORMAT_VERSION
-        for node in solution.nodes:
-            group = tree[f"nodes/{node.id}"]
-            assert group["speed"].dims == ("time",) and group["power"].dims == ("interval",)
-            assert group["position"].dims == ("time", "xyz")
-            for name in NODE_ARRAYS:
-                expected = ds[name].sel(node=node.id, drop=True)
-                xr.testing.assert_allclose(group[name].reset_coords(drop=True), expected.reset_coords(drop=True))
-                assert group[name].attrs["units"] == UNITS[name] and group[name].attrs["long_name"]
-            assert group.attrs["transmit_J"] == node.transmit_J
-        for link in solution.links:
-            group = tree[f"links/{link.name}"]
-            np.testing.assert_array_equal(group["rate"].values, link.rate_bps)
-            np.testing.assert_allclose(group["rate"].interval.values, ds.interval.values)
-            assert group["rate"].attrs["units"] == "bit/s" and group["power"].attrs["units"] == "W"
-        for order in solution.decoding:
-            group = tree[f"decoding/{order.receiver}"]
-            assert group["rank"].dims == ("interval", "transmitter")
-            assert list(group["transmitter"].values) == list(order.transmitters)
-            np.testing.assert_array_equal(group["rank"].values, order.rank)
-            if order.rho is not None:
-                assert group["rho"].dims == ("interval",)
-                np.testing.assert_array_equal(group["rho"].values, order.rho)
+        assert set(tree.children) == {"solver", "check"}
+        assert tree["solver"].attrs["intervals"] == K
+        assert "data_error_rel" in tree["check"].attrs
 
 
-def test_solution_h5_reads_with_h5py_as_before_with_scales_units_and_versions(solved, written):
+def test_a_result_of_more_than_8180_intervals_is_written_and_opens(tmp_path):
+    """A K-element attribute would pass HDF5's 64 KiB object header limit near 8180 intervals."""
+    scenario, text = load_scenario(SCENARIOS / "paper_single_node.yaml", ["solver.intervals=9000"])
+    solution = methods.solve(build_problem(scenario))
+    hdf5.write_solution(tmp_path / "solution.h5", solution, text)
+    read, _ = hdf5.read_solution(tmp_path / "solution.h5")
+    np.testing.assert_array_equal(read.node("U1").power_W, solution.node("U1").power_W)
+    with xr.open_dataset(tmp_path / "solution.h5", engine="h5netcdf") as opened:
+        assert opened.sizes["interval"] == 9000
+        np.testing.assert_allclose(float((opened.power * opened.duration).sum()), solution.transmit_J, rtol=1e-12)
+
+
+def test_solution_h5_reads_with_h5py_with_scales_units_and_versions(solved, written):
     solution, _ = solved
     with h5py.File(written, "r") as file:
-        assert int(file.attrs["format_version"]) == 3
+        assert int(file.attrs["format_version"]) == 4
         assert bool(file.attrs["certified_global"]) is solution.certified_global
         for key in ("aerocomm_version", "numpy_version", "casadi_version", "ipopt_version", "h5py_version"):
             assert file.attrs[key], key
         assert file.attrs["numpy_version"] == np.__version__ and file.attrs["h5py_version"] == h5py.__version__
         assert file.attrs["ipopt_version"].count(".") == 2  # e.g. 3.14.19, from casadi's libipopt
         np.testing.assert_array_equal(file["time"][()], solution.time_s)
+        np.testing.assert_array_equal(file["duration"][()], np.diff(solution.time_s))
+        assert list(file["node"].asstr()[()]) == [node.id for node in solution.nodes]
+        assert list(file["link"].asstr()[()]) == [link.name for link in solution.links]
+        assert list(file["source"].asstr()[()]) == [link.source for link in solution.links]
         datasets = []
         file.visititems(lambda name, item: datasets.append(item) if isinstance(item, h5py.Dataset) else None)
         for dataset in datasets:
             assert dataset.attrs["long_name"], dataset.name
-            if dataset.name == "/scenario_yaml":  # text: the one dataset without units
-                continue
-            assert "units" in dataset.attrs, dataset.name
             if dataset.is_scale:
-                assert dataset.ndim == 1 and dataset.name.rsplit("/", 1)[-1] in {"time", "interval", "xyz", "transmitter"}
+                assert dataset.ndim == 1 and dataset.name[1:] in {"time", "interval", "node", "link", "xyz"}
                 continue
             for axis in dataset.dims:
                 assert len(axis) == 1, dataset.name  # one scale on every dimension
-        for node in solution.nodes:
-            group = file[f"nodes/{node.id}"]
-            np.testing.assert_array_equal(group["position"][()], node.position_m)
-            assert group["speed"].attrs["units"] == "m/s" and group["speed"].attrs["grid"] == "nodes"
-            assert group["thrust"].attrs["grid"] == "intervals"
-            assert group["position"].dims[0][0] == file["time"] and group["position"].dims[1][0] == file["xyz"]
-            assert group["rate"].dims[0][0] == file["interval"]
+        for index, node in enumerate(solution.nodes):
+            np.testing.assert_array_equal(file["position"][index], node.position_m)
+            np.testing.assert_array_equal(file["speed"][index], node.speed_mps)
+            assert file["transmit_energy"][index] == node.transmit_J
+        assert file["speed"].attrs["units"] == "m/s"
+        assert [axis[0] for axis in file["position"].dims] == [file["node"], file["time"], file["xyz"]]
+        assert [axis[0] for axis in file["link_rate"].dims] == [file["link"], file["interval"]]
+        assert file["link_rate"].attrs["coordinates"] == "duration source receiver"
 
 
-def test_files_of_format_2_are_still_read_and_others_refused(mac, tmp_path):
+FORMAT_3 = Path(__file__).parent / "data" / "format3" / "paper-two-node-mac" / "solution.h5"
+"""A result written by aerocomm 0.1.0 in format 3 (a group per node, link and receiver), 40 intervals."""
+
+
+def test_files_of_format_3_are_still_read_and_verify(runner, tmp_path):
+    solution, text = hdf5.read_solution(FORMAT_3)
+    assert [node.id for node in solution.nodes] == ["U1", "U2"]
+    assert [link.name for link in solution.links] == ["U1->AP", "U2->AP"]
+    assert solution.decoding[0].transmitters == ("U1", "U2") and solution.decoding[0].rho is not None
+    copy = tmp_path / "paper-two-node-mac"
+    shutil.copytree(FORMAT_3.parent, copy)
+    result = runner.invoke(app, ["verify", str(copy / "solution.h5")])
+    assert result.exit_code == 0, result.output
+    assert "digest_mismatch" in result.output and "not sealed" not in result.output
+    rewritten = tmp_path / "format4.h5"
+    hdf5.write_solution(rewritten, solution, text)
+    xr.testing.assert_identical(frames.to_xarray(hdf5.read_solution(rewritten)[0]), frames.to_xarray(solution))
+
+
+def test_files_of_format_2_are_still_read_and_others_refused(tmp_path):
     old = tmp_path / "format2.h5"
-    hdf5.write_solution(old, *mac)
+    shutil.copy(FORMAT_3, old)
     with h5py.File(old, "r+") as file:
         file.attrs["format_version"] = 2
-        file.attrs["certified_global"] = bool(mac[0].certified_global)  # as format 2 stored it
+        file.attrs["certified_global"] = True  # as format 2 stored it
     solution, _ = hdf5.read_solution(old)
-    assert solution.certified_global is mac[0].certified_global
+    assert solution.certified_global is True
     with h5py.File(old, "r+") as file:
         file.attrs["format_version"] = 99
-    with pytest.raises(ScenarioError, match="not an aerocomm result file of format 2 or 3"):
+    with pytest.raises(ScenarioError, match="not an aerocomm result file of format 2, 3 or 4"):
         hdf5.read_solution(old)

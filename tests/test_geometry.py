@@ -263,9 +263,9 @@ def test_verify_recomputes_positions_from_the_path_geometry(tmp_path, runner):
     assert result.exit_code == 0, result.output
     file = tmp_path / "loiter-circle" / "solution.h5"
     with h5py.File(file, "r+") as h5:
-        position = h5["nodes/U1/position"]
+        position = h5["position"]  # node x time x xyz; U1 is the only node
         moved = position[()]
-        moved[:, 1] *= -1  # the circle mirrored: the same distances, the wrong places
+        moved[0, :, 1] *= -1  # the circle mirrored: the same distances, the wrong places
         position[...] = moved
     solution, problem = load_result(file)
     assert not verify(problem, solution).passed

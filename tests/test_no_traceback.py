@@ -207,22 +207,34 @@ def _replace(file: h5py.File, name: str, data: object) -> None:
     file.create_dataset(name, data=data)
 
 
+def _set_row(name: str, row: int, value: float):
+    def edit(file: h5py.File) -> None:
+        values = file[name][()]
+        values[row] = value
+        file[name][...] = values
+    return edit
+
+
 TAMPERING = {
-    "speed one short": ("/nodes/U1/speed", lambda f: _replace(f, "nodes/U1/speed", f["nodes/U1/speed"][:-1])),
-    "power one long": ("/nodes/U2/power", lambda f: _replace(f, "nodes/U2/power", np.r_[f["nodes/U2/power"][()], 0])),
-    "position flat": ("/nodes/U1/position", lambda f: _replace(f, "nodes/U1/position",
-                                                               f["nodes/U1/position"][()].ravel())),
+    "speed one short": ("/speed", lambda f: _replace(f, "speed", f["speed"][:, :-1])),
+    "power one long": ("/power", lambda f: _replace(f, "power", np.c_[f["power"][()], np.zeros(2)])),
+    "position flat": ("/position", lambda f: _replace(f, "position", f["position"][()].ravel())),
     "time two-d": ("/time", lambda f: _replace(f, "time", f["time"][()][:, None])),
-    "time short": ("/nodes/U1/distance", lambda f: _replace(f, "time", f["time"][()][:-1])),
-    "rate as text": ("/links/U1->AP/rate", lambda f: _replace(f, "links/U1->AP/rate",
-                                                              np.array(["a"] * 20, dtype=object).astype("S1"))),
-    "rate with NaN": ("/links/U2->AP/rate", lambda f: _replace(f, "links/U2->AP/rate",
-                                                               np.full(20, np.nan))),
-    "rank one column": ("/decoding/AP/rank", lambda f: _replace(f, "decoding/AP/rank", f["decoding/AP/rank"][:, :1])),
-    "data_bits as text": ("/nodes/U1@data_bits", lambda f: f["nodes/U1"].attrs.__setitem__("data_bits", "lots")),
-    "node_ids a number": ("/@node_ids", lambda f: f.attrs.__setitem__("node_ids", 7)),
+    "time short": ("/interval", lambda f: _replace(f, "time", f["time"][()][:-1])),
+    "rate as text": ("/link_rate", lambda f: _replace(f, "link_rate",
+                                                      np.array([["a"] * 20] * 2, dtype=object).astype("S1"))),
+    "rate with NaN": ("/link_rate (link U2->AP)", _set_row("link_rate", 1, np.nan)),
+    "speed with NaN": ("/speed (node U2)", _set_row("speed", 1, np.nan)),
+    "rank one column": ("/decoding_rank", lambda f: _replace(f, "decoding_rank", f["decoding_rank"][:, :1])),
+    "data as text": ("/data", lambda f: _replace(f, "data", np.array(["lots", "lots"], dtype=object).astype("S4"))),
+    "node ids numbers": ("/node", lambda f: _replace(f, "node", np.zeros(2))),
+    "sources one short": ("/source", lambda f: _replace(f, "source", f["source"][:1])),
+    "link not its source and receiver": ("/link", lambda f: f["link"].__setitem__(
+        Ellipsis, np.array(["U1->AP", "U2->U1"], dtype=object))),
+    "decoding at a one-link receiver": ("/@decoding_receivers",
+                                        lambda f: f.attrs.__setitem__("decoding_receivers", ["U1"])),
     "status missing": ("/@status", lambda f: f.attrs.__delitem__("status")),
-    "thrust missing": ("/nodes/U2/thrust", lambda f: f.__delitem__("nodes/U2/thrust")),
+    "thrust missing": ("/thrust", lambda f: f.__delitem__("thrust")),
     "scenario_yaml numbers": ("/scenario_yaml", lambda f: _replace(f, "scenario_yaml", np.zeros(3))),
     "iterations text": ("/solver@iterations", lambda f: f["solver"].attrs.__setitem__("iterations", "many")),
 }
@@ -246,9 +258,10 @@ def test_a_result_whose_nodes_are_not_its_scenarios_is_one_line(solved, tmp_path
     path = tmp_path / "solution.h5"
     shutil.copy(solved, path)
     with h5py.File(path, "r+") as file:
-        file.attrs["node_ids"] = ["U1"]
+        file["node"][...] = np.array(["U1", "U3"], dtype=object)
     result = invoke("verify", path)
-    assert result.exit_code == 1 and "node_ids: expected the stored scenario's nodes" in one_line_error(result)
+    assert result.exit_code == 1, result.output
+    assert "/node: expected the stored scenario's nodes ['U1', 'U2'], got ['U1', 'U3']" in one_line_error(result)
 
 
 def test_an_untouched_result_still_reads(solved):

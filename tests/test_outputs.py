@@ -65,13 +65,13 @@ def test_hdf5_is_self_describing(solved):
         assert bool(file.attrs["certified_global"]) is True
         assert file["time"].attrs["units"] == "s"
         assert file["time"].shape == (401,)
-        group = file["nodes/U1"]
-        expected = {"distance": ("m", (401,)), "position": ("m", (401, 3)), "speed": ("m/s", (401,)),
-                    "buffer": ("bit", (401,)), "power": ("W", (400,)), "rate": ("bit/s", (400,)),
-                    "thrust": ("N", (400,))}
+        assert [name.decode() for name in file["node"][()]] == ["U1"]
+        expected = {"distance": ("m", (1, 401)), "position": ("m", (1, 401, 3)), "speed": ("m/s", (1, 401)),
+                    "buffer": ("bit", (1, 401)), "power": ("W", (1, 400)), "rate": ("bit/s", (1, 400)),
+                    "thrust": ("N", (1, 400)), "duration": ("s", (400,)), "transmit_energy": ("J", (1,))}
         for name, (units, shape) in expected.items():
-            assert group[name].attrs["units"] == units
-            assert group[name].shape == shape
+            assert file[name].attrs["units"] == units
+            assert file[name].shape == shape
         assert file["solver"].attrs["solver"] == "newton-multipliers"
         scenario = yaml.safe_load(file["scenario_yaml"][()].decode())
     assert scenario["nodes"][0]["data"] == "75 MB"

@@ -45,6 +45,12 @@ def _scale(name, factor):
     return tamper
 
 
+def _zero(name):
+    def tamper(file, folder):
+        file[name][...] = np.zeros(file[name].shape)
+    return tamper
+
+
 def _attr(name, value, where="/"):
     def tamper(file, folder):
         file[where].attrs[name] = value
@@ -69,16 +75,19 @@ def _shorten(name):
 
 
 CASES = {
-    "doubled node power": (_scale("nodes/U1/power", 2.0), 3, "/nodes/U1/power"),
-    "doubled node rate": (_scale("nodes/U1/rate", 2.0), 3, "/nodes/U1/rate"),
-    "changed units": (_attr("units", "km/h", "nodes/U1/speed"), 3, "/nodes/U1/speed units"),
+    "doubled node power": (_scale("power", 2.0), 3, "/power of U1"),
+    "doubled node rate": (_scale("rate", 2.0), 3, "/rate of U1"),
+    "changed units": (_attr("units", "km/h", "speed"), 3, "/speed units"),
+    "units on a text coordinate": (_attr("units", "1", "node"), 3, "/node units '1', the layout says it has none"),
     "doubled total_J": (lambda file, folder: _attr("total_J", 2 * file.attrs["total_J"])(file, folder), 3, "total_J"),
-    "zeroed extra_propulsion_J": (_attr("extra_propulsion_J", 0.0, "nodes/U1"), 3, "extra_propulsion_J"),
+    "zeroed extra propulsion": (_zero("extra_propulsion_energy"), 3, "extra_propulsion_energy of U1"),
+    "edited duration": (_scale("duration", 1.001), 1, "/duration: expected the lengths of the intervals of /time"),
+    "edited Conventions": (_attr("Conventions", "CF-1.6"), 3, "digest"),
     "edited status": (_attr("status", "failed"), 3, "status"),
     "edited method": (_attr("method", "waterfill"), 3, "method 'waterfill'"),
     "edited certified_global": (_attr("certified_global", np.int8(0)), 3, "certified_global"),
     "edited summary.json": (_summary("total", 2.0), 3, "summary.json: energy_J.total"),
-    "shortened array": (_shorten("nodes/U1/thrust"), 1, "/nodes/U1/thrust"),
+    "shortened array": (_shorten("thrust"), 1, "/thrust"),
 }
 
 

@@ -59,10 +59,10 @@ def test_a_corrupted_rate_fails_verify_and_names_the_constraint(results, runner,
     corrupted = tmp_path / "solution.h5"
     corrupted.write_bytes(source.read_bytes())
     with h5py.File(corrupted, "r+") as file:
-        rate = file["links/U2->AP/rate"]
+        rate = file["link_rate"]  # U1->AP, U2->AP
         values = rate[()]
-        k = int(np.argmax(values))
-        values[k] *= 1.5
+        k = int(np.argmax(values[1]))
+        values[1, k] *= 1.5
         rate[...] = values
     result = runner.invoke(app, ["verify", str(corrupted)])
     assert result.exit_code == 3
@@ -81,16 +81,12 @@ def _corrupt(results, tmp_path, scenario, edit):
     return corrupted
 
 
-def _set(dataset_path, change):
+def _set(dataset_path, row, change):
+    """Change row ``row`` (a node's or a link's, in the order of /node or /link) of a root dataset."""
     def edit(file):
         values = file[dataset_path][()]
-        file[dataset_path][...] = change(values)
-    return edit
-
-
-def _set_attribute(group, name, value):
-    def edit(file):
-        file[group].attrs[name] = value
+        values[row] = change(values[row])
+        file[dataset_path][...] = values
     return edit
 
 
@@ -102,16 +98,16 @@ def _nan_at_5(values):
 @pytest.mark.parametrize(
     ("scenario", "edit", "named"),
     [
-        ("paper-two-node-mac", _set("links/U2->AP/rate", _nan_at_5), "/links/U2->AP/rate: expected finite numbers"),
-        ("paper-two-node-mac", _set("links/U1->AP/power", _nan_at_5), "/links/U1->AP/power: expected finite numbers"),
-        ("paper-single-node", _set("nodes/U1/speed", _nan_at_5), "/nodes/U1/speed: expected finite numbers"),
-        ("paper-single-node", _set("nodes/U1/thrust", lambda v: v + 1000.0), "stored positions, thrust"),
-        ("paper-single-node", _set("nodes/U1/position", lambda v: np.full_like(v, v[0])), "stored positions, thrust"),
-        ("paper-single-node", _set_attribute("nodes/U1", "delivered_bits", 1.0), "stored positions, thrust"),
-        ("paper-single-node", _set_attribute("nodes/U1", "data_bits", 1.0), "stored positions, thrust"),
-        ("paper-two-node-mac", _set("decoding/AP/rho", lambda v: np.where(np.isnan(v), v, 0.9)), "decoding order"),
-        ("paper-two-node-mac", _set("links/U1->AP/power", lambda v: v * 1.5), "transmit power of U1 above max_power"),
-        ("relay-far-node", _set("nodes/U1/speed", lambda v: v * 0 + 200.0), "speed of U1 above speed.max"),
+        ("paper-two-node-mac", _set("link_rate", 1, _nan_at_5), "/link_rate (link U2->AP): expected finite numbers"),
+        ("paper-two-node-mac", _set("link_power", 0, _nan_at_5), "/link_power (link U1->AP): expected finite numbers"),
+        ("paper-single-node", _set("speed", 0, _nan_at_5), "/speed (node U1): expected finite numbers"),
+        ("paper-single-node", _set("thrust", 0, lambda v: v + 1000.0), "stored positions, thrust"),
+        ("paper-single-node", _set("position", 0, lambda v: np.full_like(v, v[0])), "stored positions, thrust"),
+        ("paper-single-node", _set("delivered", 0, lambda v: 1.0), "/delivered of U1 differs"),
+        ("paper-single-node", _set("data", 0, lambda v: 1.0), "/data of U1 differs"),
+        ("paper-two-node-mac", _set("sic_priority", 0, lambda v: np.where(np.isnan(v), v, 0.9)), "decoding order"),
+        ("paper-two-node-mac", _set("link_power", 0, lambda v: v * 1.5), "transmit power of U1 above max_power"),
+        ("relay-far-node", _set("speed", 0, lambda v: v * 0 + 200.0), "speed of U1 above speed.max"),
     ],
     ids=["nan-rate", "nan-power", "nan-speed", "thrust", "position", "delivered", "data", "rho", "power", "speed"],
 )
