@@ -335,12 +335,17 @@ def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
 @_reports_errors
 def schema(
     summary: Annotated[bool, typer.Option("--summary", help="Print the JSON Schema of summary.json instead.")] = False,
+    sweep: Annotated[bool, typer.Option("--sweep", help="Print the JSON Schema of sweep files instead.")] = False,
 ) -> None:
-    """Print the JSON Schema of scenario files (--summary: of summary.json)."""
+    """Print the JSON Schema of scenario files (--summary: of summary.json; --sweep: of sweep files)."""
+    if summary and sweep:
+        raise ScenarioError("--sweep", "prints another schema than --summary: give one of them")
     from aerocomm_cli.scenario import scenario_json_schema
     from aerocomm_cli.schemas import summary_json_schema
+    from aerocomm_cli.sweep.schema import sweep_json_schema
 
-    typer.echo(json.dumps(summary_json_schema() if summary else scenario_json_schema(), indent=2))
+    chosen = summary_json_schema if summary else sweep_json_schema if sweep else scenario_json_schema
+    typer.echo(json.dumps(chosen(), indent=2))
 
 
 @app.command()

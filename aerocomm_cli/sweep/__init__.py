@@ -16,8 +16,8 @@ killed sweep loses no finished point, and a re-run skips the points already in
 the file; once every point has its row the table is rewritten in point order.
 Infeasible and failed points are rows too.
 
-This module runs a sweep; the work is split over :mod:`.points` (the sweep
-file's schema, loading, axes, points and keys), :mod:`.executors` (solving one
+This module runs a sweep; the work is split over :mod:`.schema` (the sweep
+file's models and JSON Schema), :mod:`.points` (loading, axes, points and keys), :mod:`.executors` (solving one
 point, a process pool, Dask), :mod:`.store` (``sweep.csv``) and :mod:`.lock`
 (one writer per folder). Their public names are re-exported here.
 """
@@ -35,17 +35,8 @@ from aerocomm_cli import verbosity
 from aerocomm_cli.files import folder_name, make_folder
 from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
 from aerocomm_cli.sweep.lock import _only_writer
-from aerocomm_cli.sweep.points import (
-    MAX_POINTS,
-    RESULT_COLUMNS,
-    Axis,
-    Outputs,
-    Point,
-    Range,
-    Sweep,
-    SweepFile,
-    load_sweep,
-)
+from aerocomm_cli.sweep.points import RESULT_COLUMNS, Axis, Point, Sweep, load_sweep
+from aerocomm_cli.sweep.schema import MAX_POINTS, Outputs, Range, SweepFile, sweep_json_schema
 from aerocomm_cli.sweep.store import (
     _append,
     _csv_line,
@@ -57,7 +48,7 @@ from aerocomm_cli.sweep.store import (
 
 __all__ = [
     "MAX_POINTS", "RESULT_COLUMNS", "Axis", "Outputs", "Point", "Progress", "Range", "Sweep", "SweepFile",
-    "load_sweep", "read_rows", "run_sweep", "solve_point",
+    "load_sweep", "read_rows", "run_sweep", "solve_point", "sweep_json_schema",
 ]
 
 

@@ -1,4 +1,5 @@
-"""A sweep file: its schema, loading and validation, and the axes and points it expands to.
+"""A sweep file: loading and validation, and the axes and points it expands to (its schema is
+:mod:`aerocomm_cli.sweep.schema`).
 
 :func:`load_sweep` validates every point before anything runs, each key alone first
 so that an error names the key that caused it. A point's key is a hash of its
@@ -13,17 +14,15 @@ import itertools
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ValidationError
 
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario import apply_settings, read_yaml_mapping, scenario_from_dict, validation_error
+from aerocomm_cli.sweep.schema import MAX_POINTS, Range, SweepFile
 from aerocomm_cli.units import registry, split_number_unit
-
-
-MAX_POINTS = 100_000
 
 OUTCOME_COLUMNS = ("status", "method", "certified_global")
 """A point's outcome, as text: ``optimal``, ``infeasible`` or ``failed``; the method; ``True`` or ``False``."""
@@ -43,40 +42,12 @@ holds numbers, with its unit in the header as ``name [unit]``; a point that has 
 empty (``NaN`` for ``pandas.read_csv``), and ``message`` says why."""
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
-
-
-class Range(_Model):
-    """``steps`` evenly spaced values from ``from`` to ``to``, in the unit of ``from``."""
-
-    start: float | str = Field(alias="from")
-    stop: float | str = Field(alias="to")
-    steps: int = Field(ge=1, le=MAX_POINTS)
-
-
 COMPARED_POLICIES = ("cruise-waterfill", "cruise-constant-power", "cruise-full-power", "orthogonal", "no-relaying")
 """The baselines of :mod:`aerocomm_cli.compare`, in its order."""
 COMPARE_COLUMNS = tuple(f"{policy}_{what}" for policy in COMPARED_POLICIES
                         for what in ("feasible", "saves_transmit", "saves_total"))
 """Columns after :data:`RESULT_COLUMNS` with ``outputs: {compare: true}``: per baseline, whether it delivers
 the data, and what the optimum saves against it (fractions of its energy); empty where it does not apply."""
-
-
-class Outputs(_Model):
-    solutions: bool = Field(False, description="also keep every point's solution.h5")
-    compare: bool = Field(False, description="also compare each point with today's policies (aerocomm compare): "
-                                             "the optimum's savings per policy as columns, and sweep_savings.png")
-
-
-class SweepFile(_Model):
-    name: str | None = None
-    description: str = ""
-    base: str = Field(min_length=1, description="base scenario, relative to the sweep file")
-    set: dict[str, Any] = Field(default_factory=dict, description="overrides applied to every point")
-    vary: dict[str, Any] = Field(min_length=1, description="key path -> {from, to, steps} or a list of values")
-    mode: Literal["grid", "zip"] = "grid"
-    outputs: Outputs = Outputs()
 
 
 QUANTITY_NAMES = {
@@ -334,7 +305,15 @@ def _values_spec(key: str, value: Any, source: str) -> Range | list[Any]:
             field = ".".join(str(part) for part in first["loc"])
             message = first["msg"].removeprefix("Value error, ")
             if first["type"] == "extra_forbidden":
-                message = "unknown key (expected from, to, steps)"
+                message = "unknown key (expected from, to, steps, scale)"
+            elif first["type"] in ("int_type", "int_parsing", "int_from_float"):
+                message = f"expected a whole number of steps, like 10, got {first['input']!r}"
+            elif first["type"] == "literal_error":
+                message = f"expected linear or log, got {first['input']!r}"
+            elif first["type"] == "greater_than_equal":
+                message = f"expected at least 2 steps, got {first['input']!r}"
+            elif first["type"] == "less_than_equal":
+                message = f"expected at most {MAX_POINTS} steps (the most points of a sweep), got {first['input']!r}"
             raise ScenarioError(f"{where}.{field}", message, source) from None
     raise ScenarioError(where, f"expected {{from, to, steps}} or a list of values, got {value!r}", source)
 
@@ -352,8 +331,7 @@ def _axis(key: str, spec: Range | list[Any], base_raw, base_source: str, source:
         if count == 1 and stop != start:
             raise ScenarioError(f"{where}.steps", "1 step gives only 'from', never 'to': use at least 2 steps, "
                                 "or a list of one value", source)
-        numbers = [start + (stop - start) * i / (count - 1) for i in range(count)] if count > 1 else [start]
-        numbers = [float(f"{number:.12g}") for number in numbers]
+        numbers = _range_numbers(start, stop, count, spec.scale, unit, where, source)
         return Axis(key, unit, tuple(numbers), tuple(f"{number!r} {unit}".strip() for number in numbers),
                     ("",), (unit,), tuple((number,) for number in numbers), True)
     if all(isinstance(item, (int, float, str)) and not isinstance(item, bool) for item in spec):
@@ -370,6 +348,25 @@ def _axis(key: str, spec: Range | list[Any], base_raw, base_source: str, source:
         subkeys, units, cells = mapped
         return Axis(key, "", shown, tuple(spec), subkeys, units, cells, True)
     return Axis(key, "", shown, tuple(spec), ("",), ("",), tuple((value,) for value in shown), False)
+
+
+def _range_numbers(start: float, stop: float, count: int, scale: str, unit: str, where: str,
+                   source: str) -> list[float]:
+    """``count`` numbers from ``start`` to ``stop`` (both in ``unit``), evenly spaced (``linear``) or in a
+    geometric progression (``log``: each the same factor times the one before), to 12 significant digits."""
+    if count == 1:
+        return [start]
+    if scale == "log":
+        if not (start > 0 and stop > 0):
+            ends = " and ".join(f"{end:g} {unit}".rstrip() for end in (start, stop))
+            raise ScenarioError(f"{where}.scale", f"log spacing needs from and to above 0, got {ends}: use scale "
+                                "linear, or ends above 0", source)
+        ratio = stop / start
+        numbers = [start * ratio ** (i / (count - 1)) for i in range(count)]
+    else:
+        numbers = [start + (stop - start) * i / (count - 1) for i in range(count)]
+    numbers[0], numbers[-1] = start, stop
+    return [float(f"{number:.12g}") for number in numbers]
 
 
 def _mapping_cells(spec: list[Any], where: str, source: str
