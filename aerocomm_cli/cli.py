@@ -137,6 +137,18 @@ stderr = _DeferredConsole(stderr=True)
 FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
+SchedulerFileOption = Annotated[Path | None, typer.Option(
+    "--scheduler-file", help="Dask scheduler file (dask scheduler --scheduler-file PATH writes it), instead of "
+    "--address.", show_default=False)]
+
+
+def _check_dask_options(executor: Any, address: str | None, scheduler_file: Path | None) -> None:
+    """Refuse --address or --scheduler-file without --executor dask, and the two together."""
+    for name, value in (("--address", address), ("--scheduler-file", scheduler_file)):
+        if value is not None and executor is not Executor.dask:
+            raise ScenarioError(name, "names a Dask scheduler: give --executor dask with it")
+    if address is not None and scheduler_file is not None:
+        raise ScenarioError("--scheduler-file", "names the scheduler as --address does: give one of them")
 SetOption = Annotated[
     list[str],
     typer.Option("--set", metavar="KEY=VALUE",
@@ -674,14 +686,14 @@ def sweep(
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
     executor: Annotated[Executor, typer.Option(help="Where the points run.")] = Executor.local,
     address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
+    scheduler_file: SchedulerFileOption = None,
     force: Annotated[bool, typer.Option("--force", help="Solve every point again, forgetting earlier rows.")] = False,
     warm_start: Annotated[bool, typer.Option(help="Start each point from the worker's previous solution.")] = True,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="List and validate the points; solve and write nothing.")]
     = False,
 ) -> None:
     """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
-    if address is not None and executor is not Executor.dask:
-        raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
+    _check_dask_options(executor, address, scheduler_file)
     from aerocomm_cli import sweep as sweeps
     from aerocomm_cli import verbosity
 
@@ -714,7 +726,8 @@ def sweep(
 
     try:
         folder = sweeps.run_sweep(definition, output, jobs=jobs, executor=executor.value, address=address,
-                                  force=force, warm_start=warm_start, on_progress=update)
+                                  scheduler_file=scheduler_file, force=force, warm_start=warm_start,
+                                  on_progress=update)
     finally:
         if bar.live.is_started:
             bar.stop()
@@ -813,13 +826,13 @@ def simulate(
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
     executor: Annotated[Executor, typer.Option(help="Where the runs go.")] = Executor.local,
     address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
+    scheduler_file: SchedulerFileOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the aggregates as JSON, nothing else.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
 ) -> None:
     """Fly the plan blindly, re-plan it closed loop, and compare both with the clairvoyant optimum over
     Monte Carlo worlds; write simulation.h5, simulation.json and figures."""
-    if address is not None and executor is not Executor.dask:
-        raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
+    _check_dask_options(executor, address, scheduler_file)
     from aerocomm_cli import api, simulation
     from aerocomm_cli.files import folder_name
 
@@ -833,7 +846,8 @@ def simulate(
                           hidden=as_json)
     with _about(file), bar:
         result = simulation.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
-                                     address=address, progress=lambda done, _: bar.update(task, completed=done))
+                                     address=address, scheduler_file=scheduler_file,
+                                     progress=lambda done, _: bar.update(task, completed=done))
     folder = output / folder_name(scenario.name)
     result.save(folder, figures=not no_plots)
     summary = result.summary()

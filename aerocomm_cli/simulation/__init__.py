@@ -12,6 +12,7 @@ import math
 import os
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -76,7 +77,8 @@ class SimulationResult:
 
 def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = None, jobs: int | None = 1,
              executor: str = "local", address: str | None = None,
-             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
+             progress: Callable[[int, int], None] | None = None,
+             scheduler_file: str | Path | None = None) -> SimulationResult:
     """Fly the open-loop plan, the closed-loop controller and the clairvoyant optimum through ``runs`` worlds.
 
     Parameters
@@ -91,6 +93,9 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
         ``local`` (a process pool) or ``dask`` (the scheduler at ``address``, or a local cluster).
     progress
         Called with (runs done, runs) after every run.
+    scheduler_file
+        With ``dask``: the scheduler file (``dask scheduler --scheduler-file PATH``) that names the
+        scheduler, instead of ``address``.
 
     Raises
     ------
@@ -113,7 +118,7 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
 
         raise SolverError(f"the nominal plan did not verify ({'; '.join(nominal.failures)}): nothing to simulate")
     tasks = [(problem, nominal, settings, run) for run in range(settings.runs)]
-    results = list(_run_all(tasks, jobs, executor, address, progress))
+    results = list(_run_all(tasks, jobs, executor, address, progress, scheduler_file))
     from aerocomm_cli.api import scenario_yaml
 
     return SimulationResult(problem.name, settings, nominal, results, scenario_yaml(scenario), problem)
@@ -126,15 +131,17 @@ def run_once(problem: Problem, nominal: Solution, settings: Simulation, run: int
 
 
 def _run_all(tasks: list[tuple], jobs: int | None, executor: str, address: str | None,
-             progress: Callable[[int, int], None] | None) -> Iterable[RunResult]:
+             progress: Callable[[int, int], None] | None, scheduler_file: str | Path | None = None
+             ) -> Iterable[RunResult]:
     total = len(tasks)
     if executor == "dask":
-        from aerocomm_cli.sweep.executors import _dask
+        from aerocomm_cli.sweep.executors import _dask, on_checked_worker, refuse_wrong_version
 
-        with _dask(address, jobs) as client:
-            futures = [client.submit(run_once, *task, pure=False) for task in tasks]
+        with _dask(address, jobs, scheduler_file) as client:
+            checked = on_checked_worker(__name__, "run_once")  # a worker of another aerocomm runs nothing
+            futures = [client.submit(checked, *task, pure=False) for task in tasks]
             for done, future in enumerate(futures, start=1):
-                yield future.result()
+                yield refuse_wrong_version(future.result())
                 if progress:
                     progress(done, total)
         return

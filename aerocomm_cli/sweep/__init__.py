@@ -100,6 +100,7 @@ def run_sweep(
     jobs: int | None = None,
     executor: Literal["local", "dask"] = "local",
     address: str | None = None,
+    scheduler_file: str | Path | None = None,
     force: bool = False,
     warm_start: bool = True,
     on_progress: Callable[[Progress], None] | None = None,
@@ -114,15 +115,18 @@ def run_sweep(
     jobs
         Worker processes (default: the CPU count); 1 solves in this process.
     executor
-        ``local`` (a process pool) or ``dask`` (``address`` of a running scheduler,
-        or a local cluster of ``jobs`` workers when None).
+        ``local`` (a process pool) or ``dask`` (``address`` of a running scheduler, or the
+        ``scheduler_file`` that names it (``dask scheduler --scheduler-file PATH`` writes one), or a
+        local cluster of ``jobs`` workers when both are None). Every Dask worker must run this
+        aerocomm version (docs/sweeps.md).
     force
         Forget earlier rows and solve every point again.
     on_progress
         Called with the counts (:class:`Progress`) when the points start and after each finishes.
     """
     with ExitStack() as stack:
-        client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
+        client = (stack.enter_context(_dask(address, jobs, scheduler_file))  # before any write
+                  if executor == "dask" else None)
         folder = make_folder(Path(output) / folder_name(sweep.name))
         with _only_writer(folder) as note:
             _run(sweep, folder, client, jobs, force, warm_start, on_progress, [note] if note else [])
