@@ -76,9 +76,6 @@ DIGEST_ATTRIBUTE = "digest"
 """Root attribute holding :func:`file_digest` of the rest of the file (absent in files written before it)."""
 _DIMENSION_ATTRIBUTES = frozenset({"CLASS", "NAME", "REFERENCE_LIST", "DIMENSION_LIST"})
 """HDF5 dimension-scale bookkeeping (object references): left out of the digest."""
-_AUXILIARY = ("duration", "source", "receiver")
-"""Coordinates that are not dimensions: named by the ``coordinates`` attribute of the variables that share
-their dimension (CF), so that netCDF readers take them as coordinates."""
 
 _STATS = {
     f.name: {"str": str, "int": int, "float": float, "float | None": float,
@@ -111,11 +108,14 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
         for name in DIMENSIONS:
             scales[name] = _dataset(file, name, coordinates[name])
             scales[name].make_scale(name)
-        for name in _AUXILIARY:
+        # The coordinates that are not dimensions (duration, source, receiver): named by the ``coordinates``
+        # attribute of every variable on their dimension (CF), so that netCDF readers take them as coordinates
+        auxiliaries = [name for name in coordinates if name not in DIMENSIONS]
+        for name in auxiliaries:
             _attach(_dataset(file, name, coordinates[name]), coordinates[name].dims, scales)
         for name, variable in dataset_layout.data_variables(solution).items():
             created = _dataset(file, name, variable)
-            auxiliary = [other for other in _AUXILIARY if set(coordinates[other].dims) <= set(variable.dims)]
+            auxiliary = [other for other in auxiliaries if set(coordinates[other].dims) <= set(variable.dims)]
             if auxiliary:
                 created.attrs["coordinates"] = " ".join(auxiliary)
             _attach(created, variable.dims, scales)
