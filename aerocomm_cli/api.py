@@ -2,7 +2,7 @@
 
 Every command (``solve``, ``sweep``, ``reproduce``, ...) is built on :func:`load`,
 :func:`solve` and :func:`read` and on the methods of :class:`~aerocomm_cli.solution.Solution`
-(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframe``);
+(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframes``, ``to_dataframe``);
 :func:`verify`, :func:`compare`, :func:`capacity`, :func:`simulate` and :func:`sweep` do what the
 commands of those names do, and return what they print::
 

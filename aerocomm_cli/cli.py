@@ -133,6 +133,18 @@ stderr = _DeferredConsole(stderr=True)
 FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
+SchedulerFileOption = Annotated[Path | None, typer.Option(
+    "--scheduler-file", help="Dask scheduler file (dask scheduler --scheduler-file PATH writes it), instead of "
+    "--address.", show_default=False)]
+
+
+def _check_dask_options(executor: Any, address: str | None, scheduler_file: Path | None) -> None:
+    """Refuse --address or --scheduler-file without --executor dask, and the two together."""
+    for name, value in (("--address", address), ("--scheduler-file", scheduler_file)):
+        if value is not None and executor is not Executor.dask:
+            raise ScenarioError(name, "names a Dask scheduler: give --executor dask with it")
+    if address is not None and scheduler_file is not None:
+        raise ScenarioError("--scheduler-file", "names the scheduler as --address does: give one of them")
 SetOption = Annotated[
     list[str],
     typer.Option("--set", metavar="KEY=VALUE",
@@ -339,12 +351,17 @@ def _normalized(scenario: Scenario, problem: Problem) -> dict[str, Any]:
 @_reports_errors
 def schema(
     summary: Annotated[bool, typer.Option("--summary", help="Print the JSON Schema of summary.json instead.")] = False,
+    sweep: Annotated[bool, typer.Option("--sweep", help="Print the JSON Schema of sweep files instead.")] = False,
 ) -> None:
-    """Print the JSON Schema of scenario files (--summary: of summary.json)."""
+    """Print the JSON Schema of scenario files (--summary: of summary.json; --sweep: of sweep files)."""
+    if summary and sweep:
+        raise ScenarioError("--sweep", "prints another schema than --summary: give one of them")
     from aerocomm_cli.scenario import scenario_json_schema
     from aerocomm_cli.schemas import summary_json_schema
+    from aerocomm_cli.sweep.schema import sweep_json_schema
 
-    typer.echo(json.dumps(summary_json_schema() if summary else scenario_json_schema(), indent=2))
+    chosen = summary_json_schema if summary else sweep_json_schema if sweep else scenario_json_schema
+    typer.echo(json.dumps(chosen(), indent=2))
 
 
 @app.command()
@@ -644,6 +661,7 @@ def sweep(
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
     executor: Annotated[Executor, typer.Option(help="Where the points run.")] = Executor.local,
     address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
+    scheduler_file: SchedulerFileOption = None,
     force: Annotated[bool, typer.Option("--force", help="Solve every point again, forgetting earlier rows.")] = False,
     warm_start: Annotated[bool, typer.Option(help="Start each point from the worker's previous solution.")] = True,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="List and validate the points; solve and write nothing.")]
@@ -652,8 +670,7 @@ def sweep(
     = False,
 ) -> None:
     """Solve a grid of overrides in parallel; one row per point in sweep.csv; resumable."""
-    if address is not None and executor is not Executor.dask:
-        raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
+    _check_dask_options(executor, address, scheduler_file)
     from aerocomm_cli import sweep as sweeps
     from aerocomm_cli import verbosity
 
@@ -691,7 +708,8 @@ def sweep(
 
     try:
         folder = sweeps.run_sweep(definition, output, jobs=jobs, executor=executor.value, address=address,
-                                  force=force, warm_start=warm_start, on_progress=update)
+                                  scheduler_file=scheduler_file, force=force, warm_start=warm_start,
+                                  on_progress=update)
     finally:
         if bar.live.is_started:
             bar.stop()
@@ -804,14 +822,14 @@ def simulate(
     output: Annotated[Path, typer.Option("--output", "-o", help="Folder for results.")] = Path("results"),
     executor: Annotated[Executor, typer.Option(help="Where the runs go.")] = Executor.local,
     address: Annotated[str | None, typer.Option(help="Dask scheduler, tcp://HOST:PORT (default: a local cluster).")] = None,
+    scheduler_file: SchedulerFileOption = None,
     as_json: Annotated[bool, typer.Option("--json", help="Print the aggregates as JSON, nothing else.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
     force: ForceOption = False,
 ) -> None:
     """Fly the plan blindly, re-plan it closed loop, and compare both with the clairvoyant optimum over
     Monte Carlo worlds; write simulation.h5, simulation.json and figures."""
-    if address is not None and executor is not Executor.dask:
-        raise ScenarioError("--address", "is the address of a Dask scheduler: give --executor dask with it")
+    _check_dask_options(executor, address, scheduler_file)
     from aerocomm_cli import api, simulation
     from aerocomm_cli.result_folders import is_simulation_file
 
@@ -826,7 +844,8 @@ def simulate(
                           hidden=as_json)
     with _about(file), bar:
         result = simulation.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
-                                     address=address, progress=lambda done, _: bar.update(task, completed=done))
+                                     address=address, scheduler_file=scheduler_file,
+                                     progress=lambda done, _: bar.update(task, completed=done))
     folder = claim.prepare()
     result.save(folder, figures=not no_plots)
     summary = result.summary()

@@ -16,8 +16,8 @@ killed sweep loses no finished point, and a re-run skips the points already in
 the file; once every point has its row the table is rewritten in point order.
 Infeasible and failed points are rows too.
 
-This module runs a sweep; the work is split over :mod:`.points` (the sweep
-file's schema, loading, axes, points and keys), :mod:`.executors` (solving one
+This module runs a sweep; the work is split over :mod:`.schema` (the sweep
+file's models and JSON Schema), :mod:`.points` (loading, axes, points and keys), :mod:`.executors` (solving one
 point, a process pool, Dask), :mod:`.store` (``sweep.csv``) and :mod:`.lock`
 (one writer per folder). Their public names are re-exported here.
 """
@@ -36,17 +36,8 @@ from aerocomm_cli.files import make_folder
 from aerocomm_cli.result_folders import safe_name
 from aerocomm_cli.sweep.executors import _dask, _run_dask, _run_pool, solve_point
 from aerocomm_cli.sweep.lock import _only_writer
-from aerocomm_cli.sweep.points import (
-    MAX_POINTS,
-    RESULT_COLUMNS,
-    Axis,
-    Outputs,
-    Point,
-    Range,
-    Sweep,
-    SweepFile,
-    load_sweep,
-)
+from aerocomm_cli.sweep.points import RESULT_COLUMNS, Axis, Point, Sweep, load_sweep
+from aerocomm_cli.sweep.schema import MAX_POINTS, Outputs, Range, SweepFile, sweep_json_schema
 from aerocomm_cli.sweep.store import (
     _append,
     _csv_line,
@@ -59,7 +50,7 @@ from aerocomm_cli.sweep.store import (
 
 __all__ = [
     "MAX_POINTS", "RESULT_COLUMNS", "Axis", "Outputs", "Point", "Progress", "Range", "Sweep", "SweepFile",
-    "load_sweep", "read_rows", "run_sweep", "solve_point", "typed_rows",
+    "load_sweep", "read_rows", "run_sweep", "solve_point", "sweep_json_schema", "typed_rows",
 ]
 
 
@@ -111,6 +102,7 @@ def run_sweep(
     jobs: int | None = None,
     executor: Literal["local", "dask"] = "local",
     address: str | None = None,
+    scheduler_file: str | Path | None = None,
     force: bool = False,
     warm_start: bool = True,
     on_progress: Callable[[Progress], None] | None = None,
@@ -125,15 +117,18 @@ def run_sweep(
     jobs
         Worker processes (default: the CPU count); 1 solves in this process.
     executor
-        ``local`` (a process pool) or ``dask`` (``address`` of a running scheduler,
-        or a local cluster of ``jobs`` workers when None).
+        ``local`` (a process pool) or ``dask`` (``address`` of a running scheduler, or the
+        ``scheduler_file`` that names it (``dask scheduler --scheduler-file PATH`` writes one), or a
+        local cluster of ``jobs`` workers when both are None). Every Dask worker must run this
+        aerocomm version (docs/sweeps.md).
     force
         Forget earlier rows and solve every point again.
     on_progress
         Called with the counts (:class:`Progress`) when the points start and after each finishes.
     """
     with ExitStack() as stack:
-        client = stack.enter_context(_dask(address, jobs)) if executor == "dask" else None  # before any write
+        client = (stack.enter_context(_dask(address, jobs, scheduler_file))  # before any write
+                  if executor == "dask" else None)
         folder = make_folder(Path(output) / safe_name(sweep.name))
         with _only_writer(folder) as note:
             _run(sweep, folder, client, jobs, force, warm_start, on_progress, [note] if note else [])
