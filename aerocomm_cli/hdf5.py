@@ -315,7 +315,7 @@ def read_solution(source: str | Path) -> tuple[Solution, str]:
 def _read(source: Path) -> tuple[Solution, str]:
     with h5py.File(source, "r") as file:
         if file.attrs.get("format") in ("aerocomm-simulation", b"aerocomm-simulation"):
-            raise _BadPart("/@format", "expected a solution.h5, got a simulation.h5 (aerocomm show and plot read it; "
+            raise BadPart("/@format", "expected a solution.h5, got a simulation.h5 (aerocomm show and plot read it; "
                            "aerocomm_cli.simulation.outputs.read_result in Python)")
         version = int(number(attribute(file, "format_version"), "/@format_version", integer=True))
         if version not in READABLE_VERSIONS:
