@@ -11,7 +11,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE
+from conftest import PAPER_SINGLE, the_result
 
 NAME = "paper-single-node"
 
@@ -28,7 +28,7 @@ def solved(tmp_path_factory):
     out = tmp_path_factory.mktemp("solved")
     result = _solve(out)
     assert result.exit_code == 0, result.output
-    return out / NAME
+    return the_result(out, NAME)
 
 
 @pytest.fixture(scope="module")
@@ -36,7 +36,7 @@ def failed(tmp_path_factory):
     out = tmp_path_factory.mktemp("failed")
     result = _solve(out, "solver.tolerance=1e-7")
     assert result.exit_code == 3, result.output  # written, but it does not verify
-    return out / NAME
+    return the_result(out, NAME)
 
 
 def _scale(name, factor):
