@@ -1,6 +1,7 @@
 # Closed loop on the paper's two-node multiple-access channel (Section V-B): U1 over the access
 # point, U2 1 km aside, both at a fixed 65 km/h with 25 MB. Each link has its own gain error and
-# shadowing, and the nodes fly 65 km/h plus a speed error, so they are not where the plan put them.
+# shadowing. A fixed speed is the node's whole envelope, so a speed error would not move it: the
+# world here has none (docs/simulation.md).
 name: closed-loop-two-node-mac
 description: The paper's two-node MAC flown closed loop through worlds that differ from its model
 horizon: 20 min
@@ -26,6 +27,5 @@ simulation:
     gain_error: {std: 2 dB}       # one offset per link and run, normal in dB
     path_loss_exponent_error: {std: 0.03}
     shadowing: {std: 4 dB, correlation_distance: 500 m}   # log-normal, correlated along each link's path
-    speed_error: {std: 0.5 m/s, correlation_time: 30 s}   # flown speed minus commanded speed
   estimator: measured-gain        # the controller corrects its model by the gains it measured
   margin: 0.5                     # ... planning half a standard deviation of them below their mean

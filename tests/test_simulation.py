@@ -95,12 +95,17 @@ def test_with_channel_errors_the_clairvoyant_bounds_the_closed_loop_and_slack_is
     assert len(energies) == len(result.runs)  # every run is a different world
 
 
-def test_with_speed_errors_on_fixed_trajectories_the_clairvoyant_bounds_the_closed_loop():
+def test_a_fixed_speed_node_flies_its_one_speed_whatever_its_speed_error():
+    """A fixed speed is the whole envelope: the speed error cannot move the node off its trajectory."""
     result = simulate(_load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", ALL_ERRORS,
                             "simulation.runs=4", "simulation.seed=2", "simulation.replan_every=60 s"))
     assert _check_clairvoyant_bound_and_delivery(result) >= 1
-    moved = result.runs[0].flights["open-loop"].distance_m["U1"][-1]
-    assert moved != pytest.approx(result.problem.node("U1").path_length_m, rel=1e-6)  # the speed error flew it
+    for run in result.runs:
+        for policy in POLICIES:
+            for node in result.problem.nodes:
+                flight = run.flights[policy]
+                np.testing.assert_allclose(flight.speed_mps[node.id][1:], node.speed_min_mps, rtol=1e-12)
+                assert flight.distance_m[node.id][-1] == pytest.approx(node.path_length_m, rel=1e-12)
 
 
 def test_a_world_worse_than_any_plan_records_the_shortfall_and_never_raises():

@@ -30,8 +30,7 @@ _SHADOWING_POINTS_PER_CORRELATION = 20
 """Table points per correlation distance: the correlation between neighbours is exp(-1/20)."""
 _MAX_SHADOWING_POINTS = 20_001
 _SPEED_STEPS_PER_CORRELATION = 20
-_SPEED_HORIZONS = 3.0
-"""The speed error is drawn over this many horizons (a slow node may fly past T)."""
+"""Steps of the speed error per correlation time (or per step of the world, if those are shorter)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,7 +80,7 @@ def draw(problem: Problem, truth: Truth, seed: int, run: int) -> Realization:
                                    exponent_offset=float(exponent), under=scenario_maps.get(link))))
     error = truth.speed_error
     step_s = min(error.correlation_time / _SPEED_STEPS_PER_CORRELATION, problem.horizon_s / problem.intervals)
-    steps = math.ceil(_SPEED_HORIZONS * problem.horizon_s / step_s)
+    steps = math.ceil(problem.horizon_s / step_s) + 1  # up to T: every flight ends there
     speeds = {node.id: _gauss_markov(generator, steps, error.std, math.exp(-step_s / error.correlation_time))
               for node in problem.moving_nodes} if error.std else {}
     return Realization(run, tuple(maps), step_s, speeds)

@@ -9,12 +9,15 @@ model of the truth:
 * otherwise it is K equal intervals of time ``T / K``: every node flies one speed and
   one power per link on each.
 
-On each step the nodes fly the commanded speed plus the run's speed error (a fixed-speed
-node flies its cruise speed plus it), and every link carries what the true channel gives
-the commanded powers: at a receiver the planned rates are scaled by the largest factor
-that keeps them inside the true capacity region (one link alone: exactly the Shannon rate
-of its power on the true gain). A node never sends more than its buffer holds: when it
-empties, it stops sending for the rest of the step (its energy and rates scale down).
+On each step a node flies the commanded speed plus the run's speed error, clipped to its
+envelope ``[v_min, v_max]`` narrowed to the speeds from which the end of its path can still be
+reached at T (:mod:`.envelope`): every flight ends at the end of its path at T, its last step
+flown at the one speed that gets there. A fixed-speed node's envelope is its one speed, so it
+flies its trajectory exactly. Every link carries what the true channel gives the commanded
+powers: at a receiver the planned rates are scaled by the largest factor that keeps them
+inside the true capacity region (one link alone: exactly the Shannon rate of its power on the
+true gain). A node never sends more than its buffer holds: when it empties, it stops sending
+for the rest of the step (its energy and rates scale down).
 
 Policies:
 
@@ -27,10 +30,10 @@ Policies:
   the model err, every plan keeps the last replan period free (it must deliver the rest
   before it), and in that period the controller sends what is left at full power: the
   last step is flown open loop, so only a plan that leaves room can make up a shortfall;
-* ``clairvoyant``: the optimum on the true channel and the true flown trajectory, known
-  in advance; a node free to vary its speed flies its plan exactly (knowing the error, it
-  commands the plan's speed minus it). Its energy is a lower bound for any policy that
-  delivers everything at the same end time.
+* ``clairvoyant``: the optimum on the true channel, known in advance, flown exactly (knowing
+  the speed error, it commands the plan's speed minus it). Every policy's flight lies in the
+  envelope and ends at the end of its path at T, so it is a trajectory the clairvoyant could
+  have flown: its energy is a lower bound for every policy that delivers everything.
 """
 
 from __future__ import annotations
@@ -46,6 +49,7 @@ from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.gain_map import GainMap, ratio_to_db
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.scenario.schema import Simulation
+from aerocomm_cli.simulation import envelope
 from aerocomm_cli.simulation.plans import capacity_scale, make_up_plan, plan_or_capacity
 from aerocomm_cli.simulation.truth import Realization
 from aerocomm_cli.solution import Solution, propulsion_J, subset_masks
@@ -133,10 +137,9 @@ def fly(problem: Problem, nominal: Solution, realization: Realization, simulatio
         return world.fly(policy, nominal, replan_every_s=None)
     if policy == "closed-loop":
         return world.fly(policy, nominal, replan_every_s=simulation.replan_every)
-    truth = world.clairvoyant_problem()
-    plan, _ = plan_or_capacity(truth, None)
+    plan, _ = plan_or_capacity(world.truth, None)
     flight = world.fly(policy, plan, replan_every_s=None, knows_speed_error=True)
-    flight.demand_over_capacity = 1.0 / capacity_scale(truth)
+    flight.demand_over_capacity = 1.0 / capacity_scale(world.truth)
     return flight
 
 
@@ -155,39 +158,6 @@ class _World:
         self.mover = problem.moving_nodes[0] if self.in_cells else None
         self.link_names = [f"{s}->{r}" for s, r in problem.links]
         self.reserve_step = self._make_up_step(simulation.replan_every)
-
-    # -- the clairvoyant's problem -------------------------------------------------------------
-
-    def clairvoyant_problem(self) -> Problem:
-        """The plan problem whose gains are the true gains where the nodes truly are.
-
-        Where a node chooses its speed (in cells, or a free-speed network in time), the truth is a
-        function of position: the true maps. With every moving node at a fixed speed, a node is
-        where its flown speed took it: each link's gain on each interval is corrected to the true
-        gain there, as a table at the model's positions.
-        """
-        fixed_movers = [node for node in self.problem.moving_nodes if node.fixed_speed]
-        if self.in_cells or not fixed_movers or len(fixed_movers) < len(self.problem.moving_nodes):
-            return self.truth  # where a node chooses its speed, the truth is a function of position
-        dt_s = self.problem.horizon_s / self.steps
-        true_m = {node.id: _true_distances(node, self.realization, dt_s, self.steps) for node in self.problem.nodes}
-        model_m = {node.id: node.cell_midpoints_m(self.steps) for node in self.problem.nodes}
-        true_mid = {key: 0.5 * (value[1:] + value[:-1]) for key, value in true_m.items()}
-        maps = []
-        scenario_maps = dict(self.problem.gain_maps)
-        for source, receiver in self.problem.links:
-            true_gain = self.truth.link_gain(source, receiver, true_mid[source], true_mid.get(receiver, 0.0))
-            model_gain = self.problem.link_gain(source, receiver, model_m[source], model_m.get(receiver, 0.0))
-            mover = _moving_end(self.problem, source, receiver)
-            along = None if mover is None else model_m[mover]
-            correction_dB = ratio_to_db(np.broadcast_to(true_gain / model_gain, (self.steps,)))
-            if along is None:
-                maps.append(((source, receiver), GainMap(offset_dB=float(correction_dB[0]),
-                                                         under=scenario_maps.get((source, receiver)))))
-            else:
-                maps.append(((source, receiver), GainMap(distance_m=along, table_dB=correction_dB,
-                                                         under=scenario_maps.get((source, receiver)))))
-        return replace(self.problem, gain_maps=tuple(maps))
 
     # -- flying ------------------------------------------------------------------------------
 
@@ -230,15 +200,12 @@ class _World:
                 while next_replan_s <= now_s * (1 + 1e-12) + 1e-12:
                     next_replan_s += replan_every_s
             index = k - plan_start
-            flown = {}
-            for node, trajectory in zip(nodes, plan.nodes, strict=True):
-                commanded = trajectory.speed_mps[index + 1] if not node.static else 0.0
-                error = 0.0 if node.static or (knows_speed_error and not node.fixed_speed) else \
-                    self.realization.speed_error(node.id, now_s)
-                flown[node.id] = max(commanded + error, 0.0)
+            flown = {node.id: self._flown_speed_mps(node, trajectory.speed_mps[index + 1], k, now_s,
+                                                    distance[node.id][-1], knows_speed_error)
+                     for node, trajectory in zip(nodes, plan.nodes, strict=True)}
             if self.in_cells:
                 cell_m = self.mover.path_length_m / steps
-                duration_s = cell_m / max(flown[self.mover.id], 1e-9)
+                duration_s = cell_m / flown[self.mover.id]
                 start_m = {node.id: 0.0 if node.static else k * cell_m for node in nodes}
                 end_m = {node.id: 0.0 if node.static else (k + 1) * cell_m for node in nodes}
             else:
@@ -288,6 +255,32 @@ class _World:
             transmit_J=transmit_J, propulsion_J=propulsion, replan_latency_s=latencies, infeasible_replans=infeasible,
             failed_replans=failed,
         )
+
+    def _flown_speed_mps(self, node: NodeSpec, commanded_mps: float, step: int, now_s: float, along_m: float,
+                         knows_speed_error: bool) -> float:
+        """The speed ``node`` flies on ``step`` [m/s] (:mod:`.envelope`): the commanded speed plus the
+        run's speed error (none for a node that knows it), clipped to the node's envelope narrowed to
+        the speeds from which the end of its path is still reached at T. A fixed-speed node's envelope
+        is its one speed; a static node flies none.
+
+        ``now_s`` is the step's start [s] and ``along_m`` where the node then is along its path [m].
+        """
+        if node.static:
+            return 0.0
+        if node.fixed_speed:
+            return node.speed_min_mps
+        problem = self.problem
+        time_left_s = problem.horizon_s - now_s
+        if self.in_cells:
+            low, high = envelope.cell_speed_range_mps(node.path_length_m / self.steps, self.steps - step,
+                                                      time_left_s, node.speed_min_mps, node.speed_max_mps,
+                                                      node.final_speed_mps)
+        else:
+            low, high = envelope.step_speed_range_mps(problem.horizon_s / self.steps, self.steps - step,
+                                                      node.path_length_m - along_m, node.speed_min_mps,
+                                                      node.speed_max_mps, node.final_speed_mps)
+        error = 0.0 if knows_speed_error else self.realization.speed_error(node.id, now_s)
+        return envelope.flown_speed_mps(commanded_mps, error, low, high)
 
     def _carry(self, planned_power: dict[str, float], planned_rate: dict[str, float], middle_m: dict[str, float],
                duration_s: float, held_bits: dict[str, float]) -> tuple[dict, dict, dict]:
@@ -422,15 +415,6 @@ def _moving_end(problem: Problem, source: str, receiver: str) -> str | None:
     if not problem.is_access_point(receiver) and not problem.node(receiver).static:
         return receiver
     return None
-
-
-def _true_distances(node: NodeSpec, realization: Realization, dt_s: float, steps: int) -> np.ndarray:
-    """Where a fixed-speed node truly is at each step boundary, flying its cruise speed plus the error [m]."""
-    if node.static:
-        return np.zeros(steps + 1)
-    flown = np.array([max(node.speed_min_mps + realization.speed_error(node.id, k * dt_s), 0.0)
-                      for k in range(steps)])
-    return np.concatenate(([0.0], np.cumsum(flown * dt_s)))
 
 
 def _region_scale(rates_bps: np.ndarray, snr: np.ndarray, bandwidth_Hz: float) -> float:
