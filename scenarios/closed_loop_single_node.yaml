@@ -34,3 +34,4 @@ simulation:
     speed_error: {std: 0.5 m/s, correlation_time: 30 s}   # flown speed minus commanded speed
   estimator: measured-gain        # the controller corrects its model by the gains it measured
   margin: 0.5                     # ... planning half a standard deviation of them below their mean
+  measurement_noise: 1 dB         # each measured gain is off by this much (std), its own noise

@@ -29,3 +29,4 @@ simulation:
     shadowing: {std: 4 dB, correlation_distance: 500 m}   # log-normal, correlated along each link's path
   estimator: measured-gain        # the controller corrects its model by the gains it measured
   margin: 0.5                     # ... planning half a standard deviation of them below their mean
+  measurement_noise: 1 dB         # each measured gain is off by this much (std), its own noise

@@ -48,7 +48,7 @@ def main() -> int:
     measured: dict[str, float] = {}
     single = replan_latency_ms("closed_loop_single_node", 3)
     measured["single node replan median [ms]"] = statistics.median(single)
-    nominal_world = replan_latency_ms("closed_loop_single_node", 1, ("simulation.truth={}",))
+    nominal_world = replan_latency_ms("closed_loop_single_node", 1, ("simulation.truth={}", "simulation.measurement_noise=0 dB"))
     measured["single node replan median, nominal world (all dual) [ms]"] = statistics.median(nominal_world)
     mac = replan_latency_ms("closed_loop_two_node_mac", 1)
     measured["two-node MAC replan median [ms]"] = statistics.median(mac)

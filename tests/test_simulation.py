@@ -24,7 +24,8 @@ CHANNEL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent
 ALL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "
               "shadowing: {std: 4 dB, correlation_distance: 500 m}, "
               "speed_error: {std: 0.5 m/s, correlation_time: 30 s}}")
-NO_ERRORS = "simulation.truth={}"
+NO_ERRORS = ("simulation.truth={}", "simulation.measurement_noise=0 dB")
+"""A world equal to the model, measured exactly."""
 
 
 def _load(name: str, *settings: str):
@@ -35,7 +36,7 @@ def _load(name: str, *settings: str):
                                              ("paper_single_node_fixed_speed", 80), ("relay_chain", 40),
                                              ("ground_sensors_ferry", 60)])
 def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
-    settings = [f"solver.intervals={intervals}", "solver.tolerance=0.05", NO_ERRORS, "simulation.runs=2"]
+    settings = [f"solver.intervals={intervals}", "solver.tolerance=0.05", *NO_ERRORS, "simulation.runs=2"]
     if not name.startswith("closed_loop"):  # a scenario without a simulation section
         settings = ["simulation={replan_every: 120 s}", *settings]
     result = simulate(_load(name, *settings))
@@ -53,7 +54,7 @@ def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
 
 def test_replanning_at_every_boundary_of_a_nominal_world_flies_the_plan():
     """The principle of optimality: the rest of an optimal plan is the optimal plan of the rest."""
-    scenario = _load("closed_loop_single_node", "solver.intervals=60", NO_ERRORS, "simulation.runs=1",
+    scenario = _load("closed_loop_single_node", "solver.intervals=60", *NO_ERRORS, "simulation.runs=1",
                      "simulation.replan_every=0.001 s")
     result = simulate(scenario)
     nominal, flight = result.nominal, result.runs[0].flights["closed-loop"]
@@ -64,7 +65,7 @@ def test_replanning_at_every_boundary_of_a_nominal_world_flies_the_plan():
 
 
 def test_the_mac_replanned_at_every_boundary_flies_the_plan():
-    scenario = _load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", NO_ERRORS, "simulation.runs=1",
+    scenario = _load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", *NO_ERRORS, "simulation.runs=1",
                      "simulation.replan_every=10 s")
     result = simulate(scenario)
     flight = result.runs[0].flights["closed-loop"]

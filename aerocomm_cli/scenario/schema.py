@@ -38,8 +38,10 @@ MAX_INTERVALS = 200_000
 """Largest number of discretization intervals a scenario may ask for."""
 
 
-def _quantity(dimension: units.Dimension, *, positive: bool = False, non_negative: bool = False):
-    """An annotated float field parsed from a number (SI) or a string with units."""
+def _quantity(dimension: units.Dimension, *, positive: bool = False, non_negative: bool = False,
+              maximum: float | None = None):
+    """An annotated float field parsed from a number (SI) or a string with units; ``maximum``
+    [SI] is the largest value accepted."""
 
     def parse(value: object) -> float:
         magnitude = dimension.parse(value)
@@ -47,14 +49,17 @@ def _quantity(dimension: units.Dimension, *, positive: bool = False, non_negativ
             raise ValueError(f"expected a positive {dimension.name}, got {value!r}")
         if non_negative and magnitude < 0:
             raise ValueError(f"expected a non-negative {dimension.name}, got {value!r}")
+        if maximum is not None and magnitude > maximum:
+            raise ValueError(f"expected a {dimension.name} of at most {maximum:g} {dimension.si_unit}, got {value!r}")
         return magnitude
 
     return Annotated[float, BeforeValidator(parse),
-                     WithJsonSchema(quantity_json_schema(dimension, positive=positive, non_negative=non_negative))]
+                     WithJsonSchema(quantity_json_schema(dimension, positive=positive, non_negative=non_negative,
+                                                         maximum=maximum))]
 
 
 def quantity_json_schema(dimension: units.Dimension, *, positive: bool = False,
-                         non_negative: bool = False) -> dict[str, Any]:
+                         non_negative: bool = False, maximum: float | None = None) -> dict[str, Any]:
     """The JSON Schema of a quantity: a number in SI, or a string that starts with a number
     and may name a unit (the unit's dimension is checked when the scenario is validated)."""
     number: dict[str, Any] = {"type": "number", "description": f"{dimension.name} in {dimension.si_unit}"}
@@ -62,6 +67,8 @@ def quantity_json_schema(dimension: units.Dimension, *, positive: bool = False,
         number["exclusiveMinimum"] = 0
     elif non_negative:
         number["minimum"] = 0
+    if maximum is not None:
+        number["maximum"] = maximum
     text = {"type": "string", "pattern": units._NUMBER_THEN_UNIT.pattern,
             "description": f"{dimension.name} with units, e.g. '{dimension.example}'"}
     return {
@@ -92,6 +99,9 @@ Number = _quantity(units.DIMENSIONLESS)
 PositiveLength = _quantity(units.LENGTH, positive=True)
 Angle = _quantity(units.ANGLE)
 NonNegativeDecibels = _quantity(units.DECIBEL, non_negative=True)
+MAX_MEASUREMENT_NOISE_DB = 20.0
+"""The largest ``simulation.measurement_noise`` [dB]: noise 100 times the gain it measures tells nothing."""
+MeasurementNoise = _quantity(units.DECIBEL, non_negative=True, maximum=MAX_MEASUREMENT_NOISE_DB)
 NonNegativeSpeed = _quantity(units.SPEED, non_negative=True)
 NonNegativeNumber = _quantity(units.DIMENSIONLESS, non_negative=True)
 
@@ -500,9 +510,13 @@ class Simulation(_Model):
     truth: Truth = Field(Truth(), description="the real world's errors against the model")
     estimator: Literal["none", "measured-gain"] = Field(
         "measured-gain", description="none: plan on the model; measured-gain: after every interval, correct each "
-        "link's model by the mean of the gain offsets [dB] measured so far, less margin times their spread")
+        "link's model by the mean of the gain offsets [dB] measured on it so far (on the intervals it sent in, "
+        "with measurement_noise), less margin times their spread")
     margin: NonNegativeNumber = Field(0.5, description="measured-gain plans this many standard deviations of the "
                                       "measured offsets below their mean: the shadowing ahead is unknown [-]")
+    measurement_noise: MeasurementNoise = Field(
+        1.0, description="standard deviation of the noise on each measured gain, per link and interval [dB]; "
+        "a link that sent nothing in an interval is not measured in it")
 
 
 class Scenario(_Model):

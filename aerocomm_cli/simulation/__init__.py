@@ -121,7 +121,7 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
 
 def run_once(problem: Problem, nominal: Solution, settings: Simulation, run: int) -> RunResult:
     """The three policies through the world of run ``run``."""
-    realization = draw(problem, settings.truth, settings.seed, run)
+    realization = draw(problem, settings.truth, settings.seed, run, settings.measurement_noise)
     return RunResult(run, {policy: fly(problem, nominal, realization, settings, policy) for policy in POLICIES})
 
 
@@ -187,6 +187,7 @@ def aggregate(result: SimulationResult) -> dict[str, Any]:
         "seed": result.simulation.seed,
         "replan_every_s": result.simulation.replan_every,
         "estimator": result.simulation.estimator,
+        "measurement_noise_dB": result.simulation.measurement_noise,
         "world": "cells of path" if result.problem is not None and position_world(result.problem) else
         "intervals of time",
         "nominal": {"method": result.nominal.method, "total_J": result.nominal.total_J},

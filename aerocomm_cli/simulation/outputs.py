@@ -3,7 +3,8 @@
 ``simulation.h5`` layout (every dataset with ``units`` and ``long_name`` attributes)::
 
     /                       attrs: aerocomm_version, format ("aerocomm-simulation"), format_version,
-                                   scenario name, runs, seed, replan_every_s, estimator, world,
+                                   scenario name, runs, seed, replan_every_s, estimator,
+                                   measurement_noise_dB, world,
                                    policies, node_ids, link_names; the aggregates as JSON text (summary)
     /scenario_yaml          the effective scenario, as text
     /nominal/               the open-loop plan: time, nodes/<id>/{distance, speed, buffer, power},
@@ -11,7 +12,8 @@
     /runs/<run>/<policy>/   time (n+1) [s]; nodes/<id>/{distance, speed, buffer} (n+1);
                             links/<S->R>/{power, rate} (n); attrs data_bits, delivered_bits,
                             transmit_J, propulsion_J, total_J, replans, infeasible_replans,
-                            demand_over_capacity (clairvoyant); replan_latency (closed loop) [s]
+                            demand_over_capacity (clairvoyant); replan_latency (closed loop) [s];
+                            links/<S->R>/measured_offset (n, closed loop with measured-gain) [dB]
 
 ``<run>`` is the run number, zero-padded to six digits; ``<policy>`` is ``open-loop``,
 ``closed-loop`` or ``clairvoyant``.
@@ -85,6 +87,7 @@ def write_hdf5(result: SimulationResult, target: Path, summary: dict[str, Any]) 
             "aerocomm_version": __version__, "format": FORMAT, "format_version": FORMAT_VERSION,
             "scenario": result.scenario_name, "runs": len(result.runs), "seed": result.simulation.seed,
             "replan_every_s": result.simulation.replan_every, "estimator": result.simulation.estimator,
+            "measurement_noise_dB": result.simulation.measurement_noise,
             "world": summary["world"], "policies": json.dumps(list(POLICIES)),
             "node_ids": json.dumps([node.id for node in nominal.nodes]),
             "link_names": json.dumps([link.name for link in nominal.links]),
@@ -117,6 +120,10 @@ def write_hdf5(result: SimulationResult, target: Path, summary: dict[str, Any]) 
                     link_group = flight_group.create_group(f"links/{name}")
                     _dataset(link_group, "power", flight.power_W[name], *_LINK_ARRAYS["power"])
                     _dataset(link_group, "rate", flight.rate_bps[name], *_LINK_ARRAYS["rate"])
+                    if name in flight.measured_offset_dB:
+                        _dataset(link_group, "measured_offset", flight.measured_offset_dB[name], "dB",
+                                 "measured minus model gain, with the measurement noise (NaN: the link sent "
+                                 "nothing, not measured)")
                 if policy == "closed-loop":
                     _dataset(flight_group, "replan_latency", np.asarray(flight.replan_latency_s, dtype=float), "s",
                              "wall time of each replan")

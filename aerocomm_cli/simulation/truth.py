@@ -9,7 +9,10 @@ whichever process computes it):
   Gauss-Markov sequence with exponential correlation ``exp(-d / correlation_distance)``
   (Gudmundson's model), ``shadowing.std`` [dB];
 * per moving node, the flown minus commanded speed: a stationary Ornstein-Uhlenbeck
-  process with correlation ``exp(-t / correlation_time)``, ``speed_error.std`` [m/s].
+  process with correlation ``exp(-t / correlation_time)``, ``speed_error.std`` [m/s];
+* per link and step of the world, the noise of the controller's measurement of the link's
+  gain: independent ``N(0, measurement_noise)`` [dB], from a stream of its own (seeded by
+  ``(seed, run, 1)``), so the world is the same whatever the measurement noise.
 
 The true channel is the model's gain (or the scenario's radio map) corrected by these, as
 one :class:`~aerocomm_cli.gain_map.GainMap` per link, so every method solves it exactly.
@@ -18,7 +21,7 @@ one :class:`~aerocomm_cli.gain_map.GainMap` per link, so every method solves it 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -31,6 +34,8 @@ _SHADOWING_POINTS_PER_CORRELATION = 20
 _MAX_SHADOWING_POINTS = 20_001
 _SPEED_STEPS_PER_CORRELATION = 20
 """Steps of the speed error per correlation time (or per step of the world, if those are shorter)."""
+_MEASUREMENT_STREAM = 1
+"""The measurement noise is drawn from the generator seeded by ``(seed, run, this)``."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,12 +51,15 @@ class Realization:
         The speed error's time step [s]; it is constant over each step.
     speed_error_mps : dict[str, np.ndarray]
         Per moving node, the flown minus commanded speed on each step [m/s].
+    measurement_noise_dB : dict[tuple[str, str], np.ndarray]
+        Per link, the noise of its gain measurement on each step of the world [dB] (empty: none).
     """
 
     run: int
     true_maps: tuple[tuple[tuple[str, str], GainMap], ...]
     speed_step_s: float
     speed_error_mps: dict[str, np.ndarray]
+    measurement_noise_dB: dict[tuple[str, str], np.ndarray] = field(default_factory=dict)
 
     def speed_error(self, node_id: str, time_s: float) -> float:
         """The flown minus commanded speed of ``node_id`` at ``time_s`` [m/s] (0 for a static node)."""
@@ -60,13 +68,19 @@ class Realization:
             return 0.0
         return float(series[min(int(time_s / self.speed_step_s), len(series) - 1)])
 
+    def measurement_noise(self, link: tuple[str, str], step: int) -> float:
+        """The noise of the measurement of ``link``'s gain on step ``step`` of the world [dB]."""
+        series = self.measurement_noise_dB.get(link)
+        return 0.0 if series is None else float(series[step])
+
     def true_problem(self, problem: Problem) -> Problem:
         """``problem`` with the true channel on every link."""
         return replace(problem, gain_maps=self.true_maps)
 
 
-def draw(problem: Problem, truth: Truth, seed: int, run: int) -> Realization:
-    """The world of run ``run`` of a simulation seeded ``seed`` (see the module docstring)."""
+def draw(problem: Problem, truth: Truth, seed: int, run: int, measurement_noise_dB: float = 0.0) -> Realization:
+    """The world of run ``run`` of a simulation seeded ``seed`` (see the module docstring), with
+    measurements of the gains whose noise has the standard deviation ``measurement_noise_dB`` [dB]."""
     generator = np.random.default_rng([seed, run])
     scenario_maps = dict(problem.gain_maps)
     maps = []
@@ -83,7 +97,10 @@ def draw(problem: Problem, truth: Truth, seed: int, run: int) -> Realization:
     steps = math.ceil(problem.horizon_s / step_s) + 1  # up to T: every flight ends there
     speeds = {node.id: _gauss_markov(generator, steps, error.std, math.exp(-step_s / error.correlation_time))
               for node in problem.moving_nodes} if error.std else {}
-    return Realization(run, tuple(maps), step_s, speeds)
+    noise = np.random.default_rng([seed, run, _MEASUREMENT_STREAM])
+    measurement = {link: noise.normal(0.0, measurement_noise_dB, problem.intervals)
+                   for link in problem.links} if measurement_noise_dB else {}
+    return Realization(run, tuple(maps), step_s, speeds, measurement)
 
 
 def _moving_end_length_m(problem: Problem, link: tuple[str, str]) -> float:

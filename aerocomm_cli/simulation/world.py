@@ -50,6 +50,7 @@ from aerocomm_cli.gain_map import GainMap, ratio_to_db
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.scenario.schema import Simulation
 from aerocomm_cli.simulation import envelope
+from aerocomm_cli.simulation.estimator import GainEstimator
 from aerocomm_cli.simulation.plans import capacity_scale, make_up_plan, plan_or_capacity
 from aerocomm_cli.simulation.truth import Realization
 from aerocomm_cli.solution import Solution, propulsion_J, subset_masks
@@ -89,6 +90,10 @@ class Flight:
         Replans no method could make (the flight went on with the previous plan).
     demand_over_capacity : float
         The data over the most the true world could deliver at full power (clairvoyant only; NaN otherwise).
+    measured_offset_dB : dict[str, ndarray]
+        Per link, n values: the ``measured-gain`` estimator's measurement on each step, the true gain
+        over the model's plus the measurement noise [dB]; NaN where the link sent nothing (closed
+        loop with ``measured-gain`` only; empty otherwise).
     """
 
     policy: str
@@ -106,6 +111,7 @@ class Flight:
     infeasible_replans: int = 0
     failed_replans: int = 0
     demand_over_capacity: float = math.nan
+    measured_offset_dB: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def total_J(self) -> float:
@@ -171,10 +177,9 @@ class _World:
         power = {name: np.zeros(steps) for name in self.link_names}
         rate = {name: np.zeros(steps) for name in self.link_names}
         times = [0.0]
-        offsets_dB = {link: 0.0 for link in problem.links}  # the estimate: the mean measured offset
-        measured_dB_sum = {link: 0.0 for link in problem.links}
-        measured_dB_squares = {link: 0.0 for link in problem.links}
-        errors_seen = False
+        measuring = replan_every_s is not None and self.estimator == "measured-gain"
+        estimator = GainEstimator(self.margin_std)
+        measured = {name: np.full(steps, np.nan) for name in self.link_names} if measuring else {}
         plan_start = 0
         next_replan_s = replan_every_s
         latencies: list[float] = []
@@ -182,13 +187,13 @@ class _World:
         delivered = 0.0
         for k in range(steps):
             now_s = times[-1]
-            make_up = errors_seen and k >= self.reserve_step
+            make_up = estimator.errors_seen and k >= self.reserve_step
             if next_replan_s is not None and k > 0 and (now_s >= next_replan_s * (1 - 1e-12)
                                                         or (make_up and k == self.reserve_step)):
                 started = time.perf_counter()
                 rest = self._rest(k, now_s, {n: d[-1] for n, d in distance.items()},
                                   {n: v[-1] for n, v in speed.items()}, {n: b[-1] for n, b in buffer.items()},
-                                  offsets_dB, reserve=errors_seen and k < self.reserve_step)
+                                  estimator, reserve=estimator.errors_seen and k < self.reserve_step)
                 try:
                     plan, feasible = make_up_plan(rest) if make_up else plan_or_capacity(rest, plan)
                     plan_start = k
@@ -219,15 +224,11 @@ class _World:
                                                         {n: b[-1] for n, b in buffer.items()})
             for link, name in zip(problem.links, self.link_names, strict=True):
                 power[name][k], rate[name][k] = sent_power[name], carried[name]
-                if self.estimator == "measured-gain":
+                if measuring and carried[name] > 0:  # a link that sent nothing is not measured
                     model = float(problem.link_gain(link[0], link[1], middle_m[link[0]], middle_m.get(link[1], 0.0)))
-                    measured = float(ratio_to_db(true_gain[name] / model))
-                    measured_dB_sum[link] += measured
-                    measured_dB_squares[link] += measured**2
-                    mean = measured_dB_sum[link] / (k + 1)
-                    spread = math.sqrt(max(measured_dB_squares[link] / (k + 1) - mean**2, 0.0))
-                    offsets_dB[link] = mean - self.margin_std * spread
-                    errors_seen = errors_seen or spread > 0
+                    measured[name][k] = float(ratio_to_db(true_gain[name] / model)) + \
+                        self.realization.measurement_noise(link, k)
+                    estimator.measure(link, measured[name][k])
             held = {n: b[-1] for n, b in buffer.items()}
             for (source, receiver), name in zip(problem.links, self.link_names, strict=True):
                 bits = carried[name] * duration_s
@@ -253,7 +254,7 @@ class _World:
             power_W=power, rate_bps=rate,
             data_bits=float(sum(node.data_bits for node in nodes)), delivered_bits=delivered,
             transmit_J=transmit_J, propulsion_J=propulsion, replan_latency_s=latencies, infeasible_replans=infeasible,
-            failed_replans=failed,
+            failed_replans=failed, measured_offset_dB=measured,
         )
 
     def _flown_speed_mps(self, node: NodeSpec, commanded_mps: float, step: int, now_s: float, along_m: float,
@@ -327,7 +328,7 @@ class _World:
     # -- the rest of the mission -------------------------------------------------------------
 
     def _rest(self, step: int, now_s: float, distance_m: dict[str, float], speed_mps: dict[str, float],
-              held_bits: dict[str, float], offsets_dB: dict[tuple[str, str], float], reserve: bool) -> Problem:
+              held_bits: dict[str, float], estimator: GainEstimator, reserve: bool) -> Problem:
         """The rest of the mission from the measured state, on the estimator's model.
 
         With ``reserve`` (the estimator has seen the model err, and the last replan period is ahead)
@@ -360,7 +361,7 @@ class _World:
             maps = problem.gain_maps
         else:
             reserved_from = self._reserve_start_m(step, distance_m) if reserve else {}
-            maps = tuple((link, _reserving(GainMap(offset_dB=offsets_dB[link], under=scenario_maps.get(link)),
+            maps = tuple((link, _reserving(GainMap(offset_dB=estimator.correction_dB(link), under=scenario_maps.get(link)),
                                            reserved_from.get(_moving_end(problem, *link))))
                          for link in problem.links)
         return replace(problem, horizon_s=horizon_s, intervals=cells, nodes=tuple(nodes), gain_maps=maps,
