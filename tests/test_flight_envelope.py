@@ -159,3 +159,15 @@ def test_a_speed_error_that_would_make_the_plan_late_is_overridden_to_arrive_at_
         in_envelope = np.clip(result.nominal.nodes[0].speed_mps[1:] + error_mps, node.speed_min_mps,
                               node.speed_max_mps)
         assert abs(float(np.sum(cell_m / in_envelope)) - problem.horizon_s) > 5.0, run.run
+
+
+def test_free_speed_nodes_sharing_an_access_point_fly_their_envelope_in_time_and_end_at_t():
+    """Two movers free to vary their speeds: the world is intervals of time, planned by transcription."""
+    scenario = ac.load("scenarios/closed_loop_two_node_mac.yaml", [
+        "node_defaults.speed={min: 30 km/h, max: 100 km/h}", "simulation.truth={gain_error: {std: 2 dB}, " + SPEED + "}",
+        "solver.intervals=12", "solver.tolerance=0.05", "simulation.runs=1", "simulation.seed=3",
+        "simulation.replan_every=600 s"])
+    result = simulate(scenario)
+    assert result.nominal.method == "transcription"
+    _check_envelope_and_end(result)
+    _check_clairvoyant_bound(result)
