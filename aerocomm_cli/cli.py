@@ -861,8 +861,11 @@ def _runs_bar(name: str, total: int, hidden: bool = False) -> tuple[Any, Any]:
 def _simulation_table(summary: dict[str, Any]) -> Table:
     from aerocomm_cli.units import J_PER_KJ
 
+    estimator = summary["estimator"]
+    if estimator == "measured-gain":
+        estimator += f", {summary['measurement_noise_dB']:g} dB measurement noise"
     table = Table(title=f"{escape(summary['scenario'])}: {summary['runs']} runs, seed {summary['seed']}, re-planning "
-                        f"every {summary['replan_every_s']:g} s ({summary['estimator']})",
+                        f"every {summary['replan_every_s']:g} s ({estimator})",
                   caption=escape("delivered: fraction of the data, least-mean over runs; energy: total [kJ]; above: "
                                  "energy above the clairvoyant optimum of the same run"))
     for header in ("policy", "delivered", "short", "energy", "p95", "above", "p95 ", "replans"):
