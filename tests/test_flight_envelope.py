@@ -146,7 +146,8 @@ def test_a_ferry_among_static_sensors_flies_its_envelope_and_ends_at_t():
 
 
 def test_a_speed_error_that_would_make_the_plan_late_is_overridden_to_arrive_at_t():
-    """A steady error of 3 m/s: the plan's speeds plus it, in the envelope alone, would end far from T."""
+    """A steady speed error (std 3 m/s): the plan's speeds plus it, clipped to the envelope alone, would end
+    more than 5 s from T."""
     result = _simulate("closed_loop_single_node", "{speed_error: {std: 3 m/s, correlation_time: 100000 s}}",
                        "solver.intervals=60", "simulation.runs=2", "simulation.seed=2", "simulation.replan_every=60 s")
     _check_envelope_and_end(result)

@@ -1,4 +1,4 @@
-"""Closed loop (issue 14): the three policies on one world, the principle of optimality, gain maps.
+"""Closed loop: the three policies on one world, the principle of optimality, gain maps.
 
 Small grids and few runs keep this fast; the shipped scenarios' 100 runs are measured in ``make bench``.
 """
