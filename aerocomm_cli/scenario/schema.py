@@ -498,7 +498,9 @@ class Truth(_Model):
     gain_error: GainError = Field(GainError(), description="a constant offset per link and run")
     path_loss_exponent_error: ExponentError = Field(ExponentError(), description="an exponent offset per link and run")
     shadowing: Shadowing = Field(Shadowing(), description="spatially correlated log-normal shadowing")
-    speed_error: SpeedError = Field(SpeedError(), description="flown minus commanded speed")
+    speed_error: SpeedError = Field(SpeedError(), description="flown minus commanded speed, before the flight is "
+                                    "clipped to the node's speed range and to reaching its path's end at T (a fixed "
+                                    "speed is the whole range: no effect)")
 
 
 class Simulation(_Model):

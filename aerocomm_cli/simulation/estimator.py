@@ -39,6 +39,8 @@ class GainEstimator:
     ----------
     margin_std : float
         Standard deviations of the measurements the correction stays below their mean [-].
+    counts, totals_dB, squares_dB2 : dict[tuple[str, str], ...]
+        Per link measured so far: the number of measurements, their sum [dB] and their sum of squares [dB^2].
     errors_seen : bool
         True once some link's measurements differ (the model, or the measurement, errs).
     """

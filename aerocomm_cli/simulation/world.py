@@ -169,6 +169,19 @@ class _World:
 
     def fly(self, policy: str, plan: Solution, replan_every_s: float | None,
             knows_speed_error: bool = False) -> Flight:
+        """Fly ``plan`` through the world step by step (see the module docstring).
+
+        Parameters
+        ----------
+        policy
+            The name the flight is recorded under.
+        plan
+            The plan flown from the start (the nominal, or the clairvoyant's).
+        replan_every_s
+            The closed loop's replan period [s]; None flies ``plan`` without replanning or measuring.
+        knows_speed_error
+            The clairvoyant: it cancels the speed error, so it flies its commands.
+        """
         problem, steps = self.problem, self.steps
         nodes = problem.nodes
         distance = {node.id: [0.0] for node in nodes}
