@@ -25,6 +25,9 @@ if TYPE_CHECKING:
 POLICY_COLORS = {"open-loop": "#d62728", "closed-loop": "#1f77b4", "clairvoyant": "#2ca02c"}
 _GRID_POINTS = 400
 """The fan chart resamples every run on this many instants of the horizon."""
+_END_ROUNDING_S = 1e-6
+"""A flight that ends this close before an instant [s] still holds its last values there (flights end at T
+to rounding)."""
 
 
 def draw_figures(result: SimulationResult, folder: Path) -> list[Path]:
@@ -85,7 +88,7 @@ def _sample(flight, node_id: str, quantity: str, grid_s: np.ndarray) -> np.ndarr
         values = flight.speed_mps[node_id][index]
     else:
         values = np.interp(grid_s, time_s, flight.buffer_bits[node_id])
-    return np.where(grid_s <= time_s[-1], values, np.nan)
+    return np.where(grid_s <= time_s[-1] + _END_ROUNDING_S, values, np.nan)
 
 
 def _steps(time_s: np.ndarray, values: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray]:
