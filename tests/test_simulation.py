@@ -109,6 +109,16 @@ def test_a_fixed_speed_node_flies_its_one_speed_whatever_its_speed_error():
                 assert flight.distance_m[node.id][-1] == pytest.approx(node.path_length_m, rel=1e-12)
 
 
+def test_a_relaying_network_is_replanned_on_every_step_but_its_last():
+    """Its capacity is an NLP, which needs two intervals: a rest of one step flies on with the plan in force."""
+    scenario = _load("relay_chain", "simulation={replan_every: 1 s}", "solver.intervals=12", "solver.tolerance=0.05",
+                     "simulation.truth={speed_error: {std: 1 m/s, correlation_time: 20 s}}", "simulation.runs=1",
+                     "simulation.seed=11")
+    flight = simulate(scenario).runs[0].flights["closed-loop"]
+    assert flight.replans == 12 - 2 and flight.failed_replans == 0
+    assert flight.delivered_fraction >= SHORT_FRACTION
+
+
 def test_a_world_worse_than_any_plan_records_the_shortfall_and_never_raises():
     scenario = _load("closed_loop_single_node", "solver.intervals=60", "simulation.runs=2",
                      "simulation.truth={gain_error: {std: 0 dB}, shadowing: {std: 0.1 dB}}",

@@ -57,11 +57,17 @@ def optimal_or_full_power(problem: Problem, previous: Solution | None) -> Soluti
     return capacity_plan(problem, 0.0)
 
 
+def exact_capacity(problem: Problem) -> bool:
+    """True where the capacity and the full-power plan are exact, without an NLP: one node, or fixed
+    speeds without relaying. Only these plan a rest of one interval (the NLPs need two, as a scenario does)."""
+    return len(problem.nodes) == 1 or (not problem.relaying and all(node.fixed_speed for node in problem.nodes))
+
+
 def make_up_plan(problem: Problem) -> tuple[Solution, bool]:
-    """The last replan period: what is left at full power where a full-power plan exists (one node,
-    or fixed speeds without relaying), else the optimum of the rest; and whether the rest was feasible."""
+    """The last replan period: what is left at full power where a full-power plan exists
+    (:func:`exact_capacity`), else the optimum of the rest; and whether the rest was feasible."""
     scale = capacity_scale(problem)
-    if len(problem.nodes) == 1 or (not problem.relaying and all(node.fixed_speed for node in problem.nodes)):
+    if exact_capacity(problem):
         return capacity_plan(problem, 0.0), scale >= 1.0
     return plan_or_capacity(problem, None)
 

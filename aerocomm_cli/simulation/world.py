@@ -29,7 +29,9 @@ Policies:
   most it can (full power), recorded as an infeasible replan. Once the estimator has seen
   the model err, every plan keeps the last replan period free (it must deliver the rest
   before it), and in that period the controller sends what is left at full power: the
-  last step is flown open loop, so only a plan that leaves room can make up a shortfall;
+  last step is flown open loop, so only a plan that leaves room can make up a shortfall.
+  A network whose capacity takes an NLP is not replanned on its last step (the NLPs need two
+  intervals): its last replan period starts at least two steps before the end;
 * ``clairvoyant``: the optimum on the true channel, known in advance, flown exactly (knowing
   the speed error, it commands the plan's speed minus it). Every policy's flight lies in the
   envelope and ends at the end of its path at T, so it is a trajectory the clairvoyant could
@@ -51,7 +53,7 @@ from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.scenario.schema import Simulation
 from aerocomm_cli.simulation import envelope
 from aerocomm_cli.simulation.estimator import GainEstimator
-from aerocomm_cli.simulation.plans import capacity_scale, make_up_plan, plan_or_capacity
+from aerocomm_cli.simulation.plans import capacity_scale, exact_capacity, make_up_plan, plan_or_capacity
 from aerocomm_cli.simulation.truth import Realization
 from aerocomm_cli.solution import Solution, propulsion_J, subset_masks
 from aerocomm_cli.verify import ENUMERATED_TRANSMITTERS
@@ -163,6 +165,7 @@ class _World:
         self.in_cells = position_world(problem)
         self.mover = problem.moving_nodes[0] if self.in_cells else None
         self.link_names = [f"{s}->{r}" for s, r in problem.links]
+        self.last_replan_step = self.steps - 1 if exact_capacity(problem) else self.steps - 2
         self.reserve_step = self._make_up_step(simulation.replan_every)
 
     # -- flying ------------------------------------------------------------------------------
@@ -201,8 +204,8 @@ class _World:
         for k in range(steps):
             now_s = times[-1]
             make_up = estimator.errors_seen and k >= self.reserve_step
-            if next_replan_s is not None and k > 0 and (now_s >= next_replan_s * (1 - 1e-12)
-                                                        or (make_up and k == self.reserve_step)):
+            if next_replan_s is not None and 0 < k <= self.last_replan_step and (
+                    now_s >= next_replan_s * (1 - 1e-12) or (make_up and k == self.reserve_step)):
                 started = time.perf_counter()
                 rest = self._rest(k, now_s, {n: d[-1] for n, d in distance.items()},
                                   {n: v[-1] for n, v in speed.items()}, {n: b[-1] for n, b in buffer.items()},
@@ -382,13 +385,14 @@ class _World:
 
     def _make_up_step(self, replan_every_s: float) -> int:
         """The first step of the last replan period: where the nominal plan is ``replan_every_s``
-        before the end (in cells: the cell that holds that instant; at least the last step)."""
+        before the end (in cells: the cell that holds that instant), at least the last step that
+        can be replanned (:func:`~.plans.exact_capacity`: the last, or the one before it)."""
         start_s = self.problem.horizon_s - replan_every_s
         if self.in_cells:
             step = int(np.searchsorted(self.nominal.time_s[1:], start_s, side="right"))
         else:
             step = math.floor(start_s / (self.problem.horizon_s / self.steps) + 1e-9)
-        return int(np.clip(step, 1, self.steps - 1))
+        return int(np.clip(step, 1, max(self.last_replan_step, 1)))
 
     def _reserve_start_m(self, step: int, distance_m: dict[str, float]) -> dict[str, float]:
         """Where each moving node will be when the last replan period starts, along its whole path [m]:
