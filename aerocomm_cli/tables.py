@@ -176,8 +176,11 @@ def simulation_table(summary: Mapping[str, Any]) -> RichTable:
     """One row per policy of a ``simulation.json`` mapping: data delivered, runs short, energy, energy
     above the clairvoyant optimum, replans."""
     policies = summary["policies"]
+    estimator = summary["estimator"]
+    if estimator == "measured-gain" and summary.get("measurement_noise_dB") is not None:
+        estimator += f", {summary['measurement_noise_dB']:g} dB measurement noise"
     table = Table(title=f"{escape(summary['scenario'])}: {summary['runs']} runs, seed {summary['seed']}, re-planning "
-                        f"every {summary['replan_every_s']:g} s ({summary['estimator']})",
+                        f"every {summary['replan_every_s']:g} s ({escape(estimator)})",
                   caption=escape("delivered: fraction of the data, least-mean over runs; energy: total, mean and 95th "
                                  "percentile over runs; above: energy above the clairvoyant optimum of the same run"))
     energies = [entry["energy_J"][key] for key in ("mean", "p95") for entry in policies.values()]

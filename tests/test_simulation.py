@@ -1,4 +1,4 @@
-"""Closed loop (issue 14): the three policies on one world, the principle of optimality, gain maps.
+"""Closed loop: the three policies on one world, the principle of optimality, gain maps.
 
 Small grids and few runs keep this fast; the shipped scenarios' 100 runs are measured in ``make bench``.
 """
@@ -25,7 +25,8 @@ CHANNEL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent
 ALL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "
               "shadowing: {std: 4 dB, correlation_distance: 500 m}, "
               "speed_error: {std: 0.5 m/s, correlation_time: 30 s}}")
-NO_ERRORS = "simulation.truth={}"
+NO_ERRORS = ("simulation.truth={}", "simulation.measurement_noise=0 dB")
+"""A world equal to the model, measured exactly."""
 
 
 def _load(name: str, *settings: str):
@@ -36,7 +37,7 @@ def _load(name: str, *settings: str):
                                              ("paper_single_node_fixed_speed", 80), ("relay_chain", 40),
                                              ("ground_sensors_ferry", 60)])
 def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
-    settings = [f"solver.intervals={intervals}", "solver.tolerance=0.05", NO_ERRORS, "simulation.runs=2"]
+    settings = [f"solver.intervals={intervals}", "solver.tolerance=0.05", *NO_ERRORS, "simulation.runs=2"]
     if not name.startswith("closed_loop"):  # a scenario without a simulation section
         settings = ["simulation={replan_every: 120 s}", *settings]
     result = simulate(_load(name, *settings))
@@ -54,7 +55,7 @@ def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
 
 def test_replanning_at_every_boundary_of_a_nominal_world_flies_the_plan():
     """The principle of optimality: the rest of an optimal plan is the optimal plan of the rest."""
-    scenario = _load("closed_loop_single_node", "solver.intervals=60", NO_ERRORS, "simulation.runs=1",
+    scenario = _load("closed_loop_single_node", "solver.intervals=60", *NO_ERRORS, "simulation.runs=1",
                      "simulation.replan_every=0.001 s")
     result = simulate(scenario)
     nominal, flight = result.nominal, result.runs[0].flights["closed-loop"]
@@ -65,7 +66,7 @@ def test_replanning_at_every_boundary_of_a_nominal_world_flies_the_plan():
 
 
 def test_the_mac_replanned_at_every_boundary_flies_the_plan():
-    scenario = _load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", NO_ERRORS, "simulation.runs=1",
+    scenario = _load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", *NO_ERRORS, "simulation.runs=1",
                      "simulation.replan_every=10 s")
     result = simulate(scenario)
     flight = result.runs[0].flights["closed-loop"]
@@ -96,12 +97,27 @@ def test_with_channel_errors_the_clairvoyant_bounds_the_closed_loop_and_slack_is
     assert len(energies) == len(result.runs)  # every run is a different world
 
 
-def test_with_speed_errors_on_fixed_trajectories_the_clairvoyant_bounds_the_closed_loop():
+def test_a_fixed_speed_node_flies_its_one_speed_whatever_its_speed_error():
+    """A fixed speed is the whole envelope: the speed error cannot move the node off its trajectory."""
     result = simulate(_load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", ALL_ERRORS,
                             "simulation.runs=4", "simulation.seed=2", "simulation.replan_every=60 s"))
     assert _check_clairvoyant_bound_and_delivery(result) >= 1
-    moved = result.runs[0].flights["open-loop"].distance_m["U1"][-1]
-    assert moved != pytest.approx(result.problem.node("U1").path_length_m, rel=1e-6)  # the speed error flew it
+    for run in result.runs:
+        for policy in POLICIES:
+            for node in result.problem.nodes:
+                flight = run.flights[policy]
+                np.testing.assert_allclose(flight.speed_mps[node.id][1:], node.speed_min_mps, rtol=1e-12)
+                assert flight.distance_m[node.id][-1] == pytest.approx(node.path_length_m, rel=1e-12)
+
+
+def test_a_relaying_network_is_replanned_on_every_step_but_its_last():
+    """Its capacity is an NLP, which needs two intervals: a rest of one step flies on with the plan in force."""
+    scenario = _load("relay_chain", "simulation={replan_every: 1 s}", "solver.intervals=12", "solver.tolerance=0.05",
+                     "simulation.truth={speed_error: {std: 1 m/s, correlation_time: 20 s}}", "simulation.runs=1",
+                     "simulation.seed=11")
+    flight = simulate(scenario).runs[0].flights["closed-loop"]
+    assert flight.replans == 12 - 2 and flight.failed_replans == 0
+    assert flight.delivered_fraction >= SHORT_FRACTION
 
 
 def test_a_world_worse_than_any_plan_records_the_shortfall_and_never_raises():

@@ -9,12 +9,15 @@ model of the truth:
 * otherwise it is K equal intervals of time ``T / K``: every node flies one speed and
   one power per link on each.
 
-On each step the nodes fly the commanded speed plus the run's speed error (a fixed-speed
-node flies its cruise speed plus it), and every link carries what the true channel gives
-the commanded powers: at a receiver the planned rates are scaled by the largest factor
-that keeps them inside the true capacity region (one link alone: exactly the Shannon rate
-of its power on the true gain). A node never sends more than its buffer holds: when it
-empties, it stops sending for the rest of the step (its energy and rates scale down).
+On each step a node flies the commanded speed plus the run's speed error, clipped to its
+envelope ``[v_min, v_max]`` narrowed to the speeds from which the end of its path can still be
+reached at T (:mod:`.envelope`): every flight ends at the end of its path at T, its last step
+flown at the one speed that gets there. A fixed-speed node's envelope is its one speed, so it
+flies its trajectory exactly. Every link carries what the true channel gives the commanded
+powers: at a receiver the planned rates are scaled by the largest factor that keeps them
+inside the true capacity region (one link alone: exactly the Shannon rate of its power on the
+true gain). A node never sends more than its buffer holds: when it empties, it stops sending
+for the rest of the step (its energy and rates scale down).
 
 Policies:
 
@@ -26,11 +29,13 @@ Policies:
   most it can (full power), recorded as an infeasible replan. Once the estimator has seen
   the model err, every plan keeps the last replan period free (it must deliver the rest
   before it), and in that period the controller sends what is left at full power: the
-  last step is flown open loop, so only a plan that leaves room can make up a shortfall;
-* ``clairvoyant``: the optimum on the true channel and the true flown trajectory, known
-  in advance; a node free to vary its speed flies its plan exactly (knowing the error, it
-  commands the plan's speed minus it). Its energy is a lower bound for any policy that
-  delivers everything at the same end time.
+  last step is flown open loop, so only a plan that leaves room can make up a shortfall.
+  A network whose capacity takes an NLP is not replanned on its last step (the NLPs need two
+  intervals): its last replan period starts at least two steps before the end;
+* ``clairvoyant``: the optimum on the true channel, known in advance, flown exactly (knowing
+  the speed error, it commands the plan's speed minus it). Every policy's flight lies in the
+  envelope and ends at the end of its path at T, so it is a trajectory the clairvoyant could
+  have flown: its energy is a lower bound for every policy that delivers everything.
 """
 
 from __future__ import annotations
@@ -41,28 +46,25 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from aerocomm_cli import geometry, limits, methods, physics, polymatroid
-from aerocomm_cli.errors import AerocommError, SolverError
+from aerocomm_cli import geometry, polymatroid
+from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.gain_map import GainMap, ratio_to_db
 from aerocomm_cli.problem import NodeSpec, Problem
 from aerocomm_cli.scenario.schema import Simulation
+from aerocomm_cli.simulation import envelope
+from aerocomm_cli.simulation.estimator import GainEstimator
+from aerocomm_cli.simulation.plans import capacity_scale, exact_capacity, make_up_plan, plan_or_capacity
 from aerocomm_cli.simulation.truth import Realization
-from aerocomm_cli.methods.waterfill import band_powers_W
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, propulsion_J, subset_masks
+from aerocomm_cli.solution import Solution, propulsion_J, subset_masks
 from aerocomm_cli.verify import ENUMERATED_TRANSMITTERS
 
 POLICIES = ("open-loop", "closed-loop", "clairvoyant")
 
-_CAPACITY_MARGIN = 1e-3
-"""A network's rest beyond its capacity is planned at this fraction below it (at the capacity itself
-the data prices are infinite)."""
-_TAIL_WARM_STARTS = ("dual", "mac")
-"""Methods that start from a longer plan whose last cells are the rest (the others need the same grid)."""
 _SENDING_BPS = 1e-9
+"""A planned rate below this [bit/s] is no rate (the capacity-region scaling ignores it)."""
 _REGION_TOLERANCE_REL = 1e-6
 """Rates may exceed a capacity-region face by this fraction of the band (interior-point plans leave a few
 bit/s where the exact optimum has none) before the world scales the receiver's rates down."""
-"""A planned rate below this [bit/s] is no rate (the capacity-region scaling ignores it)."""
 
 
 @dataclass
@@ -90,6 +92,10 @@ class Flight:
         Replans no method could make (the flight went on with the previous plan).
     demand_over_capacity : float
         The data over the most the true world could deliver at full power (clairvoyant only; NaN otherwise).
+    measured_offset_dB : dict[str, ndarray]
+        Per link, n values: the ``measured-gain`` estimator's measurement on each step, the true gain
+        over the model's plus the measurement noise [dB]; NaN where the link sent nothing (closed
+        loop with ``measured-gain`` only; empty otherwise).
     """
 
     policy: str
@@ -107,6 +113,7 @@ class Flight:
     infeasible_replans: int = 0
     failed_replans: int = 0
     demand_over_capacity: float = math.nan
+    measured_offset_dB: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
     def total_J(self) -> float:
@@ -142,10 +149,9 @@ def fly(problem: Problem, nominal: Solution, realization: Realization, simulatio
         return world.fly(policy, nominal, replan_every_s=None)
     if policy == "closed-loop":
         return world.fly(policy, nominal, replan_every_s=simulation.replan_every)
-    truth = world.clairvoyant_problem()
-    plan, _ = _plan(truth, None)
+    plan, _ = plan_or_capacity(world.truth, None)
     flight = world.fly(policy, plan, replan_every_s=None, knows_speed_error=True)
-    flight.demand_over_capacity = 1.0 / _capacity_scale(truth)
+    flight.demand_over_capacity = 1.0 / capacity_scale(world.truth)
     return flight
 
 
@@ -163,45 +169,26 @@ class _World:
         self.in_cells = position_world(problem)
         self.mover = problem.moving_nodes[0] if self.in_cells else None
         self.link_names = [f"{s}->{r}" for s, r in problem.links]
+        self.last_replan_step = self.steps - 1 if exact_capacity(problem) else self.steps - 2
         self.reserve_step = self._make_up_step(simulation.replan_every)
-
-    # -- the clairvoyant's problem -------------------------------------------------------------
-
-    def clairvoyant_problem(self) -> Problem:
-        """The plan problem whose gains are the true gains where the nodes truly are.
-
-        Where a node chooses its speed (in cells, or a free-speed network in time), the truth is a
-        function of position: the true maps. With every moving node at a fixed speed, a node is
-        where its flown speed took it: each link's gain on each interval is corrected to the true
-        gain there, as a table at the model's positions.
-        """
-        fixed_movers = [node for node in self.problem.moving_nodes if node.fixed_speed]
-        if self.in_cells or not fixed_movers or len(fixed_movers) < len(self.problem.moving_nodes):
-            return self.truth  # where a node chooses its speed, the truth is a function of position
-        dt_s = self.problem.horizon_s / self.steps
-        true_m = {node.id: _true_distances(node, self.realization, dt_s, self.steps) for node in self.problem.nodes}
-        model_m = {node.id: node.cell_midpoints_m(self.steps) for node in self.problem.nodes}
-        true_mid = {key: 0.5 * (value[1:] + value[:-1]) for key, value in true_m.items()}
-        maps = []
-        scenario_maps = dict(self.problem.gain_maps)
-        for source, receiver in self.problem.links:
-            true_gain = self.truth.link_gain(source, receiver, true_mid[source], true_mid.get(receiver, 0.0))
-            model_gain = self.problem.link_gain(source, receiver, model_m[source], model_m.get(receiver, 0.0))
-            mover = _moving_end(self.problem, source, receiver)
-            along = None if mover is None else model_m[mover]
-            correction_dB = ratio_to_db(np.broadcast_to(true_gain / model_gain, (self.steps,)))
-            if along is None:
-                maps.append(((source, receiver), GainMap(offset_dB=float(correction_dB[0]),
-                                                         under=scenario_maps.get((source, receiver)))))
-            else:
-                maps.append(((source, receiver), GainMap(distance_m=along, table_dB=correction_dB,
-                                                         under=scenario_maps.get((source, receiver)))))
-        return replace(self.problem, gain_maps=tuple(maps))
 
     # -- flying ------------------------------------------------------------------------------
 
     def fly(self, policy: str, plan: Solution, replan_every_s: float | None,
             knows_speed_error: bool = False) -> Flight:
+        """Fly ``plan`` through the world step by step (see the module docstring).
+
+        Parameters
+        ----------
+        policy
+            The name the flight is recorded under.
+        plan
+            The plan flown from the start (the nominal, or the clairvoyant's).
+        replan_every_s
+            The closed loop's replan period [s]; None flies ``plan`` without replanning or measuring.
+        knows_speed_error
+            The clairvoyant: it cancels the speed error, so it flies its commands.
+        """
         problem, steps = self.problem, self.steps
         nodes = problem.nodes
         distance = {node.id: [0.0] for node in nodes}
@@ -210,10 +197,9 @@ class _World:
         power = {name: np.zeros(steps) for name in self.link_names}
         rate = {name: np.zeros(steps) for name in self.link_names}
         times = [0.0]
-        offsets_dB = {link: 0.0 for link in problem.links}  # the estimate: the mean measured offset
-        measured_dB_sum = {link: 0.0 for link in problem.links}
-        measured_dB_squares = {link: 0.0 for link in problem.links}
-        errors_seen = False
+        measuring = replan_every_s is not None and self.estimator == "measured-gain"
+        estimator = GainEstimator(self.margin_std)
+        measured = {name: np.full(steps, np.nan) for name in self.link_names} if measuring else {}
         plan_start = 0
         next_replan_s = replan_every_s
         latencies: list[float] = []
@@ -221,15 +207,15 @@ class _World:
         delivered = 0.0
         for k in range(steps):
             now_s = times[-1]
-            make_up = errors_seen and k >= self.reserve_step
-            if next_replan_s is not None and k > 0 and (now_s >= next_replan_s * (1 - 1e-12)
-                                                        or (make_up and k == self.reserve_step)):
+            make_up = estimator.errors_seen and k >= self.reserve_step
+            if next_replan_s is not None and 0 < k <= self.last_replan_step and (
+                    now_s >= next_replan_s * (1 - 1e-12) or (make_up and k == self.reserve_step)):
                 started = time.perf_counter()
                 rest = self._rest(k, now_s, {n: d[-1] for n, d in distance.items()},
                                   {n: v[-1] for n, v in speed.items()}, {n: b[-1] for n, b in buffer.items()},
-                                  offsets_dB, reserve=errors_seen and k < self.reserve_step)
+                                  estimator, reserve=estimator.errors_seen and k < self.reserve_step)
                 try:
-                    plan, feasible = _make_up_plan(rest) if make_up else _plan(rest, plan)
+                    plan, feasible = make_up_plan(rest) if make_up else plan_or_capacity(rest, plan)
                     plan_start = k
                 except AerocommError:  # no method could plan the rest: fly on with the last plan
                     feasible = False
@@ -239,15 +225,12 @@ class _World:
                 while next_replan_s <= now_s * (1 + 1e-12) + 1e-12:
                     next_replan_s += replan_every_s
             index = k - plan_start
-            flown = {}
-            for node, trajectory in zip(nodes, plan.nodes, strict=True):
-                commanded = trajectory.speed_mps[index + 1] if not node.static else 0.0
-                error = 0.0 if node.static or (knows_speed_error and not node.fixed_speed) else \
-                    self.realization.speed_error(node.id, now_s)
-                flown[node.id] = max(commanded + error, 0.0)
+            flown = {node.id: self._flown_speed_mps(node, trajectory.speed_mps[index + 1], k, now_s,
+                                                    distance[node.id][-1], knows_speed_error)
+                     for node, trajectory in zip(nodes, plan.nodes, strict=True)}
             if self.in_cells:
                 cell_m = self.mover.path_length_m / steps
-                duration_s = cell_m / max(flown[self.mover.id], 1e-9)
+                duration_s = cell_m / flown[self.mover.id]
                 start_m = {node.id: 0.0 if node.static else k * cell_m for node in nodes}
                 end_m = {node.id: 0.0 if node.static else (k + 1) * cell_m for node in nodes}
             else:
@@ -261,15 +244,11 @@ class _World:
                                                         {n: b[-1] for n, b in buffer.items()})
             for link, name in zip(problem.links, self.link_names, strict=True):
                 power[name][k], rate[name][k] = sent_power[name], carried[name]
-                if self.estimator == "measured-gain":
+                if measuring and carried[name] > 0:  # a link that sent nothing is not measured
                     model = float(problem.link_gain(link[0], link[1], middle_m[link[0]], middle_m.get(link[1], 0.0)))
-                    measured = float(ratio_to_db(true_gain[name] / model))
-                    measured_dB_sum[link] += measured
-                    measured_dB_squares[link] += measured**2
-                    mean = measured_dB_sum[link] / (k + 1)
-                    spread = math.sqrt(max(measured_dB_squares[link] / (k + 1) - mean**2, 0.0))
-                    offsets_dB[link] = mean - self.margin_std * spread
-                    errors_seen = errors_seen or spread > 0
+                    measured[name][k] = float(ratio_to_db(true_gain[name] / model)) + \
+                        self.realization.measurement_noise(link, k)
+                    estimator.measure(link, measured[name][k])
             held = {n: b[-1] for n, b in buffer.items()}
             for (source, receiver), name in zip(problem.links, self.link_names, strict=True):
                 bits = carried[name] * duration_s
@@ -295,8 +274,34 @@ class _World:
             power_W=power, rate_bps=rate,
             data_bits=float(sum(node.data_bits for node in nodes)), delivered_bits=delivered,
             transmit_J=transmit_J, propulsion_J=propulsion, replan_latency_s=latencies, infeasible_replans=infeasible,
-            failed_replans=failed,
+            failed_replans=failed, measured_offset_dB=measured,
         )
+
+    def _flown_speed_mps(self, node: NodeSpec, commanded_mps: float, step: int, now_s: float, along_m: float,
+                         knows_speed_error: bool) -> float:
+        """The speed ``node`` flies on ``step`` [m/s] (:mod:`.envelope`): the commanded speed plus the
+        run's speed error (none for a node that knows it), clipped to the node's envelope narrowed to
+        the speeds from which the end of its path is still reached at T. A fixed-speed node's envelope
+        is its one speed; a static node flies none.
+
+        ``now_s`` is the step's start [s] and ``along_m`` where the node then is along its path [m].
+        """
+        if node.static:
+            return 0.0
+        if node.fixed_speed:
+            return node.speed_min_mps
+        problem = self.problem
+        time_left_s = problem.horizon_s - now_s
+        if self.in_cells:
+            low, high = envelope.cell_speed_range_mps(node.path_length_m / self.steps, self.steps - step,
+                                                      time_left_s, node.speed_min_mps, node.speed_max_mps,
+                                                      node.final_speed_mps)
+        else:
+            low, high = envelope.step_speed_range_mps(problem.horizon_s / self.steps, self.steps - step,
+                                                      node.path_length_m - along_m, node.speed_min_mps,
+                                                      node.speed_max_mps, node.final_speed_mps)
+        error = 0.0 if knows_speed_error else self.realization.speed_error(node.id, now_s)
+        return envelope.flown_speed_mps(commanded_mps, error, low, high)
 
     def _carry(self, planned_power: dict[str, float], planned_rate: dict[str, float], middle_m: dict[str, float],
                duration_s: float, held_bits: dict[str, float]) -> tuple[dict, dict, dict]:
@@ -343,7 +348,7 @@ class _World:
     # -- the rest of the mission -------------------------------------------------------------
 
     def _rest(self, step: int, now_s: float, distance_m: dict[str, float], speed_mps: dict[str, float],
-              held_bits: dict[str, float], offsets_dB: dict[tuple[str, str], float], reserve: bool) -> Problem:
+              held_bits: dict[str, float], estimator: GainEstimator, reserve: bool) -> Problem:
         """The rest of the mission from the measured state, on the estimator's model.
 
         With ``reserve`` (the estimator has seen the model err, and the last replan period is ahead)
@@ -376,7 +381,7 @@ class _World:
             maps = problem.gain_maps
         else:
             reserved_from = self._reserve_start_m(step, distance_m) if reserve else {}
-            maps = tuple((link, _reserving(GainMap(offset_dB=offsets_dB[link], under=scenario_maps.get(link)),
+            maps = tuple((link, _reserving(GainMap(offset_dB=estimator.correction_dB(link), under=scenario_maps.get(link)),
                                            reserved_from.get(_moving_end(problem, *link))))
                          for link in problem.links)
         return replace(problem, horizon_s=horizon_s, intervals=cells, nodes=tuple(nodes), gain_maps=maps,
@@ -384,13 +389,14 @@ class _World:
 
     def _make_up_step(self, replan_every_s: float) -> int:
         """The first step of the last replan period: where the nominal plan is ``replan_every_s``
-        before the end (in cells: the cell that holds that instant; at least the last step)."""
+        before the end (in cells: the cell that holds that instant), at least the last step that
+        can be replanned (:func:`~.plans.exact_capacity`: the last, or the one before it)."""
         start_s = self.problem.horizon_s - replan_every_s
         if self.in_cells:
             step = int(np.searchsorted(self.nominal.time_s[1:], start_s, side="right"))
         else:
             step = math.floor(start_s / (self.problem.horizon_s / self.steps) + 1e-9)
-        return int(np.clip(step, 1, self.steps - 1))
+        return int(np.clip(step, 1, max(self.last_replan_step, 1)))
 
     def _reserve_start_m(self, step: int, distance_m: dict[str, float]) -> dict[str, float]:
         """Where each moving node will be when the last replan period starts, along its whole path [m]:
@@ -433,46 +439,6 @@ def _moving_end(problem: Problem, source: str, receiver: str) -> str | None:
     return None
 
 
-def _true_distances(node: NodeSpec, realization: Realization, dt_s: float, steps: int) -> np.ndarray:
-    """Where a fixed-speed node truly is at each step boundary, flying its cruise speed plus the error [m]."""
-    if node.static:
-        return np.zeros(steps + 1)
-    flown = np.array([max(node.speed_min_mps + realization.speed_error(node.id, k * dt_s), 0.0)
-                      for k in range(steps)])
-    return np.concatenate(([0.0], np.cumsum(flown * dt_s)))
-
-
-def _plan(problem: Problem, previous: Solution | None) -> tuple[Solution, bool]:
-    """The optimal plan of ``problem``, or where its loads exceed the capacity the plan that delivers
-    the most it can (:func:`_capacity_plan`); and whether the loads were feasible.
-
-    Near the capacity the data prices grow without bound and a price search may not converge:
-    a structured method that fails gives way to its general twin (as ``auto`` does), and that
-    to the full-power plan.
-    """
-    if all(node.data_bits <= 0 for node in problem.nodes) and all(node.fixed_speed for node in problem.nodes):
-        return _silent_plan(problem), True
-    scale = _capacity_scale(problem)
-    if scale < 1.0:
-        return _capacity_plan(problem, scale), False
-    return _optimal_or_full_power(problem, previous), True
-
-
-def _optimal_or_full_power(problem: Problem, previous: Solution | None) -> Solution:
-    """The optimum by the method ``auto`` chooses, its general twin where it fails, else full power."""
-    method = methods.choose(problem)
-    if previous is not None and method.NAME not in _TAIL_WARM_STARTS and not methods.same_shape(problem, previous):
-        previous = None
-    for candidate, warm_start in ((method.NAME, previous), (methods.FALLBACKS.get(method.NAME), None)):
-        if candidate is None:
-            continue
-        try:
-            return methods.METHODS[candidate].solve(problem, warm_start=warm_start)
-        except AerocommError:
-            continue
-    return _capacity_plan(problem, 0.0)
-
-
 def _region_scale(rates_bps: np.ndarray, snr: np.ndarray, bandwidth_Hz: float) -> float:
     """The largest factor that keeps ``rates_bps`` inside the capacity region of ``snr`` [-]:
     ``min_S f(S) / r(S)``, by every face up to :data:`~aerocomm_cli.verify.ENUMERATED_TRANSMITTERS`
@@ -490,104 +456,3 @@ def _region_scale(rates_bps: np.ndarray, snr: np.ndarray, bandwidth_Hz: float) -
     capacity = bandwidth_Hz * np.log2(1.0 + masks @ snr)
     wanted = masks @ rates_bps
     return float(np.min(np.where(capacity >= wanted, capacity / wanted, np.minimum(1.0, (capacity + slack) / wanted))))
-
-
-def _make_up_plan(problem: Problem) -> tuple[Solution, bool]:
-    """The last replan period: what is left at full power where a full-power plan exists (one node,
-    or fixed speeds without relaying), else the optimum of the rest; and whether the rest was feasible."""
-    scale = _capacity_scale(problem)
-    if len(problem.nodes) == 1 or (not problem.relaying and all(node.fixed_speed for node in problem.nodes)):
-        return _capacity_plan(problem, 0.0), scale >= 1.0
-    return _plan(problem, None)
-
-
-def _capacity_plan(problem: Problem, scale: float) -> Solution:
-    """The plan that delivers the most data: for one node sending alone, full power with its
-    speed range spent where the channel is best (exact); otherwise the loads scaled to ``scale``
-    (the capacity) solved, or with ``scale`` 0 (or where that fails) every node at full power."""
-    if len(problem.nodes) == 1:
-        node = problem.nodes[0]
-        _, cell_times_s = limits.max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
-        gain = problem.access_gains(node, node.cell_midpoints_m(problem.intervals))
-        power_W = band_powers_W(np.inf, problem.noise_power_W / gain, node.max_power_W)
-        rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
-        cell_m = node.path_length_m / problem.intervals
-        speeds = np.concatenate(([node.initial_speed_mps], cell_m / cell_times_s)) if not node.fixed_speed else \
-            np.full(problem.intervals + 1, node.cruise_speed_mps(problem.horizon_s))
-        return build_solution(
-            problem, method="capacity", certified_global=True,
-            time_s=np.concatenate(([0.0], np.cumsum(cell_times_s))), speeds_mps={node.id: speeds},
-            link_power_W=dict(zip(problem.outgoing(node.id), power_W, strict=True)),
-            link_rate_bps=dict(zip(problem.outgoing(node.id), rate_bps, strict=True)),
-            stats=SolverStats("greedy", "capacity", 0, 0.0, 0.0, problem.intervals))
-    if scale > 0:  # the loads scaled to the capacity: the most the network delivers in their proportions
-        factor = min(scale, 1.0) * (1 - _CAPACITY_MARGIN)
-        scaled = replace(problem, nodes=tuple(replace(node, data_bits=node.data_bits * factor)
-                                              for node in problem.nodes))
-        return _optimal_or_full_power(scaled, None)
-    if not problem.relaying and all(node.fixed_speed for node in problem.nodes):
-        return _full_power_plan(problem)
-    raise SolverError(f"no plan for {problem.name}: the loads' method failed and a network with relaying or "
-                      "free speeds has no full-power plan here")
-
-
-def _full_power_plan(problem: Problem) -> Solution:
-    """Every node at full power (split over its access points' bands as if alone), each receiver
-    decoding in the order of the loads, the largest last: the greatest sum rate, most of it to the
-    node with the most to send."""
-    K = problem.intervals
-    power, gain = {}, {}
-    for node in problem.nodes:
-        links = [link for link in problem.outgoing(node.id) if problem.is_access_point(link[1])]
-        if not links:
-            continue
-        node_gain = np.array([np.broadcast_to(problem.link_gain(s, r, node.cell_midpoints_m(K)), (K,))
-                              for s, r in links])
-        for link, link_power, link_gain in zip(links, band_powers_W(np.inf, problem.noise_power_W / node_gain,
-                                                                    node.max_power_W), node_gain, strict=True):
-            power[link], gain[link] = link_power, link_gain
-    rate = {link: np.zeros(K) for link in problem.links}
-    for receiver in problem.receivers:
-        incoming = sorted((link for link in problem.incoming(receiver) if link in power),
-                          key=lambda link: problem.node(link[0]).data_bits)
-        interference = np.zeros(K)
-        for link in reversed(incoming):  # the largest load is decoded last, free of interference
-            snr = power[link] * gain[link] / problem.noise_power_W
-            rate[link] = problem.bandwidth_Hz * np.log2(1.0 + snr / (1.0 + interference))
-            interference = interference + snr
-    zeros = np.zeros(K)
-    return build_solution(
-        problem, method="capacity", certified_global=False, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
-        speeds_mps={node.id: np.full(K + 1, node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes},
-        link_power_W={link: power.get(link, zeros) for link in problem.links}, link_rate_bps=rate,
-        stats=SolverStats("greedy", "full power", 0, 0.0, 0.0, K))
-
-
-def _silent_plan(problem: Problem) -> Solution:
-    """Fly the fixed trajectories, send nothing (no node holds data)."""
-    K = problem.intervals
-    zeros = np.zeros(K)
-    return build_solution(
-        problem, method="none", certified_global=True, time_s=np.linspace(0.0, problem.horizon_s, K + 1),
-        speeds_mps={node.id: np.full(K + 1, node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes},
-        link_power_W={link: zeros for link in problem.links}, link_rate_bps={link: zeros for link in problem.links},
-        stats=SolverStats("none", "no data", 0, 0.0, 0.0, K))
-
-
-def _capacity_scale(problem: Problem) -> float:
-    """The largest common scale of the loads the problem's grid can deliver (inf without data).
-
-    Exact for one node sending alone (its full-power limit with the best use of its speed range)
-    and for fixed speeds without relaying; otherwise by the network capacity (an NLP).
-    """
-    demand = sum(node.data_bits for node in problem.nodes)
-    if demand <= 0:
-        return math.inf
-    if len(problem.nodes) == 1:
-        node = problem.nodes[0]
-        bits, _ = limits.max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
-        return bits / node.data_bits
-    fixed = limits.fixed_speed_load_scale(problem, mission=False)
-    if fixed is not None and all(node.fixed_speed for node in problem.nodes):
-        return fixed
-    return methods.network_capacity(problem).variable_speed_scale
