@@ -1,6 +1,6 @@
 """Figures over many results: a sweep's energy and savings curves, a comparison's bars.
 
-The figures of one solution are in :mod:`aerocomm_cli.plots`, whose style and helpers these share.
+The figures of one solution are in :mod:`aerocomm_cli.plots`; the style and helpers of both in :mod:`aerocomm_cli.figure_base`.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from pathlib import Path
 from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
-from aerocomm_cli.plots import SMALL_FONT, _figure, _legend_outside, node_color, save_figure
+from aerocomm_cli.figure_base import SMALL_FONT, legend_outside, new_figure, node_color, save_figure
 from aerocomm_cli.units import BITS_PER_MB
 
 
@@ -34,7 +34,7 @@ def sweep_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     first, others = sweep.axes[0], sweep.axes[1:]
     x_of, numeric = _x_of(first)
     groups = _groups(sweep, rows)
-    figure = _figure("sweep")
+    figure = new_figure("sweep")
     panels = figure.subplots(3, 1, sharex=True)
     quantities = (("total_energy [kJ]", "total energy [kJ]"), ("transmit_energy [kJ]", "transmit energy [kJ]"),
                   ("propulsion_energy [kJ]", "propulsion energy [kJ]"))
@@ -149,7 +149,7 @@ def comparison_figure(comparison: dict) -> Figure:
     axis.set_axisbelow(True)
     axis.set_ylabel("energy [kJ]")
     axis.set_title(f"{comparison['scenario']}: the optimum against today's policies ({data_MB:.2f} MB)")
-    _legend_outside(axis, handles=handles)
+    legend_outside(axis, handles=handles)
     return figure
 
 
@@ -173,7 +173,7 @@ def sweep_savings_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     policies = list(dict.fromkeys(column.removesuffix("_saves_total") for column in (rows[0] if rows else {})
                                   if column.endswith("_saves_total")))
     groups = _groups(sweep, rows)
-    figure = _figure("sweep")
+    figure = new_figure("sweep")
     panels = figure.subplots(2, 1, sharex=True)
     styles = ("-", "--", ":", "-.")
     for (kind, label), panel in zip((("total", "optimum saves, of the total [%]"),

@@ -9,7 +9,7 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from aerocomm_cli import api, plots
+from aerocomm_cli import api, figure_base, geometry_figures, plots
 from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
 from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
 
@@ -98,14 +98,14 @@ def test_the_single_node_top_view_fits_its_straight_track(solved):
     frame = top.get_window_extent(renderer)
     assert frame.height / frame.width <= 0.4
     low, high = top.get_ylim()
-    assert high - low >= plots.GEOMETRY_MIN_EXTENT_KM and low < 0.0 < high
+    assert high - low >= geometry_figures.GEOMETRY_MIN_EXTENT_KM and low < 0.0 < high
     x_low, x_high = top.get_xlim()
     track = solution.node("U1").position_m / 1e3
     assert x_low <= track[:, 0].min() and track[:, 0].max() <= x_high
     for text in top.texts:
         box = text.get_window_extent(renderer)
         assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1, text
-    assert figure.get_figheight() < plots.SIZES["geometry"][1]  # the room it saves goes, not to white space
+    assert figure.get_figheight() < figure_base.SIZES["geometry"][1]  # the room it saves goes, not to white space
 
 
 @pytest.mark.parametrize("case", ["single", "mac"])
@@ -116,7 +116,7 @@ def test_time_labels_keep_clear_of_the_access_point(solved, case):
     renderer = _renderer(figure)
     top, _ = _views(figure)
     gap = CLEAR_OF_AP_PT * figure.dpi / 72
-    half = plots.MARKERS["access_point"]["markersize"] / 2 * figure.dpi / 72
+    half = geometry_figures.MARKERS["access_point"]["markersize"] / 2 * figure.dpi / 72
     times = [text for text in top.texts if text.get_text().endswith(" min")]
     assert any(text.get_text() == "10 min" for text in times)
     for _, point in solution.problem.access_points:
@@ -210,7 +210,7 @@ def test_stairs_draw_what_axes_stairs_draws():
     edges = np.linspace(0.0, 20.0, 2001)
     theirs, ours = Figure().subplots(1, 2)
     expected = theirs.stairs(values, edges, baseline=None, color="tab:red", label="propulsion force")
-    patch = plots._stairs(ours, values, edges, color="tab:red", label="propulsion force")
+    patch = figure_base.stairs(ours, values, edges, color="tab:red", label="propulsion force")
     np.testing.assert_array_equal(patch.get_path().vertices, expected.get_path().vertices)
     np.testing.assert_allclose(ours.dataLim.get_points(), theirs.dataLim.get_points(), rtol=1e-12)
     assert ours.get_xlim() == theirs.get_xlim() and ours.get_ylim() == theirs.get_ylim()

@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from aerocomm_cli import figure_layout, plots
+from aerocomm_cli import figure_layout, geometry_figures, plots
 from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT
@@ -140,7 +140,7 @@ def test_labels_cover_no_access_point_and_no_other_label(solved, case):
         assert boxes
         for index, box in enumerate(boxes):
             assert not any(box.overlaps(other) for other in boxes[index + 1:]), (case, axis.get_title())
-        half = plots.MARKERS["access_point"]["markersize"] / 2 * to_pixels
+        half = geometry_figures.MARKERS["access_point"]["markersize"] / 2 * to_pixels
         for ap_id, point in problem.access_points:
             x, y = axis.transData.transform(np.asarray(point)[[0, 1] if axis is top else [0, 2]] / 1e3)
             for box in boxes:
@@ -154,7 +154,7 @@ def test_a_straight_track_is_no_thin_band(solved):
     """The ferry flies along y = 0: the top view still spans the minimum extent, at equal scale."""
     _, problem, _, top, _ = _geometry(solved["ferry"])
     low, high = top.get_ylim()
-    assert high - low >= plots.GEOMETRY_MIN_EXTENT_KM
+    assert high - low >= geometry_figures.GEOMETRY_MIN_EXTENT_KM
     assert low < 0.0 < high
     assert top.get_aspect() == 1.0
     x_low, x_high = top.get_xlim()

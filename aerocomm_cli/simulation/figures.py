@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from aerocomm_cli.plots import SMALL_FONT, node_color, save_figure
+from aerocomm_cli.figure_base import SMALL_FONT, node_color, save_figure
 from aerocomm_cli.simulation.world import POLICIES
 from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS, S_PER_MIN
 

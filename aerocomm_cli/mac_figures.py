@@ -1,0 +1,153 @@
+"""Figures of a receiver that hears several transmitters: the paper's Fig. 4 and its capacity region (Fig. 2)."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
+
+from aerocomm_cli.figure_base import BOUND, COLORS, legend_outside, minutes_of, new_figure, node_color, stairs
+from aerocomm_cli.problem import Problem
+from aerocomm_cli.solution import Solution, midpoints_m, received_snr
+from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
+
+REGION_MARKERS = {
+    "R(1)": {"marker": "s", "markersize": 12, "markerfacecolor": "none", "markeredgewidth": 1.5, "zorder": 4},
+    "R(2)": {"marker": "D", "markersize": 12, "markerfacecolor": "none", "markeredgewidth": 1.5, "zorder": 4},
+    "operating point": {"marker": "*", "markersize": 8, "markeredgecolor": "black", "markeredgewidth": 0.5,
+                        "zorder": 3},
+    "full_power": {"linestyle": ":", "linewidth": 1.2},
+}
+"""Capacity-region figure: the corners hollow, larger than and over the operating point, which
+often sits on one of them; the pentagon at full power dotted."""
+MAC_NAMED_MOST = 12
+"""A multiple-access figure names its transmitters in legends up to this many; beyond, a legend
+of 64 would cover the figure, and the title says how many there are."""
+
+
+def multiple_access(solution: Solution) -> list:
+    """The decoding orders of receivers where two or more transmitters ever send."""
+    return [order for order in solution.decoding if np.sum(np.any(np.isfinite(order.rank), axis=0)) >= 2]
+
+
+def capacity_region_receivers(solution: Solution) -> list[str]:
+    """Receivers with a capacity-region figure: exactly two transmitters, both sending at times."""
+    return [order.receiver for order in multiple_access(solution) if len(order.transmitters) == 2]
+
+
+def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
+    """The paper's Fig. 4: powers and rates of every transmitter to one receiver, and the SIC priority."""
+    (order,) = [order for order in solution.decoding if order.receiver == receiver]
+    links = [link for link in solution.links if link.receiver == receiver]
+    minutes = minutes_of(solution)
+    rows = 3
+    figure = new_figure("mac")
+    power_axis, rate_axis, order_axis = figure.subplots(rows, 1, sharex=True)
+    for index, link in enumerate(links):
+        color = node_color([node.id for node in solution.nodes].index(link.source))
+        stairs(power_axis, link.power_W, minutes, color=color, label=f"{link.source}")
+        stairs(rate_axis, link.rate_bps / BITS_PER_MBIT, minutes, color=color, label=f"{link.source}")
+    power_axis.axhline(max(problem.node(link.source).max_power_W for link in links), color="gray", **BOUND,
+                       label="max power")
+    named = len(links) <= MAC_NAMED_MOST
+    crowd = "" if named else f", {len(links)} transmitters, colours by node"
+    power_axis.set_ylabel("transmit power [W]")
+    power_axis.set_title(f"(a) transmit powers to {receiver}{crowd}")
+    legend_outside(power_axis, **({} if named else {"handles": power_axis.get_lines()[-1:]}))
+    rate_axis.set_ylabel("data rate [Mbit/s]")
+    rate_axis.set_title(f"(b) data rates to {receiver}{crowd}")
+    if named:
+        legend_outside(rate_axis)
+    if order.rho is not None:
+        order_axis.plot(minutes[:-1], order.rho, marker=".", markersize=3, linestyle="none", color="black")
+        order_axis.set_ylim(-0.05, 1.05)
+        order_axis.set_ylabel("SIC priority rho")
+        first, second = order.transmitters
+        order_axis.set_title(f"(c) rho(t): 1 = {first} decoded last, 0 = {second} decoded last "
+                             "(shown where both transmit)")
+    else:
+        for index, source in enumerate(order.transmitters):
+            order_axis.plot(minutes[:-1], order.rank[:, index], marker=".", markersize=3, linestyle="none",
+                            label=source)
+        order_axis.set_ylabel("decoding rank")
+        order_axis.set_title("(c) SIC decoding order: 0 = decoded first (most interference)")
+        if named:
+            order_axis.set_yticks(range(len(order.transmitters)))
+            legend_outside(order_axis)
+        else:
+            order_axis.yaxis.set_major_locator(MaxNLocator(integer=True))
+    order_axis.set_xlabel("time [min]")
+    figure.suptitle(f"{solution.scenario}: multiple-access channel at {receiver}")
+    return figure
+
+
+def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, instants: int = 3,
+                           minutes: tuple[float, ...] = ()) -> Figure:
+    """The paper's Fig. 2 at a few instants: the pentagon at the planned powers, its corners R(1),
+    R(2) and the operating point, and (dotted) the pentagon at both transmitters' full power.
+
+    The planned pentagon is a segment when a transmitter is silent (early on, before a node
+    comes near enough to send); the full-power one still shows what the channel allows then.
+    The corners are hollow and drawn over the operating point, which often sits on one of them.
+
+    ``minutes``: the instants to draw [min]; by default ``instants`` of them in the first half
+    of the time both transmitters send.
+    """
+    incoming, snr = received_snr(problem, solution, receiver)
+    first, second = (link.source for link in incoming)
+    along = midpoints_m(solution)
+    full_power_snr = np.array([
+        problem.link_gain(link.source, receiver, along[link.source], along.get(receiver, 0.0))
+        * problem.node(link.source).max_power_W / problem.noise_power_W
+        for link in incoming
+    ])
+    rates = np.array([link.rate_bps for link in incoming]) / BITS_PER_MBIT
+    both = np.flatnonzero((rates[0] > 1e-3) & (rates[1] > 1e-3))
+    # Instants in the first half of the shared window: a path symmetric about the AP mirrors
+    # the second half, and mirrored pentagons would hide each other.
+    quantiles = np.linspace(0.1, 0.5, instants)
+    chosen = np.unique(both[np.round(quantiles * (len(both) - 1)).astype(int)]) if both.size else np.array([], int)
+    if minutes:
+        chosen = np.clip(np.searchsorted(solution.time_s, np.asarray(minutes) * S_PER_MIN, side="right") - 1,
+                         0, rates.shape[1] - 1)
+    figure = new_figure("capacity_region")
+    axis = figure.subplots()
+    bandwidth = problem.bandwidth_Hz / BITS_PER_MBIT
+    drawn = [np.zeros((1, 2))]
+    for index, k in enumerate(chosen):
+        color = COLORS[index % len(COLORS)]
+        minute = solution.time_s[k] / S_PER_MIN
+        planned, corner_1, corner_2 = _pentagon(bandwidth, snr[:, k])
+        full_power, _, _ = _pentagon(bandwidth, full_power_snr[:, k])
+        axis.plot(*full_power.T, color=color, **REGION_MARKERS["full_power"])
+        axis.plot(*planned.T, color=color, label=f"t = {minute:.1f} min")
+        axis.plot(*corner_1, color=color, linestyle="none", **REGION_MARKERS["R(1)"])
+        axis.plot(*corner_2, color=color, linestyle="none", **REGION_MARKERS["R(2)"])
+        axis.plot(rates[0, k], rates[1, k], color=color, linestyle="none", **REGION_MARKERS["operating point"])
+        drawn += [planned, full_power]
+    axis.plot([], [], color="gray", **REGION_MARKERS["full_power"], label="at full power")
+    axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["R(1)"], label=f"R(1): {first} decoded last")
+    axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["R(2)"], label=f"R(2): {second} decoded last")
+    axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["operating point"], label="operating point")
+    axis.set_xlabel(f"rate of {first} [Mbit/s]")
+    axis.set_ylabel(f"rate of {second} [Mbit/s]")
+    axis.set_title(f"{solution.scenario}: capacity region at {receiver}")
+    legend_outside(axis)
+    # From a small margin below zero (the region's edges along the axes stay clear of them) to
+    # the largest rate drawn; a silent transmitter's axis takes the other's range.
+    highest = np.max(np.vstack(drawn), axis=0)
+    highest = np.where(highest > 0, highest, np.max(highest) or 1.0)
+    axis.set_xlim(-0.02 * highest[0], 1.05 * highest[0])
+    axis.set_ylim(-0.02 * highest[1], 1.05 * highest[1])
+    return figure
+
+
+def _pentagon(bandwidth: float, snr: np.ndarray) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:
+    """The two-user capacity region [Mbit/s] at received SNRs ``snr`` (2,) and ``bandwidth``
+    [MHz]: its closed outline and its corners R(1) (the first decoded last) and R(2) (the second
+    decoded last)."""
+    alone_1, alone_2 = bandwidth * np.log2(1 + snr)
+    total = bandwidth * np.log2(1 + np.sum(snr))
+    corner_1 = (alone_1, total - alone_1)
+    corner_2 = (total - alone_2, alone_2)
+    return np.array([(0, 0), (alone_1, 0), corner_1, corner_2, (0, alone_2), (0, 0)]), corner_1, corner_2
