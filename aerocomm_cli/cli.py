@@ -579,7 +579,8 @@ def plot(
     from aerocomm_cli.plots import capacity_region_receivers, write_figures
 
     if at and not capacity_region_receivers(solution):
-        raise ScenarioError("--at", "this result has no capacity-region figure (no receiver hears two transmitters)")
+        raise ScenarioError("--at", "this result has no capacity-region figure "
+                            "(no receiver hears two transmitters at once)")
     figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at),
                             workers=os.cpu_count() or 1)
     for path in figures:

@@ -6,9 +6,9 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from aerocomm_cli.figure_base import BOUND, COLORS, legend_outside, minutes_of, new_figure, node_color, stairs
+from aerocomm_cli.figure_base import BOUND, COLORS, SIZES, legend_outside, minutes_of, new_figure, node_color, stairs
 from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, midpoints_m, received_snr
+from aerocomm_cli.solution import DecodingOrder, Solution, midpoints_m, received_snr
 from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
 
 REGION_MARKERS = {
@@ -25,26 +25,39 @@ MAC_NAMED_MOST = 12
 of 64 would cover the figure, and the title says how many there are."""
 
 
-def multiple_access(solution: Solution) -> list:
-    """The decoding orders of receivers where two or more transmitters ever send."""
+def multiple_access(solution: Solution) -> list[DecodingOrder]:
+    """The decoding orders of receivers where two or more transmitters ever send (not necessarily at once)."""
     return [order for order in solution.decoding if np.sum(np.any(np.isfinite(order.rank), axis=0)) >= 2]
 
 
+def several_senders(order: DecodingOrder) -> np.ndarray:
+    """Per interval (K), whether two or more transmitters send to the receiver at once: where a
+    decoding order exists (``DecodingOrder.rank`` is finite for every transmitter that sends)."""
+    return np.sum(np.isfinite(order.rank), axis=1) >= 2
+
+
 def capacity_region_receivers(solution: Solution) -> list[str]:
-    """Receivers with a capacity-region figure: exactly two transmitters, both sending at times."""
-    return [order.receiver for order in multiple_access(solution) if len(order.transmitters) == 2]
+    """Receivers with a capacity-region figure: exactly two transmitters that send at once at some
+    instant (where they never do, the figure would hold no region of both)."""
+    return [order.receiver for order in multiple_access(solution)
+            if len(order.transmitters) == 2 and np.any(several_senders(order))]
 
 
 def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
-    """The paper's Fig. 4: powers and rates of every transmitter to one receiver, and the SIC priority."""
+    """The paper's Fig. 4: powers and rates of every transmitter to one receiver, and (c) the SIC
+    priority where two or more send at once. Where they never do, there is no decoding order to
+    show: the figure has panels (a) and (b) only, and says so."""
     (order,) = [order for order in solution.decoding if order.receiver == receiver]
     links = [link for link in solution.links if link.receiver == receiver]
     minutes = minutes_of(solution)
-    rows = 3
-    figure = new_figure("mac")
-    power_axis, rate_axis, order_axis = figure.subplots(rows, 1, sharex=True)
-    for index, link in enumerate(links):
-        color = node_color([node.id for node in solution.nodes].index(link.source))
+    at_once = several_senders(order)
+    rows = 3 if at_once.any() else 2
+    width, height = SIZES["mac"]
+    figure = Figure(figsize=(width, height * rows / 3), layout="constrained")
+    power_axis, rate_axis, *order_axes = figure.subplots(rows, 1, sharex=True)
+    ids = [node.id for node in solution.nodes]
+    for link in links:
+        color = node_color(ids.index(link.source))
         stairs(power_axis, link.power_W, minutes, color=color, label=f"{link.source}")
         stairs(rate_axis, link.rate_bps / BITS_PER_MBIT, minutes, color=color, label=f"{link.source}")
     power_axis.axhline(max(problem.node(link.source).max_power_W for link in links), color="gray", **BOUND,
@@ -55,10 +68,14 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
     power_axis.set_title(f"(a) transmit powers to {receiver}{crowd}")
     legend_outside(power_axis, **({} if named else {"handles": power_axis.get_lines()[-1:]}))
     rate_axis.set_ylabel("data rate [Mbit/s]")
-    rate_axis.set_title(f"(b) data rates to {receiver}{crowd}")
+    rate_axis.set_title(f"(b) data rates to {receiver}{crowd}"
+                        + ("" if order_axes else ": never two at once, so no decoding order"))
     if named:
         legend_outside(rate_axis)
-    if order.rho is not None:
+    if not order_axes:
+        rate_axis.set_xlabel("time [min]")
+    elif order.rho is not None:
+        (order_axis,) = order_axes
         order_axis.plot(minutes[:-1], order.rho, marker=".", markersize=3, linestyle="none", color="black")
         order_axis.set_ylim(-0.05, 1.05)
         order_axis.set_ylabel("SIC priority rho")
@@ -66,17 +83,20 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
         order_axis.set_title(f"(c) rho(t): 1 = {first} decoded last, 0 = {second} decoded last "
                              "(shown where both transmit)")
     else:
+        (order_axis,) = order_axes
         for index, source in enumerate(order.transmitters):
-            order_axis.plot(minutes[:-1], order.rank[:, index], marker=".", markersize=3, linestyle="none",
-                            label=source)
+            order_axis.plot(minutes[:-1], np.where(at_once, order.rank[:, index], np.nan), marker=".",
+                            markersize=3, linestyle="none", color=node_color(ids.index(source)), label=source)
         order_axis.set_ylabel("decoding rank")
-        order_axis.set_title("(c) SIC decoding order: 0 = decoded first (most interference)")
+        order_axis.set_title("(c) SIC decoding order: 0 = decoded first (most interference), "
+                             "shown where two or more transmit")
         if named:
             order_axis.set_yticks(range(len(order.transmitters)))
             legend_outside(order_axis)
         else:
             order_axis.yaxis.set_major_locator(MaxNLocator(integer=True))
-    order_axis.set_xlabel("time [min]")
+    if order_axes:
+        order_axes[0].set_xlabel("time [min]")
     figure.suptitle(f"{solution.scenario}: multiple-access channel at {receiver}")
     return figure
 
