@@ -51,6 +51,48 @@ PNG_OPTIONS = {"compress_level": 3}
 the default (6), about 10 % larger; the pixels are the same."""
 
 
+POWER_LIMIT_SHOWN = 0.25
+"""A power axis reaches up to the power limit, drawn as a dashed line, when the powers reach this
+fraction of it; below, the axis follows the powers (a sensor's milliwatts under a 100 W limit
+would draw as zero) and the limit is a note in the legend."""
+
+
+class PowerScale:
+    """How a power axis shows powers of peak ``peak_W`` under the limit ``limit_W``: in W, mW or µW,
+    up to the limit (:attr:`limit_drawn`) or up to the powers with the limit as a note.
+
+    Parameters
+    ----------
+    peak_W
+        The largest power drawn [W].
+    limit_W
+        The power limit [W] (a node's ``max_power``, the largest of several).
+    """
+
+    def __init__(self, peak_W: float, limit_W: float) -> None:
+        self.limit_W = limit_W
+        self.limit_drawn = peak_W <= 0 or peak_W >= POWER_LIMIT_SHOWN * limit_W
+        shown = max(peak_W, limit_W) if self.limit_drawn else peak_W
+        self.unit, self.per_W = next(((unit, per_W) for unit, per_W in (("W", 1.0), ("mW", 1e3))
+                                      if shown * per_W >= 1.0), ("µW", 1e6))
+
+    @property
+    def label(self) -> str:
+        """The axis label."""
+        return f"transmit power [{self.unit}]"
+
+    def limit_note(self, label: str) -> str:
+        """The legend entry of a limit that is not drawn, for a line that would be labelled ``label``."""
+        return f"{label}: {self.limit_W:g} W, off the scale"
+
+    def draw_limit(self, axis, label: str, **style) -> None:
+        """The limit as a dashed line labelled ``label``, or (not drawn) as a note in the legend."""
+        if self.limit_drawn:
+            axis.axhline(self.limit_W * self.per_W, **BOUND, **style, label=label)
+        else:
+            axis.plot([], [], linestyle="none", label=self.limit_note(label))
+
+
 def new_figure(kind: str, layout: str | None = "constrained") -> Figure:
     """An empty figure of the size of ``kind`` (:data:`SIZES`)."""
     return Figure(figsize=SIZES[kind], layout=layout)

@@ -6,7 +6,16 @@ import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
-from aerocomm_cli.figure_base import BOUND, COLORS, SIZES, legend_outside, minutes_of, new_figure, node_color, stairs
+from aerocomm_cli.figure_base import (
+    COLORS,
+    SIZES,
+    PowerScale,
+    legend_outside,
+    minutes_of,
+    new_figure,
+    node_color,
+    stairs,
+)
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import DecodingOrder, Solution, midpoints_m, received_snr
 from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
@@ -56,15 +65,16 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
     figure = Figure(figsize=(width, height * rows / 3), layout="constrained")
     power_axis, rate_axis, *order_axes = figure.subplots(rows, 1, sharex=True)
     ids = [node.id for node in solution.nodes]
+    power = PowerScale(max(float(np.max(link.power_W, initial=0.0)) for link in links),
+                       max(problem.node(link.source).max_power_W for link in links))
     for link in links:
         color = node_color(ids.index(link.source))
-        stairs(power_axis, link.power_W, minutes, color=color, label=f"{link.source}")
+        stairs(power_axis, link.power_W * power.per_W, minutes, color=color, label=f"{link.source}")
         stairs(rate_axis, link.rate_bps / BITS_PER_MBIT, minutes, color=color, label=f"{link.source}")
-    power_axis.axhline(max(problem.node(link.source).max_power_W for link in links), color="gray", **BOUND,
-                       label="max power")
+    power.draw_limit(power_axis, "max power", color="gray")
     named = len(links) <= MAC_NAMED_MOST
     crowd = "" if named else f", {len(links)} transmitters, colours by node"
-    power_axis.set_ylabel("transmit power [W]")
+    power_axis.set_ylabel(power.label)
     power_axis.set_title(f"(a) transmit powers to {receiver}{crowd}")
     legend_outside(power_axis, **({} if named else {"handles": power_axis.get_lines()[-1:]}))
     rate_axis.set_ylabel("data rate [Mbit/s]")

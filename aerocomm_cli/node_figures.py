@@ -10,6 +10,7 @@ from aerocomm_cli import physics
 from aerocomm_cli.figure_base import (
     BOUND,
     SIZES,
+    PowerScale,
     carries_data,
     incoming_links,
     legend_outside,
@@ -64,13 +65,14 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     figure = new_figure("node", layout=None)
     top, bottom = figure.subplots(2, 1, sharex=True)
     total = TOTAL_UNDER_LINKS if per_link else {}
-    stairs(top, node.power_W, minutes, color="tab:blue", **total,
-            label="transmit power (all links)" if per_link else "transmit power")
+    power = PowerScale(float(np.max(node.power_W, initial=0.0)), spec.max_power_W)
+    stairs(top, node.power_W * power.per_W, minutes, color="tab:blue", **total,
+           label="transmit power (all links)" if per_link else "transmit power")
     for index, link in enumerate(outgoing if per_link else ()):
-        stairs(top, link.power_W, minutes, **_link_style(index), label=link.name)
-    top.axhline(spec.max_power_W, color="tab:blue", **BOUND, label="max power (all links)" if per_link else "max power")
-    top.set_ylabel("transmit power [W]", color="tab:blue")
-    top.set_ylim(0, spec.max_power_W * 1.05)
+        stairs(top, link.power_W * power.per_W, minutes, **_link_style(index), label=link.name)
+    power.draw_limit(top, "max power (all links)" if per_link else "max power", color="tab:blue")
+    top.set_ylabel(power.label, color="tab:blue")
+    top.set_ylim(0, 1.05 * max(top.dataLim.y1, 0.0) or 1.0)
     force_axis = None
     if not spec.static:
         force_axis = top.twinx()
@@ -87,13 +89,13 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
 
     single = f" ({outgoing[0].name})" if len(every_outgoing) == 1 else ""
     stairs(bottom, node.rate_bps / BITS_PER_MBIT, minutes, color="tab:green", **total,
-            label="data rate (all links)" if per_link else f"data rate{single}")
+           label="data rate (all links)" if per_link else f"data rate{single}")
     for index, link in enumerate(outgoing if per_link else ()):
         stairs(bottom, link.rate_bps / BITS_PER_MBIT, minutes, **_link_style(index), label=link.name)
     first = len(outgoing) if per_link else 0
     for index, link in enumerate(incoming, start=first):
         stairs(bottom, link.rate_bps / BITS_PER_MBIT, minutes, **_link_style(index, received=True),
-                label=f"{link.name} (received)")
+               label=f"{link.name} (received)")
     idle = len(every_outgoing) - len(outgoing) if per_link else 0
     idle += len(every_incoming) - len(incoming)
     if idle:
@@ -105,7 +107,7 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     if not spec.static:
         speed_axis = bottom.twinx()
         stairs(speed_axis, node.speed_mps[1:] * KMH_PER_MPS, minutes, color="tab:purple",
-                label="speed (fixed)" if spec.fixed_speed else "speed")
+               label="speed (fixed)" if spec.fixed_speed else "speed")
         if not spec.fixed_speed:
             speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
             speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)

@@ -24,14 +24,32 @@ nodes:
 solver: {intervals: 200}
 """
 """U1 starts over the access point and flies away, U2 flies towards it: each sends alone."""
+SENSOR = """\
+name: sensor
+description: A ground sensor under a relay's path sends 0.5 MB with some 70 mW
+horizon: 20 min
+radio: {noise_power: 1e-10 W, bandwidth: 100 kHz, antenna_gain: 1, path_loss_exponent: 1.5}
+access_points: [{id: AP, position: [0 m, 0 m, 0 m]}]
+node_defaults: {mass: 3 kg, max_power: 100 W, buffer: 1 GB, drag: {parasitic: 9.26e-4, induced: 2250}}
+nodes:
+  - {id: S1, position: [-10 km, 0 m, 0 m], data: 0.5 MB}
+  - {id: R, path: {from: [-19.2 km, 0 m, 1 km], to: [0 m, 0 m, 1 km]}, speed: 16 m/s, data: 0 MB, buffer: 15 MB}
+links: [[S1, R], [R, AP]]
+solver: {intervals: 200, tolerance: 1e-2}
+"""
 
 
 @pytest.fixture(scope="module")
 def solved():
     """Each case solved once: name -> solution (which carries its problem)."""
-    sources = {"apart": APART, "mac": SCENARIOS / "paper_two_node_mac.yaml",
+    sources = {"apart": APART, "sensor": SENSOR, "sensor-1W": (SENSOR, ["nodes.S1.max_power=1 W"]),
+               "mac": SCENARIOS / "paper_two_node_mac.yaml", "single": SCENARIOS / "paper_single_node.yaml",
                "ferry": SCENARIOS / "ground_sensors_ferry.yaml", "split": SCENARIOS / "split_over_two_relays.yaml"}
-    return {name: api.solve(api.load(source, ["solver.intervals=200"])) for name, source in sources.items()}
+    solved = {}
+    for name, source in sources.items():
+        text, overrides = source if isinstance(source, tuple) else (source, [])
+        solved[name] = api.solve(api.load(text, ["solver.intervals=200", *overrides]))
+    return solved
 
 
 def test_two_transmitters_that_never_send_at_once_have_no_capacity_region_figure(solved, tmp_path):
@@ -72,3 +90,51 @@ def test_every_capacity_region_figure_written_holds_a_region_of_both_transmitter
             pentagons = [line.get_xydata() for line in axis.get_lines() if len(line.get_xdata()) == 6]
             assert pentagons, (case, receiver)
             assert all(np.ptp(shape[:, 0]) > 0 and np.ptp(shape[:, 1]) > 0 for shape in pentagons), (case, receiver)
+
+
+def _legend_texts(axis) -> list[str]:
+    return [text.get_text() for text in axis.get_legend().get_texts()]
+
+
+def _power_axis(figure):
+    return next(axis for axis in figure.axes if axis.get_ylabel().startswith("transmit power"))
+
+
+def _peak(axis) -> float:
+    """The highest value of the step curves drawn on ``axis``."""
+    return max(float(np.max(patch.get_data().values)) for patch in axis.patches)
+
+
+@pytest.mark.parametrize(("case", "unit", "limit"), [("sensor", "mW", "100 W"), ("sensor-1W", "mW", "1 W")])
+def test_milliwatts_under_a_far_higher_limit_fill_the_power_axis_and_the_limit_is_a_note(solved, case, unit, limit):
+    solution = solved[case]
+    peak_W = float(np.max(solution.node("S1").power_W))
+    assert 1e-3 < peak_W < 0.25 * solution.problem.node("S1").max_power_W  # the case: the limit dwarfs it
+    axis = _power_axis(solution.plot("node_S1"))
+    assert axis.get_ylabel() == f"transmit power [{unit}]"
+    low, high = axis.get_ylim()
+    assert _peak(axis) == pytest.approx(peak_W * 1e3)
+    assert low <= 0.0 and _peak(axis) <= high <= 1.5 * _peak(axis)  # the axis follows the powers
+    assert not [line for line in axis.get_lines() if len(line.get_xdata())]  # no limit line, far off the scale
+    assert f"max power: {limit}, off the scale" in _legend_texts(axis)
+
+
+@pytest.mark.parametrize(("case", "node"), [("single", "U1"), ("mac", "U1"), ("mac", "U2")])
+def test_powers_that_reach_a_quarter_of_the_limit_are_drawn_under_the_limit_line(solved, case, node):
+    """The paper's Fig. 3 and 4 keep their axes: up to 100 W, the limit a dashed line."""
+    figure = solved[case].plot(f"node_{node}")
+    axis = _power_axis(figure)
+    assert axis.get_ylabel() == "transmit power [W]"
+    limits = [line for line in axis.get_lines() if line.get_label() == "max power"]
+    assert len(limits) == 1 and limits[0].get_ydata()[0] == 100.0
+    assert axis.get_ylim()[1] >= 100.0
+
+
+def test_the_mac_figure_power_axis_follows_transmitters_far_below_their_limit(solved):
+    axis = _power_axis(solved["apart"].plot("mac_AP"))
+    peak_W = max(float(np.max(link.power_W)) for link in solved["apart"].links)
+    assert axis.get_ylabel() == "transmit power [mW]"
+    assert _peak(axis) == pytest.approx(peak_W * 1e3) and axis.get_ylim()[1] <= 1.5 * _peak(axis)
+    assert "max power: 100 W, off the scale" in _legend_texts(axis)
+    paper = _power_axis(solved["mac"].plot("mac_AP"))
+    assert paper.get_ylabel() == "transmit power [W]" and "max power" in _legend_texts(paper)
