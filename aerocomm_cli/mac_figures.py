@@ -88,9 +88,9 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
         (order_axis,) = order_axes
         order_axis.plot(minutes[:-1], order.rho, marker=".", markersize=3, linestyle="none", color="black")
         order_axis.set_ylim(-0.05, 1.05)
-        order_axis.set_ylabel("SIC priority rho")
+        order_axis.set_ylabel("SIC priority ρ")
         first, second = order.transmitters
-        order_axis.set_title(f"(c) rho(t): 1 = {first} decoded last, 0 = {second} decoded last "
+        order_axis.set_title(f"(c) ρ(t): 1 = {first} decoded last, 0 = {second} decoded last "
                              "(shown where both transmit)")
     else:
         (order_axis,) = order_axes

@@ -29,6 +29,8 @@ ENERGY_ROW_INCH = 0.4
 """Height of one node's row in the energy figure [inch]."""
 ENERGY_LABEL_HEADROOM = 1.3
 """The energy axis reaches this multiple of the largest total: room for the totals' labels."""
+ENERGY_SHOWN_REL = 1e-9
+"""A part of the energy figure is drawn where some node's is above this fraction of the largest total."""
 _LEGEND_HEADROOM = 0.3
 """Fraction of a panel's height added above its data for an in-panel legend."""
 LINK_COLORS = ("tab:cyan", "tab:olive", "tab:pink", "tab:brown", "tab:gray", "gold")
@@ -200,7 +202,9 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
 
 def energy_figure(solution: Solution, problem: Problem) -> Figure:
     """Energy per node: transmit, drag work and kinetic energy change, as stacked horizontal bars
-    [kJ], one row a node (the figure grows with their number), its total at the end of its bar."""
+    [kJ], one row a node (the figure grows with their number), its total at the end of its bar.
+    A part that is zero for every node (the kinetic energy change at fixed speeds, the drag work of
+    static nodes) has no bars and no legend entry."""
     width, height = SIZES["energy"]
     figure = Figure(figsize=(width, max(height, ENERGY_ROW_INCH * (len(solution.nodes) + 4))))
     axis = figure.subplots()
@@ -212,10 +216,14 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
         for node in solution.nodes
     ])
     drag = np.array([node.propulsion_J for node in solution.nodes]) / 1e3 - kinetic
-    axis.barh(ids, transmit, color="tab:blue", label="transmit")
-    axis.barh(ids, drag, left=transmit, color="tab:red", label="propulsion: drag work")
-    axis.barh(ids, kinetic, left=transmit + drag, color="tab:orange", label="propulsion: kinetic energy change")
     totals = transmit + drag + kinetic
+    smallest = ENERGY_SHOWN_REL * float(np.max(np.abs(totals), initial=0.0))
+    left = np.zeros(len(ids))
+    for part, color, label in ((transmit, "tab:blue", "transmit"), (drag, "tab:red", "propulsion: drag work"),
+                               (kinetic, "tab:orange", "propulsion: kinetic energy change")):
+        if np.any(np.abs(part) > smallest):  # no bars, and no legend entry, of a part that is zero throughout
+            axis.barh(ids, part, left=left, color=color, label=label)
+        left = left + part
     for row, total in enumerate(totals):
         axis.annotate(f"{total:.1f} kJ", (total, row), textcoords="offset points", xytext=(3, 0), va="center")
     axis.set_xlim(right=float(np.max(totals)) * ENERGY_LABEL_HEADROOM)

@@ -111,7 +111,8 @@ INFEASIBLE_BAR = {"alpha": 0.35, "hatch": "//", "edgecolor": "black", "linewidth
 def comparison_figure(comparison: dict) -> Figure:
     """The optimum against each baseline (a ``comparison.json`` mapping, :mod:`aerocomm_cli.compare`):
     transmit and propulsion energy stacked per policy [kJ]; over each feasible baseline what the optimum
-    saves of its total; infeasible ones hatched, with the data they would deliver."""
+    saves of its total; infeasible ones hatched, with the data they would deliver (and the legend
+    tells what hatching means where a bar is)."""
     names = list(comparison["policies"])
     base_in, per_policy_in, height_in = COMPARISON_SIZE
     figure = Figure(figsize=(base_in + per_policy_in * len(names), height_in), layout="constrained")
@@ -143,7 +144,8 @@ def comparison_figure(comparison: dict) -> Figure:
         axis.annotate(text, (x, top), textcoords="offset points", xytext=(0, 3), ha="center", va="bottom",
                       fontsize=SMALL_FONT)
     handles, labels = axis.get_legend_handles_labels()
-    handles.append(Patch(facecolor="lightgray", label="infeasible: what it spends trying", **INFEASIBLE_BAR))
+    if not all(policy["feasible"] for policy in comparison["policies"].values()):
+        handles.append(Patch(facecolor="lightgray", label="infeasible: what it spends trying", **INFEASIBLE_BAR))
     axis.set_xticks(range(len(names)), names, rotation=15)
     axis.set_ylim(top=max(tops, default=1.0) * 1.3 or 1.0)
     axis.set_axisbelow(True)

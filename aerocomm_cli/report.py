@@ -249,7 +249,7 @@ def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str], compar
     captions = {
         "fig3_single_node.png": "Fig. 3: the single node's transmit power and propulsion force; data rate and speed",
         "single_node_energy.png": "the single node's energy: transmit, drag work, kinetic energy change",
-        "fig4_two_node_mac.png": "Fig. 4: the two-node MAC's transmit powers and rates, and the SIC priority rho(t)",
+        "fig4_two_node_mac.png": "Fig. 4: the two-node MAC's transmit powers and rates, and the SIC priority ρ(t)",
         "two_node_capacity_region.png": "Fig. 2 at three instants: the pentagon, R(1), R(2) and the operating point",
     }
     for name in figures:

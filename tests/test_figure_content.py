@@ -138,3 +138,34 @@ def test_the_mac_figure_power_axis_follows_transmitters_far_below_their_limit(so
     assert "max power: 100 W, off the scale" in _legend_texts(axis)
     paper = _power_axis(solved["mac"].plot("mac_AP"))
     assert paper.get_ylabel() == "transmit power [W]" and "max power" in _legend_texts(paper)
+
+
+@pytest.mark.parametrize(("case", "kinetic"), [("mac", False), ("apart", False), ("sensor", False), ("single", True)])
+def test_the_energy_figure_names_the_kinetic_energy_change_only_where_there_is_one(solved, case, kinetic):
+    """At fixed speeds (and for static nodes) the kinetic energy change is zero: no legend entry."""
+    (axis,) = solved[case].plot("energy").axes
+    labels = _legend_texts(axis)
+    assert ("propulsion: kinetic energy change" in labels) is kinetic
+    assert "transmit" in labels and "propulsion: drag work" in labels
+    drawn = {patch.get_label() for patch in axis.containers}
+    assert drawn == set(labels)
+
+
+def test_the_comparison_figure_explains_hatching_only_where_a_policy_is_infeasible(solved):
+    from aerocomm_cli.compare import compare
+    from aerocomm_cli.overview_figures import comparison_figure
+
+    for case, infeasible in (("mac", False), ("single", True)):  # 75 MB: no cruise policy delivers it
+        solution = solved[case]
+        summary = compare(solution.problem, solution).summary()
+        assert any(not policy["feasible"] for policy in summary["policies"].values()) is infeasible
+        (axis,) = comparison_figure(summary).axes
+        assert ("infeasible: what it spends trying" in _legend_texts(axis)) is infeasible
+
+
+def test_the_sic_priority_is_written_rho(solved):
+    figure = solved["mac"].plot("mac_AP")
+    order_axis = figure.axes[2]
+    assert order_axis.get_ylabel() == "SIC priority ρ"
+    assert order_axis.get_title().startswith("(c) ρ(t): 1 = U1 decoded last, 0 = U2 decoded last")
+    assert not any("rho" in text for axis in figure.axes for text in (axis.get_title(), axis.get_ylabel()))
