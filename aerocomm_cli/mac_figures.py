@@ -9,6 +9,7 @@ from matplotlib.ticker import MaxNLocator
 from aerocomm_cli.figure_base import (
     COLORS,
     SIZES,
+    SMALL_FONT,
     PowerScale,
     legend_outside,
     minutes_of,
@@ -16,6 +17,7 @@ from aerocomm_cli.figure_base import (
     node_color,
     stairs,
 )
+from aerocomm_cli.figure_layout import Label, fit_column, place_labels
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import DecodingOrder, Solution, midpoints_m, received_snr
 from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
@@ -114,17 +116,19 @@ def mac_figure(solution: Solution, problem: Problem, receiver: str) -> Figure:
 def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, instants: int = 3,
                            minutes: tuple[float, ...] = ()) -> Figure:
     """The paper's Fig. 2 at a few instants: the pentagon at the planned powers, its corners R(1),
-    R(2) and the operating point, and (dotted) the pentagon at both transmitters' full power.
+    R(2) and the operating point, labelled with its time, and (dotted) the pentagon at both
+    transmitters' full power.
 
     The planned pentagon is a segment when a transmitter is silent (early on, before a node
     comes near enough to send); the full-power one still shows what the channel allows then.
     The corners are hollow and drawn over the operating point, which often sits on one of them.
 
-    ``minutes``: the instants to draw [min]; by default ``instants`` of them in the first half
-    of the time both transmitters send.
+    ``minutes``: the instants to draw [min] (one each interval); by default ``instants`` distinct
+    intervals where both transmitters send (:func:`region_instants`).
     """
     incoming, snr = received_snr(problem, solution, receiver)
     first, second = (link.source for link in incoming)
+    (order,) = [order for order in solution.decoding if order.receiver == receiver]
     along = midpoints_m(solution)
     full_power_snr = np.array([
         problem.link_gain(link.source, receiver, along[link.source], along.get(receiver, 0.0))
@@ -132,28 +136,33 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
         for link in incoming
     ])
     rates = np.array([link.rate_bps for link in incoming]) / BITS_PER_MBIT
-    both = np.flatnonzero((rates[0] > 1e-3) & (rates[1] > 1e-3))
-    # Instants in the first half of the shared window: a path symmetric about the AP mirrors
-    # the second half, and mirrored pentagons would hide each other.
-    quantiles = np.linspace(0.1, 0.5, instants)
-    chosen = np.unique(both[np.round(quantiles * (len(both) - 1)).astype(int)]) if both.size else np.array([], int)
     if minutes:
-        chosen = np.clip(np.searchsorted(solution.time_s, np.asarray(minutes) * S_PER_MIN, side="right") - 1,
-                         0, rates.shape[1] - 1)
-    figure = new_figure("capacity_region")
+        asked = np.clip(np.searchsorted(solution.time_s, np.asarray(minutes) * S_PER_MIN, side="right") - 1,
+                        0, rates.shape[1] - 1)
+        chosen = list(dict.fromkeys(asked.tolist()))  # one pentagon per interval, in the order asked
+    else:
+        chosen = region_instants(several_senders(order), instants)
+    times = _distinct_minutes(solution.time_s[chosen] / S_PER_MIN)
+    figure = new_figure("capacity_region", layout=None)
     axis = figure.subplots()
     bandwidth = problem.bandwidth_Hz / BITS_PER_MBIT
     drawn = [np.zeros((1, 2))]
-    for index, k in enumerate(chosen):
+    markers, labels, lines = [], [], []
+    for index, (k, time) in enumerate(zip(chosen, times, strict=True)):
         color = COLORS[index % len(COLORS)]
-        minute = solution.time_s[k] / S_PER_MIN
         planned, corner_1, corner_2 = _pentagon(bandwidth, snr[:, k])
         full_power, _, _ = _pentagon(bandwidth, full_power_snr[:, k])
         axis.plot(*full_power.T, color=color, **REGION_MARKERS["full_power"])
-        axis.plot(*planned.T, color=color, label=f"t = {minute:.1f} min")
+        axis.plot(*planned.T, color=color, label=f"t = {time}")
         axis.plot(*corner_1, color=color, linestyle="none", **REGION_MARKERS["R(1)"])
         axis.plot(*corner_2, color=color, linestyle="none", **REGION_MARKERS["R(2)"])
-        axis.plot(rates[0, k], rates[1, k], color=color, linestyle="none", **REGION_MARKERS["operating point"])
+        point = np.array([rates[0, k], rates[1, k]])
+        axis.plot(*point, color=color, linestyle="none", **REGION_MARKERS["operating point"])
+        corner_radius = REGION_MARKERS["R(1)"]["markersize"] / 2
+        markers += [(np.asarray(corner_1), corner_radius), (np.asarray(corner_2), corner_radius)]
+        labels.append(Label(point, time, color, corner_radius, owner=len(markers)))
+        markers.append((point, REGION_MARKERS["operating point"]["markersize"] / 2))
+        lines += [segment for outline in (planned, full_power) for segment in zip(outline[:-1], outline[1:])]
         drawn += [planned, full_power]
     axis.plot([], [], color="gray", **REGION_MARKERS["full_power"], label="at full power")
     axis.plot([], [], linestyle="none", color="gray", **REGION_MARKERS["R(1)"], label=f"R(1): {first} decoded last")
@@ -169,7 +178,32 @@ def capacity_region_figure(solution: Solution, problem: Problem, receiver: str, 
     highest = np.where(highest > 0, highest, np.max(highest) or 1.0)
     axis.set_xlim(-0.02 * highest[0], 1.05 * highest[0])
     axis.set_ylim(-0.02 * highest[1], 1.05 * highest[1])
+    fit_column(figure, [axis], legend_outside=True)  # the final layout, where the labels are placed
+    place_labels(axis, figure.canvas.get_renderer(), labels, markers, lines, SMALL_FONT)
     return figure
+
+
+def region_instants(both_send: np.ndarray, instants: int) -> list[int]:
+    """The default intervals of a capacity-region figure: ``instants`` distinct ones where both
+    transmitters send (``both_send``, K), spread over the first half of that time (a path symmetric
+    about the receiver mirrors the second half, and mirrored pentagons would hide each other); where
+    the first half has too few, over all of it; all of them where there are no more."""
+    both = np.flatnonzero(both_send)
+    if not both.size:
+        return []
+    chosen = np.unique(both[np.round(np.linspace(0.1, 0.5, instants) * (len(both) - 1)).astype(int)])
+    if len(chosen) < min(instants, len(both)):  # spaced at least one apart: distinct
+        chosen = both[np.round(np.linspace(0, len(both) - 1, min(instants, len(both)))).astype(int)]
+    return chosen.tolist()
+
+
+def _distinct_minutes(minutes: np.ndarray) -> list[str]:
+    """The instants as text ("4.5 min"), with as many decimals as tell them apart."""
+    for digits in range(1, 5):
+        texts = [f"{minute:.{digits}f} min" for minute in minutes]
+        if len(set(texts)) == len(texts):
+            return texts
+    return texts
 
 
 def _pentagon(bandwidth: float, snr: np.ndarray) -> tuple[np.ndarray, tuple[float, float], tuple[float, float]]:

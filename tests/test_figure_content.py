@@ -169,3 +169,88 @@ def test_the_sic_priority_is_written_rho(solved):
     assert order_axis.get_ylabel() == "SIC priority ρ"
     assert order_axis.get_title().startswith("(c) ρ(t): 1 = U1 decoded last, 0 = U2 decoded last")
     assert not any("rho" in text for axis in figure.axes for text in (axis.get_title(), axis.get_ylabel()))
+
+
+PASSING = """\
+name: passing
+description: U1 passes the access point before U2 and both send at once for a few intervals around the middle
+horizon: 20 min
+radio: {{noise_power: 1e-10 W, bandwidth: 100 kHz, antenna_gain: 1, path_loss_exponent: 1.5}}
+access_point: {{position: [0 m, 0 m, 0 m]}}
+node_defaults: {{mass: 3 kg, max_power: 100 W, buffer: 1 GB, drag: {{parasitic: 9.26e-4, induced: 2250}},
+                altitude: 1000 m, speed: 65 km/h, data: 8 MB}}
+nodes:
+  - {{id: U1, path: {{start: -{shift} m, end: {rest} m}}}}
+  - {{id: U2, path: {{start: -{rest} m, end: {shift} m}}, lateral: 300 m}}
+solver: {{intervals: 200}}
+"""
+"""Two UAVs whose windows of sending overlap by a few intervals, the more the larger ``shift`` [m]."""
+
+
+def _passing(shift_m: float):
+    return api.solve(api.load(PASSING.format(shift=shift_m, rest=21666.666666666668 - shift_m)))
+
+
+def _instants(axis) -> list[str]:
+    return [text for text in _legend_texts(axis) if text.startswith("t = ")]
+
+
+def _operating_points(axis) -> list:
+    return [line for line in axis.get_lines() if line.get_marker() == "*" and len(line.get_xdata())]
+
+
+@pytest.mark.parametrize(("shift_m", "shared"), [(10_400, 2), (10_500, 3)])
+def test_a_short_shared_window_gets_as_many_distinct_default_instants_as_it_has(shift_m, shared):
+    solution = _passing(shift_m)
+    (order,) = solution.decoding
+    assert several_senders(order).sum() == shared  # the case
+    (axis,) = solution.plot("capacity_region_AP").axes
+    instants = _instants(axis)
+    assert len(instants) == min(3, shared) and len(set(instants)) == len(instants), instants
+    points = {tuple(line.get_xydata()[0]) for line in _operating_points(axis)}
+    assert len(points) == len(instants)
+
+
+def test_the_default_instants_are_three_distinct_ones_in_the_first_half_of_the_shared_window(solved):
+    solution = solved["mac"]
+    (order,) = solution.decoding
+    shared = solution.time_s[:-1][several_senders(order)] / 60
+    (axis,) = solution.plot("capacity_region_AP").axes
+    minutes = [float(text.removeprefix("t = ").removesuffix(" min")) for text in _instants(axis)]
+    assert len(set(minutes)) == 3
+    step = solution.time_s[1] / 60
+    assert all(shared[0] <= minute <= 0.5 * (shared[0] + shared[-1]) + step for minute in minutes)
+
+
+def test_instants_asked_for_in_one_interval_draw_one_region_and_close_ones_are_told_apart(solved):
+    solution = solved["mac"]  # 200 intervals of 6 s
+    (axis,) = solution.plot("capacity_region_AP", at_min=[8.0, 8.05]).axes
+    assert _instants(axis) == ["t = 8.0 min"] and len(_operating_points(axis)) == 1
+    fine = api.solve(api.load(SCENARIOS / "paper_two_node_mac.yaml", ["solver.intervals=2400"]))  # 0.5 s
+    (axis,) = fine.plot("capacity_region_AP", at_min=[4.5, 4.51]).axes
+    assert _instants(axis) == ["t = 4.50 min", "t = 4.51 min"]
+
+
+@pytest.mark.parametrize("case", ["mac", "ferry", "split"])
+def test_each_operating_point_carries_its_time_beside_it(solved, case):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    solution = solved[case]
+    for receiver in plots.capacity_region_receivers(solution):
+        figure = solution.plot(f"capacity_region_{receiver}")
+        FigureCanvasAgg(figure).draw()
+        renderer = figure.canvas.get_renderer()
+        (axis,) = figure.axes
+        labels = {text.get_text(): text for text in axis.texts}
+        frame = axis.get_window_extent(renderer)
+        boxes = []
+        for point, instant in zip(_operating_points(axis), _instants(axis), strict=True):
+            label = labels[instant.removeprefix("t = ")]
+            assert np.allclose(label.xy, point.get_xydata()[0]) and label.get_color() == point.get_color()
+            x, y = axis.transData.transform(point.get_xydata()[0])
+            box = label.get_window_extent(renderer)
+            gap_pt = max(box.x0 - x, x - box.x1, box.y0 - y, y - box.y1, 0.0) * 72 / figure.dpi
+            assert gap_pt <= 25.0, (case, instant, gap_pt)  # beside its point, not anywhere
+            assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
+            assert not any(box.overlaps(other) for other in boxes)
+            boxes.append(box)
