@@ -26,16 +26,18 @@ def write_sweep_figure(sweep, rows: list[dict[str, str]], target: str | Path) ->
 def sweep_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     """Each energy [kJ] against the first swept key, in words and its unit ("data load [MB]"); one line per
     combination of the other keys' values, in the order the sweep file gives them ("speed 65 km/h").
-    A first key whose values are not single numbers gets markers at its values, not lines. Infeasible points
-    are marked x and failed ones with a red X along the bottom of each panel; the legend is below the panels.
+    A first key whose values are not single numbers gets markers at its values, not lines. Points without
+    values, infeasible (x, in their line's colour) or failed (a red X), are drawn in a strip of their own
+    under the panels, not on an energy axis, where they would read as values; the legend is below.
 
     ``sweep`` is a :class:`aerocomm_cli.sweep.Sweep`; ``rows`` the rows of its ``sweep.csv``, in any order.
     """
     first, others = sweep.axes[0], sweep.axes[1:]
     x_of, numeric = _x_of(first)
     groups = _groups(sweep, rows)
+    statuses = [status for status in UNSOLVED if any(row["status"] == status for _, row in _with_points(sweep, rows))]
     figure = new_figure("sweep")
-    panels = figure.subplots(3, 1, sharex=True)
+    panels, strip = _panels_and_strip(figure, 3, statuses)
     quantities = (("total_energy [kJ]", "total energy [kJ]"), ("transmit_energy [kJ]", "transmit energy [kJ]"),
                   ("propulsion_energy [kJ]", "propulsion energy [kJ]"))
     for (column, label), panel in zip(quantities, panels, strict=True):
@@ -46,23 +48,47 @@ def sweep_figure(sweep, rows: list[dict[str, str]]) -> Figure:
             panel.plot([x_of(p) for p, _ in solved], [float(r[column]) for _, r in solved], marker="o",
                        markersize=3.5, color=color, linestyle="-" if numeric else "none",
                        label=(name or "solved") if panel is panels[0] else None)
-            infeasible = [x_of(p) for p, r in members if r["status"] == "infeasible"]
-            failed = [x_of(p) for p, r in members if r["status"] == "failed"]
-            panel.plot(infeasible, [0.03] * len(infeasible), marker="x", linestyle="none", color=color,
-                       transform=panel.get_xaxis_transform())
-            panel.plot(failed, [0.06] * len(failed), marker="X", linestyle="none", color="red",
-                       transform=panel.get_xaxis_transform())
         panel.set_ylabel(label)
-    panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="infeasible (along the bottom)")
-    if any(row["status"] == "failed" for _, row in _with_points(sweep, rows)):
-        panels[0].plot([], [], marker="X", linestyle="none", color="red", label="solver failed")
+    for index, (_, members) in enumerate(groups.items()):
+        for row, status in enumerate(statuses):
+            points = [x_of(p) for p, r in members if r["status"] == status]
+            _strip_markers(strip, points, row, index, len(groups), UNSOLVED[status],
+                           "red" if status == "failed" else node_color(index))
     _legend_below(figure, panels[0])
-    _label_x(panels[-1], sweep, first, numeric)
+    _label_x(strip or panels[-1], sweep, first, numeric)
     counts = {status: sum(row["status"] == status for _, row in _with_points(sweep, rows))
               for status in ("optimal", "infeasible", "failed")}
     figure.suptitle(f"energy against {sweep.axis_name(first)}: {counts['optimal']} solved, "
                     f"{counts['infeasible']} infeasible, {counts['failed']} failed")
     return figure
+
+
+UNSOLVED = {"infeasible": {"marker": "x", "markersize": 6}, "failed": {"marker": "X", "markersize": 7}}
+"""How a sweep figure marks points without values, by status, in the strip under its panels."""
+STRIP_HEIGHT = 0.12
+"""Height of that strip, per row [fraction of a panel's]."""
+
+
+def _panels_and_strip(figure: Figure, count: int, rows: list[str]) -> tuple[list, object]:
+    """``count`` panels stacked, sharing their horizontal axis, and under them (where ``rows``, the
+    strip's row labels, are any) a strip with one row for each, on the same axis; else None."""
+    if not rows:
+        return list(figure.subplots(count, 1, sharex=True)), None
+    *panels, strip = figure.subplots(count + 1, 1, sharex=True,
+                                     height_ratios=[1.0] * count + [STRIP_HEIGHT * (len(rows) + 1)])
+    strip.set_yticks(range(len(rows)), rows)
+    strip.set_ylim(-0.6, len(rows) - 0.4)
+    strip.invert_yaxis()
+    strip.grid(False, axis="y")
+    strip.tick_params(axis="y", length=0)
+    return panels, strip
+
+
+def _strip_markers(strip, points: list[float], row: int, group: int, groups: int, style: dict, color: str) -> None:
+    """Mark ``points`` in ``row`` of the strip, the ``group``-th of ``groups`` a little apart from the others."""
+    if points:
+        spread = 0.3 * (group - (groups - 1) / 2) / max(groups - 1, 1)
+        strip.plot(points, [row + spread] * len(points), linestyle="none", color=color, **style)
 
 
 def _x_of(axis):
@@ -168,15 +194,18 @@ def write_sweep_savings_figure(sweep, rows: list[dict[str, str]], target: str | 
 def sweep_savings_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     """What the optimum saves against each baseline (``outputs: {compare: true}``), of its total and of its
     transmit energy [%], against the first swept key in words and its unit; one line per baseline and
-    combination of the other keys; a baseline that is infeasible at a point has no marker there (an x
-    along the bottom). The legend is below the panels."""
+    combination of the other keys; where a baseline is infeasible it has no value, and an x in its colour
+    in a strip under the panels. The legend is below the panels."""
     first, others = sweep.axes[0], sweep.axes[1:]
     x_of, numeric = _x_of(first)
     policies = list(dict.fromkeys(column.removesuffix("_saves_total") for column in (rows[0] if rows else {})
                                   if column.endswith("_saves_total")))
     groups = _groups(sweep, rows)
+    infeasible = {policy: [(g, [x_of(q) for q, r in members if r.get(f"{policy}_feasible") == "False"])
+                           for g, members in enumerate(groups.values())] for policy in policies}
+    any_infeasible = any(points for policy in policies for _, points in infeasible[policy])
     figure = new_figure("sweep")
-    panels = figure.subplots(2, 1, sharex=True)
+    panels, strip = _panels_and_strip(figure, 2, ["baseline infeasible"] if any_infeasible else [])
     styles = ("-", "--", ":", "-.")
     for (kind, label), panel in zip((("total", "optimum saves, of the total [%]"),
                                      ("transmit", "optimum saves, of the transmit energy [%]")), panels, strict=True):
@@ -191,12 +220,12 @@ def sweep_savings_figure(sweep, rows: list[dict[str, str]]) -> Figure:
                 panel.plot([x_of(q) for q, _ in shown], [100 * float(r[column]) for _, r in shown], marker="o",
                            markersize=3, color=node_color(p), linestyle=styles[g % len(styles)] if numeric else "none",
                            label=name if kind == "total" else None)
-                infeasible = [x_of(q) for q, r in members if r.get(f"{policy}_feasible") == "False"]
-                panel.plot(infeasible, [0.03 + 0.03 * p] * len(infeasible), marker="x", linestyle="none",
-                           color=node_color(p), transform=panel.get_xaxis_transform())
         panel.set_ylabel(label)
-    panels[0].plot([], [], marker="x", linestyle="none", color="gray", label="baseline infeasible (along the bottom)")
+    for p, policy in enumerate(policies):
+        for g, points in infeasible[policy]:
+            _strip_markers(strip, points, 0, p * len(groups) + g, len(policies) * len(groups), UNSOLVED["infeasible"],
+                           node_color(p))
     _legend_below(figure, panels[0])
-    _label_x(panels[-1], sweep, first, numeric)
+    _label_x(strip or panels[-1], sweep, first, numeric)
     figure.suptitle(f"the optimum against today's policies, over {sweep.axis_name(first)}")
     return figure

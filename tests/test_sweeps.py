@@ -259,8 +259,7 @@ def test_the_sweep_plot_has_one_line_per_combination_of_the_other_keys_in_file_o
         "speed 30..100 km/h, altitude 1200 m",
         "speed 65 km/h, altitude 1000 m",
         "speed 65 km/h, altitude 1200 m",
-        "infeasible (along the bottom)",
-    ]
+    ]  # the infeasible points are in the strip under the panels, whose row says so
     solved_at_20_MB = [line.get_ydata()[0] for line in figure.axes[0].get_lines() if line.get_label().startswith("speed")]
     expected = {(float(r["nodes.U1.speed.min [km/h]"]), r["nodes.U1.altitude [m]"]): float(r["total_energy [kJ]"])
                 for r in rows if float(r["nodes.U1.data [MB]"]) == 20.0}
@@ -405,9 +404,9 @@ def test_the_sweep_figures_name_their_axes_with_units_and_keep_the_legend_below(
     figure = sweep_figure(sweep, read_rows(folder / "sweep.csv"))
     assert figure.axes[-1].get_xlabel() == "data load [MB]"
     assert [axis.get_ylabel() for axis in figure.axes] == [
-        "total energy [kJ]", "transmit energy [kJ]", "propulsion energy [kJ]"]
-    assert [text.get_text() for text in figure.legends[0].get_texts()] == [
-        "speed 30..100 km/h", "speed 65 km/h", "infeasible (along the bottom)"]
+        "total energy [kJ]", "transmit energy [kJ]", "propulsion energy [kJ]", ""]  # and the strip of unsolved points
+    assert [label.get_text() for label in figure.axes[-1].get_yticklabels()] == ["infeasible"]
+    assert [text.get_text() for text in figure.legends[0].get_texts()] == ["speed 30..100 km/h", "speed 65 km/h"]
     assert figure.get_suptitle() == "energy against data load: 30 solved, 6 infeasible, 0 failed"
     figure.canvas.draw()  # the layout places the legend
     width = figure.bbox.width
