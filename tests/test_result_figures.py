@@ -97,3 +97,106 @@ def test_infeasible_baselines_of_a_savings_sweep_are_marked_apart_from_the_savin
     delivering = [{**row, **{f"{policy}_feasible": "True" for policy in POLICIES}}
                   for row in _rows(sweep, lambda point: "optimal")]
     assert len(sweep_savings_figure(sweep, delivering).axes) == 2
+
+
+def _flight(policy: str, plan, total_J: float, delivered: float, wobble: float = 0.0):
+    """A flight of ``policy`` that follows ``plan`` (a one-node Solution) with its powers scaled by
+    ``1 + wobble``, spends ``total_J`` and delivers the fraction ``delivered`` of the data."""
+    from aerocomm_cli.simulation.world import Flight
+
+    node = plan.nodes[0]
+    return Flight(policy=policy, time_s=plan.time_s, distance_m={node.id: node.distance_m},
+                  speed_mps={node.id: node.speed_mps * (1 + 0.1 * wobble)},
+                  buffer_bits={node.id: node.buffer_bits}, power_W={f"{node.id}->AP": node.power_W * (1 + wobble)},
+                  rate_bps={f"{node.id}->AP": node.rate_bps}, data_bits=node.data_bits,
+                  delivered_bits=delivered * node.data_bits, transmit_J=0.2 * total_J, propulsion_J=0.8 * total_J)
+
+
+@pytest.fixture(scope="module")
+def plan():
+    from aerocomm_cli import api
+
+    return api.solve(api.load(SCENARIOS / "paper_single_node.yaml", ["solver.intervals=100"]))
+
+
+def _simulation(plan, runs: list[dict]):
+    """A SimulationResult of ``runs``: per run, per policy, (total energy [kJ], fraction delivered)."""
+    from types import SimpleNamespace
+
+    from aerocomm_cli.simulation import RunResult, SimulationResult
+
+    return SimulationResult(
+        scenario_name="synthetic", simulation=SimpleNamespace(replan_every=10.0), nominal=plan,
+        runs=[RunResult(index, {policy: _flight(policy, plan, 1e3 * energy, share, wobble=0.05 * (index % 5 - 2))
+                                for policy, (energy, share) in run.items()}) for index, run in enumerate(runs)])
+
+
+def _runs(count: int, short_every: int) -> list[dict]:
+    """Runs in which open loop spends 10 % above the clairvoyant's 300 kJ, closed loop 3 %; every
+    ``short_every``-th run the open loop delivers 80 % and spends 10 % less than the clairvoyant."""
+    runs = []
+    for index in range(count):
+        short = short_every and index % short_every == 0
+        runs.append({"clairvoyant": (300.0, 1.0), "closed-loop": (309.0, 1.0),
+                     "open-loop": (270.0, 0.8) if short else (330.0, 1.0)})
+    return runs
+
+
+def test_runs_that_delivered_less_are_drawn_apart_not_among_the_cheap_ones(plan):
+    from aerocomm_cli.simulation.figures import energy_histogram
+
+    figure = energy_histogram(_simulation(plan, _runs(12, short_every=3)))
+    histogram, short = figure.axes
+    heights = {patches[0].get_label().split(":")[0]: sum(patch.get_height() for patch in patches)
+               for patches in histogram.containers}
+    assert heights == {"open-loop": 8, "closed-loop": 12}  # the 4 short open-loop runs are not counted here
+    lowest = min(patch.get_x() for patches in histogram.containers for patch in patches if patch.get_height())
+    assert lowest >= 0.0  # no run cheaper than the clairvoyant among those that delivered everything
+    labels = [text.get_text() for text in histogram.get_legend().get_texts()]
+    assert labels[0] == "open-loop: mean +10.00 %, p95 +10.00 % (8 runs)"  # over the runs that delivered
+    (points,) = short.get_lines()
+    np.testing.assert_allclose(points.get_xydata(), [[-10.0, 80.0]] * 4)
+    assert short.get_ylabel() == "delivered [%]" and points.get_label() == "open-loop: 4 short"
+
+
+def test_a_simulation_whose_runs_all_delivered_has_no_panel_of_short_runs(plan):
+    from aerocomm_cli.simulation.figures import energy_histogram
+
+    figure = energy_histogram(_simulation(plan, _runs(6, short_every=0)))
+    assert len(figure.axes) == 1 and "short" not in figure.axes[0].get_title()
+
+
+def _luminance(rgb) -> float:
+    """Relative luminance of an sRGB colour (WCAG 2)."""
+    linear = [channel / 12.92 if channel <= 0.04045 else ((channel + 0.055) / 1.055) ** 2.4 for channel in rgb[:3]]
+    return 0.2126 * linear[0] + 0.7152 * linear[1] + 0.0722 * linear[2]
+
+
+def _contrast(first, second) -> float:
+    light, dark = sorted((_luminance(first), _luminance(second)), reverse=True)
+    return (light + 0.05) / (dark + 0.05)
+
+
+def _over(rgba, background) -> np.ndarray:
+    """``rgba`` painted over ``background`` (RGB)."""
+    return rgba[3] * np.asarray(rgba[:3]) + (1 - rgba[3]) * np.asarray(background[:3])
+
+
+def test_the_fan_chart_bands_stand_out_from_the_page_from_each_other_and_from_the_median(plan):
+    """Two nodes' colours at 5-95 % over 25-75 %: the outer band was 15 % of the colour on white (orange at
+    1.15:1), the inner one hardly darker, the median the inner band's own colour."""
+    from aerocomm_cli.simulation.figures import fan_chart
+    from matplotlib.collections import PolyCollection
+
+    figure = fan_chart(_simulation(plan, _runs(8, short_every=0)))
+    white = (1.0, 1.0, 1.0)
+    for axis in figure.axes:
+        outer, inner = (collection for collection in axis.collections if isinstance(collection, PolyCollection))
+        outer_rgb = _over(outer.get_facecolor()[0], white)
+        inner_rgb = _over(inner.get_facecolor()[0], outer_rgb)
+        assert _contrast(outer_rgb, white) >= 1.3, axis.get_title()
+        assert _contrast(inner_rgb, outer_rgb) >= 1.3, axis.get_title()
+        median = max(axis.get_lines(), key=lambda line: line.get_linewidth())
+        assert _contrast(median.get_color(), inner_rgb) >= 2.5, axis.get_title()
+    labels = [text.get_text() for text in figure.legends[0].get_texts()]
+    assert labels == ["closed loop 5-95 %", "closed loop 25-75 %", "closed loop median", "nominal plan"]

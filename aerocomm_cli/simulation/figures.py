@@ -2,7 +2,8 @@
 
 * ``simulation_fan.png``: per node, transmit power, speed and buffer against time, the
   closed-loop runs as a median line inside 5-95 % and 25-75 % bands, the nominal plan on top;
-* ``simulation_energy.png``: a histogram per policy of the energy above the clairvoyant optimum [%];
+* ``simulation_energy.png``: a histogram per policy of the energy above the clairvoyant optimum [%] of
+  the runs that delivered all their data, and the runs that fell short apart, with what they delivered;
 * ``simulation_delivered.png``: per policy, each run's fraction of the data delivered, with the
   number of runs that fell short.
 """
@@ -13,9 +14,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
 
 from aerocomm_cli.figure_base import SMALL_FONT, node_color, save_figure
+from aerocomm_cli.simulation import SHORT_FRACTION
 from aerocomm_cli.simulation.world import POLICIES
 from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS, S_PER_MIN
 
@@ -23,6 +28,14 @@ if TYPE_CHECKING:
     from aerocomm_cli.simulation import SimulationResult
 
 POLICY_COLORS = {"open-loop": "#d62728", "closed-loop": "#1f77b4", "clairvoyant": "#2ca02c"}
+FAN = {
+    "outer": {"alpha": 0.3, "linewidth": 0},
+    "inner": {"alpha": 0.5, "linewidth": 0},
+    "edge": {"linewidth": 0.5, "alpha": 0.6},
+    "median": {"linewidth": 1.4},
+}
+"""The fan chart's bands (5-95 % over 25-75 %, both in the node's colour), the outer band's edges and
+the median (the node's colour, darker: it shows on the inner band)."""
 _GRID_POINTS = 400
 """The fan chart resamples every run on this many instants of the horizon."""
 
@@ -52,25 +65,34 @@ def fan_chart(result: SimulationResult) -> Figure:
                                 for run in result.runs])
             color = node_color(index)
             low, q25, median, q75, high = np.nanpercentile(samples, [5, 25, 50, 75, 95], axis=0)
-            axis.fill_between(grid_s / S_PER_MIN, low, high, color=color, alpha=0.15, linewidth=0,
-                              label="closed loop 5-95 %")
-            axis.fill_between(grid_s / S_PER_MIN, q25, q75, color=color, alpha=0.3, linewidth=0,
-                              label="closed loop 25-75 %")
-            axis.plot(grid_s / S_PER_MIN, median, color=color, linewidth=1.2, label="closed loop median")
+            minutes = grid_s / S_PER_MIN
+            axis.fill_between(minutes, low, high, color=color, **FAN["outer"])
+            axis.fill_between(minutes, q25, q75, color=color, **FAN["inner"])
+            for edge in (low, high):  # the outer band's edges, where its fill is faint
+                axis.plot(minutes, edge, color=color, **FAN["edge"])
+            axis.plot(minutes, median, color=_darker(color), **FAN["median"])
             planned = {"power": (nominal.time_s, plan.power_W, "intervals"),
                        "speed": (nominal.time_s, plan.speed_mps, "points"),
                        "buffer": (nominal.time_s, plan.buffer_bits, "points")}[quantity]
             plan_minutes, plan_values = _steps(*planned)
-            axis.plot(plan_minutes, plan_values * scale, color="black", linestyle="--", linewidth=1.0,
-                      label="nominal plan")
+            axis.plot(plan_minutes, plan_values * scale, color="black", linestyle="--", linewidth=1.0)
             axis.set_xlabel("time [min]")
             axis.set_ylabel(label)
             axis.set_title(f"{node_id}: {label.split(' [')[0]}", fontsize=10)
-    handles, labels = panels[0, 0].get_legend_handles_labels()
-    figure.legend(handles, labels, loc="outside lower center", ncols=4, fontsize=SMALL_FONT)
+    # The legend in grey: the bands are each node's colour, in every panel of its row.
+    handles = [Patch(color="gray", **FAN["outer"], label="closed loop 5-95 %"),
+               Patch(color="gray", **FAN["inner"], label="closed loop 25-75 %"),
+               Line2D([], [], color=_darker("gray"), **FAN["median"], label="closed loop median"),
+               Line2D([], [], color="black", linestyle="--", linewidth=1.0, label="nominal plan")]
+    figure.legend(handles=handles, loc="outside lower center", ncols=4, fontsize=SMALL_FONT)
     figure.suptitle(f"{result.scenario_name}: closed loop over {len(result.runs)} runs, re-planning every "
                     f"{result.simulation.replan_every:g} s")
     return figure
+
+
+def _darker(color: str, share: float = 0.45) -> tuple[float, float, float]:
+    """``color`` mixed with ``share`` black."""
+    return tuple((1 - share) * channel for channel in to_rgb(color))
 
 
 def _sample(flight, node_id: str, quantity: str, grid_s: np.ndarray) -> np.ndarray:
@@ -97,23 +119,51 @@ def _steps(time_s: np.ndarray, values: np.ndarray, kind: str) -> tuple[np.ndarra
 
 
 def energy_histogram(result: SimulationResult) -> Figure:
-    """Histogram of each policy's energy above the clairvoyant optimum [%], runs that delivered everything."""
-    figure = Figure(figsize=(7.0, 3.6), layout="constrained")
-    axis = figure.subplots()
+    """Each policy's energy above the clairvoyant optimum of the same run [%]: a histogram of the runs
+    that delivered all their data, and under it, apart, the runs that fell short, each at its energy
+    and the data it delivered (they spent less because they delivered less: among the others they
+    would read as the cheapest runs)."""
     clairvoyant = np.array([run.flights["clairvoyant"].total_J for run in result.runs])
     above = {policy: 100 * (np.array([run.flights[policy].total_J for run in result.runs]) - clairvoyant)
              / clairvoyant for policy in POLICIES if policy != "clairvoyant"}
-    values = np.concatenate(list(above.values()))
-    edges = np.histogram_bin_edges(values, bins=min(30, max(5, len(result.runs) // 3)))
+    delivered = {policy: np.array([run.flights[policy].delivered_fraction for run in result.runs])
+                 for policy in above}
+    full = {policy: delivered[policy] >= SHORT_FRACTION for policy in above}
+    short = sum(int(np.sum(~complete)) for complete in full.values())
+    figure = Figure(figsize=(7.0, 3.6 + (SHORT_RUNS_INCH if short else 0.0)), layout="constrained")
+    axes = figure.subplots(2 if short else 1, 1, sharex=True, squeeze=False,
+                           height_ratios=(3.6, SHORT_RUNS_INCH) if short else None)[:, 0]
+    axis = axes[0]
+    shown = np.concatenate([above[policy][full[policy]] for policy in above])
+    edges = np.histogram_bin_edges(shown if shown.size else [0.0], bins=min(30, max(5, len(result.runs) // 3)))
     for policy, excess in above.items():
-        axis.hist(excess, bins=edges, alpha=0.55, color=POLICY_COLORS[policy],
-                  label=f"{policy}: mean {np.mean(excess):+.2f} %, p95 {np.percentile(excess, 95):+.2f} %")
+        complete = excess[full[policy]]
+        if complete.size:  # a policy none of whose runs delivered everything has no histogram, and no entry
+            axis.hist(complete, bins=edges, alpha=0.55, color=POLICY_COLORS[policy],
+                      label=f"{policy}: mean {np.mean(complete):+.2f} %, p95 {np.percentile(complete, 95):+.2f} % "
+                            f"({complete.size} runs)")
     axis.axvline(0.0, color=POLICY_COLORS["clairvoyant"], linestyle="--", linewidth=1.0, label="clairvoyant (0)")
-    axis.set_xlabel("energy above the clairvoyant optimum [%]")
-    axis.set_ylabel("runs")
+    axis.set_ylabel("runs that delivered all")
     axis.legend(fontsize=SMALL_FONT)
-    axis.set_title(f"{result.scenario_name}: total energy over {len(result.runs)} runs")
+    axis.set_title(f"{result.scenario_name}: total energy over {len(result.runs)} runs"
+                   + (", the short ones apart" if short else ""))
+    if short:
+        below = axes[1]
+        for policy, excess in above.items():
+            missing = ~full[policy]
+            if np.any(missing):
+                below.plot(excess[missing], 100 * delivered[policy][missing], linestyle="none", marker="o",
+                           markersize=4, color=POLICY_COLORS[policy], alpha=0.8,
+                           label=f"{policy}: {int(np.sum(missing))} short")
+        below.set_ylabel("delivered [%]")
+        below.set_title("runs that delivered less, and spent less for it", fontsize=9)
+        below.legend(fontsize=SMALL_FONT)
+    axes[-1].set_xlabel("energy above the clairvoyant optimum [%]")
     return figure
+
+
+SHORT_RUNS_INCH = 1.8
+"""Height of the energy figure's panel of short runs [inch]."""
 
 
 def delivered_figure(result: SimulationResult) -> Figure:
@@ -121,15 +171,15 @@ def delivered_figure(result: SimulationResult) -> Figure:
     figure = Figure(figsize=(7.0, 3.4), layout="constrained")
     axis = figure.subplots()
     generator = np.random.default_rng(0)  # only spreads the dots sideways
+    names = []
     for position, policy in enumerate(POLICIES):
         fractions = 100 * np.array([run.flights[policy].delivered_fraction for run in result.runs])
-        short = int(np.sum(fractions < 100 * (1 - 1e-6)))
+        short = int(np.sum(fractions < 100 * SHORT_FRACTION))
         axis.boxplot(fractions, positions=[position], widths=0.5, showfliers=False)
         axis.scatter(position + generator.uniform(-0.15, 0.15, len(fractions)), fractions, s=10,
                      color=POLICY_COLORS[policy], alpha=0.7, zorder=3)
-        axis.annotate(f"{short} of {len(fractions)} short", (position, 1.0), xycoords=("data", "axes fraction"),
-                      xytext=(0, -2), textcoords="offset points", ha="center", va="top", fontsize=SMALL_FONT)
-    axis.set_xticks(range(len(POLICIES)), POLICIES)
+        names.append(f"{policy}\n{short} of {len(fractions)} short")  # under its box: on the box it covered the 100 % line
+    axis.set_xticks(range(len(POLICIES)), names)
     axis.set_ylabel("data delivered [%]")
-    axis.set_title(f"{result.scenario_name}: data delivered over {len(result.runs)} runs", pad=14)
+    axis.set_title(f"{result.scenario_name}: data delivered over {len(result.runs)} runs")
     return figure
