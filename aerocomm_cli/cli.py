@@ -28,6 +28,7 @@ from aerocomm_cli.errors import (
     SolverError,
     VerificationError,
 )
+from aerocomm_cli.figure_names import DEFAULT_DPI, DPI_RANGE, FIGURE_FAMILIES, parse_dpi, parse_families
 from aerocomm_cli.files import FIGURE_FORMATS
 
 if TYPE_CHECKING:
@@ -136,6 +137,13 @@ stderr = _DeferredConsole(stderr=True)
 
 FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
+FiguresOption = Annotated[list[str], typer.Option(
+    "--figures", metavar="NAME,...", help=f"Only these figures (repeatable): {', '.join(FIGURE_FAMILIES)} "
+    "(default: those that suit the network; a swarm gets nodes and multiple_access instead of node and mac).")]
+DpiOption = Annotated[str | None, typer.Option(
+    "--dpi", metavar="N",
+    help=f"Figure resolution, {DPI_RANGE[0]} to {DPI_RANGE[1]} dots per inch (default {DEFAULT_DPI}).",
+    show_default=False)]
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
 SetOption = Annotated[
     list[str],
@@ -352,14 +360,19 @@ def solve(
     as_json: Annotated[bool, typer.Option("--json", help="Print the summary as JSON, nothing else.")] = False,
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
     fmt: FormatOption = FigureFormat.png,
+    figures: FiguresOption = [],
+    dpi: DpiOption = None,
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
     from aerocomm_cli.files import figure_files, folder_name
 
+    families, resolution = parse_families(figures), parse_dpi(dpi)
+    if no_plots and families:
+        raise ScenarioError("--figures", "give at most one of --figures and --no-plots")
     with _drawing_ahead(plots=not no_plots) as drawing:
         scenario, solution = _load_and_solve(file, set_, as_json)
         folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
-                               drawing=drawing)
+                               drawing=drawing, figures=families, dpi=resolution)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
@@ -557,9 +570,16 @@ def plot(
     at: Annotated[list[str], typer.Option("--at", help='An instant for the capacity-region figures, e.g. "10 min" '
                                           'or "90 s"; a bare number is in minutes (repeatable; default: three '
                                           'where both transmit).')] = [],
+    figures: FiguresOption = [],
+    dpi: DpiOption = None,
 ) -> None:
     """Draw the figures of a result file: trajectories, buffers, geometry, energy, MAC and capacity regions."""
     from aerocomm_cli.units import TIME, split_number_unit
+
+    families, resolution = parse_families(figures), parse_dpi(dpi)
+    if at and families and "capacity_region" not in families:
+        raise ScenarioError("--at", "the instants are those of the capacity-region figures, "
+                            "which --figures leaves out")
 
     def minutes(text: str) -> float:
         split = split_number_unit(text)
@@ -581,9 +601,9 @@ def plot(
     if at and not capacity_region_receivers(solution):
         raise ScenarioError("--at", "this result has no capacity-region figure "
                             "(no receiver hears two transmitters at once)")
-    figures = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at),
-                            workers=os.cpu_count() or 1)
-    for path in figures:
+    written = write_figures(solution, problem, output or result.parent, fmt.value, region_minutes=tuple(at),
+                            workers=os.cpu_count() or 1, families=families, dpi=resolution)
+    for path in written:
         stdout.print(f"wrote {path}", markup=False, highlight=False)
 
 

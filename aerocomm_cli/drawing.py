@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from aerocomm_cli.errors import AerocommError, OutputError
+from aerocomm_cli.figure_names import DEFAULT_DPI
 from aerocomm_cli.processes import FORKING, die_with
 
 if TYPE_CHECKING:
@@ -65,7 +66,8 @@ class FigureProcess:
             theirs.close()
 
     def write_figures(self, solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
-                      region_minutes: tuple[float, ...] = ()) -> list[Path]:
+                      region_minutes: tuple[float, ...] = (), families: tuple[str, ...] | None = None,
+                      dpi: int = DEFAULT_DPI) -> list[Path]:
         """:func:`aerocomm_cli.plots.write_figures` with :attr:`workers`, in the process started ahead.
 
         Raises
@@ -78,7 +80,7 @@ class FigureProcess:
         if self._drawn:
             raise RuntimeError("a FigureProcess draws one set of figures")
         self._drawn = True
-        task = (solution, problem, folder, fmt, region_minutes, self.workers)
+        task = (solution, problem, folder, fmt, region_minutes, self.workers, families, dpi)
         if self._process is None:
             return _write_figures(*task)
         connection, self._connection = self._connection, None
@@ -144,10 +146,11 @@ class _RemoteTraceback(Exception):
 
 
 def _write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str,
-                   region_minutes: tuple[float, ...], workers: int) -> list[Path]:
+                   region_minutes: tuple[float, ...], workers: int, families: tuple[str, ...] | None,
+                   dpi: int) -> list[Path]:
     from aerocomm_cli.plots import write_figures
 
-    return write_figures(solution, problem, folder, fmt, region_minutes, workers=workers)
+    return write_figures(solution, problem, folder, fmt, region_minutes, workers=workers, families=families, dpi=dpi)
 
 
 def _serve(mine: Connection, parents: Connection, parent: int) -> None:

@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.patches import StepPatch
 
+from aerocomm_cli.figure_names import DEFAULT_DPI
 from aerocomm_cli.files import FIGURE_FORMATS, atomic_path
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.solution import SENDING_THRESHOLD_REL, LinkTrajectory, Solution
@@ -25,8 +26,8 @@ from aerocomm_cli.units import S_PER_MIN
 
 FORMATS = FIGURE_FORMATS
 STYLE = {
-    "figure.dpi": 110,
-    "savefig.dpi": 110,
+    "figure.dpi": DEFAULT_DPI,
+    "savefig.dpi": DEFAULT_DPI,
     "font.size": 10,
     "axes.titlesize": 11,
     "axes.labelsize": 10,
@@ -93,6 +94,11 @@ class PowerScale:
             axis.plot([], [], linestyle="none", label=self.limit_note(label))
 
 
+def style(dpi: int = DEFAULT_DPI) -> dict:
+    """:data:`STYLE` at ``dpi`` [dots per inch]."""
+    return {**STYLE, "figure.dpi": dpi, "savefig.dpi": dpi}
+
+
 def new_figure(kind: str, layout: str | None = "constrained") -> Figure:
     """An empty figure of the size of ``kind`` (:data:`SIZES`)."""
     return Figure(figsize=SIZES[kind], layout=layout)
@@ -138,16 +144,17 @@ def legend_outside(axis, **options) -> None:
     axis.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0, **options)
 
 
-def save_figure(make: Callable[[], Figure], target: str | Path) -> Path:
-    """Draw a figure in the project's style and write it to ``target`` (its suffix the format), atomically.
+def save_figure(make: Callable[[], Figure], target: str | Path, dpi: int = DEFAULT_DPI) -> Path:
+    """Draw a figure in the project's style at ``dpi`` [dots per inch] and write it to ``target`` (its
+    suffix the format), atomically.
 
     A PNG is drawn once, which lays the figure out (``savefig`` lays it out in a draw of its
     own first), and compressed with :data:`PNG_OPTIONS`. Its layout (constrained, or by hand,
-    :func:`fit_column`) already fits everything in it: no ``bbox_inches="tight"``, which
-    measures the figure in one more draw.
+    :func:`~aerocomm_cli.figure_layout.fit_column`) already fits everything in it: no
+    ``bbox_inches="tight"``, which measures the figure in one more draw.
     """
     fmt = Path(target).suffix.lstrip(".") or "png"
-    with matplotlib.rc_context(STYLE):
+    with matplotlib.rc_context(style(dpi)):
         figure = make()
         with atomic_path(target) as temporary:
             if fmt == "png":

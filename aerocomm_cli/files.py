@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from aerocomm_cli.errors import OutputError
+from aerocomm_cli.figure_names import FIGURE_FAMILIES, PER_ID
 
 
 def _read_umask() -> int:
@@ -302,7 +303,8 @@ FIGURE_FORMATS = ("png", "pdf", "svg")
 """File formats of figures (:func:`aerocomm_cli.plots.write_figures`); here, away from matplotlib,
 so that ``--help`` and ``solve --no-plots`` do not import it."""
 
-_FIGURE_NAMES = re.compile(r"(node_.+|buffers|geometry|energy|mac_.+|capacity_region_.+)\.(png|pdf|svg)")
+_FIGURE_NAMES = re.compile("(" + "|".join(f"{family}_.+" if family in PER_ID else family for family in FIGURE_FAMILIES)
+                           + r")\.(" + "|".join(FIGURE_FORMATS) + ")")
 
 
 def is_figure(name: str) -> bool:

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.ticker import MaxNLocator
 
 from aerocomm_cli import physics
 from aerocomm_cli.figure_base import (
     BOUND,
     SIZES,
+    SMALL_FONT,
     PowerScale,
     carries_data,
     incoming_links,
@@ -40,6 +42,8 @@ TWIN_BANDS = ((0.0, 0.46), (0.56, 1.0))
 (power, rate) and for the one on its twin (force, speed), so that neither covers the other."""
 TOTAL_UNDER_LINKS = {"linewidth": 3.2, "alpha": 0.45}
 """A node's total power and rate, drawn under its per-link curves."""
+BUFFERS_NAMED_MOST = 12
+"""The buffers figure names each node's lines in its legend up to this many nodes."""
 BUFFER_CAPACITY_SHOWN = 1.5
 """The buffers figure draws a node's buffer capacity when it is below this multiple of the most data shown."""
 
@@ -167,7 +171,8 @@ def _merged_legend(axis, twin=None, columns: int = 3) -> None:
 def buffers_figure(solution: Solution, problem: Problem) -> Figure:
     """Data held by every node over time, relays included (``NodeTrajectory.buffer_bits``); for a
     node that receives on some link also what it has received (dotted), and a buffer capacity
-    that the data comes near (dashed)."""
+    that the data comes near (dashed). Beyond :data:`BUFFERS_NAMED_MOST` nodes the legend tells what
+    each kind of line means instead of naming every node's."""
     figure = new_figure("buffers", layout=None)
     axis = figure.subplots()
     minutes = minutes_of(solution)
@@ -193,9 +198,16 @@ def buffers_figure(solution: Solution, problem: Problem) -> Figure:
             axis.axhline(capacity / BITS_PER_MB, color=color, **BOUND, label=f"{node.id}: buffer capacity")
     axis.set_xlabel("time [min]")
     axis.set_ylabel("data [MB]")
-    axis.set_title(f"{solution.scenario}: buffers")
     axis.set_ylim(bottom=0)
-    legend_outside(axis)
+    if len(solution.nodes) <= BUFFERS_NAMED_MOST:
+        axis.set_title(f"{solution.scenario}: buffers")
+        legend_outside(axis)
+    else:  # a legend of 40 entries ran off the figure: what each kind of line means, once
+        axis.set_title(f"{solution.scenario}: buffers of {len(solution.nodes)} nodes, colours by node")
+        kinds = [("-", "in buffer"), (":", "received from other nodes"), (BOUND["linestyle"], "buffer capacity")]
+        drawn = {line.get_linestyle() for line in axis.get_lines()}
+        legend_outside(axis, handles=[Line2D([], [], color="gray", linestyle=style, label=label)
+                                      for style, label in kinds if style in drawn], fontsize=SMALL_FONT)
     fit_column(figure, [axis], legend_outside=True)
     return figure
 

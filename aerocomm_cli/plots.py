@@ -3,9 +3,10 @@
 Plotting reads only a :class:`~aerocomm_cli.solution.Solution` and the
 :class:`~aerocomm_cli.problem.Problem` it solved (both restored from a result
 file by :func:`aerocomm_cli.hdf5.read_solution`), never solver objects. The figures are
-drawn by :mod:`aerocomm_cli.node_figures`, :mod:`aerocomm_cli.geometry_figures` and
-:mod:`aerocomm_cli.mac_figures`, in the style of :mod:`aerocomm_cli.figure_base`; this module
-says which figures a solution has and writes them, in processes of their own where it can.
+drawn by :mod:`aerocomm_cli.node_figures`, :mod:`aerocomm_cli.geometry_figures`,
+:mod:`aerocomm_cli.mac_figures` and :mod:`aerocomm_cli.network_figures`, in the style of
+:mod:`aerocomm_cli.figure_base`; this module says which figures a solution has (by family,
+:mod:`aerocomm_cli.figure_names`) and writes them, in processes of their own where it can.
 """
 
 from __future__ import annotations
@@ -21,53 +22,79 @@ import matplotlib
 from matplotlib.figure import Figure
 
 from aerocomm_cli.drawing import died, start_drawing_process
-from aerocomm_cli.figure_base import FORMATS, STYLE, save_figure
+from aerocomm_cli.figure_base import FORMATS, save_figure, style
 from aerocomm_cli.files import figure_files  # noqa: F401 - re-exported
 from aerocomm_cli.geometry_figures import geometry_figure
+from aerocomm_cli.figure_names import DEFAULT_DPI, FIGURE_FAMILIES, PER_NODE_MOST, PER_RECEIVER_MOST, default_families
 from aerocomm_cli.mac_figures import capacity_region_figure, capacity_region_receivers, mac_figure, multiple_access
+from aerocomm_cli.network_figures import multiple_access_figure, nodes_figure
 from aerocomm_cli.node_figures import buffers_figure, energy_figure, node_figure
 from aerocomm_cli.problem import Problem
 from aerocomm_cli.processes import FORKING
 from aerocomm_cli.solution import Solution
 
-__all__ = ["FORMATS", "buffers_figure", "capacity_region_figure", "capacity_region_receivers", "draw",
-           "energy_figure", "figure_makers", "geometry_figure", "mac_figure", "node_figure", "save_figure",
-           "write_figures"]
+__all__ = ["FORMATS", "PER_NODE_MOST", "PER_RECEIVER_MOST", "buffers_figure", "capacity_region_figure",
+           "capacity_region_receivers", "draw", "energy_figure", "figure_makers", "geometry_figure", "mac_figure",
+           "multiple_access", "multiple_access_figure", "node_figure", "nodes_figure", "save_figure", "write_figures"]
 
 
-def figure_makers(solution: Solution, problem: Problem,
-                  region_minutes: tuple[float, ...] = ()) -> dict[str, Callable[[], Figure]]:
-    """Every figure that applies to ``solution``, by name, as a function that draws it.
+def figure_makers(solution: Solution, problem: Problem, region_minutes: tuple[float, ...] = (),
+                  families: tuple[str, ...] | None = None) -> dict[str, Callable[[], Figure]]:
+    """The figures of ``families`` that apply to ``solution``, by name, as functions that draw them.
 
-    ``region_minutes``: the instants [min] of the capacity-region figures (default: three
-    in the first half of the time both transmit).
+    Parameters
+    ----------
+    solution, problem
+        A solution and the problem it solved.
+    region_minutes
+        The instants [min] of the capacity-region figures (default: three where both transmit).
+    families
+        Names of :data:`~aerocomm_cli.figure_names.FIGURE_FAMILIES`; by default those of
+        :func:`~aerocomm_cli.figure_names.default_families` (a swarm gets its nodes and receivers
+        at a glance instead of a figure each).
     """
-    figures: dict[str, Callable[[], Figure]] = {}
-    for node in solution.nodes:
-        figures[f"node_{node.id}"] = lambda node_id=node.id: node_figure(solution, problem, node_id)
-    figures["buffers"] = lambda: buffers_figure(solution, problem)
-    figures["geometry"] = lambda: geometry_figure(solution, problem)
-    figures["energy"] = lambda: energy_figure(solution, problem)
+    receivers = multiple_access(solution)
+    if families is None:
+        families = default_families(len(solution.nodes), len(receivers))
     with_region = capacity_region_receivers(solution)
-    for order in multiple_access(solution):
-        figures[f"mac_{order.receiver}"] = lambda receiver=order.receiver: mac_figure(solution, problem, receiver)
-        if order.receiver in with_region:
-            figures[f"capacity_region_{order.receiver}"] = (
-                lambda receiver=order.receiver: capacity_region_figure(solution, problem, receiver,
-                                                                       minutes=region_minutes)
-            )
+    figures: dict[str, Callable[[], Figure]] = {}
+    for family in FIGURE_FAMILIES:  # in this order, whatever the order asked
+        if family not in families:
+            continue
+        if family == "node":
+            for node in solution.nodes:
+                figures[f"node_{node.id}"] = lambda node_id=node.id: node_figure(solution, problem, node_id)
+        elif family == "mac":
+            for order in receivers:
+                figures[f"mac_{order.receiver}"] = lambda receiver=order.receiver: mac_figure(solution, problem,
+                                                                                              receiver)
+        elif family == "capacity_region":
+            for receiver in with_region:
+                figures[f"capacity_region_{receiver}"] = (
+                    lambda receiver=receiver: capacity_region_figure(solution, problem, receiver,
+                                                                     minutes=region_minutes))
+        elif family == "multiple_access":
+            if receivers:
+                figures[family] = lambda: multiple_access_figure(solution, problem)
+        else:
+            figures[family] = lambda draw=_WHOLE[family]: draw(solution, problem)
     return figures
 
 
-def draw(make: Callable[[], Figure]) -> Figure:
-    """One figure of :func:`figure_makers`, drawn in the project's style."""
-    with matplotlib.rc_context(STYLE):
+_WHOLE = {"nodes": nodes_figure, "buffers": buffers_figure, "geometry": geometry_figure, "energy": energy_figure}
+"""The families of one figure for the whole solution, by the function that draws it."""
+
+
+def draw(make: Callable[[], Figure], dpi: int = DEFAULT_DPI) -> Figure:
+    """One figure of :func:`figure_makers`, drawn in the project's style at ``dpi`` [dots per inch]."""
+    with matplotlib.rc_context(style(dpi)):
         return make()
 
 
 def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt: str = "png",
-                  region_minutes: tuple[float, ...] = (), workers: int = 1) -> list[Path]:
-    """Write every figure that applies to ``solution`` into ``folder`` (:func:`save_figure`).
+                  region_minutes: tuple[float, ...] = (), workers: int = 1, families: tuple[str, ...] | None = None,
+                  dpi: int = DEFAULT_DPI) -> list[Path]:
+    """Write the figures of ``families`` that apply to ``solution`` into ``folder`` (:func:`save_figure`).
 
     Parameters
     ----------
@@ -85,6 +112,11 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
         with this process, and at Ctrl-C. Where this process cannot fork (not Linux), or no pool
         of processes can be made, they are drawn here one after the other. Forking a process that
         runs threads (Jupyter, Dask) can deadlock the child: there, keep 1.
+    families
+        The figure families to write, as in :func:`figure_makers` (by default those that suit the
+        size of the network).
+    dpi
+        Resolution [dots per inch]: of PNGs, and of what PDFs and SVGs hold as images.
 
     Returns
     -------
@@ -97,21 +129,21 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
     """
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {FORMATS}, got {fmt!r}")
-    makers = figure_makers(solution, problem, region_minutes)
+    makers = figure_makers(solution, problem, region_minutes, families)
     targets = {name: Path(folder) / f"{name}.{fmt}" for name in makers}
     workers = min(workers, len(makers))
     pool = None
     if workers > 1 and FORKING:
-        try:
+        try:  # the processes start with the solution in memory: a task is a figure's name
             pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork"),
-                                       initializer=start_drawing_process, initargs=(os.getpid(),))
+                                       initializer=_start_drawing,
+                                       initargs=(os.getpid(), solution, problem, region_minutes, families))
         except OSError:  # no semaphores for its queues (a container without /dev/shm)
             pass
     if pool is None:
-        return [save_figure(make, targets[name]) for name, make in makers.items()]
+        return [save_figure(make, targets[name], dpi=dpi) for name, make in makers.items()]
     try:
-        tasks = [pool.submit(_write_figure, solution, problem, region_minutes, name, target)
-                 for name, target in targets.items()]
+        tasks = [pool.submit(_write_figure, name, target, dpi) for name, target in targets.items()]
         return [task.result() for task in tasks]
     except BrokenProcessPool:
         raise died(folder) from None
@@ -119,7 +151,17 @@ def write_figures(solution: Solution, problem: Problem, folder: str | Path, fmt:
         pool.shutdown(cancel_futures=True)
 
 
-def _write_figure(solution: Solution, problem: Problem, region_minutes: tuple[float, ...], name: str,
-                  target: Path) -> Path:
+_drawn: dict[str, Callable[[], Figure]] = {}
+"""In a process of :func:`write_figures`' pool: the figures it may be asked to draw, by name."""
+
+
+def _start_drawing(parent: int, solution: Solution, problem: Problem, region_minutes: tuple[float, ...],
+                   families: tuple[str, ...] | None) -> None:
+    """A process of :func:`write_figures`' pool: die with ``parent``, and know the figures it draws."""
+    start_drawing_process(parent)
+    _drawn.update(figure_makers(solution, problem, region_minutes, families))
+
+
+def _write_figure(name: str, target: Path, dpi: int) -> Path:
     """One task of :func:`write_figures`: the figure ``name`` written to ``target``."""
-    return save_figure(figure_makers(solution, problem, region_minutes)[name], target)
+    return save_figure(_drawn[name], target, dpi=dpi)

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from aerocomm_cli import geometry, physics
+from aerocomm_cli.figure_names import DEFAULT_DPI
 from aerocomm_cli.problem import NodeSpec, Problem
 
 if TYPE_CHECKING:
@@ -241,12 +242,16 @@ class Solution:
         return summary(self)
 
     def save(self, folder: str | Path, *, plots: bool = True, format: str = "png",
-             drawing: FigureProcess | None = None) -> Path:
+             drawing: FigureProcess | None = None, figures: Sequence[str] | None = None,
+             dpi: int | None = None) -> Path:
         """Write ``solution.h5``, ``summary.json`` and (``plots``) the figures into ``folder``, as one unit.
 
         The figures are drawn here, one after the other, or by ``drawing``, a
         :class:`~aerocomm_cli.drawing.FigureProcess`: a process started earlier (it loads
-        matplotlib meanwhile) that draws them with a process per worker.
+        matplotlib meanwhile) that draws them with a process per worker. ``figures``: the figure
+        families to write (:data:`~aerocomm_cli.figure_names.FIGURE_FAMILIES`; by default those
+        that suit the size of the network); ``dpi``: their resolution [dots per inch] (default
+        :data:`~aerocomm_cli.figure_names.DEFAULT_DPI`).
 
         They are written into a temporary folder beside ``folder`` that then takes its place
         (:func:`aerocomm_cli.files.atomic_folder`): ``folder`` holds the whole old result or the
@@ -270,12 +275,13 @@ class Solution:
         with atomic_folder(folder, owns=lambda name: name in ("solution.h5", "summary.json") or is_figure(name)) as new:
             write_solution(new / "solution.h5", self, self.scenario_yaml)
             write_json(new / "summary.json", self.summary())
+            chosen = {"families": tuple(figures) if figures is not None else None, "dpi": dpi or DEFAULT_DPI}
             if plots and drawing is not None:
-                drawing.write_figures(self, self._problem(), new, format)
+                drawing.write_figures(self, self._problem(), new, format, **chosen)
             elif plots:  # matplotlib is imported only to draw
                 from aerocomm_cli.plots import write_figures
 
-                write_figures(self, self._problem(), new, format)
+                write_figures(self, self._problem(), new, format, **chosen)
         return folder
 
     def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:
@@ -287,18 +293,25 @@ class Solution:
         return verify(problem, self, refinement=refinement,
                       tolerance=problem.tolerance if tolerance is None else tolerance)
 
-    def plot(self, name: str | None = None, *, at_min: Sequence[float] = ()) -> Any:
-        """The figures as matplotlib figures: a mapping name -> figure, or the one called ``name``
-        (``geometry``, ``buffers``, ``energy``, ``node_<id>``, ``mac_<receiver>``,
-        ``capacity_region_<receiver>``); ``at_min``: instants of the capacity-region figures [min]."""
+    def plot(self, name: str | None = None, *, at_min: Sequence[float] = (), figures: Sequence[str] | None = None,
+             dpi: int | None = None) -> Any:
+        """The figures as matplotlib figures: a mapping name -> figure of the ``figures`` families
+        (:data:`~aerocomm_cli.figure_names.FIGURE_FAMILIES`; by default those that suit the size of the
+        network, as ``save`` writes them), or the one called ``name``, of any family (``geometry``,
+        ``buffers``, ``energy``, ``nodes``, ``multiple_access``, ``node_<id>``, ``mac_<receiver>``,
+        ``capacity_region_<receiver>``); ``at_min``: instants of the capacity-region figures [min];
+        ``dpi``: their resolution [dots per inch]."""
+        from aerocomm_cli.figure_names import FIGURE_FAMILIES
         from aerocomm_cli.plots import draw, figure_makers
 
-        makers = figure_makers(self, self._problem(), tuple(at_min))
+        dpi = dpi or DEFAULT_DPI
         if name is None:
-            return {figure: draw(make) for figure, make in makers.items()}
+            makers = figure_makers(self, self._problem(), tuple(at_min), tuple(figures) if figures else None)
+            return {figure: draw(make, dpi) for figure, make in makers.items()}
+        makers = figure_makers(self, self._problem(), tuple(at_min), tuple(FIGURE_FAMILIES))
         if name not in makers:
             raise KeyError(f"no figure {name!r} for this solution (figures: {', '.join(makers)})")
-        return draw(makers[name])
+        return draw(makers[name], dpi)
 
     def to_xarray(self) -> Any:
         """An :class:`xarray.Dataset` (needs the ``xarray`` extra; :func:`aerocomm_cli.frames.to_xarray`)."""

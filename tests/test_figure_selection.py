@@ -1,0 +1,152 @@
+"""Which figures are written, at what resolution, and what they cost: ``--figures`` and ``--dpi`` on
+``solve`` and ``plot``, and a swarm's figures of all nodes and receivers instead of one each."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from PIL import Image
+
+from aerocomm_cli import api, plots
+from aerocomm_cli.cli import app
+from aerocomm_cli.figure_base import SIZES
+from aerocomm_cli.figure_names import DEFAULT_DPI, FIGURE_FAMILIES
+from conftest import PAPER_SINGLE, SCENARIOS, one_error_line
+
+MAC = SCENARIOS / "paper_two_node_mac.yaml"
+FAST = ["--set", "solver.intervals=200"]
+
+
+def _stems(folder) -> set[str]:
+    return {path.stem for path in folder.glob("*.png")}
+
+
+@pytest.fixture(scope="module")
+def mac_result(tmp_path_factory):
+    """The paper's two-node MAC solved once through the CLI, without figures: its solution.h5."""
+    from typer.testing import CliRunner
+
+    out = tmp_path_factory.mktemp("mac")
+    done = CliRunner().invoke(app, ["solve", str(MAC), *FAST, "-o", str(out), "--no-plots"])
+    assert done.exit_code == 0, done.output
+    return out / "paper-two-node-mac" / "solution.h5"
+
+
+def test_solve_writes_only_the_figures_named(runner, tmp_path):
+    done = runner.invoke(app, ["solve", str(MAC), *FAST, "-o", str(tmp_path), "--figures", "geometry,mac"])
+    assert done.exit_code == 0, done.output
+    assert _stems(tmp_path / "paper-two-node-mac") == {"geometry", "mac_AP"}
+    assert done.stdout.rstrip().endswith("and 2 figures")
+
+
+def test_plot_writes_only_the_figures_named_and_takes_the_option_repeated(runner, mac_result, tmp_path):
+    done = runner.invoke(app, ["plot", str(mac_result), "-o", str(tmp_path), "--figures", "node",
+                               "--figures", "capacity_region"])
+    assert done.exit_code == 0, done.output
+    assert _stems(tmp_path) == {"node_U1", "node_U2", "capacity_region_AP"}
+    assert [line.split("/")[-1] for line in done.stdout.splitlines()] == ["node_U1.png", "node_U2.png",
+                                                                         "capacity_region_AP.png"]
+
+
+@pytest.mark.parametrize("command", ["solve", "plot"])
+def test_an_unknown_figure_is_one_line_that_lists_the_figures(runner, mac_result, tmp_path, command):
+    target = str(MAC) if command == "solve" else str(mac_result)
+    done = runner.invoke(app, [command, target, "-o", str(tmp_path / "out"), "--figures", "geometry,map"])
+    assert one_error_line(done) == f"error: --figures: no figure 'map'; the figures are {', '.join(FIGURE_FAMILIES)}"
+    assert not (tmp_path / "out").exists()  # solve stops before it solves
+
+
+@pytest.mark.parametrize(("command", "dpi"), [("solve", 60), ("plot", 200)])
+def test_dpi_sets_the_resolution_of_every_figure(runner, mac_result, tmp_path, command, dpi):
+    target = str(MAC) if command == "solve" else str(mac_result)
+    done = runner.invoke(app, [command, target, *(FAST if command == "solve" else []), "-o", str(tmp_path),
+                               "--dpi", str(dpi), "--figures", "node,energy,mac"])
+    assert done.exit_code == 0, done.output
+    folder = tmp_path / "paper-two-node-mac" if command == "solve" else tmp_path
+    with Image.open(folder / "mac_AP.png") as image:
+        assert image.size == tuple(round(inch * dpi) for inch in SIZES["mac"])
+        assert round(image.info["dpi"][0]) == dpi
+    with Image.open(folder / "node_U1.png") as image:
+        assert image.size == tuple(round(inch * dpi) for inch in SIZES["node"])
+
+
+def test_without_dpi_the_figures_keep_their_resolution(mac_result, tmp_path):
+    from aerocomm_cli.hdf5 import load_result
+
+    (written,) = plots.write_figures(*load_result(mac_result), tmp_path, families=("mac",))
+    with Image.open(written) as image:
+        assert image.size == tuple(round(inch * DEFAULT_DPI) for inch in SIZES["mac"])
+
+
+@pytest.mark.parametrize("command", ["solve", "plot"])
+@pytest.mark.parametrize("value", ["0", "-3", "49", "601", "many", "1e3", "72.5", ""])
+def test_a_bad_dpi_is_one_line_and_writes_nothing(runner, mac_result, tmp_path, command, value):
+    target = str(MAC) if command == "solve" else str(mac_result)
+    done = runner.invoke(app, [command, target, "-o", str(tmp_path / "out"), "--dpi", value])
+    line = one_error_line(done)
+    assert line.startswith("error: --dpi: expected ") and "50 to 600" in line, line
+    assert not (tmp_path / "out").exists()
+
+
+def test_figures_and_no_plots_together_are_refused(runner, tmp_path):
+    done = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path), "--figures", "geometry", "--no-plots"])
+    assert one_error_line(done) == "error: --figures: give at most one of --figures and --no-plots"
+
+
+def test_instants_for_a_capacity_region_that_is_not_drawn_are_refused(runner, mac_result, tmp_path):
+    done = runner.invoke(app, ["plot", str(mac_result), "-o", str(tmp_path), "--at", "8", "--figures", "mac"])
+    assert one_error_line(done).startswith("error: --at: the instants are those of the capacity-region figures")
+
+
+@pytest.fixture(scope="module")
+def swarm():
+    return api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml", ["solver.intervals=40"]))
+
+
+def test_a_swarm_gets_one_figure_of_all_nodes_and_one_of_all_receivers_instead_of_one_each(swarm, tmp_path):
+    written = [path.stem for path in plots.write_figures(swarm, swarm.problem, tmp_path)]
+    assert written == ["nodes", "buffers", "geometry", "energy", "multiple_access"]
+    nodes = swarm.plot("nodes")
+    assert [axis.get_title() for axis in nodes.axes if axis.get_title()] == [
+        "(a) transmit power of each node", "(b) data rate of each node", "(c) data held of each node"]
+    assert "every node at 65 km/h" in nodes.get_suptitle() and "--figures node" in nodes.get_suptitle()
+    power = nodes.axes[0]
+    assert [label.get_text() for label in power.get_yticklabels()] == [node.id for node in swarm.nodes]
+    receivers = swarm.plot("multiple_access")
+    (rate_axis, count_axis, *_) = receivers.axes
+    assert len(rate_axis.get_yticks()) == len(plots.multiple_access(swarm)) > plots.PER_RECEIVER_MOST
+    assert "--figures mac,capacity_region" in receivers.get_suptitle()
+
+
+def test_every_figure_of_a_swarm_can_still_be_asked_for(swarm, tmp_path):
+    asked = plots.figure_makers(swarm, swarm.problem, families=("node", "mac"))
+    assert len([name for name in asked if name.startswith("node_")]) == len(swarm.nodes)
+    assert len([name for name in asked if name.startswith("mac_")]) == len(plots.multiple_access(swarm))
+    assert swarm.plot("node_U3").axes[0].get_title().startswith("(a) U3")  # by name, whatever the default
+
+
+def test_a_network_of_few_nodes_keeps_a_figure_for_each(tmp_path):
+    solution = api.solve(api.load(SCENARIOS / "relay_chain.yaml", ["solver.intervals=60"]))
+    assert list(plots.figure_makers(solution, solution.problem)) == [
+        "node_U1", "node_U2", "node_U3", "buffers", "geometry", "energy"]
+
+
+def test_the_buffers_of_a_crowd_have_a_legend_of_kinds_of_line_not_of_nodes(swarm):
+    (axis,) = swarm.plot("buffers").axes
+    labels = [text.get_text() for text in axis.get_legend().get_texts()]
+    assert labels == ["in buffer", "received from other nodes"]
+    assert axis.get_title() == "swarm-16-relaying: buffers of 16 nodes, colours by node"
+
+
+def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path):
+    """31 figures of this swarm took 24.8 s to draw against a 7.5 s solve; its default figures now cost
+    less than the solve, in processor time (of this process alone: drawn here, one after the other)."""
+    started = time.process_time()
+    solution = api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml"))
+    solving = time.process_time() - started
+    started = time.process_time()
+    written = plots.write_figures(solution, solution.problem, tmp_path, workers=1)
+    drawing = time.process_time() - started
+    assert len(written) == 5
+    assert drawing < solving, (drawing, solving)
