@@ -596,8 +596,11 @@ def plot(
     outside = [minute for minute in at if not 0 <= minute <= horizon_min]
     if outside:
         raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
-    from aerocomm_cli.plots import capacity_region_receivers, write_figures
+    from aerocomm_cli.plots import capacity_region_receivers, figure_makers, write_figures
 
+    if families and not figure_makers(solution, problem, families=families):
+        raise ScenarioError("--figures", f"this result has no figure of {', '.join(families)} "
+                            f"(its figures: {', '.join(figure_makers(solution, problem))})")
     if at and not capacity_region_receivers(solution):
         raise ScenarioError("--at", "this result has no capacity-region figure "
                             "(no receiver hears two transmitters at once)")

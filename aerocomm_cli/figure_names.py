@@ -55,9 +55,12 @@ def parse_families(texts: Iterable[str]) -> tuple[str, ...] | None:
     ScenarioError
         Naming ``--figures``, for a name that is no family, with the valid ones.
     """
+    texts = list(texts)
+    if not texts:
+        return None
     names = [name.strip() for text in texts for name in text.split(",") if name.strip()]
     if not names:
-        return None
+        raise ScenarioError("--figures", f"expected names of figures: {', '.join(FIGURE_FAMILIES)}")
     unknown = [name for name in names if name not in FIGURE_FAMILIES]
     if unknown:
         raise ScenarioError("--figures", f"no figure {unknown[0]!r}; the figures are {', '.join(FIGURE_FAMILIES)}")

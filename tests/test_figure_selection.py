@@ -150,3 +150,18 @@ def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path):
     drawing = time.process_time() - started
     assert len(written) == 5
     assert drawing < solving, (drawing, solving)
+
+
+@pytest.mark.parametrize("value", ["", " , "])
+def test_figures_given_without_a_name_is_one_line(runner, tmp_path, value):
+    done = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path / "out"), "--figures", value])
+    assert one_error_line(done) == f"error: --figures: expected names of figures: {', '.join(FIGURE_FAMILIES)}"
+
+
+def test_plot_asked_for_figures_the_result_does_not_have_says_which_it_has(runner, tmp_path):
+    done = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--no-plots"])
+    assert done.exit_code == 0, done.output
+    asked = runner.invoke(app, ["plot", str(tmp_path / "paper-single-node" / "solution.h5"), "-o", str(tmp_path / "f"),
+                                "--figures", "capacity_region,mac"])
+    assert one_error_line(asked) == ("error: --figures: this result has no figure of mac, capacity_region "
+                                     "(its figures: node_U1, buffers, geometry, energy)")
