@@ -116,7 +116,7 @@ def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
     ]
     rho = mac.decoding[0].rho
     largest_rho = float(np.nanmax(np.abs(rho)))
-    rows.append(Row(case, "SIC priority rho(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
+    rows.append(Row(case, "SIC priority ρ(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
                     "≤ 0.01", largest_rho <= 0.01))
     mac_ipopt = api.solve(api.load(mac_path), method="transcription")
     rows.append(Row(case, "Ipopt iterations", "42", str(mac_ipopt.stats.iterations), None, "(for information)", True))
