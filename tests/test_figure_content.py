@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from aerocomm_cli import api, plots
-from aerocomm_cli.mac_figures import several_senders
 from conftest import SCENARIOS
 
 APART = """\
@@ -37,6 +36,11 @@ nodes:
 links: [[S1, R], [R, AP]]
 solver: {intervals: 200, tolerance: 1e-2}
 """
+
+
+def several_senders(order) -> np.ndarray:
+    """Per interval, whether two or more transmitters send to the receiver of ``order`` at once."""
+    return np.sum(np.isfinite(order.rank), axis=1) >= 2
 
 
 @pytest.fixture(scope="module")

@@ -5,17 +5,21 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
 import pytest
 from PIL import Image
 
 from aerocomm_cli import api, plots
 from aerocomm_cli.cli import app
-from aerocomm_cli.figure_base import SIZES
-from aerocomm_cli.figure_names import DEFAULT_DPI, FIGURE_FAMILIES
 from conftest import PAPER_SINGLE, SCENARIOS, one_error_line
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 FAST = ["--set", "solver.intervals=200"]
+FIGURE_FAMILIES = ("node", "nodes", "buffers", "geometry", "energy", "mac", "multiple_access", "capacity_region")
+"""The names of ``--figures``, as docs/outputs.md gives them."""
+DEFAULT_DPI = 110
+SIZES = {"mac": (7.5, 8.0), "node": (7.5, 7.0)}
+"""The sizes of the MAC and node figures [inch]."""
 
 
 def _stems(folder) -> set[str]:
@@ -101,7 +105,7 @@ def test_instants_for_a_capacity_region_that_is_not_drawn_are_refused(runner, ma
 
 @pytest.fixture(scope="module")
 def swarm():
-    return api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml", ["solver.intervals=40"]))
+    return api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml", ["solver.intervals=40", "solver.tolerance=0.05"]))
 
 
 def test_a_swarm_gets_one_figure_of_all_nodes_and_one_of_all_receivers_instead_of_one_each(swarm, tmp_path):
@@ -115,14 +119,16 @@ def test_a_swarm_gets_one_figure_of_all_nodes_and_one_of_all_receivers_instead_o
     assert [label.get_text() for label in power.get_yticklabels()] == [node.id for node in swarm.nodes]
     receivers = swarm.plot("multiple_access")
     (rate_axis, count_axis, *_) = receivers.axes
-    assert len(rate_axis.get_yticks()) == len(plots.multiple_access(swarm)) > plots.PER_RECEIVER_MOST
+    receiving = [order for order in swarm.decoding if np.sum(np.any(np.isfinite(order.rank), axis=0)) >= 2]
+    assert len(rate_axis.get_yticks()) == len(receiving) > 8
     assert "--figures mac,capacity_region" in receivers.get_suptitle()
 
 
 def test_every_figure_of_a_swarm_can_still_be_asked_for(swarm, tmp_path):
     asked = plots.figure_makers(swarm, swarm.problem, families=("node", "mac"))
     assert len([name for name in asked if name.startswith("node_")]) == len(swarm.nodes)
-    assert len([name for name in asked if name.startswith("mac_")]) == len(plots.multiple_access(swarm))
+    receiving = [order for order in swarm.decoding if np.sum(np.any(np.isfinite(order.rank), axis=0)) >= 2]
+    assert len([name for name in asked if name.startswith("mac_")]) == len(receiving)
     assert swarm.plot("node_U3").axes[0].get_title().startswith("(a) U3")  # by name, whatever the default
 
 
