@@ -1,6 +1,7 @@
 """Figures over many results: a sweep's energy and savings curves, a comparison's bars.
 
-The figures of one solution are in :mod:`aerocomm_cli.plots`; the style and helpers of both in :mod:`aerocomm_cli.figure_base`.
+The figures of one solution are in :mod:`aerocomm_cli.plots`; the style and helpers of both in
+:mod:`aerocomm_cli.figure_base`.
 """
 
 from __future__ import annotations
@@ -8,9 +9,10 @@ from __future__ import annotations
 from pathlib import Path
 
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from aerocomm_cli.figure_base import SMALL_FONT, legend_outside, new_figure, node_color, save_figure
+from aerocomm_cli.figure_base import SIZES, SMALL_FONT, legend_outside, new_figure, node_color, save_figure
 from aerocomm_cli.units import BITS_PER_MB
 
 
@@ -35,26 +37,32 @@ def sweep_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     first, others = sweep.axes[0], sweep.axes[1:]
     x_of, numeric = _x_of(first)
     groups = _groups(sweep, rows)
-    statuses = [status for status in UNSOLVED if any(row["status"] == status for _, row in _with_points(sweep, rows))]
-    figure = new_figure("sweep")
-    panels, strip = _panels_and_strip(figure, 3, statuses)
+    known = _with_points(sweep, rows)
+    statuses = [status for status in UNSOLVED if any(row["status"] == status for _, row in known)]
+    solved_any = any(row["status"] == "optimal" for _, row in known) or not known
+    figure = new_figure("sweep") if solved_any else Figure(figsize=(SIZES["sweep"][0], 2.6), layout="constrained")
+    panels, strip = _panels_and_strip(figure, 3 if solved_any else 0, statuses)  # no empty energy panels
     quantities = (("total_energy [kJ]", "total energy [kJ]"), ("transmit_energy [kJ]", "transmit energy [kJ]"),
                   ("propulsion_energy [kJ]", "propulsion energy [kJ]"))
-    for (column, label), panel in zip(quantities, panels, strict=True):
-        for index, (group, members) in enumerate(groups.items()):
-            color = node_color(index)
-            name = ", ".join(sweep.value_label(axis, i) for axis, i in zip(others, group, strict=True))
-            solved = sorted(((p, r) for p, r in members if r["status"] == "optimal"), key=lambda pr: x_of(pr[0]))
-            panel.plot([x_of(p) for p, _ in solved], [float(r[column]) for _, r in solved], marker="o",
-                       markersize=3.5, color=color, linestyle="-" if numeric else "none",
-                       label=(name or "solved") if panel is panels[0] else None)
-        panel.set_ylabel(label)
-    for index, (_, members) in enumerate(groups.items()):
+    handles = []
+    for index, (group, members) in enumerate(groups.items()):
+        color = node_color(index)
+        name = ", ".join(sweep.value_label(axis, i) for axis, i in zip(others, group, strict=True)) or "solved"
+        solved = sorted(((p, r) for p, r in members if r["status"] == "optimal"), key=lambda pr: x_of(pr[0]))
+        line = {"marker": "o", "markersize": 3.5, "color": color, "linestyle": "-" if numeric else "none"}
+        for (column, label), panel in zip(quantities, panels, strict=False):
+            panel.plot([x_of(p) for p, _ in solved], [float(r[column]) for _, r in solved], **line,
+                       label=name if solved else None)
+            panel.set_ylabel(label)
         for row, status in enumerate(statuses):
             points = [x_of(p) for p, r in members if r["status"] == status]
             _strip_markers(strip, points, row, index, len(groups), UNSOLVED[status],
-                           "red" if status == "failed" else node_color(index))
-    _legend_below(figure, panels[0])
+                           "red" if status == "failed" else color)
+        # a combination none of whose points solved is only in the strip: its entry is its mark there
+        handles.append(Line2D([], [], **line, label=name) if solved else
+                       Line2D([], [], color=color, linestyle="none", **UNSOLVED["infeasible"],
+                              label=f"{name}: none solved"))
+    _legend_below(figure, handles)
     _label_x(strip or panels[-1], sweep, first, numeric)
     counts = {status: sum(row["status"] == status for _, row in _with_points(sweep, rows))
               for status in ("optimal", "infeasible", "failed")}
@@ -74,8 +82,11 @@ def _panels_and_strip(figure: Figure, count: int, rows: list[str]) -> tuple[list
     strip's row labels, are any) a strip with one row for each, on the same axis; else None."""
     if not rows:
         return list(figure.subplots(count, 1, sharex=True)), None
-    *panels, strip = figure.subplots(count + 1, 1, sharex=True,
-                                     height_ratios=[1.0] * count + [STRIP_HEIGHT * (len(rows) + 1)])
+    if not count:
+        panels, strip = [], figure.subplots()
+    else:
+        *panels, strip = figure.subplots(count + 1, 1, sharex=True,
+                                         height_ratios=[1.0] * count + [STRIP_HEIGHT * (len(rows) + 1)])
     strip.set_yticks(range(len(rows)), rows)
     strip.set_ylim(-0.6, len(rows) - 0.4)
     strip.invert_yaxis()
@@ -87,7 +98,7 @@ def _panels_and_strip(figure: Figure, count: int, rows: list[str]) -> tuple[list
 def _strip_markers(strip, points: list[float], row: int, group: int, groups: int, style: dict, color: str) -> None:
     """Mark ``points`` in ``row`` of the strip, the ``group``-th of ``groups`` a little apart from the others."""
     if points:
-        spread = 0.3 * (group - (groups - 1) / 2) / max(groups - 1, 1)
+        spread = 0.6 * (group - (groups - 1) / 2) / max(groups - 1, 1)
         strip.plot(points, [row + spread] * len(points), linestyle="none", color=color, **style)
 
 
@@ -121,11 +132,12 @@ def _label_x(panel, sweep, axis, numeric: bool) -> None:
         panel.set_xticks(range(len(axis.shown)), [axis.value_text(i) for i in range(len(axis.shown))], rotation=20)
 
 
-def _legend_below(figure: Figure, panel) -> None:
-    """The legend of ``panel``'s lines below the panels, at most :data:`LEGEND_COLUMNS` entries a row:
-    the panels keep the figure's width."""
-    handles, labels = panel.get_legend_handles_labels()
-    figure.legend(handles, labels, loc="outside lower center", ncols=min(LEGEND_COLUMNS, len(labels)), frameon=False)
+def _legend_below(figure: Figure, handles: list) -> None:
+    """A legend of ``handles`` below the panels, at most :data:`LEGEND_COLUMNS` entries a row: the panels
+    keep the figure's width. None without handles."""
+    if handles:
+        figure.legend(handles=handles, loc="outside lower center", ncols=min(LEGEND_COLUMNS, len(handles)),
+                      frameon=False)
 
 
 COMPARISON_SIZE = (3.0, 1.35, 4.8)
@@ -207,25 +219,30 @@ def sweep_savings_figure(sweep, rows: list[dict[str, str]]) -> Figure:
     figure = new_figure("sweep")
     panels, strip = _panels_and_strip(figure, 2, ["baseline infeasible"] if any_infeasible else [])
     styles = ("-", "--", ":", "-.")
-    for (kind, label), panel in zip((("total", "optimum saves, of the total [%]"),
-                                     ("transmit", "optimum saves, of the transmit energy [%]")), panels, strict=True):
-        for p, policy in enumerate(policies):
-            for g, (group, members) in enumerate(groups.items()):
-                column = f"{policy}_saves_{kind}"
-                shown = sorted(((q, r) for q, r in members if r["status"] == "optimal" and r.get(column)),
+    handles = []
+    for p, policy in enumerate(policies):
+        for g, (group, members) in enumerate(groups.items()):
+            saved = [(q, r) for q, r in members if r["status"] == "optimal" and r.get(f"{policy}_saves_total")]
+            if not saved and not infeasible[policy][g][1]:
+                continue  # the baseline does not apply here
+            name = ", ".join([policy, *(sweep.value_label(axis, i) for axis, i in zip(others, group, strict=True))])
+            line = {"marker": "o", "markersize": 3, "color": node_color(p),
+                    "linestyle": styles[g % len(styles)] if numeric else "none"}
+            for kind, panel in zip(("total", "transmit"), panels, strict=True):
+                shown = sorted(((q, r) for q, r in saved if r.get(f"{policy}_saves_{kind}")),
                                key=lambda pair: x_of(pair[0]))
-                if not shown and not any(r.get(f"{policy}_feasible") == "False" for _, r in members):
-                    continue  # the baseline does not apply here
-                name = ", ".join([policy, *(sweep.value_label(axis, i) for axis, i in zip(others, group, strict=True))])
-                panel.plot([x_of(q) for q, _ in shown], [100 * float(r[column]) for _, r in shown], marker="o",
-                           markersize=3, color=node_color(p), linestyle=styles[g % len(styles)] if numeric else "none",
-                           label=name if kind == "total" else None)
-        panel.set_ylabel(label)
+                panel.plot([x_of(q) for q, _ in shown], [100 * float(r[f"{policy}_saves_{kind}"]) for _, r in shown],
+                           **line)
+            handles.append(Line2D([], [], **line, label=name) if saved else
+                           Line2D([], [], color=node_color(p), linestyle="none", **UNSOLVED["infeasible"],
+                                  label=f"{name}: infeasible throughout"))
+    panels[0].set_ylabel("optimum saves, of the total [%]")
+    panels[1].set_ylabel("optimum saves, of the transmit energy [%]")
     for p, policy in enumerate(policies):
         for g, points in infeasible[policy]:
             _strip_markers(strip, points, 0, p * len(groups) + g, len(policies) * len(groups), UNSOLVED["infeasible"],
                            node_color(p))
-    _legend_below(figure, panels[0])
+    _legend_below(figure, handles)
     _label_x(strip or panels[-1], sweep, first, numeric)
     figure.suptitle(f"the optimum against today's policies, over {sweep.axis_name(first)}")
     return figure

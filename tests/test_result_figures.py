@@ -81,7 +81,7 @@ def test_failed_sweep_points_get_a_row_of_their_own(data_sweep):
     strip = figure.axes[-1]
     assert [label.get_text() for label in strip.get_yticklabels()] == ["infeasible", "failed"]
     (failed,) = [line for line in strip.get_lines() if line.get_marker() == "X"]
-    assert failed.get_color() == "red" and list(failed.get_ydata()) == [pytest.approx(1, abs=0.2)]
+    assert failed.get_color() == "red" and list(failed.get_ydata()) == [pytest.approx(1, abs=0.4)]  # its row
 
 
 def test_infeasible_baselines_of_a_savings_sweep_are_marked_apart_from_the_savings():
@@ -200,3 +200,30 @@ def test_the_fan_chart_bands_stand_out_from_the_page_from_each_other_and_from_th
         assert _contrast(median.get_color(), inner_rgb) >= 2.5, axis.get_title()
     labels = [text.get_text() for text in figure.legends[0].get_texts()]
     assert labels == ["closed loop 5-95 %", "closed loop 25-75 %", "closed loop median", "nominal plan"]
+
+
+def test_a_sweep_where_no_point_solved_has_no_empty_energy_panels(data_sweep):
+    figure = sweep_figure(data_sweep, _rows(data_sweep, lambda point: "infeasible"))
+    (strip,) = figure.axes
+    assert len(_marked(strip, "x")) == len(data_sweep.points)
+    assert _legend_texts(figure) == ["speed 30..100 km/h: none solved", "speed 65 km/h: none solved"]
+
+
+def test_a_combination_none_of_whose_points_solved_is_named_by_its_mark_in_the_strip(data_sweep):
+    def status(point):
+        return "infeasible" if point.value_indices[1] == 1 else "optimal"
+
+    figure = sweep_figure(data_sweep, _rows(data_sweep, status))
+    assert _legend_texts(figure) == ["speed 30..100 km/h", "speed 65 km/h: none solved"]
+    entry = figure.legends[0].legend_handles[1]
+    assert entry.get_marker() == "x" and entry.get_linestyle() == "None"
+    assert all(len(line.get_xdata()) in (0, 18) for panel in figure.axes[:3] for line in panel.get_lines())
+
+
+def test_a_simulation_where_no_run_delivered_everything_has_no_empty_histogram(plan):
+    from aerocomm_cli.simulation.figures import energy_histogram
+
+    runs = [{"clairvoyant": (300.0, 0.9), "closed-loop": (295.0, 0.85), "open-loop": (280.0, 0.8)}] * 5
+    (short,) = energy_histogram(_simulation(plan, runs)).axes
+    assert short.get_title().endswith("no run delivered all its data")
+    assert sorted(line.get_label() for line in short.get_lines()) == ["closed-loop: 5 short", "open-loop: 5 short"]

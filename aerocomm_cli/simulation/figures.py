@@ -130,25 +130,26 @@ def energy_histogram(result: SimulationResult) -> Figure:
                  for policy in above}
     full = {policy: delivered[policy] >= SHORT_FRACTION for policy in above}
     short = sum(int(np.sum(~complete)) for complete in full.values())
-    figure = Figure(figsize=(7.0, 3.6 + (SHORT_RUNS_INCH if short else 0.0)), layout="constrained")
-    axes = figure.subplots(2 if short else 1, 1, sharex=True, squeeze=False,
-                           height_ratios=(3.6, SHORT_RUNS_INCH) if short else None)[:, 0]
-    axis = axes[0]
     shown = np.concatenate([above[policy][full[policy]] for policy in above])
-    edges = np.histogram_bin_edges(shown if shown.size else [0.0], bins=min(30, max(5, len(result.runs) // 3)))
-    for policy, excess in above.items():
-        complete = excess[full[policy]]
-        if complete.size:  # a policy none of whose runs delivered everything has no histogram, and no entry
-            axis.hist(complete, bins=edges, alpha=0.55, color=POLICY_COLORS[policy],
-                      label=f"{policy}: mean {np.mean(complete):+.2f} %, p95 {np.percentile(complete, 95):+.2f} % "
-                            f"({complete.size} runs)")
-    axis.axvline(0.0, color=POLICY_COLORS["clairvoyant"], linestyle="--", linewidth=1.0, label="clairvoyant (0)")
-    axis.set_ylabel("runs that delivered all")
-    axis.legend(fontsize=SMALL_FONT)
-    axis.set_title(f"{result.scenario_name}: total energy over {len(result.runs)} runs"
-                   + (", the short ones apart" if short else ""))
+    heights = ([3.6] if shown.size else []) + ([SHORT_RUNS_INCH] if short else [])
+    figure = Figure(figsize=(7.0, sum(heights) + (0.0 if shown.size else 1.2)), layout="constrained")
+    axes = list(figure.subplots(len(heights), 1, sharex=True, squeeze=False, height_ratios=heights)[:, 0])
+    title = f"{result.scenario_name}: total energy over {len(result.runs)} runs"
+    if shown.size:  # no empty histogram where no run delivered everything
+        axis = axes[0]
+        edges = np.histogram_bin_edges(shown, bins=min(30, max(5, len(result.runs) // 3)))
+        for policy, excess in above.items():
+            complete = excess[full[policy]]
+            if complete.size:  # a policy none of whose runs delivered everything has no histogram, and no entry
+                axis.hist(complete, bins=edges, alpha=0.55, color=POLICY_COLORS[policy],
+                          label=f"{policy}: mean {np.mean(complete):+.2f} %, p95 {np.percentile(complete, 95):+.2f} % "
+                                f"({complete.size} runs)")
+        axis.axvline(0.0, color=POLICY_COLORS["clairvoyant"], linestyle="--", linewidth=1.0, label="clairvoyant (0)")
+        axis.set_ylabel("runs that delivered all")
+        axis.legend(fontsize=SMALL_FONT)
+        axis.set_title(title + (", the short ones apart" if short else ""))
     if short:
-        below = axes[1]
+        below = axes[-1]
         for policy, excess in above.items():
             missing = ~full[policy]
             if np.any(missing):
@@ -156,7 +157,8 @@ def energy_histogram(result: SimulationResult) -> Figure:
                            markersize=4, color=POLICY_COLORS[policy], alpha=0.8,
                            label=f"{policy}: {int(np.sum(missing))} short")
         below.set_ylabel("delivered [%]")
-        below.set_title("runs that delivered less, and spent less for it", fontsize=9)
+        below.set_title("runs that delivered less, and spent less for it" if shown.size
+                        else title + ": no run delivered all its data", fontsize=9 if shown.size else None)
         below.legend(fontsize=SMALL_FONT)
     axes[-1].set_xlabel("energy above the clairvoyant optimum [%]")
     return figure
@@ -178,7 +180,7 @@ def delivered_figure(result: SimulationResult) -> Figure:
         axis.boxplot(fractions, positions=[position], widths=0.5, showfliers=False)
         axis.scatter(position + generator.uniform(-0.15, 0.15, len(fractions)), fractions, s=10,
                      color=POLICY_COLORS[policy], alpha=0.7, zorder=3)
-        names.append(f"{policy}\n{short} of {len(fractions)} short")  # under its box: on the box it covered the 100 % line
+        names.append(f"{policy}\n{short} of {len(fractions)} short")  # under its box, off the 100 % line
     axis.set_xticks(range(len(POLICIES)), names)
     axis.set_ylabel("data delivered [%]")
     axis.set_title(f"{result.scenario_name}: data delivered over {len(result.runs)} runs")
