@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import matplotlib
 import numpy as np
+from matplotlib.colors import LogNorm
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -23,6 +24,11 @@ ROW_INCH = 0.16
 """Height of one node's (or receiver's) row in a heat map [inch]."""
 PANEL_INCH = (1.3, 4.0)
 """Smallest and largest height of a heat map [inch]."""
+POWER_SPREAD_LOG = 0.01
+"""The nodes' figure colours powers on a logarithmic scale where some node's peak is below this
+fraction of the largest."""
+POWER_DECADES = 2
+"""How many decades below the weakest node's peak power that scale reaches."""
 SAME_SPEED_KMH = 1e-6
 """Speeds within this of each other [km/h] are one speed (the nodes' figure says it, and draws no panel)."""
 LABELLED_ROWS = 24
@@ -41,6 +47,8 @@ def _heat_map(figure: Figure, axis, minutes: np.ndarray, names: list[str], value
     """``values`` (rows x intervals) as cells between the grid points ``minutes``, a row per name
     (the first on top), with a colour bar labelled ``label``."""
     mesh = axis.pcolormesh(minutes, np.arange(len(names) + 1) - 0.5, values, **{**HEAT, **style})
+    if isinstance(mesh.norm, LogNorm):
+        mesh.set_array(np.ma.masked_less_equal(values, 0.0))
     axis.set_ylim(len(names) - 0.5, -0.5)
     if len(names) <= LABELLED_ROWS:
         axis.set_yticks(range(len(names)), names, fontsize=SMALL_FONT)
@@ -52,30 +60,45 @@ def _heat_map(figure: Figure, axis, minutes: np.ndarray, names: list[str], value
     figure.colorbar(mesh, ax=axis, label=label, pad=0.01, fraction=0.05)
 
 
+def _log_scale(peaks: np.ndarray) -> dict:
+    """A logarithmic colour scale from :data:`POWER_DECADES` decades below the weakest node's peak
+    (``peaks``, one per node) to the largest; powers below it take its lowest colour, zero is grey."""
+    colors = matplotlib.colormaps[HEAT["cmap"]]
+    colors = colors.with_extremes(bad="0.9", under=colors(0.0))
+    weakest = float(np.min(peaks[peaks > 0]))
+    return {"norm": LogNorm(vmin=weakest * 10.0 ** -POWER_DECADES, vmax=float(peaks.max())), "cmap": colors}
+
+
 def nodes_figure(solution: Solution, problem: Problem) -> Figure:
     """Every node at a glance: (a) transmit power [W], (b) data rate sent [Mbit/s], (c) speed [km/h]
     (where a node flies), (d) data held [MB] (at the middle of each interval), against time, one row
-    per node."""
+    per node. Where a node's powers peak below :data:`POWER_SPREAD_LOG` of the largest (a sensor's
+    milliwatts among UAVs' watts), the powers' colours are on a logarithmic scale: on a linear one
+    that node's row would be one colour, as if it never sent."""
     minutes = minutes_of(solution)
     names = [node.id for node in solution.nodes]
     flying = [index for index, node in enumerate(solution.nodes) if not problem.node(node.id).static]
-    panels = [("transmit power", "transmit power [W]", np.array([node.power_W for node in solution.nodes])),
-              ("data rate", "data rate sent [Mbit/s]",
-               np.array([node.rate_bps for node in solution.nodes]) / BITS_PER_MBIT)]
+    powers = np.array([node.power_W for node in solution.nodes])
+    peaks = powers.max(axis=1, initial=0.0)
+    decades = peaks.max() > 0 and np.min(peaks[peaks > 0]) < POWER_SPREAD_LOG * peaks.max()
+    panels = [("transmit power", "transmit power [W]", powers, _log_scale(peaks) if decades else {}),
+              ("data rate", "data rate sent [Mbit/s]", np.array([node.rate_bps for node in solution.nodes])
+               / BITS_PER_MBIT, {})]
     speeds = np.array([solution.nodes[index].speed_mps[1:] * KMH_PER_MPS if index in flying
                        else np.full(len(minutes) - 1, np.nan) for index in range(len(names))])
     one_speed = bool(flying) and np.nanmax(speeds) - np.nanmin(speeds) <= SAME_SPEED_KMH
     if flying and not one_speed:  # one speed for all is a note, not a panel of one colour
-        panels.append(("speed", "speed [km/h]", speeds))
-    buffers_MB = np.array([0.5 * (node.buffer_bits[1:] + node.buffer_bits[:-1]) for node in solution.nodes]) / BITS_PER_MB
-    panels.append(("data held", "data held [MB]", buffers_MB))
+        panels.append(("speed", "speed [km/h]", speeds, {}))
+    held = np.array([0.5 * (node.buffer_bits[1:] + node.buffer_bits[:-1]) for node in solution.nodes])
+    panels.append(("data held", "data held [MB]", held / BITS_PER_MB, {}))
     height = _panel_height(len(names))
     figure = Figure(figsize=(NETWORK_WIDTH_INCH, 0.9 + len(panels) * (height + 0.35)), layout="constrained")
     axes = figure.subplots(len(panels), 1, sharex=True)
-    for letter, axis, (title, label, values) in zip("abcd", np.atleast_1d(axes), panels, strict=False):
-        _heat_map(figure, axis, minutes, names, values, label)
-        static = title == "speed" and len(flying) < len(names)
-        axis.set_title(f"({letter}) {title} of each node" + (" (static nodes blank)" if static else ""), fontsize=10)
+    for letter, axis, (title, label, values, scale) in zip("abcd", np.atleast_1d(axes), panels, strict=False):
+        _heat_map(figure, axis, minutes, names, values, label, **scale)
+        note = (" (static nodes blank)" if title == "speed" and len(flying) < len(names)
+                else ", colours on a log scale" + (" (grey: none)" if np.any(values <= 0) else "") if scale else "")
+        axis.set_title(f"({letter}) {title} of each node{note}", fontsize=10)
     np.atleast_1d(axes)[-1].set_xlabel("time [min]")
     speed = f", {'every' if len(flying) == len(names) else 'each flying'} node at {np.nanmax(speeds):.4g} km/h" \
         if one_speed else ""

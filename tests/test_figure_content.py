@@ -258,3 +258,23 @@ def test_each_operating_point_carries_its_time_beside_it(solved, case):
             assert frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0 and box.y1 <= frame.y1
             assert not any(box.overlaps(other) for other in boxes)
             boxes.append(box)
+
+
+def test_the_nodes_figure_colours_a_sensors_milliwatts_on_a_log_scale_beside_a_relays_watts():
+    from matplotlib.colors import LogNorm
+
+    solution = api.solve(api.load(SENSOR, ["nodes.S1.data=0.05 MB", "nodes.R.data=20 MB", "nodes.R.buffer=40 MB"]))
+    sensor, relay = (float(np.max(solution.node(name).power_W)) for name in ("S1", "R"))
+    assert sensor < 0.01 * relay  # the case: on a linear scale the sensor's row is one colour
+    power = solution.plot("nodes").axes[0]
+    (mesh,) = power.collections
+    assert isinstance(mesh.norm, LogNorm) and "log scale" in power.get_title()
+    assert 0.0 < mesh.norm(sensor) < mesh.norm(relay) == 1.0
+    assert mesh.norm.vmin <= 0.01 * sensor
+
+
+def test_the_nodes_figure_keeps_a_linear_scale_where_every_node_sends_watts(solved):
+    from matplotlib.colors import LogNorm
+
+    (mesh,) = solved["mac"].plot("nodes").axes[0].collections
+    assert not isinstance(mesh.norm, LogNorm)
