@@ -75,7 +75,7 @@ class PowerScale:
         self.limit_drawn = peak_W <= 0 or peak_W >= POWER_LIMIT_SHOWN * limit_W
         shown = max(peak_W, limit_W) if self.limit_drawn else peak_W
         self.unit, self.per_W = next(((unit, per_W) for unit, per_W in (("W", 1.0), ("mW", 1e3))
-                                      if shown * per_W >= 1.0), ("µW", 1e6))
+                                      if shown * per_W >= 1.0 or shown <= 0), ("µW", 1e6))
 
     @property
     def label(self) -> str:

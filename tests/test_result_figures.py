@@ -227,3 +227,17 @@ def test_a_simulation_where_no_run_delivered_everything_has_no_empty_histogram(p
     (short,) = energy_histogram(_simulation(plan, runs)).axes
     assert short.get_title().endswith("no run delivered all its data")
     assert sorted(line.get_label() for line in short.get_lines()) == ["closed-loop: 5 short", "open-loop: 5 short"]
+
+
+def test_the_fan_chart_shows_milliwatts_in_milliwatts(plan):
+    """A plan of milliwatts (the paper's powers scaled down) gets a power axis in mW, not a line at zero."""
+    import dataclasses
+
+    from aerocomm_cli.simulation.figures import fan_chart
+
+    node = plan.nodes[0]
+    quiet = dataclasses.replace(plan, nodes=[dataclasses.replace(node, power_W=node.power_W * 1e-4)])
+    result = _simulation(quiet, _runs(4, short_every=0))
+    power = fan_chart(result).axes[0]
+    assert power.get_ylabel() == "transmit power [mW]"
+    assert 5.0 < power.get_ylim()[1] < 20.0  # the plan peaks at 10 mW

@@ -19,7 +19,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from aerocomm_cli.figure_base import SMALL_FONT, node_color, save_figure
+from aerocomm_cli.figure_base import SMALL_FONT, PowerScale, node_color, save_figure
 from aerocomm_cli.simulation import SHORT_FRACTION
 from aerocomm_cli.simulation.world import POLICIES
 from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS, S_PER_MIN
@@ -63,6 +63,9 @@ def fan_chart(result: SimulationResult) -> Figure:
             axis = panels[row, column]
             samples = np.array([_sample(run.flights["closed-loop"], node_id, quantity, grid_s) * scale
                                 for run in result.runs])
+            if quantity == "power":  # in W, mW or µW, by the powers: a sensor's milliwatts are not a line at zero
+                watts = PowerScale(max(float(np.nanmax(samples, initial=0.0)), float(np.max(plan.power_W))), 0.0)
+                samples, scale, label = samples * watts.per_W, watts.per_W, watts.label
             color = node_color(index)
             low, q25, median, q75, high = np.nanpercentile(samples, [5, 25, 50, 75, 95], axis=0)
             minutes = grid_s / S_PER_MIN
