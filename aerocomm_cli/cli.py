@@ -28,7 +28,7 @@ from aerocomm_cli.errors import (
     SolverError,
     VerificationError,
 )
-from aerocomm_cli.figure_names import DEFAULT_DPI, DPI_RANGE, FIGURE_FAMILIES, parse_dpi, parse_families
+from aerocomm_cli.figure_names import DEFAULT_DPI, DPI_RANGE, FIGURE_FAMILIES, parse_figure_options
 from aerocomm_cli.files import FIGURE_FORMATS
 
 if TYPE_CHECKING:
@@ -366,9 +366,7 @@ def solve(
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
     from aerocomm_cli.files import figure_files, folder_name
 
-    families, resolution = parse_families(figures), parse_dpi(dpi)
-    if no_plots and families:
-        raise ScenarioError("--figures", "give at most one of --figures and --no-plots")
+    families, resolution = parse_figure_options(figures, dpi, no_plots=no_plots)
     with _drawing_ahead(plots=not no_plots) as drawing:
         scenario, solution = _load_and_solve(file, set_, as_json)
         folder = solution.save(output / folder_name(scenario.name), plots=not no_plots, format=fmt.value,
@@ -576,10 +574,7 @@ def plot(
     """Draw the figures of a result file: trajectories, buffers, geometry, energy, MAC and capacity regions."""
     from aerocomm_cli.units import TIME, split_number_unit
 
-    families, resolution = parse_families(figures), parse_dpi(dpi)
-    if at and families and "capacity_region" not in families:
-        raise ScenarioError("--at", "the instants are those of the capacity-region figures, "
-                            "which --figures leaves out")
+    families, resolution = parse_figure_options(figures, dpi, at=at)
 
     def minutes(text: str) -> float:
         split = split_number_unit(text)
@@ -596,11 +591,9 @@ def plot(
     outside = [minute for minute in at if not 0 <= minute <= horizon_min]
     if outside:
         raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
-    from aerocomm_cli.plots import capacity_region_receivers, figure_makers, write_figures
+    from aerocomm_cli.plots import capacity_region_receivers, require_figures, write_figures
 
-    if families and not figure_makers(solution, problem, families=families):
-        raise ScenarioError("--figures", f"this result has no figure of {', '.join(families)} "
-                            f"(its figures: {', '.join(figure_makers(solution, problem))})")
+    require_figures(solution, problem, families)
     if at and not capacity_region_receivers(solution):
         raise ScenarioError("--at", "this result has no capacity-region figure "
                             "(no receiver hears two transmitters at once)")

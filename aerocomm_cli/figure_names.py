@@ -67,6 +67,25 @@ def parse_families(texts: Iterable[str]) -> tuple[str, ...] | None:
     return tuple(family for family in FIGURE_FAMILIES if family in names)
 
 
+def parse_figure_options(figures: Iterable[str], dpi: str | None, *, no_plots: bool = False,
+                         at: Iterable[str] = ()) -> tuple[tuple[str, ...] | None, int]:
+    """``--figures`` and ``--dpi`` of ``solve`` (with its ``--no-plots``) or ``plot`` (with its
+    ``--at``): the families (:func:`parse_families`) and the resolution (:func:`parse_dpi`).
+
+    Raises
+    ------
+    ScenarioError
+        For a bad value, or for ``--figures`` with ``--no-plots``, or ``--at`` with figures that
+        leave out the capacity regions it is for.
+    """
+    families, resolution = parse_families(figures), parse_dpi(dpi)
+    if no_plots and families:
+        raise ScenarioError("--figures", "give at most one of --figures and --no-plots")
+    if list(at) and families and "capacity_region" not in families:
+        raise ScenarioError("--at", "the instants are those of the capacity-region figures, which --figures leaves out")
+    return families, resolution
+
+
 def parse_dpi(text: str | None) -> int:
     """The resolution of ``--dpi N`` [dots per inch]; :data:`DEFAULT_DPI` where not given.
 

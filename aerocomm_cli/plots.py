@@ -22,6 +22,7 @@ import matplotlib
 from matplotlib.figure import Figure
 
 from aerocomm_cli.drawing import died, start_drawing_process
+from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.figure_base import FORMATS, save_figure, style
 from aerocomm_cli.files import figure_files  # noqa: F401 - re-exported
 from aerocomm_cli.geometry_figures import geometry_figure
@@ -35,7 +36,8 @@ from aerocomm_cli.solution import Solution
 
 __all__ = ["FORMATS", "PER_NODE_MOST", "PER_RECEIVER_MOST", "buffers_figure", "capacity_region_figure",
            "capacity_region_receivers", "draw", "energy_figure", "figure_makers", "geometry_figure", "mac_figure",
-           "multiple_access", "multiple_access_figure", "node_figure", "nodes_figure", "save_figure", "write_figures"]
+           "multiple_access", "multiple_access_figure", "node_figure", "nodes_figure", "require_figures", "save_figure",
+           "write_figures"]
 
 
 def figure_makers(solution: Solution, problem: Problem, region_minutes: tuple[float, ...] = (),
@@ -79,6 +81,19 @@ def figure_makers(solution: Solution, problem: Problem, region_minutes: tuple[fl
         else:
             figures[family] = lambda draw=_WHOLE[family]: draw(solution, problem)
     return figures
+
+
+def require_figures(solution: Solution, problem: Problem, families: tuple[str, ...] | None) -> None:
+    """Check that ``families`` asked for (None: the default) include a figure of ``solution``.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``--figures``, with the figures the solution has.
+    """
+    if families and not figure_makers(solution, problem, families=families):
+        raise ScenarioError("--figures", f"this result has no figure of {', '.join(families)} "
+                            f"(its figures: {', '.join(figure_makers(solution, problem))})")
 
 
 _WHOLE = {"nodes": nodes_figure, "buffers": buffers_figure, "geometry": geometry_figure, "energy": energy_figure}
