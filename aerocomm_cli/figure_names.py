@@ -82,7 +82,8 @@ def parse_figure_options(figures: Iterable[str], dpi: str | None, *, no_plots: b
     if no_plots and families:
         raise ScenarioError("--figures", "give at most one of --figures and --no-plots")
     if list(at) and families and "capacity_region" not in families:
-        raise ScenarioError("--at", "the instants are those of the capacity-region figures, which --figures leaves out")
+        raise ScenarioError("--at", "the instants are those of the capacity-region figures, "
+                            "which --figures leaves out")
     return families, resolution
 
 
