@@ -27,6 +27,7 @@ from aerocomm_cli.errors import (
     SolverError,
     VerificationError,
 )
+from aerocomm_cli.figure_names import DEFAULT_DPI, DPI_RANGE, FIGURE_FAMILIES, parse_figure_options
 from aerocomm_cli.files import FIGURE_FORMATS
 from aerocomm_cli import tables
 from aerocomm_cli.tables import Table, escape
@@ -132,6 +133,13 @@ stderr = _DeferredConsole(stderr=True)
 
 FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
+FiguresOption = Annotated[list[str], typer.Option(
+    "--figures", metavar="NAME,...", help=f"Only these figures (repeatable): {', '.join(FIGURE_FAMILIES)} "
+    "(default: those that suit the network; a swarm gets nodes and multiple_access instead of node and mac).")]
+DpiOption = Annotated[str | None, typer.Option(
+    "--dpi", metavar="N",
+    help=f"Figure resolution, {DPI_RANGE[0]} to {DPI_RANGE[1]} dots per inch (default {DEFAULT_DPI}).",
+    show_default=False)]
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
 SchedulerFileOption = Annotated[Path | None, typer.Option(
     "--scheduler-file", help="Dask scheduler file (dask scheduler --scheduler-file PATH writes it), instead of "
@@ -374,14 +382,18 @@ def solve(
     no_plots: Annotated[bool, typer.Option("--no-plots", help="Do not write figures.")] = False,
     fmt: FormatOption = FigureFormat.png,
     force: ForceOption = False,
+    figures: FiguresOption = [],
+    dpi: DpiOption = None,
 ) -> None:
     """Solve a scenario: print a summary, write solution.h5, summary.json and figures."""
     from aerocomm_cli.files import figure_files
-    from aerocomm_cli.result_folders import is_solution_file
+    from aerocomm_cli.files import is_solution_file
 
+    families, resolution = parse_figure_options(figures, dpi, no_plots=no_plots)
     with _drawing_ahead(plots=not no_plots) as drawing:
         claim, solution = _load_and_solve(file, set_, as_json, output, is_solution_file, force)
-        folder = solution.save(claim.prepare(), plots=not no_plots, format=fmt.value, drawing=drawing)
+        folder = solution.save(claim.prepare(), plots=not no_plots, format=fmt.value, drawing=drawing,
+                               figures=families, dpi=resolution)
     if as_json:
         typer.echo(json.dumps(solution.summary(), indent=2))
     else:
@@ -428,7 +440,7 @@ def compare_command(
     """Solve a scenario and today's policies on its grid: one table, comparison.json and comparison.png."""
     from aerocomm_cli import compare as comparing
     from aerocomm_cli.files import write_json
-    from aerocomm_cli.result_folders import is_comparison_file
+    from aerocomm_cli.files import is_comparison_file
 
     claim, optimum = _load_and_solve(file, set_, as_json, output, is_comparison_file, force)
     with _about(file):
@@ -558,6 +570,8 @@ def plot(
     at: Annotated[list[str], typer.Option("--at", help='An instant for the capacity-region figures, e.g. "10 min" '
                                           'or "90 s"; a bare number is in minutes (repeatable; default: three '
                                           'where both transmit).')] = [],
+    figures: FiguresOption = [],
+    dpi: DpiOption = None,
 ) -> None:
     """Draw the figures of a result file: of a solve (trajectories, buffers, geometry, energy, MAC and capacity
     regions), a comparison (comparison.png) or a simulation (fan chart, energy, data delivered)."""
@@ -567,6 +581,10 @@ def plot(
     if kind != "solution" and at:
         raise ScenarioError("--at", f"applies to the capacity-region figures of a solution.h5, not to a "
                             f"{FILE_OF_KIND[kind]}")
+    if kind != "solution" and (figures or dpi is not None):
+        raise ScenarioError("--figures" if figures else "--dpi", f"applies to the figures of a solution.h5, not to a "
+                            f"{FILE_OF_KIND[kind]}")
+    families, resolution = parse_figure_options(figures, dpi, at=at)
     folder = output or result.parent
     if kind == "comparison":
         from aerocomm_cli.overview_figures import write_comparison_figure
@@ -574,7 +592,7 @@ def plot(
 
         _, comparison = read_mapping(result)
         try:
-            figures = [write_comparison_figure(comparison, folder / f"comparison.{fmt.value}")]
+            written = [write_comparison_figure(comparison, folder / f"comparison.{fmt.value}")]
         except (KeyError, IndexError, TypeError, ValueError, AttributeError) as error:  # a comparison.json edited
             detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
             raise ScenarioError("", f"expected a comparison written by aerocomm ({detail})", str(result)) from None
@@ -582,19 +600,21 @@ def plot(
         from aerocomm_cli.simulation.figures import draw_figures
         from aerocomm_cli.simulation.outputs import read_result
 
-        figures = draw_figures(read_result(result), folder, fmt.value)
+        written = draw_figures(read_result(result), folder, fmt.value)
     elif kind in ("summary", "simulation-summary"):
         beside = "solution.h5" if kind == "summary" else "simulation.h5"
         raise ScenarioError("", f"a {FILE_OF_KIND[kind]} holds no trajectories to draw: plot the {beside} beside it",
                             str(result))
     else:
-        figures = _solution_figures(result, folder, fmt.value, at)
-    for path in figures:
+        written = _solution_figures(result, folder, fmt.value, at, families, resolution)
+    for path in written:
         stdout.print(f"wrote {path}", markup=False, highlight=False)
 
 
-def _solution_figures(result: Path, folder: Path, fmt: str, at: list[str]) -> list[Path]:
-    """Draw the figures of a ``solution.h5`` into ``folder``; ``at``: the capacity-region instants as given."""
+def _solution_figures(result: Path, folder: Path, fmt: str, at: list[str], families: tuple[str, ...] | None,
+                      resolution: int) -> list[Path]:
+    """Draw the figures of a ``solution.h5`` into ``folder``: ``at`` the capacity-region instants as given,
+    ``families`` and ``resolution`` those of ``--figures`` and ``--dpi``."""
     from aerocomm_cli.units import TIME, split_number_unit
 
     def minutes(text: str) -> float:
@@ -612,11 +632,14 @@ def _solution_figures(result: Path, folder: Path, fmt: str, at: list[str]) -> li
     outside = [minute for minute in at_min if not 0 <= minute <= horizon_min]
     if outside:
         raise ScenarioError("--at", f"expected instants within 0..{horizon_min:g} min, got {outside[0]:g}")
-    from aerocomm_cli.plots import capacity_region_receivers, write_figures
+    from aerocomm_cli.plots import capacity_region_receivers, require_figures, write_figures
 
+    require_figures(solution, problem, families)
     if at_min and not capacity_region_receivers(solution):
-        raise ScenarioError("--at", "this result has no capacity-region figure (no receiver hears two transmitters)")
-    return write_figures(solution, problem, folder, fmt, region_minutes=tuple(at_min), workers=os.cpu_count() or 1)
+        raise ScenarioError("--at", "this result has no capacity-region figure "
+                            "(no receiver hears two transmitters at once)")
+    return write_figures(solution, problem, folder, fmt, region_minutes=tuple(at_min), workers=os.cpu_count() or 1,
+                         families=families, dpi=resolution)
 
 
 @app.command()
@@ -831,7 +854,7 @@ def simulate(
     Monte Carlo worlds; write simulation.h5, simulation.json and figures."""
     _check_dask_options(executor, address, scheduler_file)
     from aerocomm_cli import api, simulation
-    from aerocomm_cli.result_folders import is_simulation_file
+    from aerocomm_cli.files import is_simulation_file
 
     scenario = api.load(file, set_)
     if scenario.simulation is None:

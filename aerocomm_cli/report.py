@@ -117,7 +117,7 @@ def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
     ]
     rho = mac.decoding[0].rho
     largest_rho = float(np.nanmax(np.abs(rho)))
-    rows.append(Row(case, "SIC priority rho(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
+    rows.append(Row(case, "SIC priority ρ(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
                     "≤ 0.01", largest_rho <= 0.01))
     mac_ipopt = api.solve(api.load(mac_path), method="transcription")
     rows.append(Row(case, "Ipopt iterations", "42", str(mac_ipopt.stats.iterations), None, "(for information)", True))
@@ -250,7 +250,7 @@ def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str], compar
     captions = {
         "fig3_single_node.png": "Fig. 3: the single node's transmit power and propulsion force; data rate and speed",
         "single_node_energy.png": "the single node's energy: transmit, drag work, kinetic energy change",
-        "fig4_two_node_mac.png": "Fig. 4: the two-node MAC's transmit powers and rates, and the SIC priority rho(t)",
+        "fig4_two_node_mac.png": "Fig. 4: the two-node MAC's transmit powers and rates, and the SIC priority ρ(t)",
         "two_node_capacity_region.png": "Fig. 2 at three instants: the pentagon, R(1), R(2) and the operating point",
     }
     for name in figures:
