@@ -11,7 +11,7 @@ from PIL import Image
 
 from aerocomm_cli import api, plots
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS, one_error_line
+from conftest import PAPER_SINGLE, SCENARIOS, one_error_line, the_result
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 FAST = ["--set", "solver.intervals=200"]
@@ -34,13 +34,13 @@ def mac_result(tmp_path_factory):
     out = tmp_path_factory.mktemp("mac")
     done = CliRunner().invoke(app, ["solve", str(MAC), *FAST, "-o", str(out), "--no-plots"])
     assert done.exit_code == 0, done.output
-    return out / "paper-two-node-mac" / "solution.h5"
+    return the_result(out, "paper-two-node-mac") / "solution.h5"
 
 
 def test_solve_writes_only_the_figures_named(runner, tmp_path):
     done = runner.invoke(app, ["solve", str(MAC), *FAST, "-o", str(tmp_path), "--figures", "geometry,mac"])
     assert done.exit_code == 0, done.output
-    assert _stems(tmp_path / "paper-two-node-mac") == {"geometry", "mac_AP"}
+    assert _stems(the_result(tmp_path, "paper-two-node-mac")) == {"geometry", "mac_AP"}
     assert done.stdout.rstrip().endswith("and 2 figures")
 
 
@@ -67,7 +67,7 @@ def test_dpi_sets_the_resolution_of_every_figure(runner, mac_result, tmp_path, c
     done = runner.invoke(app, [command, target, *(FAST if command == "solve" else []), "-o", str(tmp_path),
                                "--dpi", str(dpi), "--figures", "node,energy,mac"])
     assert done.exit_code == 0, done.output
-    folder = tmp_path / "paper-two-node-mac" if command == "solve" else tmp_path
+    folder = the_result(tmp_path, "paper-two-node-mac") if command == "solve" else tmp_path
     with Image.open(folder / "mac_AP.png") as image:
         assert image.size == tuple(round(inch * dpi) for inch in SIZES["mac"])
         assert round(image.info["dpi"][0]) == dpi
@@ -167,7 +167,7 @@ def test_figures_given_without_a_name_is_one_line(runner, tmp_path, value):
 def test_plot_asked_for_figures_the_result_does_not_have_says_which_it_has(runner, tmp_path):
     done = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--no-plots"])
     assert done.exit_code == 0, done.output
-    asked = runner.invoke(app, ["plot", str(tmp_path / "paper-single-node" / "solution.h5"), "-o", str(tmp_path / "f"),
+    asked = runner.invoke(app, ["plot", str(the_result(tmp_path, "paper-single-node") / "solution.h5"), "-o", str(tmp_path / "f"),
                                 "--figures", "capacity_region,mac"])
     assert one_error_line(asked) == ("error: --figures: this result has no figure of mac, capacity_region "
                                      "(its figures: node_U1, buffers, geometry, energy)")
