@@ -170,14 +170,14 @@ def assert_the_readme_quotes(by_quantity) -> None:
     quoted = {}
     for line in readme.splitlines():
         cells = [cell.strip() for cell in line.strip().strip("|").split("|")]
-        if line.startswith("| ") and len(cells) == 3 and cells[0] in README_ROWS | {"SIC priority rho(t) while both "
+        if line.startswith("| ") and len(cells) == 3 and cells[0] in README_ROWS | {"SIC priority ρ(t) while both "
                                                                                      "transmit": None}:
             quoted[cells[0]] = cells[2]
     assert set(README_ROWS) <= set(quoted), set(README_ROWS) - set(quoted)
     for quantity, key in README_ROWS.items():
         assert quoted[quantity] == by_quantity[key].ours, quantity
-    rho = by_quantity["two nodes, 25 MB each, fixed 65 km/h", "SIC priority rho(t) while both transmit"].ours
-    assert quoted["SIC priority rho(t) while both transmit"] == "0 to round-off (below 1e-12)"
+    rho = by_quantity["two nodes, 25 MB each, fixed 65 km/h", "SIC priority ρ(t) while both transmit"].ours
+    assert quoted["SIC priority ρ(t) while both transmit"] == "0 to round-off (below 1e-12)"
     assert float(rho.removeprefix("at most ")) < 1e-12
 
 
