@@ -22,7 +22,9 @@ nodes:
                                            # out so that a sweep of speed.max does not move it
     data: 75 MB                            # the default path is symmetric about the AP: +-(T/2)*65 km/h
 relaying: false
-solver: {method: auto, intervals: 400}
+# The plan's energy on 400 intervals is 0.21 % above its grid limit (the free end speed:
+# verification.grid_error_rel 2.1e-3), held to 0.5 % as in paper_single_node.yaml.
+solver: {method: auto, intervals: 400, tolerance: 5e-3}
 simulation:
   replan_every: 10 s              # the controller re-solves the rest of the mission this often
   runs: 100                       # Monte Carlo runs

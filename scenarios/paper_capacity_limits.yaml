@@ -25,4 +25,6 @@ nodes:
     altitude: 1000 m
     speed: {min: 30 km/h, max: 100 km/h}
     data: 78 MB
-solver: {method: auto, intervals: 400}
+# On 400 intervals the energy is 0.31 % above its grid limit (the free end speed:
+# verification.grid_error_rel 3.1e-3), held to 0.5 % as in paper_single_node.yaml.
+solver: {method: auto, intervals: 400, tolerance: 5e-3}

@@ -22,4 +22,7 @@ nodes:
                                            # out so that a sweep of speed.max does not move it
     data: 75 MB                            # the default path is symmetric about the AP: +-(T/2)*65 km/h
 relaying: false
-solver: {method: auto, intervals: 400}
+# The paper's grid. With the end speed free the last interval is also v(T): the energy on 400
+# intervals is 0.21 % above its limit (308.93 kJ; verification.grid_error_rel 2.1e-3), and 0.31 %
+# at 78 MB: held to 0.5 %, as the paper's numbers are (solver.refine with 1e-3 ends on 3200).
+solver: {method: auto, intervals: 400, tolerance: 5e-3}

@@ -20,4 +20,6 @@ nodes:
     max_power: 100 W
     buffer: 1 GB
     drag: {parasitic: 9.26e-4, induced: 2250}
-solver: {method: auto, intervals: 400}
+# On 400 intervals the energy is 0.16 % above its grid limit (the free end speed:
+# verification.grid_error_rel 1.6e-3); solver.refine with the default 1e-3 ends on 1600.
+solver: {method: auto, intervals: 400, tolerance: 3e-3}

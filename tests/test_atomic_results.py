@@ -25,7 +25,8 @@ from aerocomm_cli.errors import OutputError
 from conftest import PAPER_SINGLE, ROOT, SCENARIOS
 
 NAME = "paper-single-node"
-FAST = ("solver.intervals=50",)
+FAST = ("solver.intervals=50", "solver.tolerance=0.05")
+"""A coarse grid, and a tolerance it meets (the free end speed: a grid error bounded by 1 % at 50 intervals)."""
 OLD_BITS, NEW_BITS = 60e6 * 8, 75e6 * 8
 NOTES = b"the user's notes stay\n"
 HOOK = """

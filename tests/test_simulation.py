@@ -120,7 +120,8 @@ def test_a_world_worse_than_any_plan_records_the_shortfall_and_never_raises():
 
 
 def test_the_same_seed_gives_the_same_runs_in_any_number_of_processes_and_on_dask():
-    scenario = _load("closed_loop_single_node", "solver.intervals=50", CHANNEL_ERRORS, "simulation.runs=2")
+    scenario = _load("closed_loop_single_node", "solver.intervals=50", "solver.tolerance=0.05", CHANNEL_ERRORS,
+                     "simulation.runs=2")
     alone = simulate(scenario, jobs=1)
     for other in (simulate(scenario, jobs=2), simulate(scenario, jobs=2, executor="dask")):
         for first, second in zip(alone.runs, other.runs, strict=True):
