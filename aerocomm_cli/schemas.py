@@ -163,9 +163,9 @@ VERIFICATION_METRICS = {
                       "data [-]",
     "energy_error_rel": "discretization error: the transmit energy that data is worth, relative to the energy "
                         "spent [-]",
-    "grid_error_rel": "how far the optimal energy is from its grid limit: the difference to the same method's "
-                      "optimum on half the intervals, relative (a first-order estimate); null where skipped (the "
-                      "Ipopt methods) [-]",
+    "grid_error_rel": "a bound on how far the optimal energy is from its grid limit, relative: from the same "
+                      "method with the end speeds of the limit on this grid and coarser ones; null where skipped "
+                      "(the Ipopt methods) [-]",
 }
 """What the independent verification measures (:func:`aerocomm_cli.verify.verify`)."""
 

@@ -173,26 +173,101 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
 
 
 GRID_ERROR_METHODS = ("waterfill", "dual", "mac", "ferry")
-"""Methods cheap enough that every solve is repeated on half the grid to estimate its grid error
+"""Methods cheap enough that every solve is repeated on coarser grids to estimate its grid error
 (``transcription`` and ``position`` run Ipopt: skipped, and ``grid_error_rel`` is NaN)."""
 
 
-def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
-    """How far the optimal energy is from its limit as the grid is refined, relative (NaN: not estimated).
+def end_speed_limit(problem: Problem) -> tuple[Problem, float] | None:
+    """The same cells with each end speed a decision of its own, as in the grid's limit; None where
+    no node has a speed range (the grid then takes the end speeds as the limit does).
 
-    The problem is solved again on half the intervals by the same method, and the difference of
-    the two energies is the first-order (Richardson) estimate of the error of the finer one:
-    with ``E(K) = E* + c/K``, ``E(K/2) - E(K) = c/K = E(K) - E*``; for a second-order drift it
-    overestimates. Skipped (NaN) for the Ipopt methods, for grids of fewer than 4 intervals,
-    and where the half grid cannot hold the data.
+    Without thrust bounds a speed change costs only its kinetic energy, so in the continuous problem
+    the speed may jump at ``T``: to the slowest speed of the range with ``final_speed: free`` (the
+    whole credit ``m/2 (v(0)^2 - v_min^2)``), to the given speed otherwise, whatever speed the path
+    ends at. On the grid ``v(T)`` is the last cell's speed, so the last cell is flown at the given
+    end speed, or with ``free`` pays for the credit in its time and drag. In the problem returned each
+    such node is massless and every cell is free: its kinetic steps telescope to ``m/2 (v_K^2 - v(0)^2)``,
+    and without thrust bounds the mass enters nothing else; the kinetic term at the end speed of the
+    limit is the constant returned with it.
+
+    Returns
+    -------
+    (Problem, float) or None
+        The problem, and the energy [J] to add to its optimum: over the nodes made massless, the sum of
+        ``m/2 (v_end^2 - v(0)^2)``.
+    """
+    nodes, kinetic_J, changed = [], 0.0, False
+    for node in problem.nodes:
+        if node.fixed_speed or node.thrust_bounded:
+            nodes.append(node)
+            continue
+        end_mps = node.speed_min_mps if node.final_speed_mps is None else node.final_speed_mps
+        kinetic_J += 0.5 * node.mass_kg * (end_mps**2 - node.initial_speed_mps**2)
+        nodes.append(replace(node, mass_kg=0.0, final_speed_mps=None))
+        changed = True
+    return (replace(problem, nodes=tuple(nodes)), kinetic_J) if changed else None
+
+
+BOUND_FLOOR_REL = 1e-6
+"""The least relative grid error :func:`grid_error_rel` claims: it covers the precision of the solves it
+compares (``ferry`` stops at a duality gap of 1e-8 of the energy, the loosest of the exact methods) and
+grids of the limit problem that agree more closely than they resolve the channel."""
+
+
+def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
+    """A bound on how far the optimal energy is from its limit as the grid is refined, relative (NaN: not
+    estimated).
+
+    ``E(K)`` is the optimal energy [J] on the problem's ``K`` intervals, ``E*`` its limit, and ``F(k)``
+    the optimal energy of the same method on ``k`` intervals with the end speeds of the limit
+    (:func:`end_speed_limit`; ``F = E`` where every node flies a fixed speed). ``F`` is solved on
+    ``K/4, K/2, K`` (where a coarse grid cannot hold the data, on ``K/2, K, 2K`` or ``K, 2K, 4K``),
+    ``k_f`` the finest of the three, and::
+
+        grid_error_rel = (|E(K) - F(k_f)| + max(|F(k_f/2) - F(k_f)|, |F(k_f/4) - F(k_f/2)|)) / |E(K)|
+                         + BOUND_FLOOR_REL
+
+    The first term is computed, not estimated: what flying the last cell at the end speed costs
+    (for ``k_f = K``). It falls as ``1/K`` for a given end speed; with ``free`` as ``K^(-1/2)``, the
+    last cell's speed balancing the kinetic credit against the drag of a cell of length ``dq``
+    (``v^4 ~ 2 C2 dq / m``), until that speed reaches the slowest of the range, and as ``1/K`` from
+    there: the difference ``E(K/2) - E(K)`` can be a small part of it (a third for the paper's node
+    on 400 intervals, 1/400 of it at 78 MB). The second term bounds ``|F(k_f) - E*|``: ``F`` has no
+    end cell to pay for and converges at second order (the channel at the cells' midpoints), where
+    the last change is three times the error; the larger of the last two changes also covers a grid
+    too coarse for that order, on which ``F`` still oscillates about its limit. By the triangle
+    inequality their sum bounds ``|E(K) - E*|``. Skipped (NaN) for the Ipopt methods, for grids of
+    fewer than 4 intervals, and where none of the three sets of grids can be solved.
     """
     if solution.method not in GRID_ERROR_METHODS or problem.intervals < 4:
         return float("nan")
-    try:
-        coarse = METHODS[solution.method].solve(replace(problem, intervals=problem.intervals // 2))
-    except AerocommError:
-        return float("nan")
-    return abs(coarse.total_J - solution.total_J) / max(abs(solution.total_J), 1e-300)
+    method, intervals = METHODS[solution.method], problem.intervals
+    limit = end_speed_limit(problem)
+    limit_problem, kinetic_J = limit if limit is not None else (problem, 0.0)
+    energies_J: dict[int, float | None] = {}
+
+    def limit_energy_J(cells: int) -> float | None:
+        """``F(cells)`` [J], or None where that grid cannot be solved."""
+        if cells not in energies_J:
+            if limit is None and cells == intervals:
+                energies_J[cells] = solution.total_J
+            else:
+                try:
+                    energies_J[cells] = method.solve(replace(limit_problem, intervals=cells)).total_J + kinetic_J
+                except AerocommError:
+                    energies_J[cells] = None
+        return energies_J[cells]
+
+    # the coarse grids where they hold the data (cheap), else finer ones
+    for ladder in ((intervals // 4, intervals // 2, intervals), (intervals // 2, intervals, 2 * intervals),
+                   (intervals, 2 * intervals, 4 * intervals)):
+        ladder_J = [limit_energy_J(cells) for cells in ladder]
+        if None not in ladder_J:
+            coarse_J, middle_J, finest_J = ladder_J
+            bound_J = (abs(solution.total_J - finest_J) + max(abs(middle_J - finest_J), abs(coarse_J - middle_J))
+                       + BOUND_FLOOR_REL * abs(solution.total_J))
+            return bound_J / max(abs(solution.total_J), 1e-300)
+    return float("nan")
 
 
 def with_grid_error(problem: Problem, result: solution.Solution, verification: verify.Verification,
@@ -208,8 +283,7 @@ def with_grid_error(problem: Problem, result: solution.Solution, verification: v
     failures = verification.failures
     if error > tolerance:
         failures += (f"the optimum moves with the grid: grid_error_rel = {error:.3g} > {tolerance:g} "
-                     f"(the energy on {problem.intervals // 2} and {problem.intervals} intervals); refine the grid "
-                     "(solver.intervals or solver.refine)",)
+                     "(a bound from coarser grids with the end speeds of the limit); refine the grid (solver.intervals or solver.refine)",)
     return replace(verification, metrics=metrics, thresholds=thresholds, failures=failures)
 
 
