@@ -164,8 +164,8 @@ VERIFICATION_METRICS = {
     "energy_error_rel": "discretization error: the transmit energy that data is worth, relative to the energy "
                         "spent [-]",
     "grid_error_rel": "a bound on how far the optimal energy is from its grid limit, relative: from the same "
-                      "method with the end speeds of the limit on this grid and coarser ones; null where skipped "
-                      "(the Ipopt methods) [-]",
+                      "method with the end speeds of the limit on half, this and twice this grid; null where "
+                      "skipped (the Ipopt methods) [-]",
 }
 """What the independent verification measures (:func:`aerocomm_cli.verify.verify`)."""
 

@@ -16,6 +16,7 @@ from typer.testing import CliRunner
 
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
+from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.methods import METHODS, grid_error_rel
 from aerocomm_cli.problem import build_problem
 
@@ -69,8 +70,8 @@ def test_the_grid_error_at_400_intervals_bounds_the_distance_to_the_converged_en
 
 
 def test_the_grid_error_of_fixed_speeds_bounds_the_distance_to_the_converged_energy():
-    """At fixed speeds there is no end speed to pay for: the energy converges at second order and
-    the bound is the larger of the last two changes (and the solves' precision)."""
+    """At fixed speeds there is no end speed to pay for: the energy converges at second order, and the
+    bound is three times its change on twice the intervals (and the solves' precision)."""
     for source, method in (("scenarios/paper_single_node_fixed_speed.yaml", "waterfill"),
                            ("scenarios/paper_two_node_mac.yaml", "mac")):
         problem = _problem(source, method=method)
@@ -79,11 +80,13 @@ def test_the_grid_error_of_fixed_speeds_bounds_the_distance_to_the_converged_ene
         assert abs(solution.total_J - fine_J) / solution.total_J <= grid_error_rel(problem, solution) <= 2e-6
 
 
-def test_where_the_coarser_grids_cannot_hold_the_data_the_bound_comes_from_finer_ones():
-    """78.135 MB of the 78.14 MB the paper's node can carry: on 50 and 100 intervals the data does
-    not fit. So near its capacity the energy is still 0.05 % above its limit on 51200 intervals: the
-    distance to it is a part of the distance to the limit."""
+def test_the_grid_error_holds_near_the_capacity_where_half_the_grid_cannot_hold_the_data():
+    """78.135 MB of the 78.14 MB the paper's node can carry: 100 intervals cannot hold them, 200 can.
+    So near its capacity the energy is still 0.05 % above its limit on 51200 intervals: the distance
+    to it is a part of the distance to the limit."""
     problem = _problem(PAPER, "nodes.U1.data=78.135 MB", "solver.intervals=200", method="dual")
+    with pytest.raises(AerocommError):
+        METHODS["dual"].solve(replace(problem, intervals=100))
     solution = METHODS["dual"].solve(problem)
     finest_J = METHODS["dual"].solve(replace(problem, intervals=51200)).total_J
     assert (solution.total_J - finest_J) / solution.total_J <= grid_error_rel(problem, solution) <= 4e-3

@@ -173,7 +173,7 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
 
 
 GRID_ERROR_METHODS = ("waterfill", "dual", "mac", "ferry")
-"""Methods cheap enough that every solve is repeated on coarser grids to estimate its grid error
+"""Methods cheap enough that every solve is repeated on other grids to bound its grid error
 (``transcription`` and ``position`` run Ipopt: skipped, and ``grid_error_rel`` is NaN)."""
 
 
@@ -209,9 +209,8 @@ def end_speed_limit(problem: Problem) -> tuple[Problem, float] | None:
 
 
 BOUND_FLOOR_REL = 1e-6
-"""The least relative grid error :func:`grid_error_rel` claims: it covers the precision of the solves it
-compares (``ferry`` stops at a duality gap of 1e-8 of the energy, the loosest of the exact methods) and
-grids of the limit problem that agree more closely than they resolve the channel."""
+"""The least relative grid error :func:`grid_error_rel` claims: the precision of the solves it compares
+(``ferry`` stops at a duality gap of 1e-8 of the energy, the loosest of the exact methods)."""
 
 
 def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
@@ -220,53 +219,55 @@ def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
 
     ``E(K)`` is the optimal energy [J] on the problem's ``K`` intervals, ``E*`` its limit, and ``F(k)``
     the optimal energy of the same method on ``k`` intervals with the end speeds of the limit
-    (:func:`end_speed_limit`; ``F = E`` where every node flies a fixed speed). ``F`` is solved on
-    ``K/4, K/2, K`` (where a coarse grid cannot hold the data, on ``K/2, K, 2K`` or ``K, 2K, 4K``),
-    ``k_f`` the finest of the three, and::
+    (:func:`end_speed_limit`; ``F = E`` where every node flies a fixed speed)::
 
-        grid_error_rel = (|E(K) - F(k_f)| + max(|F(k_f/2) - F(k_f)|, |F(k_f/4) - F(k_f/2)|)) / |E(K)|
-                         + BOUND_FLOOR_REL
+        step = max(|F(K) - F(2K)|, |F(K/2) - F(K)| / 4)
+        grid_error_rel = (|E(K) - F(2K)| + 2 step) / |E(K)| + BOUND_FLOOR_REL
 
-    The first term is computed, not estimated: what flying the last cell at the end speed costs
-    (for ``k_f = K``). It falls as ``1/K`` for a given end speed; with ``free`` as ``K^(-1/2)``, the
-    last cell's speed balancing the kinetic credit against the drag of a cell of length ``dq``
-    (``v^4 ~ 2 C2 dq / m``), until that speed reaches the slowest of the range, and as ``1/K`` from
-    there: the difference ``E(K/2) - E(K)`` can be a small part of it (a third for the paper's node
-    on 400 intervals, 1/400 of it at 78 MB). The second term bounds ``|F(k_f) - E*|``: ``F`` has no
-    end cell to pay for and converges at second order (the channel at the cells' midpoints), where
-    the last change is three times the error; the larger of the last two changes also covers a grid
-    too coarse for that order, on which ``F`` still oscillates about its limit. By the triangle
-    inequality their sum bounds ``|E(K) - E*|``. Skipped (NaN) for the Ipopt methods, for grids of
-    fewer than 4 intervals, and where none of the three sets of grids can be solved.
+    The first term is computed, not estimated: ``E(K) - F(K)`` is what the last cell pays for the end
+    speed, and ``F(2K)`` is ``F(K)`` a step nearer the limit. What the last cell pays falls as ``1/K``
+    for a given end speed; with ``free`` as ``K^(-1/2)`` (its speed balances the kinetic credit against
+    the drag of a cell of length ``dq``, ``v^4 ~ 2 C2 dq / m``) until that speed reaches the slowest
+    of the range, then as ``1/K``: the difference ``E(K/2) - E(K)`` can be a small part of it (a third
+    for the paper's node on 400 intervals, 1/400 at 78 MB). The second term bounds ``|F(2K) - E*|``.
+    ``F`` has no end cell to pay for and converges at second order (the channel at the cells'
+    midpoints): its last step is then three times the distance of ``F(2K)`` (once at first order), and
+    a quarter of the step before predicts it. Where the grids do not yet resolve the channel, ``F``
+    oscillates and two grids can agree by chance: the larger of the two, doubled, covers that. The
+    grids are the solution's and finer ones because coarser ones agree by chance more often. By the
+    triangle inequality the sum bounds ``|E(K) - E*|``. Where ``2K`` cannot be solved the grids are
+    ``K/4, K/2, K`` instead, and without a solution on the coarsest, the step is the last alone; NaN
+    where two cannot be solved, and for the Ipopt methods.
     """
-    if solution.method not in GRID_ERROR_METHODS or problem.intervals < 4:
+    if solution.method not in GRID_ERROR_METHODS:
         return float("nan")
     method, intervals = METHODS[solution.method], problem.intervals
     limit = end_speed_limit(problem)
     limit_problem, kinetic_J = limit if limit is not None else (problem, 0.0)
-    energies_J: dict[int, float | None] = {}
+    energies_J: dict[int, float | None] = {intervals: solution.total_J} if limit is None else {}
 
     def limit_energy_J(cells: int) -> float | None:
         """``F(cells)`` [J], or None where that grid cannot be solved."""
+        if cells < 1:
+            return None
         if cells not in energies_J:
-            if limit is None and cells == intervals:
-                energies_J[cells] = solution.total_J
-            else:
-                try:
-                    energies_J[cells] = method.solve(replace(limit_problem, intervals=cells)).total_J + kinetic_J
-                except AerocommError:
-                    energies_J[cells] = None
+            try:
+                energies_J[cells] = method.solve(replace(limit_problem, intervals=cells)).total_J + kinetic_J
+            except AerocommError:
+                energies_J[cells] = None
         return energies_J[cells]
 
-    # the coarse grids where they hold the data (cheap), else finer ones
-    for ladder in ((intervals // 4, intervals // 2, intervals), (intervals // 2, intervals, 2 * intervals),
-                   (intervals, 2 * intervals, 4 * intervals)):
-        ladder_J = [limit_energy_J(cells) for cells in ladder]
-        if None not in ladder_J:
-            coarse_J, middle_J, finest_J = ladder_J
-            bound_J = (abs(solution.total_J - finest_J) + max(abs(middle_J - finest_J), abs(coarse_J - middle_J))
-                       + BOUND_FLOOR_REL * abs(solution.total_J))
-            return bound_J / max(abs(solution.total_J), 1e-300)
+    energy_J = solution.total_J
+    for finest in (2 * intervals, intervals):
+        finest_J, middle_J = limit_energy_J(finest), limit_energy_J(finest // 2)
+        if finest_J is None or middle_J is None:
+            continue
+        coarse_J = limit_energy_J(finest // 4)
+        step_J = abs(middle_J - finest_J)
+        if coarse_J is not None:
+            step_J = max(step_J, abs(coarse_J - middle_J) / 4)
+        bound_J = abs(energy_J - finest_J) + 2 * step_J + BOUND_FLOOR_REL * abs(energy_J)
+        return bound_J / max(abs(energy_J), 1e-300)
     return float("nan")
 
 
@@ -282,8 +283,9 @@ def with_grid_error(problem: Problem, result: solution.Solution, verification: v
     thresholds = {**verification.thresholds, "grid_error_rel": tolerance}
     failures = verification.failures
     if error > tolerance:
-        failures += (f"the optimum moves with the grid: grid_error_rel = {error:.3g} > {tolerance:g} "
-                     "(a bound from coarser grids with the end speeds of the limit); refine the grid (solver.intervals or solver.refine)",)
+        failures += (f"the optimum moves with the grid: grid_error_rel = {error:.3g} > {tolerance:g} (a bound "
+                     "from this grid and its neighbours, with the end speeds of the limit); refine the grid "
+                     "(solver.intervals or solver.refine)",)
     return replace(verification, metrics=metrics, thresholds=thresholds, failures=failures)
 
 
