@@ -236,8 +236,8 @@ def markdown(rows: list[Row], single, mac, mac_ipopt, figures: list[str], compar
     lines += [
         "",
         "How they were computed:",
-        f"- one node: {_how(single)}. Refining the grid lowers the total towards about 309.0 kJ: the last "
-        "interval's speed sets the kinetic term, and it falls to 30 km/h as that interval shrinks.",
+        f"- one node: {_how(single)}. Refining the grid lowers the total towards its limit, 308.93 kJ: the "
+        "last interval's speed sets the kinetic term, and it falls to 30 km/h as that interval shrinks.",
         "- fixed 65 km/h and the limits: decided in closed form before any solver runs (full power throughout, "
         "the time spent where the channel is best; refined until the limit converges).",
         f"- two nodes: {_how(mac)}; by transcription: {_how(mac_ipopt)}. The paper's 42 Ipopt iterations compare "

@@ -429,7 +429,8 @@ class SolverOptions(_Model):
     max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
     tolerance: float = Field(
         1e-3, gt=0, lt=1,
-        description="largest verified discretization error (energy and data, relative) a result may have",
+        description="largest verified discretization error a result may have (relative: energy and data, and "
+                    "for the exact methods the optimal energy's distance to its grid limit, grid_error_rel)",
     )
     refine: bool = Field(False, description="double the intervals until the verified discretization error is "
                          "below tolerance")
