@@ -17,8 +17,9 @@ COMMON = """\
 horizon: 20 min
 radio: {noise_power: 1e-10 W, bandwidth: 100 kHz, antenna_gain: 1, path_loss_exponent: 1.5}
 node_defaults: {mass: 3 kg, max_power: 100 W, buffer: 1 GB, drag: {parasitic: 9.26e-4, induced: 2250}}
-solver: {method: auto, intervals: 100}
+solver: {method: auto, intervals: 100, tolerance: 5e-3}
 """
+"""What every case shares: a coarse grid for figures (the circle's energy on it is 0.22 % above its limit)."""
 SCENARIOS = {
     # A static sensor far from the AP; a UAV flies from above it to the AP and ferries its data.
     "ferry": """\

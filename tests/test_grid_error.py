@@ -71,7 +71,7 @@ def test_the_grid_error_at_400_intervals_bounds_the_distance_to_the_converged_en
 
 def test_the_grid_error_of_fixed_speeds_bounds_the_distance_to_the_converged_energy():
     """At fixed speeds there is no end speed to pay for: the energy converges at second order, and the
-    bound is three times its change on twice the intervals (and the solves' precision)."""
+    bound is at least three times its change on twice the intervals (and the solves' precision)."""
     for source, method in (("scenarios/paper_single_node_fixed_speed.yaml", "waterfill"),
                            ("scenarios/paper_two_node_mac.yaml", "mac")):
         problem = _problem(source, method=method)

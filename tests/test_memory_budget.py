@@ -157,7 +157,7 @@ def test_bad_memory_limits_are_one_line_naming_the_key(tmp_path, override, key_p
 def test_a_bad_memory_limit_in_a_file_names_the_file_and_the_key(tmp_path):
     path = tmp_path / "bad.yaml"
     path.write_text(PAPER_SINGLE.read_text(encoding="utf-8").replace(
-        "{method: auto, intervals: 400}", "{method: auto, intervals: 400, memory_limit: -3 GB}"), encoding="utf-8")
+        "intervals: 400,", "intervals: 400, memory_limit: -3 GB,"), encoding="utf-8")
     assert "memory_limit: -3 GB" in path.read_text(encoding="utf-8")
     line = one_error_line(solve(path, tmp_path / "out"))
     assert line.startswith(f"error: {path}: solver.memory_limit: expected a positive memory size"), line

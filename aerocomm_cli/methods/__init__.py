@@ -235,9 +235,12 @@ def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
     a quarter of the step before predicts it. Where the grids do not yet resolve the channel, ``F``
     oscillates and two grids can agree by chance: the larger of the two, doubled, covers that. The
     grids are the solution's and finer ones because coarser ones agree by chance more often. By the
-    triangle inequality the sum bounds ``|E(K) - E*|``. Where ``2K`` cannot be solved the grids are
-    ``K/4, K/2, K`` instead, and without a solution on the coarsest, the step is the last alone; NaN
-    where two cannot be solved, and for the Ipopt methods.
+    triangle inequality the sum bounds ``|E(K) - E*|``, on grids that resolve the channel: on cells
+    much longer than a path's closest approach to a receiver three grids can agree by chance, and
+    the data error of :func:`aerocomm_cli.verify.verify` (on a grid ten times finer) fails the result.
+    Where ``2K`` cannot be solved the grids are ``K/4, K/2, K`` instead, and without a solution on
+    the coarsest, the step is the last alone; NaN where two cannot be solved, and for the Ipopt
+    methods.
     """
     if solution.method not in GRID_ERROR_METHODS:
         return float("nan")
