@@ -232,15 +232,14 @@ def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
     for the paper's node on 400 intervals, 1/400 at 78 MB). The second term bounds ``|F(2K) - E*|``.
     ``F`` has no end cell to pay for and converges at second order (the channel at the cells'
     midpoints): its last step is then three times the distance of ``F(2K)`` (once at first order), and
-    a quarter of the step before predicts it. Where the grids do not yet resolve the channel, ``F``
-    oscillates and two grids can agree by chance: the larger of the two, doubled, covers that. The
-    grids are the solution's and finer ones because coarser ones agree by chance more often. By the
-    triangle inequality the sum bounds ``|E(K) - E*|``, on grids that resolve the channel: on cells
-    much longer than a path's closest approach to a receiver three grids can agree by chance, and
+    a quarter of the step before predicts it. Where the grids barely resolve the channel ``F`` still
+    oscillates, and two grids can agree by chance: the larger of the two, doubled, covers that (and
+    the grids are the solution's and a finer one, since coarser ones agree by chance more often). By
+    the triangle inequality the sum bounds ``|E(K) - E*|`` on grids that resolve the channel; on
+    cells much longer than a path's closest approach to a receiver all three can agree by chance, and
     the data error of :func:`aerocomm_cli.verify.verify` (on a grid ten times finer) fails the result.
-    Where ``2K`` cannot be solved the grids are ``K/4, K/2, K`` instead, and without a solution on
-    the coarsest, the step is the last alone; NaN where two cannot be solved, and for the Ipopt
-    methods.
+    Where ``2K`` cannot be solved the grids are ``K/4, K/2, K``; without a solution on the coarsest,
+    the step is the last alone; NaN where two cannot be solved, and for the Ipopt methods.
     """
     if solution.method not in GRID_ERROR_METHODS:
         return float("nan")
