@@ -19,19 +19,12 @@ from __future__ import annotations
 
 import h5py
 
+from aerocomm_cli.dataset_layout import NODE_ARRAYS
 from aerocomm_cli.hdf5_checked import BadPart, array, attribute, group, number, text, texts
 from aerocomm_cli.solution import DecodingOrder, LinkTrajectory, NodeTrajectory
 
-NODE_DATASETS = {
-    "distance": "distance_m",
-    "position": "position_m",
-    "speed": "speed_mps",
-    "buffer": "buffer_bits",
-    "power": "power_W",
-    "rate": "rate_bps",
-    "thrust": "thrust_N",
-}
-"""Dataset name in a node's group -> :class:`NodeTrajectory` attribute."""
+NODE_DATASETS = NODE_ARRAYS
+"""Dataset name in a node's group -> :class:`NodeTrajectory` attribute (the names of format 4's variables)."""
 LINK_UNITS = {"power": "W", "rate": "bit/s"}
 """Dataset name in a link's group -> its ``units`` attribute."""
 NODE_AMOUNTS = ("data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J", "extra_propulsion_J")
