@@ -9,6 +9,7 @@ import h5py
 import pytest
 from typer.testing import CliRunner
 
+import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from conftest import PAPER_SINGLE, SCENARIOS, one_error_line, written_with
 
@@ -184,8 +185,9 @@ def test_verify_json_gives_every_metric_with_its_threshold(results, runner):
     assert checked.exit_code == 0, checked.output
     report = json.loads(checked.stdout)
     assert report["passed"] is True and report["failures"] == [] and report["notes"] == []
-    assert report["metrics"]["data_error_rel"]["threshold"] == 1e-3
-    assert 0 < report["metrics"]["data_error_rel"]["value"] < 1e-3
+    tolerance = ac.load(PAPER_SINGLE).solver.tolerance  # the scenario's, not a default
+    assert report["metrics"]["data_error_rel"]["threshold"] == tolerance
+    assert 0 < report["metrics"]["data_error_rel"]["value"] < tolerance
     assert report["metrics"]["refinement"] == {"value": 10.0, "threshold": None, "failed": False}
     assert report["metrics"]["digest_mismatch"] == {"value": 0.0, "threshold": 0.0, "failed": False}
 
