@@ -310,6 +310,12 @@ def validate(
         stdout.print(yaml.safe_dump(_normalized(scenario, problem), sort_keys=False).rstrip(), markup=False, highlight=False)
 
 
+def _warn(warnings: tuple[str, ...]) -> None:
+    """One ``warning:`` line per warning on stderr (a result that passed but is less accurate than asked)."""
+    for warning in warnings:
+        typer.echo(f"warning: {warning}", err=True)
+
+
 def _tell_bare_numbers(overrides: list[str]) -> None:
     """Say on stderr what each bare number of ``--set`` for a key with units was read as (``nodes.U1.data=60``
     is 60 bit); nothing with --quiet (:mod:`aerocomm_cli.scenario.bare_numbers`)."""
@@ -501,7 +507,9 @@ def _limits_of(error: AerocommError) -> dict[str, float]:
 
 
 def _fail_unless_verified(solution: Solution, where: Path) -> None:
-    """Exit 3, naming the failed checks, if the solution did not verify (its files say so too)."""
+    """Say each warning on stderr; exit 3, naming the failed checks, if the solution did not verify (its
+    files say so too)."""
+    _warn(solution.warnings)
     if solution.failures:
         raise VerificationError(f"{where}: the result does not verify: " + "; ".join(solution.failures))
 
@@ -527,6 +535,7 @@ def verify_command(
         for note in verification.notes:
             stdout.print(f"note: {note}", markup=False, highlight=False)
         stdout.print(tables.verification_table(report))
+    _warn(verification.warnings)
     if verification.failures:
         raise VerificationError(f"{result}: the result does not verify: " + "; ".join(verification.failures))
 
@@ -555,8 +564,11 @@ def show(
         detail = " ".join(f"{type(error).__name__}: {error}".split())[:200]
         raise ScenarioError("", f"expected a {kind} written by aerocomm ({detail})", str(result)) from None
     stdout.print(table)
-    for failure in summary.get("verification", {}).get("failures", []) if kind in ("solution", "summary") else ():
+    checks = summary.get("verification", {}) if kind in ("solution", "summary") else {}
+    for failure in checks.get("failures", []):
         stdout.print(f"failed check: {failure}", markup=False, highlight=False)
+    for warning in checks.get("warnings", []):
+        stdout.print(f"warning: {warning}", markup=False, highlight=False)
 
 
 @app.command()

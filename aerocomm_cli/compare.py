@@ -208,7 +208,7 @@ def compare(problem: Problem, optimum: Solution | None = None) -> Comparison:
     started = time.perf_counter()
     if optimum is None:
         optimum = methods.solve(problem)
-    intervals = len(optimum.time_s) - 1  # with solver.refine, the grid the optimum ended on
+    intervals = len(optimum.time_s) - 1  # with solver.intervals: auto, the grid the optimum ended on
     grid = replace(problem, intervals=intervals, refine=False)
     if not optimum.decoding:
         optimum = replace(optimum, decoding=decoding_orders(grid, optimum))

@@ -29,7 +29,8 @@ Layout (format 4)::
     /solver           attrs: solver, return_status, iterations, build_time_s,
                              solve_time_s, intervals, ...
     /check            attrs: what the independent verification measured
-                      (root attr failures: the checks it failed, empty if verified)
+                      (root attrs failures: the checks it failed, empty if verified;
+                       warnings: what does not fail it; older files may lack it)
 
 Format 4 moved the arrays from a group per node, link and receiver (formats 2 and 3,
 :mod:`aerocomm_cli.hdf5_group_layout`, still read) to the root, the ids and the interval durations
@@ -127,6 +128,7 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
                                                   if getattr(solution.stats, f.name) is not None})
         file.create_group("check").attrs.update(solution.check)
         file.attrs["failures"] = list(solution.failures)
+        file.attrs["warnings"] = list(solution.warnings)
         file.attrs["prices"] = json.dumps(solution.prices)  # the summary's prices, as JSON text
         file.attrs[DIGEST_ATTRIBUTE] = file_digest(file)
 
@@ -353,6 +355,7 @@ def _read(source: Path) -> tuple[Solution, str]:
             stats=stats,
             check=check,
             failures=texts(attribute(file, "failures"), "/@failures"),
+            warnings=texts(file.attrs["warnings"], "/@warnings") if "warnings" in file.attrs else (),
             decoding=decoding,
             prices=prices,
         )

@@ -83,13 +83,18 @@ def check_file(path: str | Path) -> FileCheck:
             units = _units(file)
             totals, totals_failures = _totals(file)
             version = str(file.attrs["aerocomm_version"])
+            has_warnings = "warnings" in file.attrs
     except (OSError, KeyError, ValueError, TypeError) as error:
         raise ScenarioError("", f"not an aerocomm result file ({type(error).__name__}: {error})", str(path)) from None
     failures += units + totals_failures
     beside = path.parent / "summary.json"
     mismatched = float("nan")
     if beside.is_file():
-        differences = _summary_differences(beside, {**summary(solution), "aerocomm_version": version})
+        expected = {**summary(solution), "aerocomm_version": version}
+        if not has_warnings:  # written before results had warnings: neither file has them
+            expected["verification"] = {key: value for key, value in expected["verification"].items()
+                                        if key != "warnings"}
+        differences = _summary_differences(beside, expected)
         mismatched = float(len(differences))
         failures += differences
     else:

@@ -315,5 +315,5 @@ def _grid_too_coarse(problem: Problem, demand: str, mission: str, grid: str) -> 
     return ScenarioError(
         "solver.intervals",
         f"{demand} fit in the mission (at most {mission}) but not on {problem.intervals} intervals (at most "
-        f"{grid}): {advice}, or solver.refine: true",
+        f"{grid}): {advice}, or solver.intervals: auto",
     )

@@ -14,7 +14,17 @@ import numpy as np
 from aerocomm_cli import geometry, physics
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.gain_map import GainMap, read_gain_map
-from aerocomm_cli.scenario import CRUISE, CirclePath, DragPhysical, Node, Scenario, SegmentPath, WaypointsPath
+from aerocomm_cli.scenario import (
+    AUTO_INTERVALS,
+    CRUISE,
+    FIRST_AUTO_INTERVALS,
+    CirclePath,
+    DragPhysical,
+    Node,
+    Scenario,
+    SegmentPath,
+    WaypointsPath,
+)
 from aerocomm_cli.units import KMH_PER_MPS, distinct_decimals, distinct_significant_digits, format_data, format_speed
 
 _PATH_TOLERANCE = 1e-9
@@ -134,11 +144,15 @@ class Problem:
     method : str
         Requested method (``auto`` lets :func:`aerocomm_cli.methods.choose` decide).
     intervals : int
+        The grid to solve on (with ``refine``, the first).
     max_iterations : int
     tolerance : float
         Largest verified discretization error (relative) a result may have.
     refine : bool
-        Double ``intervals`` until the verified discretization error is below ``tolerance``.
+        ``solver.intervals: auto``: double ``intervals`` until the verified discretization error is below
+        ``tolerance``, within the memory budget and ``time_limit_s``.
+    time_limit_s : float
+        ``solver.time_limit`` [s]: ``refine`` solves no grid that would end later than this after the first began.
     ipopt_tolerance : float
     multistart : int
     subset_constraints : str
@@ -165,6 +179,7 @@ class Problem:
     max_iterations: int
     tolerance: float
     refine: bool = False
+    time_limit_s: float = 60.0
     ipopt_tolerance: float = 1e-9
     multistart: int = 1
     subset_constraints: str = "auto"
@@ -273,6 +288,7 @@ def build_problem(scenario: Scenario) -> Problem:
     for node in nodes:
         _check_thrust(node)
     links = _links(scenario, nodes, tuple(ap_id for ap_id, _ in access_points))
+    auto = scenario.solver.intervals == AUTO_INTERVALS
     problem = Problem(
         name=scenario.name,
         horizon_s=scenario.horizon,
@@ -284,10 +300,11 @@ def build_problem(scenario: Scenario) -> Problem:
         nodes=nodes,
         links=links,
         method=scenario.solver.method,
-        intervals=scenario.solver.intervals,
+        intervals=FIRST_AUTO_INTERVALS if auto else scenario.solver.intervals,
         max_iterations=scenario.solver.max_iterations,
         tolerance=scenario.solver.tolerance,
-        refine=scenario.solver.refine,
+        refine=auto,
+        time_limit_s=scenario.solver.time_limit,
         ipopt_tolerance=scenario.solver.ipopt_tolerance,
         multistart=scenario.solver.multistart,
         subset_constraints=scenario.solver.subset_constraints,

@@ -139,7 +139,7 @@ SOLVER_FIELDS = {
     "face_constraints": "capacity-region face constraints in the final NLP, over all intervals (0 for the exact "
                         "methods)",
     "inner_iterations": "iterations of an inner solver, summed (mac: projected Newton steps); 0 where there is none",
-    "grids": "interval counts solved, coarsest first (more than one with solver.refine)",
+    "grids": "interval counts solved, coarsest first (more than one with solver.intervals: auto)",
     "duality_gap_J": "objective minus a lower bound proven from the multipliers [J], where the method proves "
                      "one (ferry, network, position, transcription at fixed speeds); null otherwise",
 }
@@ -177,11 +177,13 @@ VERIFICATION_METRICS = {
     "grid_error_rel": "a bound on how far the optimal energy is from its grid limit, relative: from the same "
                       "method with the end speeds of the limit on half, this and twice this grid; null where "
                       "skipped (the Ipopt methods) [-]",
+    "grid_change_rel": "where grid_error_rel is skipped and intervals: auto solved a coarser grid: the optimal "
+                       "energy's change from it, relative (an indication, not a bound); null otherwise [-]",
 }
 """What the independent verification measures (:func:`aerocomm_cli.verify.verify`)."""
 
 _metric = float | SkipJsonSchema[None]
-NULLABLE_METRICS = ("grid_error_rel",)
+NULLABLE_METRICS = ("grid_error_rel", "grid_change_rel")
 """Metrics that are null where they were not estimated."""
 
 VerificationSummary = create_model(
@@ -191,6 +193,8 @@ VerificationSummary = create_model(
             "every measured figure is a number. A solution with non-finite values has only refinement.",
     passed=(bool, Field(description="true when every check passed (status is then not failed)")),
     failures=(list[str], Field(description="one line per failed check, naming the constraint and the value")),
+    warnings=(list[str], Field([], description="what does not fail the result but a user should know: the "
+                               "optimum still moving with the grid (grid_error_rel above solver.tolerance)")),
     refinement=(float, Field(description=VERIFICATION_METRICS["refinement"])),
     **{name: (float | None if name in NULLABLE_METRICS else _metric, Field(None, description=text))
        for name, text in VERIFICATION_METRICS.items() if name != "refinement"},

@@ -72,7 +72,7 @@ class SolverStats:
         Iterations of an inner solver, summed (``mac``: projected Newton steps on the
         intervals' powers); 0 where there is none.
     grids : tuple[int, ...]
-        Interval counts solved, coarsest first (more than one with ``solver.refine``).
+        Interval counts solved, coarsest first (more than one with ``solver.intervals: auto``).
     duality_gap_J : float or None
         Objective minus a lower bound proven from the multipliers [J], where the method
         certifies one (``ferry``); None where it does not.
@@ -209,6 +209,8 @@ class Solution:
         What the independent verification measured (:func:`aerocomm_cli.verify.verify`).
     failures : tuple[str, ...]
         The checks it failed; empty for a verified result.
+    warnings : tuple[str, ...]
+        What does not fail it but a user should know (the optimum still moving with the grid).
     decoding : tuple[DecodingOrder, ...]
         For every receiver with two or more transmitters.
     prices : dict
@@ -227,6 +229,7 @@ class Solution:
     stats: SolverStats
     check: dict[str, float] = field(default_factory=dict)
     failures: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
     decoding: tuple[DecodingOrder, ...] = ()
     prices: dict[str, Any] = field(default_factory=dict, compare=False)
     problem: Problem | None = field(default=None, repr=False, compare=False)
@@ -547,6 +550,7 @@ def summary(solution: Solution) -> dict[str, Any]:
                                       "data_subgradient_J_per_MB": {}, "horizon_J_per_s": None, "source": None},
         "solver": {f.name: _plain(getattr(solution.stats, f.name)) for f in fields(solution.stats)},
         "verification": {"passed": not solution.failures, "failures": list(solution.failures),
+                         "warnings": list(solution.warnings),
                          **{key: None if value != value else value for key, value in solution.check.items()}},
         "aerocomm_version": __version__,
     }

@@ -84,9 +84,11 @@ def summary_table(summary: Mapping[str, Any], relaying: bool | None = None) -> R
     """
     stats = summary["solver"]
     nodes = summary["nodes"]
+    grids = stats.get("grids") or []
     caption = (f"method {summary['method']} ({optimality(summary['certified_global'], stats.get('duality_gap_J'))}); "
                f"{stats['solver']} {stats['return_status']}, {stats['iterations']} iterations, "
-               f"{stats['solve_time_s']:.3f} s solve, {stats['intervals']} intervals\n"
+               f"{stats['solve_time_s']:.3f} s solve, {stats['intervals']} intervals"
+               + (f" (grids {', '.join(str(grid) for grid in grids)})" if len(grids) > 1 else "") + "\n"
                + prices_line(summary["prices"]))
     table = Table(title=escape(f"{summary['scenario']}: {summary['status']}"), caption=escape(caption))
     if relaying is None:

@@ -80,6 +80,8 @@ class Verification:
     """The largest value each metric with a limit may have (the others are for information)."""
     notes: tuple[str, ...] = ()
     """What was not checked, and why (a result file without a digest, or without a summary.json beside it)."""
+    warnings: tuple[str, ...] = ()
+    """What a user should know that does not fail the result: the optimum still moving with the grid."""
 
     @property
     def passed(self) -> bool:
@@ -90,11 +92,12 @@ class Verification:
         return key in self.thresholds and not self.metrics.get(key, np.nan) <= self.thresholds[key]
 
     def summary(self) -> dict[str, Any]:
-        """The ``verify --json`` mapping: ``passed``, ``failures``, ``notes``, and per metric its ``value``
-        (None where skipped), ``threshold`` (None where it has none) and whether it ``failed``."""
+        """The ``verify --json`` mapping: ``passed``, ``failures``, ``warnings``, ``notes``, and per metric its
+        ``value`` (None where skipped), ``threshold`` (None where it has none) and whether it ``failed``."""
         return {
             "passed": self.passed,
             "failures": list(self.failures),
+            "warnings": list(self.warnings),
             "notes": list(self.notes),
             "metrics": {key: {"value": None if value != value else float(value),
                               "threshold": None if key not in self.thresholds else float(self.thresholds[key]),
@@ -476,7 +479,7 @@ def _discretization(fine: _FaceScan, flights: list[_Flight], total_data: float, 
     metrics = {"data_error_rel": fine.missing_bits / total_data if total_data else 0.0,
                "energy_error_rel": abs(fine.extra_J) / max(spent_J, 1.0)}
     failures = tuple(f"discretization error too large: {key} = {metrics[key]:.3g} > {tolerance:g} "
-                     f"(worst at {fine.where}); refine the grid (solver.intervals or solver.refine)"
+                     f"(worst at {fine.where}); refine the grid (solver.intervals: auto, or more intervals)"
                      for key in ("data_error_rel", "energy_error_rel") if not metrics[key] <= tolerance)
     return Check("discretization", metrics, failures)
 
@@ -535,4 +538,5 @@ def _over(values: Any, limit: float, scale: float) -> float:
 def verified(solution: Solution, verification: Verification) -> Solution:
     """``solution`` carrying ``verification``; its status is ``failed`` unless it passed."""
     status = solution.status if verification.passed else "failed"
-    return replace(solution, status=status, check=dict(verification.metrics), failures=verification.failures)
+    return replace(solution, status=status, check=dict(verification.metrics), failures=verification.failures,
+                   warnings=verification.warnings)

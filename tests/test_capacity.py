@@ -131,7 +131,7 @@ def test_a_long_mission_is_limited_by_the_mission_not_by_a_coarse_grid(runner, t
     assert "solver.intervals: U1's 100.00 MB fit in the mission (at most 137.40 MB) but not on 400 intervals " \
            "(at most 79.59 MB): use at least 800 intervals" in coarse.stderr
     refined = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), "--json", "--no-plots", *long,
-                                  "--set", "solver.refine=true"])
+                                  "--set", "solver.intervals=auto"])
     assert refined.exit_code == 0, refined.output
     assert json.loads(refined.stdout)["solver"]["grids"][0] == 800
     beyond = runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(tmp_path), *long[:2], "--set",

@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -19,7 +20,7 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.methods import METHODS, grid_error_rel
 from aerocomm_cli.problem import build_problem
-from conftest import the_result
+from conftest import result_folder, the_result
 
 DRIFTING = """
 name: s1-39-short
@@ -93,33 +94,116 @@ def test_the_grid_error_holds_near_the_capacity_where_half_the_grid_cannot_hold_
     assert (solution.total_J - finest_J) / solution.total_J <= grid_error_rel(problem, solution) <= 4e-3
 
 
-def test_an_optimum_that_drifts_with_the_grid_fails_verification_at_400_intervals(drifting_converged_J):
+def test_an_optimum_that_drifts_with_the_grid_is_optimal_with_a_warning_on_a_fixed_grid(drifting_converged_J):
     solution = ac.solve(ac.load(DRIFTING))
     assert solution.total_J == pytest.approx(255469.9, rel=1e-6)
-    assert solution.status == "failed"
+    assert solution.status == "optimal" and solution.failures == ()
     distance_rel = (solution.total_J - drifting_converged_J) / solution.total_J  # 0.66 %
     assert distance_rel <= solution.check["grid_error_rel"] <= 1.01 * distance_rel
-    assert any("the optimum moves with the grid" in failure for failure in solution.failures)
+    (warning,) = solution.warnings
+    assert warning.startswith("the optimum moves with the grid: grid_error_rel = 0.0066")
+    assert "> tolerance 0.001" in warning
     assert solution.check["energy_error_rel"] < 1e-6  # the other checks see nothing
 
 
-def test_refine_doubles_the_grid_until_the_energy_is_within_the_tolerance_of_the_converged_one(drifting_converged_J):
-    solution = ac.solve(ac.load(DRIFTING + "\n", ["solver.refine=true"]))
-    assert solution.status == "optimal"
+def test_auto_doubles_the_grid_until_the_energy_is_within_the_tolerance_of_the_converged_one(drifting_converged_J):
+    solution = ac.solve(ac.load(DRIFTING + "\n", ["solver.intervals=auto"]))
+    assert solution.status == "optimal" and solution.warnings == ()
     assert solution.stats.grids == (400, 800, 1600, 3200)
     assert abs(solution.total_J - drifting_converged_J) / solution.total_J <= solution.check["grid_error_rel"] <= 1e-3
 
 
-def test_refine_on_the_paper_node_stops_within_the_tolerance_of_the_converged_energy():
+def test_auto_on_the_paper_node_stops_within_the_tolerance_of_the_converged_energy():
     """The paper's node at the default tolerance: 0.21 % from its limit on 400 intervals, within
     0.1 % only from 3200 (the half-grid difference, 6.4e-4 at 400, stopped there)."""
-    solution = ac.solve(ac.load(PAPER, ["solver.refine=true", "solver.tolerance=1e-3"]))
+    solution = ac.solve(ac.load(PAPER, ["solver.intervals=auto", "solver.tolerance=1e-3"]))
     assert solution.status == "optimal"
     assert solution.stats.grids == (400, 800, 1600, 3200)
     limit_J = converged_J(_problem(PAPER, method="dual"))
     assert abs(solution.total_J - limit_J) / solution.total_J <= solution.check["grid_error_rel"] <= 1e-3
     at_1600 = METHODS["dual"].solve(_problem(PAPER, "solver.intervals=1600", method="dual"))
     assert (at_1600.total_J - limit_J) / at_1600.total_J > 1e-3  # it could not have stopped earlier
+
+
+PLAIN = """
+name: plain-node
+horizon: 15 min
+radio: {noise_power: 1e-10 W, bandwidth: 100 kHz, antenna_gain: 1, path_loss_exponent: 2}
+node_defaults: {mass: 3 kg, max_power: 100 W, buffer: 1 GB, drag: {parasitic: 9.26e-4, induced: 2250}}
+nodes:
+  - {id: U1, altitude: 100 m, lateral: 0 m, speed: {min: 40 km/h, max: 120 km/h}, data: 5 MB}
+"""
+"""A single node as a newcomer writes it: no solver section, the default tolerance 1e-3."""
+
+
+def test_a_scenario_without_a_solver_section_is_solved_on_the_grid_its_tolerance_needs(tmp_path):
+    scenario = tmp_path / "plain.yaml"
+    scenario.write_text(PLAIN)
+    runner = CliRunner()
+    solved = runner.invoke(app, ["solve", str(scenario), "--no-plots", "--json", "-o", str(tmp_path)])
+    assert solved.exit_code == 0, solved.output
+    summary = json.loads(solved.stdout)
+    assert summary["solver"]["grids"] == [400, 800, 1600] and summary["verification"]["warnings"] == []
+    assert summary["verification"]["grid_error_rel"] <= 1e-3
+    limit_J = converged_J(_problem(str(scenario), method="dual"), grids=(6400, 12800, 25600))
+    assert abs(summary["energy_J"]["total"] - limit_J) / limit_J <= summary["verification"]["grid_error_rel"]
+    fixed = runner.invoke(app, ["solve", str(scenario), "--no-plots", "-o", str(tmp_path), "--set",
+                                "solver.intervals=400"])
+    assert fixed.exit_code == 0, fixed.output  # less accurate than asked, not wrong: a warning
+    assert "warning: the optimum moves with the grid: grid_error_rel = 0.00202 > tolerance 0.001" in fixed.stderr
+    stored = json.loads((result_folder(tmp_path, "plain-node", "solver.intervals=400") / "summary.json").read_text())
+    assert stored["status"] == "optimal" and stored["verification"]["passed"] is True
+    assert stored["verification"]["warnings"] == [line[len("warning: "):] for line in fixed.stderr.splitlines()
+                                                   if line.startswith("warning: ")]
+    read = ac.read(result_folder(tmp_path, "plain-node", "solver.intervals=400") / "solution.h5")
+    assert read.warnings == tuple(stored["verification"]["warnings"])
+
+
+def test_auto_doubles_an_ipopt_method_once_and_reports_the_change():
+    """``position`` bounds no grid error: auto solves 400 and 800 intervals and reports how much the
+    optimum moved between them, measured here by solving 400 alone."""
+    solution = ac.solve(ac.load(PLAIN, ["solver.method=position"]))
+    assert solution.stats.grids == (400, 800)
+    assert np.isnan(solution.check["grid_error_rel"])
+    at_400 = ac.solve(ac.load(PLAIN, ["solver.method=position", "solver.intervals=400"]))
+    assert at_400.stats.grids == (400,) and "grid_change_rel" not in at_400.check
+    change = abs(solution.total_J - at_400.total_J) / solution.total_J
+    assert solution.check["grid_change_rel"] == pytest.approx(change, rel=1e-6)
+    assert 1e-4 < change < 1e-3 and solution.warnings == ()  # within the tolerance: no warning
+    tighter = ac.solve(ac.load(PLAIN, ["solver.method=position", "solver.tolerance=1e-5"]))
+    assert tighter.status == "optimal" and any(warning.startswith("the optimum moved with the grid")
+                                               for warning in tighter.warnings)
+
+
+def test_auto_stops_at_the_time_limit_with_a_warning_not_a_failure():
+    solution = ac.solve(ac.load(PLAIN, ["solver.time_limit=1 ms"]))
+    assert solution.stats.grids == (400,) and solution.status == "optimal" and solution.failures == ()
+    stop = next(warning for warning in solution.warnings if warning.startswith("solver.intervals: auto stopped"))
+    assert "at 400 intervals with a discretization error of 0.00202 > tolerance 0.001" in stop
+    assert "beyond solver.time_limit (0.001 s)" in stop
+
+
+def test_auto_stops_at_the_memory_budget_with_a_warning():
+    """``network`` estimates its memory and bounds no grid error: a budget that holds 400 intervals but not
+    800 stops auto before the second grid it would solve."""
+    problem = build_problem(ac.load("scenarios/relay_chain.yaml", ["solver.method=network",
+                                                                    "solver.intervals=400"]))
+    from aerocomm_cli import memory
+
+    at_400, at_800 = (memory.estimate(replace(problem, intervals=cells), METHODS["network"])[0] for cells in (400, 800))
+    budget = f"{(at_400 + at_800) / 2:.0f}"
+    solution = ac.solve(ac.load("scenarios/relay_chain.yaml", ["solver.method=network", "solver.intervals=auto",
+                                                                f"solver.memory_limit={budget}"]))
+    assert solution.stats.grids == (400,) and solution.status == "optimal"
+    (warning,) = solution.warnings
+    assert warning.startswith("solver.intervals: auto stopped at 400 intervals without a second grid (network "
+                              "bounds no grid error): 800 intervals would need an estimated")
+    assert "more than the memory budget" in warning
+
+
+def test_the_refine_key_is_refused_with_what_replaced_it():
+    with pytest.raises(AerocommError, match=r"solver\.refine: no longer a key: solver\.intervals: auto"):
+        ac.load(PLAIN, ["solver.refine=true"])
 
 
 def test_summary_and_verify_report_the_estimate_and_its_skip(tmp_path):

@@ -146,7 +146,7 @@ def test_fixed_speed_nodes_together_are_judged_by_the_mission_not_a_coarse_grid(
     assert coarse.exit_code == 1, coarse.output
     assert "the 50.00 MB of U1 and U2 fit in the mission (at most 80.44 MB) but not on 10 intervals" in coarse.stderr
     refined = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path), "--no-plots", "--json", *long,
-                                  "--set", "solver.refine=true"])
+                                  "--set", "solver.intervals=auto"])
     assert refined.exit_code == 0, refined.output
     assert json.loads(refined.stdout)["status"] == "optimal"
     limits = runner.invoke(app, ["capacity", str(MAC), "--json", *long])

@@ -139,7 +139,7 @@ ACCEPTED = {
                                     ("nodes.0.altitude", ...), ("nodes.0.lateral", ...)),
     "tolerances as YAML reads 1e-3": changed(BASE, ("solver.tolerance", "1e-3"), ("solver.ipopt_tolerance", "1e-9")),
     "every solver option": changed(BASE, ("solver", {"method": "dual", "intervals": 100, "max_iterations": 50,
-                                                     "tolerance": 0.01, "refine": True, "ipopt_tolerance": 1e-8,
+                                                     "tolerance": 0.01, "time_limit": "2 min", "ipopt_tolerance": 1e-8,
                                                      "multistart": 2, "subset_constraints": "lazy"})),
     "null node_defaults": changed(FERRY, ("node_defaults", None), *[
         (f"nodes.{index}.{key}", value) for index in range(3)
@@ -238,7 +238,7 @@ def test_the_summaries_cover_every_method(summaries) -> None:
 def test_every_solver_field_and_verification_metric_is_described(summaries) -> None:
     assert set(SOLVER_FIELDS) == {field.name for field in dataclasses.fields(SolverStats)}
     assert all(SOLVER_FIELDS.values())
-    measured = set().union(*(summary["verification"] for summary in summaries.values())) - {"passed", "failures"}
+    measured = set().union(*(summary["verification"] for summary in summaries.values())) - {"passed", "failures", "warnings"}
     assert measured <= set(VERIFICATION_METRICS), measured - set(VERIFICATION_METRICS)
 
 

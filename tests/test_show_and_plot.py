@@ -199,7 +199,7 @@ def test_verify_json_of_a_failing_result_still_prints_and_exits_3(results, runne
     assert checked.exit_code == 3
     report = json.loads(checked.stdout)
     assert report["passed"] is False and report["metrics"]["data_error_rel"]["failed"] is True
-    assert report["failures"] and checked.stderr.startswith("error: ")
+    assert report["failures"] and checked.stderr.splitlines()[-1].startswith("error: ")
 
 
 def test_a_check_verify_skips_is_not_marked_failed(results, runner, tmp_path):

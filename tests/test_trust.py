@@ -137,12 +137,13 @@ def test_discretization_error_shrinks_with_the_grid():
     assert errors[1] / errors[2] > 3  # second order
 
 
-def test_refine_doubles_the_grid_until_the_error_is_small_enough():
+def test_auto_intervals_double_the_grid_until_the_error_is_small_enough():
     """Every error is held to the tolerance, the optimum's grid error too: at a fixed end speed the
-    paper's node converges at first order (half-grid differences 1.7e-3, 8.5e-4, 4.2e-4, 2.1e-4)."""
-    problem = build_problem(load_scenario(PAPER_SINGLE, ["solver.refine=true", "solver.tolerance=3e-4",
-                                                         "solver.intervals=200", "nodes.U1.final_speed=initial"])[0])
-    solution = methods.solve(problem)
+    paper's node converges at first order (half-grid differences 1.7e-3, 8.5e-4, 4.2e-4, 2.1e-4).
+    The pipeline refines from the problem's grid (``auto`` starts on 400; 200 here)."""
+    problem = build_problem(load_scenario(PAPER_SINGLE, ["solver.tolerance=3e-4", "solver.intervals=200",
+                                                         "nodes.U1.final_speed=initial"])[0])
+    solution = methods.solve(replace(problem, refine=True))
     assert solution.stats.grids == (200, 400, 800, 1600)
     assert solution.check["energy_error_rel"] <= 3e-4
     assert solution.check["grid_error_rel"] <= 3e-4 < methods.solve(replace(problem, refine=False, intervals=800)
@@ -225,8 +226,8 @@ def test_random_single_nodes_solve_and_verify_or_are_infeasible(altitude, latera
     node.update(altitude=f"{altitude} m", lateral=f"{lateral} m", data=f"{data} MB", max_power=f"{power} W",
                 speed={"min": f"{v_min} km/h", "max": f"{v_min + v_span} km/h"})
     node.pop("initial_speed", None)  # the default: the midpoint of the random range
-    raw["solver"].update(intervals=intervals, refine=True)
-    problem = build_problem(scenario_from_dict(raw))
+    raw["solver"].update(intervals=intervals)
+    problem = replace(build_problem(scenario_from_dict(raw)), refine=True)  # auto, from a coarse grid
     limit = single_node_capacity(problem).variable_speed_bits
     try:
         solution = methods.solve(problem)
@@ -249,10 +250,10 @@ def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relayin
     raw["nodes"] = [{"id": f"U{i + 1}", "lateral": f"{spread * i} m", "data": f"{data / (i + 1)} MB"}
                     for i in range(count)]
     raw["relaying"] = relaying
-    raw["solver"].update(intervals=60, refine=True)
+    raw["solver"].update(intervals=60)
     if free:
         raw["node_defaults"]["speed"] = {"min": "40 km/h", "max": "90 km/h"}
-    problem = build_problem(scenario_from_dict(raw))
+    problem = replace(build_problem(scenario_from_dict(raw)), refine=True)  # auto, from a coarse grid
     try:
         solution = methods.solve(problem)
     except InfeasibleError as error:

@@ -8,6 +8,7 @@ sweep point), used as the initial guess where the method has one.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator, Mapping
 from dataclasses import replace
 from importlib import import_module
@@ -48,7 +49,11 @@ METHODS: Mapping[str, ModuleType] = _Methods(
 """Every method, by name, in the order ``auto`` prefers them (modules imported on first use)."""
 
 MAX_REFINED_INTERVALS = 25_600
-"""``solver.refine`` stops doubling the grid beyond this many intervals."""
+"""``solver.intervals: auto`` doubles the grid no further than this many intervals."""
+
+NEXT_GRID_TIME_FACTOR = 2.0
+"""How much longer than the last grid ``auto`` expects the next, twice as fine, to take (at least:
+every method's cost grows at least linearly in the intervals)."""
 
 
 FALLBACKS = {"mac": "transcription", "network": "transcription", "ferry": "position"}
@@ -120,9 +125,12 @@ def choose(problem: Problem) -> ModuleType:
 def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solution.Solution:
     """Check feasibility, solve with the chosen method, and verify the result independently.
 
-    The returned solution carries the verification (``check``, ``failures``); its status
-    is ``failed`` when verification fails. With ``solver.refine`` the grid is doubled
-    until the verified discretization errors are below ``solver.tolerance``.
+    The returned solution carries the verification (``check``, ``failures``, ``warnings``); its status
+    is ``failed`` when verification fails. With ``solver.intervals: auto`` (``problem.refine``) the grid
+    is doubled while a verified discretization error exceeds ``solver.tolerance``, and once where the
+    method bounds no grid error (the Ipopt methods: ``grid_change_rel`` is then the energy's change from
+    the coarser grid), within :data:`MAX_REFINED_INTERVALS`, the memory budget and ``solver.time_limit``.
+    A grid error above the tolerance is a warning, never a failure.
 
     Parameters
     ----------
@@ -142,34 +150,61 @@ def solve(problem: Problem, warm_start: solution.Solution | None = None) -> solu
         problem = replace(problem, intervals=limits.intervals_to_hold(problem, MAX_REFINED_INTERVALS)
                           or problem.intervals)
     limits.check_demand(problem)
+    started_s = time.perf_counter()
     grids: list[int] = []
+    coarser: solution.Solution | None = None
     while True:
         grids.append(problem.intervals)
         usable = warm_start if warm_start is not None and same_shape(problem, warm_start) else None
         verbosity.say(f"method {method.NAME}: {problem.intervals} intervals"
                       + (f" (grid {len(grids)})" if len(grids) > 1 else ""))
+        grid_started_s = time.perf_counter()
         try:
             result = _solve_with_fallback(method, problem, usable)
         except LocalInfeasibilityError as error:
             raise _explain_infeasibility(problem, error) from None
         verbosity.say(f"method {result.method}: {result.stats.return_status}, {result.stats.iterations} iterations, "
                       f"{result.stats.solve_time_s:.3f} s; verifying on a grid 10 times finer")
-        verification = with_grid_error(problem, result, verify.verify(problem, result, tolerance=problem.tolerance))
-        error_rel = max(verification.metrics["data_error_rel"], verification.metrics["energy_error_rel"],
-                        np.nan_to_num(verification.metrics["grid_error_rel"]))
-        verbosity.say(f"verification: {'passed' if verification.passed else 'failed'}, "
-                      f"discretization error {error_rel:.2g} (tolerance {problem.tolerance:g})")
-        finer = problem.intervals * 2
-        if not problem.refine or error_rel <= problem.tolerance:
+        verification = with_grid_error(problem, result, verify.verify(problem, result, tolerance=problem.tolerance),
+                                       coarser=coarser)
+        grid_s = time.perf_counter() - grid_started_s
+        metrics = verification.metrics
+        error_rel = max(metrics["data_error_rel"], metrics["energy_error_rel"],
+                        np.nan_to_num(metrics["grid_error_rel"]))
+        verbosity.say(f"verification: {'passed' if verification.passed else 'failed'}, data_error_rel "
+                      f"{metrics['data_error_rel']:.2g}, energy_error_rel {metrics['energy_error_rel']:.2g}, "
+                      f"grid_error_rel {metrics['grid_error_rel']:.2g} (tolerance {problem.tolerance:g})")
+        unbounded_once = np.isnan(metrics["grid_error_rel"]) and coarser is None
+        if not problem.refine or (error_rel <= problem.tolerance and not unbounded_once):
             break
-        if finer > MAX_REFINED_INTERVALS:
-            verification = replace(verification, failures=verification.failures + (
-                f"solver.refine stopped at {problem.intervals} intervals, the most it uses: loosen solver.tolerance",))
+        finer = replace(problem, intervals=2 * problem.intervals)
+        stop = _budget_stop(finer, method, time.perf_counter() - started_s, grid_s)
+        if stop is not None:
+            why = (f"with a discretization error of {error_rel:.3g} > tolerance {problem.tolerance:g}"
+                   if error_rel > problem.tolerance else f"without a second grid ({result.method} bounds no grid error)")
+            verification = replace(verification, warnings=verification.warnings + (
+                f"solver.intervals: auto stopped at {problem.intervals} intervals {why}: {stop}",))
             break
-        problem = replace(problem, intervals=finer)
+        problem, coarser = finer, result
     result = replace(result, stats=replace(result.stats, grids=tuple(grids)),
                      decoding=solution.decoding_orders(problem, result))
     return verify.verified(result, verification)
+
+
+def _budget_stop(finer: Problem, method: ModuleType, elapsed_s: float, last_grid_s: float) -> str | None:
+    """Why ``auto`` solves no ``finer`` grid (the most intervals, memory, time), or None if it may."""
+    if finer.intervals > MAX_REFINED_INTERVALS:
+        return f"{finer.intervals} intervals are more than auto uses ({MAX_REFINED_INTERVALS})"
+    estimated = memory.estimate(finer, method)
+    allowed, _ = memory.budget(finer)
+    if estimated is not None and allowed is not None and estimated[0] > allowed:
+        return (f"{finer.intervals} intervals would need an estimated {memory.format_bytes(estimated[0])}, more "
+                f"than the memory budget of {memory.format_bytes(allowed)}")
+    expected_s = elapsed_s + NEXT_GRID_TIME_FACTOR * last_grid_s
+    if expected_s > finer.time_limit_s:
+        return (f"{finer.intervals} intervals would end after about {expected_s:.3g} s, beyond solver.time_limit "
+                f"({finer.time_limit_s:g} s)")
+    return None
 
 
 GRID_ERROR_METHODS = ("waterfill", "dual", "mac", "ferry")
@@ -275,21 +310,27 @@ def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
 
 
 def with_grid_error(problem: Problem, result: solution.Solution, verification: verify.Verification,
-                    tolerance: float | None = None) -> verify.Verification:
-    """``verification`` with ``grid_error_rel`` (:func:`grid_error_rel`) among its metrics, held to
-    ``tolerance`` (default: the problem's) where it was estimated."""
+                    tolerance: float | None = None, coarser: solution.Solution | None = None) -> verify.Verification:
+    """``verification`` with ``grid_error_rel`` (:func:`grid_error_rel`) among its metrics, and a warning
+    where it exceeds ``tolerance`` (default: the problem's): a result on too coarse a grid is not wrong,
+    only less accurate than asked. Where the method bounds no grid error and a solution on a coarser grid
+    is given, ``grid_change_rel`` is the relative change of the optimal energy from it, warned the same way."""
     tolerance = problem.tolerance if tolerance is None else tolerance
     error = grid_error_rel(problem, result)
     metrics = {**verification.metrics, "grid_error_rel": error}
-    if np.isnan(error):
-        return replace(verification, metrics=metrics)
-    thresholds = {**verification.thresholds, "grid_error_rel": tolerance}
-    failures = verification.failures
-    if error > tolerance:
-        failures += (f"the optimum moves with the grid: grid_error_rel = {error:.3g} > {tolerance:g} (a bound "
-                     "from this grid and its neighbours, with the end speeds of the limit); refine the grid "
-                     "(solver.intervals or solver.refine)",)
-    return replace(verification, metrics=metrics, thresholds=thresholds, failures=failures)
+    warnings = verification.warnings
+    if not np.isnan(error) and error > tolerance:
+        warnings += (f"the optimum moves with the grid: grid_error_rel = {error:.3g} > tolerance "
+                     f"{tolerance:g} (a bound from this grid and its neighbours, with the end speeds of the limit); "
+                     "a finer grid (solver.intervals: auto, or more intervals) makes it smaller",)
+    if np.isnan(error) and coarser is not None:
+        change = abs(result.total_J - coarser.total_J) / max(abs(result.total_J), 1e-300)
+        metrics["grid_change_rel"] = change
+        if change > tolerance:
+            warnings += (f"the optimum moved with the grid: {change:.3g} relative from {len(coarser.time_s) - 1} "
+                         f"to {problem.intervals} intervals, > tolerance {tolerance:g} ({result.method} bounds "
+                         "no grid error)",)
+    return replace(verification, metrics=metrics, warnings=warnings)
 
 
 def network_capacity(problem: Problem) -> limits.NetworkCapacity:

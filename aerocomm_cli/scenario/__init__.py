@@ -27,6 +27,8 @@ from aerocomm_cli.scenario.overrides import (
     set_by_path,
 )
 from aerocomm_cli.scenario.schema import (
+    AUTO_INTERVALS,
+    FIRST_AUTO_INTERVALS,
     ACCESS_POINT,
     CRUISE,
     FLIGHT_KEYS,
@@ -54,7 +56,9 @@ from aerocomm_cli.scenario.yaml_io import dump_yaml, parse_yaml_mapping, read_ya
 
 __all__ = [
     "ACCESS_POINT",
+    "AUTO_INTERVALS",
     "CRUISE",
+    "FIRST_AUTO_INTERVALS",
     "MAX_INTERVALS",
     "MAX_NODES",
     "AccessPoint",

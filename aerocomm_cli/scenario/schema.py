@@ -22,6 +22,7 @@ from pydantic import (
     field_validator,
     model_validator,
 )
+from pydantic.json_schema import SkipJsonSchema
 
 from aerocomm_cli import units
 from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
@@ -440,21 +441,52 @@ class Node(_Model):
         return 0.5 * (self.speed.min + self.speed.max)  # type: ignore[union-attr]
 
 
+AUTO_INTERVALS = "auto"
+"""``solver.intervals: auto``: the grid is chosen for ``solver.tolerance`` (docs/methods.md, The grid)."""
+
+FIRST_AUTO_INTERVALS = 400
+"""The grid ``solver.intervals: auto`` starts on (more where the loads need it), the paper's."""
+
+
+def _interval_count(value: object) -> object:
+    """``auto``, or a whole number of intervals in ``[2, MAX_INTERVALS]``."""
+    if value == AUTO_INTERVALS:
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not float(value).is_integer():
+        raise ValueError(f"expected auto or a whole number of intervals, got {value!r}")
+    if not 2 <= value <= MAX_INTERVALS:
+        raise ValueError(f"expected auto or 2 to {MAX_INTERVALS} intervals, got {value!r}")
+    return int(value)
+
+
+Intervals = Annotated[int | Literal["auto"], BeforeValidator(_interval_count), WithJsonSchema({
+    "anyOf": [{"const": AUTO_INTERVALS, "description": "the grid chosen for solver.tolerance"},
+              {"type": "integer", "minimum": 2, "maximum": MAX_INTERVALS}],
+    "description": "number of discretization intervals, or auto",
+})]
+"""``solver.intervals`` (:func:`_interval_count`)."""
+
+
 class SolverOptions(_Model):
     """How to solve: the method and its discretization."""
 
     method: Literal["auto", "waterfill", "dual", "mac", "ferry", "network", "position", "transcription"] = Field(
         "auto", description="the solution method; auto: the first that applies (waterfill, dual, mac, ferry, network, "
         "position, transcription)")
-    intervals: int = Field(400, ge=2, le=MAX_INTERVALS, description="number of discretization intervals")
+    intervals: Intervals = Field(
+        AUTO_INTERVALS, description=f"number of discretization intervals; auto (the default): start on "
+        f"{FIRST_AUTO_INTERVALS} (or what the loads need) and double while the verified discretization error "
+        "exceeds tolerance, within the memory budget and time_limit")
     max_iterations: int = Field(3000, ge=1, le=100_000, description="Ipopt iteration limit")
     tolerance: float = Field(
         1e-3, gt=0, lt=1,
         description="largest verified discretization error a result may have (relative: energy and data, and "
-                    "for the exact methods the optimal energy's distance to its grid limit, grid_error_rel)",
+                    "for the exact methods the optimal energy's distance to its grid limit, grid_error_rel: a "
+                    "warning, not a failure, where the grid is fixed or auto's budget ends first)",
     )
-    refine: bool = Field(False, description="double the intervals until the verified discretization error is "
-                         "below tolerance")
+    time_limit: PositiveTime = Field(
+        60.0, description="intervals: auto stops doubling the grid where the next grid would end after this "
+        "long since the solve started [s]")
     ipopt_tolerance: float = Field(1e-9, gt=0, lt=1, description="Ipopt convergence tolerance (scaled units)")
     multistart: int = Field(
         1, ge=1, le=100, description="variable-speed networks: number of initial speed profiles, keep the best"
@@ -469,7 +501,15 @@ class SolverOptions(_Model):
         "bytes; GiB binary); a bigger problem is refused before it is built, with the estimate (docs/methods.md, "
         "Memory budgets); default: the memory the machine has available (a limit may exceed it, for a machine with swap)")
 
-    @field_validator("intervals", "max_iterations", "multistart", mode="before")
+    refine: SkipJsonSchema[None] = Field(None, exclude=True, description="no longer a key: intervals: auto")
+
+    @field_validator("refine", mode="before")
+    @classmethod
+    def _no_refine(cls, value: object) -> object:
+        raise ValueError("no longer a key: solver.intervals: auto (the default) refines the grid until the "
+                         "verified error is below solver.tolerance; a number fixes the grid")
+
+    @field_validator("max_iterations", "multistart", mode="before")
     @classmethod
     def _whole_number(cls, value: object) -> object:
         if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):

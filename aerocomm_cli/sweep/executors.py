@@ -62,7 +62,9 @@ def solve_point(
         if solution_path is not None:
             hdf5.write_solution(solution_path, solution, solution.scenario_yaml)
         row.update({
-            "status": solution.status, "message": "; ".join(solution.failures), "method": solution.method,
+            "status": solution.status, "message": "; ".join(solution.failures or
+                                                            (f"warning: {warning}" for warning in solution.warnings)),
+            "method": solution.method,
             "certified_global": solution.certified_global,
             "total_energy [kJ]": _number(solution.total_J / J_PER_KJ),
             "transmit_energy [kJ]": _number(solution.transmit_J / J_PER_KJ),
