@@ -7,7 +7,10 @@ Not a test: it measures, on this machine, and prints a table against the targets
 * 100 runs of the paper's single node with 10 s replanning on 2 processes (at most 60 s);
 
 and the three policies' aggregates on the shipped closed-loop scenarios. Writes
-``results/bench_simulation.json``.
+``results/bench_simulation.json`` (timings included), and rewrites ``results/closed_loop_runs.json``,
+every run's energy and delivered data (deterministic for the seed, committed; see
+``tests/closed_loop_figures.py``). Exits 1 if a figure README.md quotes of those runs is not
+what they give.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import aerocomm_cli as ac
 from aerocomm_cli import methods
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.simulation import run_once, simulate
+from closed_loop_figures import MAC, README, SINGLE, disagreements, read_record, write_record
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"single node replan median [ms]": 5.0, "single node replan median, nominal world (all dual) [ms]": 5.0,
@@ -82,7 +86,11 @@ def main() -> int:
     target = ROOT / "results" / "bench_simulation.json"
     target.parent.mkdir(exist_ok=True)
     target.write_text(json.dumps({"measured": measured, "targets": TARGETS, "summaries": summaries}, indent=2))
-    return 0
+    write_record({SINGLE: result, MAC: mac_result})
+    disagreeing = disagreements(README.read_text(encoding="utf-8"), read_record())
+    for line in disagreeing:
+        console.print(f"README.md disagrees: {line}")
+    return 1 if disagreeing else 0
 
 
 if __name__ == "__main__":
