@@ -49,7 +49,7 @@ bench-swarms: $(STAMP)
 
 ## swarms: regenerate scenarios/swarm_16_relaying.yaml, swarm_32_relaying.yaml and mac_64.yaml
 swarms: $(STAMP)
-	$(BIN)/python -m aerocomm_cli.swarms scenarios
+	$(BIN)/python -m aerocomm_cli.scenario.swarms scenarios
 
 ## sweep-data: energy vs data load, free speed vs fixed 65 km/h, up to the capacity
 sweep-data: $(STAMP)

@@ -1,6 +1,6 @@
 """aerocomm: energy-optimal data offloading for networks of UAVs.
 
-Data flows one way: YAML -> :class:`Scenario` -> :class:`~aerocomm_cli.problem.Problem`
+Data flows one way: YAML -> :class:`Scenario` -> :class:`~aerocomm_cli.model.problem.Problem`
 -> a solution method -> :class:`Solution` -> writers (HDF5, summary, figures). The public
 API (``docs/api.md``)::
 
@@ -10,11 +10,10 @@ API (``docs/api.md``)::
     solution.save("results/paper-single-node")
     dataset = ac.read("results/paper-single-node/solution.h5").to_xarray()
 
-``simulate`` does what ``aerocomm simulate`` does; :mod:`aerocomm_cli.api` also has ``verify``,
-``compare``, ``capacity`` and ``sweep`` (here those names are the modules that compute them, as
-``from aerocomm_cli import compare`` has always imported). Names (and ``__version__``) are looked up
-on first use, so ``import aerocomm_cli`` stays cheap (no numpy, casadi or matplotlib), and
-``dir(aerocomm_cli)`` lists them.
+``verify``, ``compare``, ``capacity``, ``simulate`` and ``sweep`` do what the commands of their
+names do (:mod:`aerocomm_cli.api`, the facade every command is built on). Names (and
+``__version__``) are looked up on first use, so ``import aerocomm_cli`` stays cheap (no numpy,
+casadi or matplotlib), and ``dir(aerocomm_cli)`` lists them.
 """
 
 from importlib import import_module
@@ -24,9 +23,13 @@ _PUBLIC = {
     "load": "aerocomm_cli.api",
     "solve": "aerocomm_cli.api",
     "read": "aerocomm_cli.api",
+    "verify": "aerocomm_cli.api",
+    "compare": "aerocomm_cli.api",
+    "capacity": "aerocomm_cli.api",
     "simulate": "aerocomm_cli.api",
+    "sweep": "aerocomm_cli.api",
     "Scenario": "aerocomm_cli.scenario",
-    "Solution": "aerocomm_cli.solution",
+    "Solution": "aerocomm_cli.model.solution",
     "AerocommError": "aerocomm_cli.errors",
     "ScenarioError": "aerocomm_cli.errors",
     "InfeasibleError": "aerocomm_cli.errors",

@@ -1,7 +1,7 @@
 """The public API: load a scenario, solve it, read a result back, and what the other commands do.
 
 Every command (``solve``, ``sweep``, ``reproduce``, ...) is built on :func:`load`,
-:func:`solve` and :func:`read` and on the methods of :class:`~aerocomm_cli.solution.Solution`
+:func:`solve` and :func:`read` and on the methods of :class:`~aerocomm_cli.model.solution.Solution`
 (``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframes``, ``to_dataframe``);
 :func:`verify`, :func:`compare`, :func:`capacity`, :func:`simulate` and :func:`sweep` do what the
 commands of those names do, and return what they print::
@@ -27,7 +27,7 @@ from pydantic import ValidationError
 
 from aerocomm_cli import methods
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import (
     Scenario,
     SolverOptions,
@@ -37,13 +37,13 @@ from aerocomm_cli.scenario import (
     resolve_overrides,
     scenario_from_dict,
 )
-from aerocomm_cli.solution import Solution
+from aerocomm_cli.model.solution import Solution
 
 if TYPE_CHECKING:
-    from aerocomm_cli.capacity import NetworkCapacity, NodeCapacity
-    from aerocomm_cli.compare import Comparison
-    from aerocomm_cli.simulation import SimulationResult
-    from aerocomm_cli.verify import Verification
+    from aerocomm_cli.analysis.capacity import NetworkCapacity, NodeCapacity
+    from aerocomm_cli.analysis.compare import Comparison
+    from aerocomm_cli.analysis.simulation import SimulationResult
+    from aerocomm_cli.verification.verify import Verification
 
 
 def load(source: str | os.PathLike[str] | Mapping[str, Any], overrides: Sequence[str] = ()) -> Scenario:
@@ -122,7 +122,7 @@ def read(path: str | os.PathLike[str]) -> Solution:
     ScenarioError
         If the file is missing or not an aerocomm result.
     """
-    from aerocomm_cli.hdf5 import read_solution
+    from aerocomm_cli.io.hdf5 import read_solution
 
     solution, yaml_text = read_solution(path)
     source = f"{path} (stored scenario)"
@@ -155,16 +155,16 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
     ScenarioError
         If the tolerance is not positive and finite, or the file is not a result (one line naming the part).
     """
-    from aerocomm_cli import integrity
-    from aerocomm_cli.verify import verify as verify_solution
+    from aerocomm_cli.io import integrity
+    from aerocomm_cli.verification.verify import verify as verify_solution
 
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("tolerance", f"expected a positive, finite tolerance, got {tolerance:g}", "verify()")
     if isinstance(result, Solution):
         solution, problem, file_check = result, result._problem(), None
     else:
-        from aerocomm_cli.hdf5 import load_result
-        from aerocomm_cli.results import FILE_OF_KIND, kind_of
+        from aerocomm_cli.io.hdf5 import load_result
+        from aerocomm_cli.io.results import FILE_OF_KIND, kind_of
 
         kind = kind_of(result, expected="a solution.h5")
         if kind != "solution":
@@ -188,14 +188,14 @@ def compare(source: Scenario | Solution) -> Comparison:
     Returns
     -------
     Comparison
-        One :class:`~aerocomm_cli.compare.PolicyResult` per policy; ``summary()`` is ``comparison.json``.
+        One :class:`~aerocomm_cli.analysis.compare.PolicyResult` per policy; ``summary()`` is ``comparison.json``.
 
     Raises
     ------
     InfeasibleError, SolverError
         If the optimum itself is infeasible or fails (a policy never raises: it is reported infeasible).
     """
-    from aerocomm_cli.compare import compare as compare_policies
+    from aerocomm_cli.analysis.compare import compare as compare_policies
 
     optimum = source if isinstance(source, Solution) else solve(source)
     return compare_policies(optimum._problem(), optimum)
@@ -211,7 +211,7 @@ def capacity(scenario: Scenario) -> NodeCapacity | NetworkCapacity:
         in the horizon; for a network, the largest scale of all data loads at the scenario's speeds
         and at cruise speeds.
     """
-    from aerocomm_cli.capacity import network_capacity, single_node_capacity
+    from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
 
     problem = build_problem(scenario)
     return network_capacity(problem) if len(problem.nodes) > 1 else single_node_capacity(problem)
@@ -220,7 +220,7 @@ def capacity(scenario: Scenario) -> NodeCapacity | NetworkCapacity:
 def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = None,
              jobs: int | None = 1) -> SimulationResult:
     """Fly the plan blindly, re-plan it closed loop, and the clairvoyant optimum through Monte Carlo
-    worlds, as ``aerocomm simulate`` does (:func:`aerocomm_cli.simulation.simulate`).
+    worlds, as ``aerocomm simulate`` does (:func:`aerocomm_cli.analysis.simulation.simulate`).
 
     Parameters
     ----------
@@ -231,7 +231,7 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
     jobs
         Processes; 1 runs in this one.
     """
-    from aerocomm_cli.simulation import simulate as simulate_runs
+    from aerocomm_cli.analysis.simulation import simulate as simulate_runs
 
     return simulate_runs(scenario, runs=runs, seed=seed, jobs=jobs)
 
@@ -251,7 +251,7 @@ def sweep(source: str | os.PathLike[str], output: str | os.PathLike[str] = "resu
     force
         Solve every point again, forgetting the rows of an earlier run.
     """
-    from aerocomm_cli.sweep import load_sweep, run_sweep
+    from aerocomm_cli.runs.sweep import load_sweep, run_sweep
 
     return run_sweep(load_sweep(source), output, jobs=jobs, force=force)
 

@@ -26,8 +26,8 @@ from rich.table import Table
 
 import aerocomm_cli as ac
 from aerocomm_cli import methods
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.simulation import run_once, simulate
+from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.analysis.simulation import run_once, simulate
 from closed_loop_figures import MAC, README, SINGLE, disagreements, read_record, write_record
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -3,7 +3,7 @@
 A simulation is deterministic for its seed, but the scenarios' full runs take minutes, too long
 for the test suite. So ``results/closed_loop_runs.json`` records every run of both scenarios (each
 policy's energy and delivered fraction, as :func:`record_of` takes them from a
-:class:`~aerocomm_cli.simulation.SimulationResult`); ``tests/bench_simulation.py`` (``make bench``)
+:class:`~aerocomm_cli.analysis.simulation.SimulationResult`); ``tests/bench_simulation.py`` (``make bench``)
 computes the runs and rewrites it. The README's figures are read from its section
 ``## Closed loop`` (:func:`quoted`) and compared with the same figures of the record
 (:func:`disagreements`); tests/test_readme_closed_loop.py also flies a few recorded runs again.
@@ -21,8 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli.simulation import SHORT_FRACTION, SimulationResult
-from aerocomm_cli.simulation.world import POLICIES
+from aerocomm_cli.analysis.simulation import SHORT_FRACTION, SimulationResult
+from aerocomm_cli.analysis.simulation.world import POLICIES
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
@@ -58,7 +58,7 @@ def read_record(path: Path = RECORD) -> dict[str, Any]:
 
 
 def summarize(entry: dict[str, Any]) -> dict[str, dict[str, float]]:
-    """Per policy the figures of :func:`aerocomm_cli.simulation.aggregate` that the README quotes, from a
+    """Per policy the figures of :func:`aerocomm_cli.analysis.simulation.aggregate` that the README quotes, from a
     record's runs: delivered fraction (min, mean), runs short, energy mean [J], energy above the
     clairvoyant's (mean, p95)."""
     clairvoyant = np.array(entry["policies"]["clairvoyant"]["total_J"])

@@ -15,7 +15,7 @@ PAPER_FIXED = SCENARIOS / "paper_single_node_fixed_speed.yaml"
 
 def result_folder(output: Path, name: str, *overrides: str) -> Path:
     """Where a command writes the results of scenario ``name`` run with ``--set`` ``overrides``."""
-    from aerocomm_cli.result_folders import result_folder as folder_of
+    from aerocomm_cli.io.result_folders import result_folder as folder_of
 
     return folder_of(output, name, overrides)
 

@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods, physics
-from aerocomm_cli.capacity import single_node_capacity
+from aerocomm_cli import methods
+from aerocomm_cli.core import physics
+from aerocomm_cli.analysis.capacity import single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
 

@@ -10,7 +10,7 @@ import pytest
 import reference as ref
 from aerocomm_cli import methods
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from conftest import PAPER_FIXED, PAPER_SINGLE
 

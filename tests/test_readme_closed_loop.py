@@ -11,9 +11,9 @@ import pytest
 
 import aerocomm_cli as ac
 from aerocomm_cli import methods
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.simulation import SimulationResult, aggregate, run_once
-from aerocomm_cli.simulation.world import POLICIES
+from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.analysis.simulation import SimulationResult, aggregate, run_once
+from aerocomm_cli.analysis.simulation.world import POLICIES
 from closed_loop_figures import MAC, README, ROOT, SINGLE, STALE, disagreements, quoted, read_record, summarize
 
 FLOWN_AGAIN = {SINGLE: (0, 2, 97), MAC: (3,)}

@@ -7,12 +7,12 @@ import json
 import pytest
 
 from aerocomm_cli import methods
-from aerocomm_cli.capacity import network_capacity
+from aerocomm_cli.analysis.capacity import network_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-from aerocomm_cli.sweep import load_sweep, read_rows, run_sweep
+from aerocomm_cli.runs.sweep import load_sweep, read_rows, run_sweep
 from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"

@@ -16,10 +16,14 @@ from types import ModuleType
 
 import numpy as np
 
-from aerocomm_cli import limits, memory, prices, solution, verbosity, verify
+from aerocomm_cli import limits
+from aerocomm_cli.methods import memory
+from aerocomm_cli.model import prices, solution
+from aerocomm_cli.core import verbosity
+from aerocomm_cli.verification import verify
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.units import format_data, format_duration
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.core.units import format_data, format_duration
 
 
 class _Methods(Mapping[str, ModuleType]):
@@ -64,7 +68,7 @@ where the other succeeds), and ``ferry`` cannot prove infeasibility (``position`
 
 def _solve_with_fallback(method: ModuleType, problem: Problem, warm_start) -> solution.Solution:
     """``method.solve``, or with ``auto`` its general twin where it fails (:data:`FALLBACKS`); each
-    refused before it builds anything if it would need more memory than the budget (:mod:`aerocomm_cli.memory`)."""
+    refused before it builds anything if it would need more memory than the budget (:mod:`aerocomm_cli.methods.memory`)."""
     memory.check(problem, method)
     if method.NAME in FALLBACKS and problem.method == "auto":
         try:
@@ -272,7 +276,7 @@ def grid_error_rel(problem: Problem, solution: solution.Solution) -> float:
     the grids are the solution's and a finer one, since coarser ones agree by chance more often). By
     the triangle inequality the sum bounds ``|E(K) - E*|`` on grids that resolve the channel; on
     cells much longer than a path's closest approach to a receiver all three can agree by chance, and
-    the data error of :func:`aerocomm_cli.verify.verify` (on a grid ten times finer) fails the result.
+    the data error of :func:`aerocomm_cli.verification.verify.verify` (on a grid ten times finer) fails the result.
     Where ``2K`` cannot be solved the grids are ``K/4, K/2, K``; without a solution on the coarsest,
     the step is the last alone; NaN where two cannot be solved, and for the Ipopt methods.
     """

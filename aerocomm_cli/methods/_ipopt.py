@@ -17,7 +17,7 @@ from typing import Any
 import casadi
 import numpy as np
 
-from aerocomm_cli import verbosity
+from aerocomm_cli.core import verbosity
 
 _CACHE_SIZE = 8
 _SOLVERS: dict[Hashable, casadi.Function] = {}
@@ -102,7 +102,7 @@ def solve_nlp(
 
     Whole-vector MX expressions are passed as they are (no ``expand``); simple
     bounds go in ``lbx``/``ubx`` so Ipopt treats them as variable bounds. When
-    :func:`aerocomm_cli.verbosity.verbose`, Ipopt's log (``print_level`` 5) goes to stderr.
+    :func:`aerocomm_cli.core.verbosity.verbose`, Ipopt's log (``print_level`` 5) goes to stderr.
     """
     verbose = verbosity.verbose()
     options = {

@@ -32,12 +32,12 @@ import time
 
 import numpy as np
 
-from aerocomm_cli import prices
+from aerocomm_cli.model import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import band_powers_W, full_power_levels_W, optimal_powers_W
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
-from aerocomm_cli.units import BITS_PER_MB
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.core.units import BITS_PER_MB
 
 NAME = "dual"
 _TOLERANCE = 1e-11

@@ -57,7 +57,7 @@ energy in its load (the one from below that of a negative load, which it would h
 once), and the interior point returns one point of that range; a node with no data that receives
 nothing has no row at all. Solves take milliseconds, so each such node is priced by a re-solve with
 a small load, and every node with data is checked for a kink by re-solves just below and above its
-load (:func:`aerocomm_cli.prices.completed`).
+load (:func:`aerocomm_cli.model.prices.completed`).
 """
 
 from __future__ import annotations
@@ -69,11 +69,11 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
-from aerocomm_cli import prices
+from aerocomm_cli.model import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods import position
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
 
 NAME = "ferry"
 _MAX_ITERATIONS = 150

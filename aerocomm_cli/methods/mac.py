@@ -59,7 +59,7 @@ where every interval's powers are stationary too): certified global. The decodin
 order it implies is the one the paper reports (Section V-B).
 
 The numerical core, :func:`offload`, works on plain arrays (gains, links, limits);
-:func:`solve` feeds it a :class:`~aerocomm_cli.problem.Problem`.
+:func:`solve` feeds it a :class:`~aerocomm_cli.model.problem.Problem`.
 
 Infeasible loads: :func:`aerocomm_cli.limits.check_demand` rejects them beforehand
 where it can prove it (exactly with one access point); a load it lets through that no
@@ -75,12 +75,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-from aerocomm_cli import prices
+from aerocomm_cli.model import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods.waterfill import full_power_levels_W, horizon_price_J_per_s
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
-from aerocomm_cli.units import BITS_PER_MB
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.core.units import BITS_PER_MB
 
 NAME = "mac"
 _TOLERANCE = 1e-9

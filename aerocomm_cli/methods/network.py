@@ -23,7 +23,7 @@ gains are data.
 ``P_max``, the problem is solved again with the powers as unknowns, the cumulative SNR
 ``A_j = A_{j-1} + a_{sigma_j}`` beside ``R_j``, one scalar constraint ``R_j <= B log2(1 + A_j)``
 per chain face, and the power limits. The chain is then a relaxation of the region (power of one
-transmitter may appear to help another); :func:`aerocomm_cli.polymatroid.membership` finds,
+transmitter may appear to help another); :func:`aerocomm_cli.core.polymatroid.membership` finds,
 exactly and in ``O(n^2)`` per region, the most violated face of every receiver and interval, each
 violated face is added where it is violated (with its own cumulative SNR unknown), and the
 problem is solved again until no face is violated by more than 1e-7 B.
@@ -61,14 +61,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerocomm_cli import physics, prices
+from aerocomm_cli.core import physics
+from aerocomm_cli.model import prices
 from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.methods import transcription
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, lagrangian_lower_bound, solve_nlp
 from aerocomm_cli.methods._sparse import Layout, Rows, times, times_transpose
-from aerocomm_cli.polymatroid import membership
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.core.polymatroid import membership
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "network"
 _MAX_ROUNDS = 20

@@ -34,12 +34,13 @@ from dataclasses import replace
 import casadi
 import numpy as np
 
-from aerocomm_cli import physics, prices
+from aerocomm_cli.core import physics
+from aerocomm_cli.model import prices
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, subset_masks
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3

@@ -13,7 +13,7 @@ K intervals of ``dt = T/K`` on one time grid. Unknowns per interval k:
 Constraints:
 
 * ``q_{k+1} = q_k + dt v_{k+1}``, ``q_0 = 0`` and ``q_K`` the path's length; positions are
-  the path's coordinates at ``q`` (:mod:`aerocomm_cli.geometry`), static nodes stay put;
+  the path's coordinates at ``q`` (:mod:`aerocomm_cli.core.geometry`), static nodes stay put;
 * thrust: ``F_k = Omega(v_{k+1}) + m (v_{k+1}^2 - v_k^2) / (2 v_{k+1} dt)``, the force
   balance discretized so that ``sum F v dt`` equals the thrust-eliminated energy;
 * ``sum_m p_nm <= P_max`` per node;
@@ -49,14 +49,15 @@ from dataclasses import dataclass, replace
 import casadi
 import numpy as np
 
-from aerocomm_cli import physics, prices
+from aerocomm_cli.core import physics
+from aerocomm_cli.model import prices
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
-from aerocomm_cli.memory import lazy_faces
+from aerocomm_cli.methods.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
-from aerocomm_cli.problem import Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
+from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3

@@ -17,9 +17,10 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import physics, prices
-from aerocomm_cli.problem import NodeSpec, Problem
-from aerocomm_cli.solution import Solution, SolverStats, build_solution
+from aerocomm_cli.core import physics
+from aerocomm_cli.model import prices
+from aerocomm_cli.model.problem import NodeSpec, Problem
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "waterfill"
 _RELATIVE_TOLERANCE = 1e-12
@@ -155,7 +156,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
 
 def data_price(problem: Problem, node: NodeSpec, level_W: float, gain: np.ndarray) -> prices.DataPrice:
-    """dE/dD of water-filling [J/bit], exact, and what kind of derivative it is (:mod:`aerocomm_cli.prices`).
+    """dE/dD of water-filling [J/bit], exact, and what kind of derivative it is (:mod:`aerocomm_cli.model.prices`).
 
     The data constraint's multiplier is ``mu = w ln 2 / B``: stationarity of
     ``p - mu B log2(1 + eta p / sigma^2)`` at ``p = w - sigma^2/eta`` gives

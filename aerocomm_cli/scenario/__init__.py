@@ -1,6 +1,6 @@
 """Scenario files: the pydantic schema, YAML loading, ``--set`` overrides.
 
-Every quantity is stored in SI (see :mod:`aerocomm_cli.units`). Unknown keys are
+Every quantity is stored in SI (see :mod:`aerocomm_cli.core.units`). Unknown keys are
 errors, and every error names the dotted key path it concerns, with nodes
 addressed by id (``nodes.U1.speed.min``).
 

@@ -19,7 +19,7 @@ from collections.abc import Iterable, Sequence
 from typing import Any
 
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.units import _COMMON, split_number_unit
+from aerocomm_cli.core.units import _COMMON, split_number_unit
 
 SI_UNITS = frozenset({"m", "s", "m/s", "bit", "kg", "W", "N", "Hz", "kg/m^3", "m^2", "kg/m", "kg*m^3/s^4", "radian"})
 """The units a bare number is read in that are SI (a memory size is in bytes, a level in dB)."""

@@ -1,6 +1,6 @@
 """The scenario schema: the pydantic models and their field types.
 
-Every quantity is stored in SI (see :mod:`aerocomm_cli.units`), parsed from a
+Every quantity is stored in SI (see :mod:`aerocomm_cli.core.units`), parsed from a
 number or a string with units; unknown keys are errors.
 """
 
@@ -24,13 +24,13 @@ from pydantic import (
 )
 from pydantic.json_schema import SkipJsonSchema
 
-from aerocomm_cli import units
-from aerocomm_cli.units import BITS_PER_MB, KMH_PER_MPS
+from aerocomm_cli.core import units
+from aerocomm_cli.core.units import BITS_PER_MB, KMH_PER_MPS
 
 MAX_NODES = 64
 """Largest number of nodes a scenario may have: the size the methods and the verification are
 built and tested for (a receiver's capacity region has 2^n - 1 faces for n transmitters; the
-verification checks them exactly without enumerating them, :mod:`aerocomm_cli.polymatroid`)."""
+verification checks them exactly without enumerating them, :mod:`aerocomm_cli.core.polymatroid`)."""
 
 ACCESS_POINT = "AP"
 """Receiver id of the access point; no node may take it."""
@@ -601,8 +601,8 @@ class Scenario(_Model):
     _source_yaml: str = PrivateAttr("")
     """The effective YAML it was loaded from (after overrides), for provenance; see ``aerocomm_cli.api``."""
 
-    def __repr__(self) -> str:  # a few lines, not every field of every node (aerocomm_cli.notebook)
-        from aerocomm_cli.notebook import scenario_text
+    def __repr__(self) -> str:  # a few lines, not every field of every node (aerocomm_cli.core.notebook)
+        from aerocomm_cli.core.notebook import scenario_text
 
         return scenario_text(self)
 

@@ -1,0 +1,1 @@
+"""What is computed around a solve: capacity, savings against baselines, closed loop."""

@@ -1,0 +1,1 @@
+"""Pure math and utilities: units, physics, geometry, gain maps, capacity regions, water-filling."""

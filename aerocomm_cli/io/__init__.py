@@ -1,0 +1,1 @@
+"""Files: atomic writers, HDF5 and JSON results, result folders, schemas."""

@@ -1,0 +1,1 @@
+"""The problem a scenario states and the records of its solution."""

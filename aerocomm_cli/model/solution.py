@@ -1,0 +1,581 @@
+"""Solutions: trajectories per node and link, energies, status and solver statistics.
+
+Every method returns its decisions (speeds, and powers and rates per link, on a
+time grid); positions, buffers, thrust and energies are derived here from those
+arrays and the physics, never from the solver's internal variables.
+:mod:`aerocomm_cli.verification.verify` re-checks every constraint independently.
+
+Grid convention
+---------------
+``time_s`` has K+1 points. Node arrays (``distance_m``, ``position_m`` with its
+three coordinates, ``speed_mps``, ``buffer_bits``) hold K+1 values; ``speed_mps[0]`` is the given initial speed
+v(0) and interval k is flown at the constant speed ``speed_mps[k + 1]``.
+Interval arrays (``power_W``, ``rate_bps``, ``thrust_N``) hold K values, constant
+on each interval. ``thrust_N`` is the force whose work over the interval equals
+its propulsion energy, ``Omega(v_{k+1}) + m (v_{k+1}^2 - v_k^2) / (2 v_{k+1} dt_k)``:
+the force balance ``F = m dv/dt + Omega(v)`` discretized so that the energy
+``sum F v dt`` is exactly the thrust-eliminated form.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from aerocomm_cli.core import geometry, physics
+from aerocomm_cli.figures.names import DEFAULT_DPI
+from aerocomm_cli.model.problem import NodeSpec, Problem
+
+if TYPE_CHECKING:
+    from aerocomm_cli.figures.drawing import FigureProcess
+    from aerocomm_cli.verification.verify import Verification
+
+STATUSES = ("optimal", "infeasible", "failed")
+
+SENDING_THRESHOLD_REL = 1e-4
+"""A link counts as sending, for the SIC order, above this fraction of the band B in bit/s:
+interior-point solutions leave rates of a few bit/s where the exact optimum has zero."""
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """How a solution was computed.
+
+    Attributes
+    ----------
+    solver : str
+        The numerical engine (``ipopt``, ``bisection``).
+    return_status : str
+        The engine's own return code, verbatim (of the best start).
+    iterations : int
+        Iterations of the engine, summed over rounds and starts.
+    build_time_s, solve_time_s : float
+        Wall time to build the problem and to solve it [s].
+    intervals : int
+        Number of discretization intervals K.
+    starts : int
+        Initial guesses tried (``solver.multistart``, and the optimum without relaying).
+    starts_converged : int
+        Of those, how many Ipopt solved (the spread is over these).
+    objective_spread_J : float
+        Largest minus smallest objective over the starts that converged [J].
+    rounds : int
+        Solves of a growing set of capacity-region faces (1 unless lazy).
+    face_constraints : int
+        Capacity-region face constraints in the final NLP, over all intervals (0 for
+        the exact methods, which impose no faces as constraints).
+    inner_iterations : int
+        Iterations of an inner solver, summed (``mac``: projected Newton steps on the
+        intervals' powers); 0 where there is none.
+    grids : tuple[int, ...]
+        Interval counts solved, coarsest first (more than one with ``solver.intervals: auto``).
+    duality_gap_J : float or None
+        Objective minus a lower bound proven from the multipliers [J], where the method
+        certifies one (``ferry``); None where it does not.
+    """
+
+    solver: str
+    return_status: str
+    iterations: int
+    build_time_s: float
+    solve_time_s: float
+    intervals: int
+    starts: int = 1
+    starts_converged: int = 1
+    objective_spread_J: float = 0.0
+    rounds: int = 1
+    face_constraints: int = 0
+    inner_iterations: int = 0
+    grids: tuple[int, ...] = ()
+    duality_gap_J: float | None = None
+
+
+@dataclass(frozen=True)
+class LinkTrajectory:
+    """Power and rate on one link ``source -> receiver`` (K values each)."""
+
+    source: str
+    receiver: str
+    power_W: np.ndarray
+    rate_bps: np.ndarray
+
+    @property
+    def name(self) -> str:
+        return f"{self.source}->{self.receiver}"
+
+    def __repr__(self) -> str:
+        return (f"<LinkTrajectory {self.name}: {len(self.power_W)} intervals, peak power "
+                f"{self.power_W.max(initial=0.0):.4g} W>")
+
+
+@dataclass(frozen=True)
+class NodeTrajectory:
+    """One node's trajectory and energies (see the module's grid convention).
+
+    ``power_W`` and ``rate_bps`` are summed over the node's outgoing links;
+    ``delivered_bits`` is what it sent to access points (own and relayed data),
+    ``relayed_bits`` what it received from other nodes.
+    """
+
+    id: str
+    distance_m: np.ndarray
+    """Distance flown along the path (K+1) [m]; 0 throughout for a static node."""
+    position_m: np.ndarray
+    """``(x, y, z)`` at every grid point, (K+1) x 3 [m]."""
+    speed_mps: np.ndarray
+    buffer_bits: np.ndarray
+    power_W: np.ndarray
+    rate_bps: np.ndarray
+    thrust_N: np.ndarray
+    data_bits: float
+    delivered_bits: float
+    relayed_bits: float
+    transmit_J: float
+    propulsion_J: float
+    extra_propulsion_J: float
+    """Propulsion above flying the same path at the one constant speed that fits the horizon [J]."""
+
+    ARRAY_UNITS = {
+        "distance_m": ("m", "nodes"),
+        "position_m": ("m", "nodes"),
+        "speed_mps": ("m/s", "nodes"),
+        "buffer_bits": ("bit", "nodes"),
+        "power_W": ("W", "intervals"),
+        "rate_bps": ("bit/s", "intervals"),
+        "thrust_N": ("N", "intervals"),
+    }
+
+    @property
+    def total_J(self) -> float:
+        return self.transmit_J + self.propulsion_J
+
+    def __repr__(self) -> str:
+        from aerocomm_cli.core.units import format_data, format_energy
+
+        return (f"<NodeTrajectory {self.id}: {len(self.power_W)} intervals, energy {format_energy(self.total_J)} "
+                f"(transmit {format_energy(self.transmit_J)}, propulsion {format_energy(self.propulsion_J)}), "
+                f"delivered {format_data(self.delivered_bits)} of {format_data(self.data_bits)}>")
+
+
+@dataclass(frozen=True)
+class DecodingOrder:
+    """The successive-interference-cancellation order implied by the optimum at one receiver.
+
+    Attributes
+    ----------
+    receiver : str
+    transmitters : tuple[str, ...]
+    rank : numpy.ndarray
+        K x n: 0 for the transmitter decoded first (against the most interference),
+        n-1 for the one decoded last (interference-free); NaN where it sends nothing.
+    rho : numpy.ndarray or None
+        For two transmitters, the paper's priority rho(t) in [0, 1] (K values): the
+        operating point is ``rho R(1) + (1 - rho) R(2)``, rho = 1 when the first
+        transmitter is decoded last; NaN where not both transmit.
+    """
+
+    receiver: str
+    transmitters: tuple[str, ...]
+    rank: np.ndarray
+    rho: np.ndarray | None
+
+    def __repr__(self) -> str:
+        return f"<DecodingOrder at {self.receiver}: {', '.join(self.transmitters)} over {len(self.rank)} intervals>"
+
+
+@dataclass(frozen=True)
+class Solution:
+    """The result of one solve.
+
+    Attributes
+    ----------
+    scenario : str
+    status : str
+        One of :data:`STATUSES`.
+    method : str
+    certified_global : bool
+        True when the method solved a convex (or exact) formulation, so the optimum
+        is global; False for a local optimum of a non-convex problem.
+    time_s : numpy.ndarray
+        K+1 grid points [s].
+    nodes : tuple[NodeTrajectory, ...]
+    links : tuple[LinkTrajectory, ...]
+    stats : SolverStats
+    check : dict
+        What the independent verification measured (:func:`aerocomm_cli.verification.verify.verify`).
+    failures : tuple[str, ...]
+        The checks it failed; empty for a verified result.
+    warnings : tuple[str, ...]
+        What does not fail it but a user should know (the optimum still moving with the grid).
+    decoding : tuple[DecodingOrder, ...]
+        For every receiver with two or more transmitters.
+    prices : dict
+        The optimum's marginal prices (:func:`aerocomm_cli.model.prices.summary`): ``data_J_per_MB``,
+        ``data_kind`` and ``data_subgradient_J_per_MB`` per node, and ``horizon_J_per_s``; empty where
+        the method gives none.
+    """
+
+    scenario: str
+    status: str
+    method: str
+    certified_global: bool
+    time_s: np.ndarray
+    nodes: tuple[NodeTrajectory, ...]
+    links: tuple[LinkTrajectory, ...]
+    stats: SolverStats
+    check: dict[str, float] = field(default_factory=dict)
+    failures: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
+    decoding: tuple[DecodingOrder, ...] = ()
+    prices: dict[str, Any] = field(default_factory=dict, compare=False)
+    problem: Problem | None = field(default=None, repr=False, compare=False)
+    """The problem it solves (set by :func:`aerocomm_cli.solve` and :func:`aerocomm_cli.read`)."""
+    scenario_yaml: str = field(default="", repr=False, compare=False)
+    """The effective scenario it was solved from, as YAML (stored in ``solution.h5``)."""
+
+    @property
+    def transmit_J(self) -> float:
+        return sum(node.transmit_J for node in self.nodes)
+
+    @property
+    def propulsion_J(self) -> float:
+        return sum(node.propulsion_J for node in self.nodes)
+
+    @property
+    def total_J(self) -> float:
+        return self.transmit_J + self.propulsion_J
+
+    def node(self, node_id: str) -> NodeTrajectory:
+        return next(node for node in self.nodes if node.id == node_id)
+
+    def __repr__(self) -> str:
+        """A few lines: name, status, method, what it claims, energies, size (:mod:`aerocomm_cli.core.notebook`)."""
+        from aerocomm_cli.core.notebook import solution_text
+
+        return solution_text(self)
+
+    def _repr_html_(self) -> str:
+        """The summary table, for a notebook."""
+        from aerocomm_cli.core.notebook import solution_html
+
+        return solution_html(self)
+
+    def link(self, source: str, receiver: str) -> LinkTrajectory:
+        return next(link for link in self.links if (link.source, link.receiver) == (source, receiver))
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` mapping (:func:`summary`)."""
+        return summary(self)
+
+    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png",
+             drawing: FigureProcess | None = None, figures: Sequence[str] | None = None,
+             dpi: int | None = None) -> Path:
+        """Write ``solution.h5``, ``summary.json``, ``scenario.yaml`` (the scenario text) and (``plots``) the
+        figures into ``folder``, as one unit.
+
+        The figures are drawn here, one after the other, or by ``drawing``, a
+        :class:`~aerocomm_cli.figures.drawing.FigureProcess`: a process started earlier (it loads
+        matplotlib meanwhile) that draws them with a process per worker. ``figures``: the figure
+        families to write (:data:`~aerocomm_cli.figures.names.FIGURE_FAMILIES`; by default those
+        that suit the size of the network); ``dpi``: their resolution [dots per inch] (default
+        :data:`~aerocomm_cli.figures.names.DEFAULT_DPI`).
+
+        They are written into a temporary folder beside ``folder`` that then takes its place
+        (:func:`aerocomm_cli.io.files.atomic_folder`): ``folder`` holds the whole old result or the
+        whole new one, even after a crash. The files of an older result go, its figures too;
+        other files in the folder stay.
+
+        Returns
+        -------
+        The folder.
+
+        Raises
+        ------
+        OutputError
+            If any file cannot be written (no permission, a full disk, a folder in the place of a
+            file); ``folder`` is then untouched.
+        """
+        from aerocomm_cli.io.files import atomic_folder, is_solution_file, write_json, write_scenario_record
+        from aerocomm_cli.io.hdf5 import write_solution
+
+        folder = Path(folder)
+        with atomic_folder(folder, owns=is_solution_file) as new:
+            write_solution(new / "solution.h5", self, self.scenario_yaml)
+            write_json(new / "summary.json", self.summary())
+            if self.scenario_yaml:
+                write_scenario_record(new, self.scenario_yaml)
+            chosen = {"families": tuple(figures) if figures is not None else None, "dpi": dpi or DEFAULT_DPI}
+            if plots and drawing is not None:
+                drawing.write_figures(self, self._problem(), new, format, **chosen)
+            elif plots:  # matplotlib is imported only to draw
+                from aerocomm_cli.figures.plots import write_figures
+
+                write_figures(self, self._problem(), new, format, **chosen)
+        return folder
+
+    def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:
+        """Re-check against the problem on a grid ``refinement`` times finer (:func:`aerocomm_cli.verification.verify.verify`);
+        ``tolerance`` defaults to the scenario's ``solver.tolerance``."""
+        from aerocomm_cli.verification.verify import verify
+
+        problem = self._problem()
+        return verify(problem, self, refinement=refinement,
+                      tolerance=problem.tolerance if tolerance is None else tolerance)
+
+    def plot(self, name: str | None = None, *, at_min: Sequence[float] = (), figures: Sequence[str] | None = None,
+             dpi: int | None = None) -> Any:
+        """The figures as matplotlib figures: a mapping name -> figure of the ``figures`` families
+        (:data:`~aerocomm_cli.figures.names.FIGURE_FAMILIES`; by default those that suit the size of the
+        network, as ``save`` writes them), or the one called ``name``, of any family (``geometry``,
+        ``buffers``, ``energy``, ``nodes``, ``multiple_access``, ``node_<id>``, ``mac_<receiver>``,
+        ``capacity_region_<receiver>``); ``at_min``: instants of the capacity-region figures [min];
+        ``dpi``: their resolution [dots per inch]."""
+        from aerocomm_cli.figures.names import FIGURE_FAMILIES
+        from aerocomm_cli.figures.plots import draw, figure_makers
+
+        dpi = dpi or DEFAULT_DPI
+        if name is None:
+            makers = figure_makers(self, self._problem(), tuple(at_min), tuple(figures) if figures else None)
+            return {figure: draw(make, dpi) for figure, make in makers.items()}
+        makers = figure_makers(self, self._problem(), tuple(at_min), tuple(FIGURE_FAMILIES))
+        if name not in makers:
+            raise KeyError(f"no figure {name!r} for this solution (figures: {', '.join(makers)})")
+        return draw(makers[name], dpi)
+
+    def to_xarray(self) -> Any:
+        """An :class:`xarray.Dataset` (needs the ``xarray`` extra; :func:`aerocomm_cli.io.frames.to_xarray`)."""
+        from aerocomm_cli.io.frames import to_xarray
+
+        return to_xarray(self)
+
+    def to_dataframes(self) -> dict[str, Any]:
+        """Tidy :class:`pandas.DataFrame` tables by name: ``samples`` (per node and grid point), ``intervals``
+        (per node and interval, with ``duration_s``), ``links`` (per link and interval, with ``source`` and
+        ``receiver``), ``nodes`` (per node); needs the ``xarray`` extra (:func:`aerocomm_cli.io.frames.to_dataframes`)."""
+        from aerocomm_cli.io.frames import to_dataframes
+
+        return to_dataframes(self)
+
+    def to_dataframe(self, table: str = "samples") -> Any:
+        """One tidy table of :meth:`to_dataframes`: ``samples`` (the default), ``intervals``, ``links`` or
+        ``nodes`` (:func:`aerocomm_cli.io.frames.to_dataframe`)."""
+        from aerocomm_cli.io.frames import to_dataframe
+
+        return to_dataframe(self, table)
+
+    def _problem(self) -> Problem:
+        if self.problem is None:
+            raise ValueError("this solution does not carry its problem: get it from aerocomm_cli.solve or read")
+        return self.problem
+
+
+def build_solution(
+    problem: Problem,
+    *,
+    method: str,
+    certified_global: bool,
+    time_s: np.ndarray,
+    speeds_mps: dict[str, np.ndarray],
+    link_power_W: dict[tuple[str, str], np.ndarray],
+    link_rate_bps: dict[tuple[str, str], np.ndarray],
+    stats: SolverStats,
+    prices: dict[str, Any] | None = None,
+) -> Solution:
+    """Assemble a :class:`Solution` from a method's decisions.
+
+    Parameters
+    ----------
+    speeds_mps
+        Per node, K+1 speeds: v(0), then the speed of each interval [m/s].
+    link_power_W, link_rate_bps
+        Per link of ``problem.links``, K powers [W] and rates [bit/s].
+    prices
+        The method's marginal prices (:func:`aerocomm_cli.model.prices.summary`), if it has multipliers.
+    """
+    links = tuple(
+        LinkTrajectory(source, receiver, np.asarray(link_power_W[source, receiver], dtype=float),
+                       np.asarray(link_rate_bps[source, receiver], dtype=float))
+        for source, receiver in problem.links
+    )
+    nodes = tuple(_node_trajectory(problem, node, time_s, speeds_mps[node.id], links) for node in problem.nodes)
+    return Solution(problem.name, "optimal", method, certified_global, np.asarray(time_s, dtype=float), nodes, links, stats,
+                    prices=prices or {})
+
+
+def propulsion_J(node: NodeSpec, durations_s: np.ndarray, speed_mps: np.ndarray) -> float:
+    """Propulsion energy of flying ``speed_mps[k + 1]`` on interval k after the initial ``speed_mps[0]`` [J]:
+    the drag work plus the change of kinetic energy (0 for a static node)."""
+    speed_mps = np.asarray(speed_mps, dtype=float)
+    flown_mps = speed_mps[1:]
+    kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(
+        node.mass_kg, speed_mps[:-1]
+    )
+    return float(np.sum(node.drag_power_W(flown_mps) * durations_s) + np.sum(kinetic_step_J))
+
+
+def _node_trajectory(
+    problem: Problem, node: NodeSpec, time_s: np.ndarray, speed_mps: np.ndarray, links: tuple[LinkTrajectory, ...]
+) -> NodeTrajectory:
+    durations_s = np.diff(time_s)
+    speed_mps = np.asarray(speed_mps, dtype=float)
+    flown_mps = speed_mps[1:]
+    outgoing = [link for link in links if link.source == node.id]
+    incoming = [link for link in links if link.receiver == node.id]
+    power_W = np.sum([link.power_W for link in outgoing], axis=0)
+    out_bps = np.sum([link.rate_bps for link in outgoing], axis=0)
+    in_bps = np.sum([link.rate_bps for link in incoming], axis=0) if incoming else np.zeros_like(out_bps)
+    to_ap_bps = [link.rate_bps for link in outgoing if problem.is_access_point(link.receiver)]
+    distance_m = np.concatenate(([0.0], np.cumsum(flown_mps * durations_s)))
+    buffer_bits = node.data_bits + np.concatenate(([0.0], np.cumsum((in_bps - out_bps) * durations_s)))
+    propulsion = propulsion_J(node, durations_s, speed_mps)
+    return NodeTrajectory(
+        id=node.id,
+        distance_m=distance_m,
+        position_m=geometry.points(node.path, distance_m),
+        speed_mps=speed_mps,
+        buffer_bits=buffer_bits,
+        power_W=power_W,
+        rate_bps=out_bps,
+        thrust_N=node.thrust_N(flown_mps, speed_mps[:-1], durations_s),
+        data_bits=node.data_bits,
+        delivered_bits=float(np.sum(np.sum(to_ap_bps, axis=0) * durations_s)) if to_ap_bps else 0.0,
+        relayed_bits=float(np.sum(in_bps * durations_s)),
+        transmit_J=float(np.sum(power_W * durations_s)),
+        propulsion_J=propulsion,
+        extra_propulsion_J=propulsion - node.cruise_propulsion_J(problem.horizon_s),
+    )
+
+
+def midpoints_m(solution: Solution) -> dict[str, np.ndarray]:
+    """Each node's distance along its path at the middle of each interval [m]."""
+    return {node.id: 0.5 * (node.distance_m[1:] + node.distance_m[:-1]) for node in solution.nodes}
+
+
+def received_snr(problem: Problem, solution: Solution, receiver: str) -> tuple[list[LinkTrajectory], np.ndarray]:
+    """The links into ``receiver`` and their received SNR ``eta p / sigma^2`` (n x K)."""
+    along = midpoints_m(solution)
+    incoming = [link for link in solution.links if link.receiver == receiver]
+    snr = np.array([
+        problem.link_gain(link.source, receiver, along[link.source], along.get(receiver, 0.0))
+        * link.power_W / problem.noise_power_W
+        for link in incoming
+    ])
+    return incoming, snr
+
+
+def subset_masks(count: int) -> np.ndarray:
+    """Every non-empty subset of ``count`` items as rows of a boolean matrix ((2^count - 1) x count)."""
+    codes = np.arange(1, 2**count)
+    return ((codes[:, None] >> np.arange(count)) & 1).astype(bool)
+
+
+def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder, ...]:
+    """The SIC decoding order implied by the optimal rates at every multi-transmitter receiver.
+
+    At each interval the tight faces of the capacity region form a chain
+    S_1 ⊂ S_2 ⊂ ...; a transmitter in a smaller tight set is decoded later (it
+    sees less interference). The chain is found greedily: grow S by the
+    transmitter whose face S ∪ {n} has the least slack.
+    """
+    orders = []
+    for receiver in problem.receivers:
+        incoming, snr = received_snr(problem, solution, receiver)
+        if len(incoming) < 2:
+            continue
+        rates = np.array([link.rate_bps for link in incoming])
+        count, intervals = rates.shape
+        sending = rates > SENDING_THRESHOLD_REL * problem.bandwidth_Hz
+        chosen = np.zeros((count, intervals), dtype=bool)
+        rank = np.full((count, intervals), np.nan)
+        columns = np.arange(intervals)
+        for step in range(count):
+            slack = np.full((count, intervals), np.inf)
+            for n in range(count):
+                members = chosen.copy()
+                members[n] = True
+                bound = physics.capacity_bps(np.sum(snr * members, axis=0), problem.bandwidth_Hz)
+                candidate = sending[n] & ~chosen[n]
+                slack[n, candidate] = (bound - np.sum(rates * members, axis=0))[candidate]
+            pick = np.argmin(slack, axis=0)
+            valid = np.isfinite(slack[pick, columns])
+            chosen[pick[valid], columns[valid]] = True
+            rank[pick[valid], columns[valid]] = step  # picked first = decoded last
+        senders = sending.sum(axis=0)
+        rank = (senders - 1) - rank  # 0 = decoded first
+        rho = _two_user_priority(snr, rates, sending, problem.bandwidth_Hz) if count == 2 else None
+        orders.append(DecodingOrder(receiver, tuple(link.source for link in incoming), rank.T, rho))
+    return tuple(orders)
+
+
+def _two_user_priority(snr: np.ndarray, rates: np.ndarray, sending: np.ndarray, bandwidth_Hz: float) -> np.ndarray:
+    """rho with ``r_1 = rho r_1^(1) + (1 - rho) r_1^(2)`` (paper, Section V-B)."""
+    first_last = physics.capacity_bps(snr[0], bandwidth_Hz)  # R(1): user 1 decoded last
+    first_first = physics.capacity_bps(snr[0] / (1 + snr[1]), bandwidth_Hz)  # R(2)
+    both = sending[0] & sending[1]
+    rho = np.full(rates.shape[1], np.nan)
+    spread = first_last - first_first
+    rho[both] = np.clip((rates[0, both] - first_first[both]) / spread[both], 0.0, 1.0)
+    return rho
+
+
+def summary(solution: Solution) -> dict[str, Any]:
+    """The ``summary.json`` mapping (docs/outputs.md): energies, per-node amounts, the SIC order, solver
+    statistics and the independent verification."""
+    from aerocomm_cli import __version__
+
+    return {
+        "scenario": solution.scenario,
+        "status": solution.status,
+        "method": solution.method,
+        "certified_global": solution.certified_global,
+        "energy_J": {"total": solution.total_J, "transmit": solution.transmit_J, "propulsion": solution.propulsion_J},
+        "nodes": {
+            node.id: {
+                "transmit_J": node.transmit_J,
+                "propulsion_J": node.propulsion_J,
+                "extra_propulsion_J": node.extra_propulsion_J,
+                "data_bits": node.data_bits,
+                "delivered_bits": node.delivered_bits,
+                "relayed_bits": node.relayed_bits,
+            }
+            for node in solution.nodes
+        },
+        "decoding": {order.receiver: _decoding_summary(order) for order in solution.decoding},
+        "prices": solution.prices or {"data_J_per_MB": {node.id: None for node in solution.nodes},
+                                      "data_kind": {node.id: None for node in solution.nodes},
+                                      "data_subgradient_J_per_MB": {}, "horizon_J_per_s": None, "source": None},
+        "solver": {f.name: _plain(getattr(solution.stats, f.name)) for f in fields(solution.stats)},
+        "verification": {"passed": not solution.failures, "failures": list(solution.failures),
+                         "warnings": list(solution.warnings),
+                         **{key: None if value != value else value for key, value in solution.check.items()}},
+        "aerocomm_version": __version__,
+    }
+
+
+def _plain(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _decoding_summary(order: DecodingOrder) -> dict[str, Any]:
+    """Per transmitter, the share of the time it is decoded last among those sending."""
+    rank = order.rank
+    active = np.isfinite(rank)
+    several = np.sum(active, axis=1) >= 2
+    result: dict[str, Any] = {
+        "transmitters": list(order.transmitters),
+        "intervals_with_several_senders": int(np.sum(several)),
+        "decoded_last_share": {
+            source: float(np.mean(rank[several, i] == np.nanmax(rank[several], axis=1))) if several.any() else None
+            for i, source in enumerate(order.transmitters)
+        },
+    }
+    if order.rho is not None:
+        rho = order.rho[np.isfinite(order.rho)]
+        result["rho"] = {"min": float(rho.min()), "max": float(rho.max()), "mean": float(rho.mean())} if rho.size else None
+    return result
+
+

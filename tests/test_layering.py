@@ -1,0 +1,242 @@
+"""The package's layering: every import runs down the layers, no module is part of a circle, and
+the command line is built on the API alone.
+
+The graph is read from the source (``ast``), every ``import`` statement, at module level or inside
+a function (a lazy import is still a dependency); imports under ``if TYPE_CHECKING:`` are for type
+annotations only and are left out.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "aerocomm_cli"
+
+LAYERS: tuple[tuple[str, ...], ...] = (
+    ("aerocomm_cli", "aerocomm_cli.errors", "aerocomm_cli.core"),
+    ("aerocomm_cli.scenario",),
+    ("aerocomm_cli.model",),
+    ("aerocomm_cli.limits",),
+    ("aerocomm_cli.methods",),
+    ("aerocomm_cli.verification",),
+    ("aerocomm_cli.pipeline",),
+    ("aerocomm_cli.analysis",),
+    ("aerocomm_cli.io",),
+    ("aerocomm_cli.figures",),
+    ("aerocomm_cli.runs",),
+    ("aerocomm_cli.api",),
+    ("aerocomm_cli.cli", "aerocomm_cli.__main__"),
+)
+"""Bottom first: a module may import its own layer and those below it. ``aerocomm_cli`` itself is
+only the package's lazy front door (``__init__.py`` imports nothing of its own at import time)."""
+
+CLI_MAY_IMPORT = ("aerocomm_cli.errors", "aerocomm_cli.api", "aerocomm_cli.cli")
+"""What the command line's modules may import of the package (besides ``aerocomm_cli`` itself, for
+``__version__``): the API, its errors and their own."""
+
+
+# Being moved into place: each entry is a known breach, to be removed with it; a new one fails, and
+# an entry that no longer breaches fails too, so the lists only shrink. Empty when the move is done.
+PENDING_UPWARD: frozenset[str] = frozenset({
+    "aerocomm_cli.analysis.simulation -> aerocomm_cli.api",
+    "aerocomm_cli.analysis.simulation -> aerocomm_cli.io.simulation_file",
+    "aerocomm_cli.analysis.simulation -> aerocomm_cli.runs.sweep.executors",
+    "aerocomm_cli.io.files -> aerocomm_cli.figures.names",
+    "aerocomm_cli.io.simulation_file -> aerocomm_cli.figures.simulation",
+    "aerocomm_cli.limits -> aerocomm_cli.methods.waterfill",
+    "aerocomm_cli.methods -> aerocomm_cli.verification.verify",
+    "aerocomm_cli.model.solution -> aerocomm_cli.figures.names",
+    "aerocomm_cli.model.solution -> aerocomm_cli.figures.plots",
+    "aerocomm_cli.model.solution -> aerocomm_cli.io.files",
+    "aerocomm_cli.model.solution -> aerocomm_cli.io.frames",
+    "aerocomm_cli.model.solution -> aerocomm_cli.io.hdf5",
+    "aerocomm_cli.model.solution -> aerocomm_cli.verification.verify",
+    "aerocomm_cli.runs.reproduce -> aerocomm_cli.api",
+    "aerocomm_cli.runs.sweep.executors -> aerocomm_cli.api",
+})
+"""Imports that still run upward (``importer -> imported``)."""
+PENDING_CLI: frozenset[str] = frozenset({
+    "aerocomm_cli.cli -> aerocomm_cli.analysis.capacity",
+    "aerocomm_cli.cli -> aerocomm_cli.analysis.compare",
+    "aerocomm_cli.cli -> aerocomm_cli.analysis.simulation",
+    "aerocomm_cli.cli -> aerocomm_cli.core.geometry",
+    "aerocomm_cli.cli -> aerocomm_cli.core.units",
+    "aerocomm_cli.cli -> aerocomm_cli.core.verbosity",
+    "aerocomm_cli.cli -> aerocomm_cli.figures.drawing",
+    "aerocomm_cli.cli -> aerocomm_cli.figures.names",
+    "aerocomm_cli.cli -> aerocomm_cli.figures.overview",
+    "aerocomm_cli.cli -> aerocomm_cli.figures.plots",
+    "aerocomm_cli.cli -> aerocomm_cli.figures.simulation",
+    "aerocomm_cli.cli -> aerocomm_cli.io.examples",
+    "aerocomm_cli.cli -> aerocomm_cli.io.files",
+    "aerocomm_cli.cli -> aerocomm_cli.io.hdf5",
+    "aerocomm_cli.cli -> aerocomm_cli.io.result_folders",
+    "aerocomm_cli.cli -> aerocomm_cli.io.results",
+    "aerocomm_cli.cli -> aerocomm_cli.io.schemas",
+    "aerocomm_cli.cli -> aerocomm_cli.io.simulation_file",
+    "aerocomm_cli.cli -> aerocomm_cli.methods",
+    "aerocomm_cli.cli -> aerocomm_cli.model.problem",
+    "aerocomm_cli.cli -> aerocomm_cli.runs.reproduce",
+    "aerocomm_cli.cli -> aerocomm_cli.runs.sweep",
+    "aerocomm_cli.cli -> aerocomm_cli.runs.sweep.schema",
+    "aerocomm_cli.cli -> aerocomm_cli.scenario",
+    "aerocomm_cli.cli -> aerocomm_cli.scenario.bare_numbers",
+    "aerocomm_cli.cli -> aerocomm_cli.scenario.schema",
+    "aerocomm_cli.cli.tables -> aerocomm_cli.core.units",
+    "aerocomm_cli.cli.tables -> aerocomm_cli.model.prices",
+})
+"""Imports of the command line that still reach past the API."""
+PENDING_LONG: frozenset[str] = frozenset({
+    "aerocomm_cli.analysis.compare",
+    "aerocomm_cli.cli",
+    "aerocomm_cli.io.schemas",
+    "aerocomm_cli.methods.ferry",
+    "aerocomm_cli.methods.mac",
+    "aerocomm_cli.methods.network",
+    "aerocomm_cli.methods.transcription",
+    "aerocomm_cli.scenario.schema",
+})
+"""Modules still over 600 lines."""
+
+
+def module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+MODULES = {module_name(path): path for path in sorted(PACKAGE.rglob("*.py"))}
+
+
+def _type_checking_only(node: ast.AST) -> bool:
+    test = getattr(node, "test", None)
+    return isinstance(node, ast.If) and isinstance(test, ast.Name) and test.id == "TYPE_CHECKING"
+
+
+def _imports(name: str, path: Path) -> set[str]:
+    """The package's modules that ``name`` imports (a name imported from a package counts as its
+    module where it is one, else as the package)."""
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found: set[str] = set()
+
+    def visit(node: ast.AST) -> None:
+        if _type_checking_only(node):
+            return
+        if isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                source = ".".join(base + ([node.module] if node.module else []))
+            else:
+                source = node.module or ""
+            if source.split(".")[0] == "aerocomm_cli":
+                for alias in node.names:
+                    candidate = f"{source}.{alias.name}"
+                    found.add(candidate if candidate in MODULES else source)
+        elif isinstance(node, ast.Import):
+            found.update(alias.name for alias in node.names if alias.name.split(".")[0] == "aerocomm_cli")
+        for child in ast.iter_child_nodes(node):
+            visit(child)
+
+    visit(ast.parse(path.read_text(encoding="utf-8")))
+    found.discard(name)
+    return found
+
+
+GRAPH = {name: _imports(name, path) for name, path in MODULES.items()}
+
+
+def layer_of(name: str) -> int:
+    """The index in :data:`LAYERS` of the most specific prefix naming ``name``."""
+    best, best_length = None, -1
+    for index, prefixes in enumerate(LAYERS):
+        for prefix in prefixes:
+            if (name == prefix or name.startswith(prefix + ".")) and len(prefix) > best_length:
+                best, best_length = index, len(prefix)
+    assert best is not None, f"{name} is in no layer: add it to LAYERS"
+    return best
+
+
+def test_every_module_is_in_a_layer() -> None:
+    for name in MODULES:
+        layer_of(name)
+
+
+def _beyond(found: set[str], pending: frozenset[str], what: str) -> None:
+    new, stale = sorted(found - pending), sorted(pending - found)
+    assert new == [], f"{what}:\n" + "\n".join(new)
+    assert stale == [], "no longer breached, remove from the pending list:\n" + "\n".join(stale)
+
+
+def test_no_module_imports_from_a_layer_above_its_own() -> None:
+    upward = {f"{name} -> {target}" for name, targets in GRAPH.items() for target in targets
+              if layer_of(target) > layer_of(name)}
+    _beyond(upward, PENDING_UPWARD, "imports run upward")
+
+
+def _circles() -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    circles: list[list[str]] = []
+
+    def connect(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for target in GRAPH.get(node, ()):
+            if target not in index:
+                connect(target)
+                low[node] = min(low[node], low[target])
+            elif target in on_stack:
+                low[node] = min(low[node], index[target])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                member = stack.pop()
+                on_stack.discard(member)
+                component.append(member)
+                if member == node:
+                    break
+            if len(component) > 1:
+                circles.append(sorted(component))
+
+    for node in sorted(GRAPH):
+        if node not in index:
+            connect(node)
+    return circles
+
+
+def test_no_modules_import_each_other_in_a_circle() -> None:
+    """Every circle passes through an upward import (a circle within a layer has none to blame)."""
+    circles = [circle for circle in _circles()
+               if not any(f"{name} -> {target}" in PENDING_UPWARD for name in circle for target in GRAPH[name]
+                          if target in circle)]
+    assert circles == [], "circles of imports:\n" + "\n".join(" <-> ".join(circle) for circle in circles)
+
+
+def test_the_command_line_is_built_on_the_api_alone() -> None:
+    beyond = {f"{name} -> {target}" for name, targets in GRAPH.items()
+              if layer_of(name) == len(LAYERS) - 1 for target in targets
+              if target != "aerocomm_cli"
+              and not any(target == allowed or target.startswith(allowed + ".") for allowed in CLI_MAY_IMPORT)}
+    _beyond(beyond, PENDING_CLI, "the CLI reaches past the API")
+
+
+@pytest.mark.parametrize("name", sorted(MODULES))
+def test_no_module_is_longer_than_600_lines(name: str) -> None:
+    lines = MODULES[name].read_text(encoding="utf-8").count("\n")
+    if name in PENDING_LONG:
+        assert lines > 600, f"{name} has {lines} lines now: remove it from PENDING_LONG"
+        return
+    assert lines <= 600, f"{MODULES[name].relative_to(PACKAGE.parent)} has {lines} lines: split it along its jobs"
+
+
+def test_the_graph_sees_lazy_imports() -> None:
+    """A function-level import is a dependency too (the CLI imports the API inside its commands)."""
+    assert "aerocomm_cli.api" in GRAPH["aerocomm_cli.cli"]
+    assert any(target.startswith("aerocomm_cli.analysis.simulation") for target in GRAPH["aerocomm_cli.api"])
