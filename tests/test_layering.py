@@ -98,7 +98,6 @@ PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.methods.mac",
     "aerocomm_cli.methods.network",
     "aerocomm_cli.methods.transcription",
-    "aerocomm_cli.scenario.schema",
 })
 """Modules still over 600 lines."""
 

@@ -26,8 +26,8 @@ from typing import Any, Literal, get_args
 from pydantic import BaseModel, ConfigDict, Field, create_model
 from pydantic.json_schema import SkipJsonSchema
 
+from aerocomm_cli.scenario.fields import ID_JSON_SCHEMA
 from aerocomm_cli.scenario.schema import (
-    ID_JSON_SCHEMA,
     JSON_SCHEMA_DIALECT,
     SCENARIO_SCHEMA_FORM,
     SolverOptions,

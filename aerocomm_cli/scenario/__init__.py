@@ -5,7 +5,9 @@ errors, and every error names the dotted key path it concerns, with nodes
 addressed by id (``nodes.U1.speed.min``).
 
 This module loads and validates a scenario; the work is split over
-:mod:`.schema` (the models), :mod:`.yaml_io` (safe YAML),
+:mod:`.schema` (the models: a node in :mod:`.nodes`, its path in :mod:`.paths`, the field
+types in :mod:`.fields`, the ``simulation`` section in :mod:`.simulation_schema`),
+:mod:`.yaml_io` (safe YAML),
 :mod:`.overrides` (``--set`` and ``node_defaults``) and :mod:`.messages`
 (pydantic errors as one-line messages). Their public names are re-exported here.
 """
@@ -26,30 +28,28 @@ from aerocomm_cli.scenario.overrides import (
     resolve_overrides,
     set_by_path,
 )
-from aerocomm_cli.scenario.schema import (
-    AUTO_INTERVALS,
-    FIRST_AUTO_INTERVALS,
-    ACCESS_POINT,
+from aerocomm_cli.scenario.nodes import (
     CRUISE,
     FLIGHT_KEYS,
-    AlongTrackPath,
-    CirclePath,
-    NamedAccessPoint,
-    SegmentPath,
-    WaypointsPath,
-    MAX_INTERVALS,
-    MAX_NODES,
-    AccessPoint,
     Drag,
     DragCoefficients,
     DragPhysical,
     Node,
-    PathSpec,
+    SpeedRange,
+    ThrustRange,
+)
+from aerocomm_cli.scenario.paths import AlongTrackPath, CirclePath, PathSpec, SegmentPath, WaypointsPath
+from aerocomm_cli.scenario.schema import (
+    ACCESS_POINT,
+    AUTO_INTERVALS,
+    FIRST_AUTO_INTERVALS,
+    MAX_INTERVALS,
+    MAX_NODES,
+    AccessPoint,
+    NamedAccessPoint,
     Radio,
     Scenario,
     SolverOptions,
-    SpeedRange,
-    ThrustRange,
     scenario_json_schema,
 )
 from aerocomm_cli.scenario.yaml_io import dump_yaml, parse_yaml_mapping, read_yaml_mapping

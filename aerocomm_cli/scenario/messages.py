@@ -13,7 +13,9 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.scenario.schema import _SAFE_ID, MAX_NODES, TAG_MODELS, Scenario
+from aerocomm_cli.scenario.fields import _SAFE_ID
+from aerocomm_cli.scenario.nodes import TAG_MODELS
+from aerocomm_cli.scenario.schema import MAX_NODES, Scenario
 
 
 def _unknown_key_message(key: str, allowed: tuple[str, ...]) -> str:

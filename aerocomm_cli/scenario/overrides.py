@@ -12,7 +12,8 @@ import yaml
 
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario.messages import _unknown_key_message
-from aerocomm_cli.scenario.schema import _TOP_KEYS, STATIC_NODE_KEYS, Node
+from aerocomm_cli.scenario.nodes import STATIC_NODE_KEYS, Node
+from aerocomm_cli.scenario.schema import _TOP_KEYS
 from aerocomm_cli.scenario.yaml_io import _yaml_kind, parse_yaml_value
 
 

@@ -1,31 +1,37 @@
-"""The scenario schema: the pydantic models and their field types.
+"""The scenario schema: the :class:`Scenario` model, its top-level sections (radio, access
+points, solver options) and the JSON Schema of scenario files (:func:`scenario_json_schema`).
 
 Every quantity is stored in SI (see :mod:`aerocomm_cli.core.units`), parsed from a
-number or a string with units; unknown keys are errors.
+number or a string with units; unknown keys are errors. The field types are in
+:mod:`.fields`, a node and its path in :mod:`.nodes` and :mod:`.paths`, the ``simulation``
+section in :mod:`.simulation_schema`.
 """
 
 from __future__ import annotations
 
 import copy
-import re
 from typing import Annotated, Any, Literal
 
-from pydantic import (
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Discriminator,
-    Field,
-    PrivateAttr,
-    Tag,
-    WithJsonSchema,
-    field_validator,
-    model_validator,
-)
+from pydantic import BeforeValidator, Field, PrivateAttr, WithJsonSchema, field_validator
 from pydantic.json_schema import SkipJsonSchema
 
 from aerocomm_cli.core import units
-from aerocomm_cli.core.units import BITS_PER_MB, KMH_PER_MPS
+from aerocomm_cli.scenario.fields import (
+    MemorySize,
+    Number,
+    Point,
+    PositiveFrequency,
+    PositiveNumber,
+    PositivePower,
+    PositiveTime,
+    SafeId,
+    _Model,
+    quantity_json_schema,
+)
+from aerocomm_cli.scenario.nodes import CRUISE, FLIGHT_KEYS, Node
+from aerocomm_cli.scenario.nodes import STATIC_NODE_KEYS  # noqa: F401 (re-exported: the CLI imports it from here)
+from aerocomm_cli.scenario.simulation_schema import Simulation
+from aerocomm_cli.scenario.simulation_schema import Truth  # noqa: F401 (re-exported: the simulation imports it from here)
 
 MAX_NODES = 64
 """Largest number of nodes a scenario may have: the size the methods and the verification are
@@ -37,130 +43,6 @@ ACCESS_POINT = "AP"
 
 MAX_INTERVALS = 200_000
 """Largest number of discretization intervals a scenario may ask for."""
-
-
-def _quantity(dimension: units.Dimension, *, positive: bool = False, non_negative: bool = False,
-              maximum: float | None = None):
-    """An annotated float field parsed from a number (SI) or a string with units; ``maximum``
-    [SI] is the largest value accepted."""
-
-    def parse(value: object) -> float:
-        magnitude = dimension.parse(value)
-        if positive and not magnitude > 0:
-            raise ValueError(f"expected a positive {dimension.name}, got {value!r}")
-        if non_negative and magnitude < 0:
-            raise ValueError(f"expected a non-negative {dimension.name}, got {value!r}")
-        if maximum is not None and magnitude > maximum:
-            raise ValueError(f"expected a {dimension.name} of at most {maximum:g} {dimension.si_unit}, got {value!r}")
-        return magnitude
-
-    return Annotated[float, BeforeValidator(parse),
-                     WithJsonSchema(quantity_json_schema(dimension, positive=positive, non_negative=non_negative,
-                                                         maximum=maximum))]
-
-
-def quantity_json_schema(dimension: units.Dimension, *, positive: bool = False,
-                         non_negative: bool = False, maximum: float | None = None) -> dict[str, Any]:
-    """The JSON Schema of a quantity: a number in SI, or a string that starts with a number
-    and may name a unit (the unit's dimension is checked when the scenario is validated)."""
-    number: dict[str, Any] = {"type": "number", "description": f"{dimension.name} in {dimension.si_unit}"}
-    if positive:
-        number["exclusiveMinimum"] = 0
-    elif non_negative:
-        number["minimum"] = 0
-    if maximum is not None:
-        number["maximum"] = maximum
-    text = {"type": "string", "pattern": units._NUMBER_THEN_UNIT.pattern,
-            "description": f"{dimension.name} with units, e.g. '{dimension.example}'"}
-    return {
-        "anyOf": [number, text],
-        "description": f"{dimension.name}: a number in {dimension.si_unit} or a string with units, "
-        f"e.g. '{dimension.example}'",
-        "examples": [dimension.example],
-    }
-
-
-Length = _quantity(units.LENGTH)
-PositiveTime = _quantity(units.TIME, positive=True)
-PositiveSpeed = _quantity(units.SPEED, positive=True)
-NonNegativeData = _quantity(units.DATA, non_negative=True)
-PositiveData = _quantity(units.DATA, positive=True)
-PositiveMass = _quantity(units.MASS, positive=True)
-PositivePower = _quantity(units.POWER, positive=True)
-PositiveFrequency = _quantity(units.FREQUENCY, positive=True)
-PositiveDensity = _quantity(units.DENSITY, positive=True)
-PositiveArea = _quantity(units.AREA, positive=True)
-NonNegativeParasitic = _quantity(units.PARASITIC_DRAG, non_negative=True)
-NonNegativeInduced = _quantity(units.INDUCED_DRAG, non_negative=True)
-Force = _quantity(units.FORCE)
-PositiveNumber = _quantity(units.DIMENSIONLESS, positive=True)
-Number = _quantity(units.DIMENSIONLESS)
-
-
-PositiveLength = _quantity(units.LENGTH, positive=True)
-Angle = _quantity(units.ANGLE)
-NonNegativeDecibels = _quantity(units.DECIBEL, non_negative=True)
-MAX_MEASUREMENT_NOISE_DB = 20.0
-"""The largest ``simulation.measurement_noise`` [dB]: noise 100 times the gain it measures tells nothing."""
-MeasurementNoise = _quantity(units.DECIBEL, non_negative=True, maximum=MAX_MEASUREMENT_NOISE_DB)
-NonNegativeSpeed = _quantity(units.SPEED, non_negative=True)
-NonNegativeNumber = _quantity(units.DIMENSIONLESS, non_negative=True)
-
-_MEMORY_EXPECTED = "expected a memory size (a number of bytes or a string like '4 GB')"
-
-
-def _memory_bytes(value: object) -> float:
-    """A memory size [byte]: a number is bytes; a string with units is a data amount (``"4 GB"``,
-    ``"500 MB"``, ``"8 GiB"``), converted to bytes."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, str)):
-        raise ValueError(f"{_MEMORY_EXPECTED}, got {value!r}")
-    try:
-        magnitude = units.DATA.parse(value)
-    except ValueError as error:  # the data amount's message, in the words of a memory size
-        got = f"got {value!r}"
-        detail = str(error).split(got, 1)[1] if got in str(error) else ""
-        raise ValueError(f"{_MEMORY_EXPECTED}, {got}{detail}") from None
-    split = units.split_number_unit(value) if isinstance(value, str) else None
-    size_bytes = magnitude / 8 if split is not None and split[1] else magnitude
-    if not size_bytes > 0:
-        raise ValueError(f"expected a positive memory size, got {value!r}")
-    return size_bytes
-
-
-MemorySize = Annotated[float, BeforeValidator(_memory_bytes), WithJsonSchema({
-    "anyOf": [{"type": "number", "exclusiveMinimum": 0, "description": "memory size in bytes"},
-              {"type": "string", "pattern": units._NUMBER_THEN_UNIT.pattern,
-               "description": "memory size with units, e.g. '4 GB'"}],
-    "description": "memory size: a number of bytes or a string with units, e.g. '4 GB'",
-    "examples": ["4 GB"],
-})]
-"""A memory size [byte] (:func:`_memory_bytes`)."""
-
-_SAFE_ID = re.compile(r"[A-Za-z0-9_-]{1,64}")
-
-
-def _id_text(value: object) -> object:
-    """``id: 1`` means the name 1; anything but letters, digits, '_' and '-' is refused."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        value = str(value)
-    if isinstance(value, str) and not _SAFE_ID.fullmatch(value):
-        raise ValueError(f"expected at most 64 letters, digits, '_' or '-' (an id names files, HDF5 groups and "
-                         f"--set paths), got {value!r}")
-    return value
-
-
-ID_JSON_SCHEMA: dict[str, Any] = {
-    "anyOf": [{"type": "string", "pattern": "^[A-Za-z0-9_-]{1,64}$"}, {"type": "integer"}],
-    "description": "an id: at most 64 letters, digits, '_' or '-' (a number is its text)",
-}
-"""The JSON Schema of an id (:data:`SafeId`)."""
-
-SafeId = Annotated[str, BeforeValidator(_id_text), WithJsonSchema(ID_JSON_SCHEMA)]
-"""A node or access point id."""
-
-
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class Radio(_Model):
@@ -182,10 +64,6 @@ class Radio(_Model):
         return alpha
 
 
-Point = tuple[Length, Length, Length]
-"""``[x, y, z]`` [m], z the altitude."""
-
-
 class AccessPoint(_Model):
     """The one-access-point form: its position; its id is ``AP``."""
 
@@ -197,248 +75,6 @@ class NamedAccessPoint(_Model):
 
     id: SafeId = Field(description="unique among nodes and access points; a receiver id in links")
     position: Point = Field(description="[x, y, z] [m], z the altitude")
-
-
-class DragCoefficients(_Model):
-    """Drag Omega(v) = parasitic * v^2 + induced / v^2."""
-
-    parasitic: NonNegativeParasitic = Field(description="C1 [kg/m]")
-    induced: NonNegativeInduced = Field(description="C2 [kg m^3/s^4]")
-
-
-class DragPhysical(_Model):
-    """Drag from airframe parameters: C1 = rho C_D0 S / 2, C2 = 2 (m g)^2 / (pi e0 AR rho S)."""
-
-    air_density: PositiveDensity = Field(description="rho [kg/m^3]")
-    zero_lift_drag: PositiveNumber = Field(description="C_D0 [-]")
-    wing_area: PositiveArea = Field(description="S [m^2]")
-    oswald_efficiency: PositiveNumber = Field(description="e0 [-]")
-    aspect_ratio: PositiveNumber = Field(description="AR [-]")
-
-
-CRUISE = "cruise"
-"""``speed: cruise``: the one fixed speed that flies the node's path in the horizon."""
-
-
-class SpeedRange(_Model):
-    """Admissible speeds; ``min == max`` is a fixed speed."""
-
-    min: PositiveSpeed = Field(description="lowest speed along the path [m/s]")
-    max: PositiveSpeed = Field(description="highest speed along the path [m/s]")
-
-    @model_validator(mode="after")
-    def _ordered(self) -> SpeedRange:
-        if self.min > self.max:
-            raise ValueError(
-                f"expected speed.min <= speed.max, got {self.min * KMH_PER_MPS:g} km/h > {self.max * KMH_PER_MPS:g} km/h"
-            )
-        return self
-
-    @property
-    def fixed(self) -> bool:
-        return self.min == self.max
-
-
-def _speed_range(value: object) -> object:
-    """A single value means a fixed speed; ``cruise`` the fixed speed that flies the path in the horizon."""
-    if isinstance(value, dict) or value == CRUISE:
-        return value
-    fixed = units.SPEED.parse(value)
-    if not fixed > 0:
-        raise ValueError(f"expected {{min, max}}, a positive speed or cruise, got {value!r}")
-    return {"min": fixed, "max": fixed}
-
-
-def _drag_kind(value: object) -> str:
-    """Which drag model a mapping describes (by its keys), or a model is (when serializing)."""
-    if isinstance(value, DragPhysical) or (isinstance(value, dict) and not {"parasitic", "induced"} & set(value)):
-        return "physical"
-    return "coefficients"
-
-
-Drag = Annotated[
-    Annotated[DragCoefficients, Tag("coefficients")] | Annotated[DragPhysical, Tag("physical")],
-    Discriminator(_drag_kind),
-]
-
-
-class ThrustRange(_Model):
-    """Bounds on the propulsion force F = m dv/dt + Omega(v) [N]; bounded thrust is non-convex."""
-
-    min: Force = Field(description="lowest propulsion force [N] (negative: braking)")
-    max: Force = Field(description="highest propulsion force [N]")
-
-    @model_validator(mode="after")
-    def _ordered(self) -> ThrustRange:
-        if self.min >= self.max:
-            raise ValueError(f"expected thrust.min < thrust.max, got {self.min:g} N >= {self.max:g} N")
-        return self
-
-
-class AlongTrackPath(_Model):
-    """A straight path parallel to x, at the node's ``lateral`` (y) and ``altitude`` (z)."""
-
-    start: Length = Field(description="x at t = 0 [m]")
-    end: Length = Field(description="x at t = T [m]")
-
-    @model_validator(mode="after")
-    def _not_empty(self) -> AlongTrackPath:
-        if self.start == self.end:
-            raise ValueError("path.start equals path.end: the path has zero length")
-        return self
-
-
-class SegmentPath(_Model):
-    """A straight segment in 3-D, in any direction."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True)
-
-    from_: Point = Field(alias="from", description="[x, y, z] at t = 0 [m]")
-    to: Point = Field(description="[x, y, z] at t = T [m]")
-
-    @model_validator(mode="after")
-    def _not_empty(self) -> SegmentPath:
-        if tuple(self.from_) == tuple(self.to):
-            raise ValueError("path.from equals path.to: the path has zero length")
-        return self
-
-
-class WaypointsPath(_Model):
-    """A polyline flown in order."""
-
-    waypoints: list[Point] = Field(min_length=2, description="at least two points [x, y, z] [m]; no point "
-                                   "right after itself (a path may come back to a point, as a loiter does)")
-
-    @field_validator("waypoints")
-    @classmethod
-    def _no_zero_length_leg(cls, waypoints: list[tuple[float, float, float]]) -> list[tuple[float, float, float]]:
-        for index in range(1, len(waypoints)):
-            if tuple(waypoints[index]) == tuple(waypoints[index - 1]):
-                raise ValueError(f"waypoint {index} repeats waypoint {index - 1} ({list(waypoints[index])}): "
-                                 "a leg of zero length")
-        return waypoints
-
-
-class Circle(_Model):
-    """A loiter circle at constant altitude."""
-
-    center: tuple[Length, Length] = Field(description="[x, y] of the centre [m]")
-    radius: PositiveLength = Field(description="[m]")
-    altitude: Length = Field(description="z [m]")
-    start_angle: Angle = Field(0.0, description="where it starts: center + radius (cos a, sin a) [rad]")
-    turns: PositiveNumber = Field(1.0, description="how many times round (fractions allowed) [-]")
-    direction: Literal["ccw", "cw"] = Field("ccw", description="counter-clockwise or clockwise, seen from above")
-
-
-class CirclePath(_Model):
-    """A loiter circle."""
-
-    circle: Circle = Field(description="the circle: center, radius, altitude, start_angle, turns, direction")
-
-
-def _path_kind(value: object) -> str:
-    """Which path form a mapping describes (by its keys), or a model is (when serializing)."""
-    for tag, model in PATH_TAG_MODELS.items():
-        if type(value) is model:
-            return tag
-    keys = set(value) if isinstance(value, dict) else set()
-    for key, tag in (("circle", "circle-path"), ("waypoints", "waypoints-path"), ("from", "segment-path"),
-                     ("to", "segment-path")):
-        if key in keys:
-            return tag
-    return "along-track-path"
-
-
-PATH_TAG_MODELS = {"along-track-path": AlongTrackPath, "segment-path": SegmentPath, "waypoints-path": WaypointsPath,
-                   "circle-path": CirclePath}
-"""Union tags of path forms -> their models (tags must differ from field names: they appear in error locations)."""
-
-TAG_MODELS = {**PATH_TAG_MODELS, "coefficients": DragCoefficients, "physical": DragPhysical}
-"""Every union tag in pydantic error locations -> the model it stands for."""
-
-PathSpec = Annotated[
-    Annotated[AlongTrackPath, Tag("along-track-path")] | Annotated[SegmentPath, Tag("segment-path")]
-    | Annotated[WaypointsPath, Tag("waypoints-path")] | Annotated[CirclePath, Tag("circle-path")],
-    Discriminator(_path_kind),
-]
-"""``{start, end}``, ``{from, to}``, ``{waypoints}`` or ``{circle}``."""
-
-STATIC_NODE_KEYS = ("id", "position", "data", "max_power", "buffer")
-"""The keys a static node has: ``node_defaults`` supplies only these to it."""
-
-FLIGHT_KEYS = ("altitude", "lateral", "speed", "initial_speed", "final_speed", "path", "mass", "drag", "thrust")
-"""Keys of a flying node only."""
-
-
-def _final_speed(value: object) -> object:
-    if value in ("free", "initial"):
-        return value
-    speed = units.SPEED.parse(value)
-    if not speed > 0:
-        raise ValueError(f"expected free, initial or a positive speed, got {value!r}")
-    return speed
-
-
-FinalSpeed = Annotated[
-    str | float, BeforeValidator(_final_speed),
-    WithJsonSchema({"anyOf": [{"enum": ["free", "initial"]},
-                              *quantity_json_schema(units.SPEED, positive=True)["anyOf"]],
-                    "description": "free, initial, or a speed such as '65 km/h'"}),
-]
-
-
-class Node(_Model):
-    """One node: a UAV (a path, speed limits, an airframe) or a static node (a position), its radio and data."""
-
-    id: SafeId = Field(description="unique name, used in --set nodes.<id>.<key>")
-    position: Point | None = Field(None, description="[x, y, z] [m]: a static node (ground sensor, mast)")
-    altitude: Length | None = Field(None, description="z of an along-track path [m]")
-    lateral: Length | None = Field(None, description="y of an along-track path [m]; default 0")
-    speed: Annotated[SpeedRange | Literal["cruise"], BeforeValidator(_speed_range)] | None = Field(
-        None, description="{min, max} along the path, a single value for a fixed speed [m/s], or cruise: the fixed "
-        "speed that flies the path in the horizon"
-    )
-    initial_speed: PositiveSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range "
-                                                "(with speed cruise, the cruise speed)")
-    final_speed: FinalSpeed = Field("free", description="v(T): free (the paper), initial (v(T) = v(0)), or a speed")
-    path: PathSpec | None = Field(
-        None, description="{start, end} along x, {from, to}, {waypoints} or {circle}; default: along x, symmetric "
-        "about the (first) access point, horizon * initial_speed long")
-    data: NonNegativeData = Field(description="D_n, data to offload [bit]")
-    mass: PositiveMass | None = Field(None, description="m_n [kg] (flying nodes)")
-    max_power: PositivePower = Field(description="P_max, summed over the node's links [W]")
-    buffer: PositiveData = Field(description="M, buffer capacity [bit]")
-    drag: Drag | None = Field(None, description="coefficients {parasitic, induced} or airframe parameters (flying nodes)")
-    thrust: ThrustRange | None = Field(None, description="optional bounds on the propulsion force [N]")
-
-    @model_validator(mode="after")
-    def _consistent(self) -> Node:
-        if isinstance(self.speed, SpeedRange) and self.initial_speed is not None and not (
-            self.speed.min * (1 - 1e-12) <= self.initial_speed <= self.speed.max * (1 + 1e-12)
-        ):
-            speeds_kmh = (self.initial_speed * KMH_PER_MPS, self.speed.min * KMH_PER_MPS, self.speed.max * KMH_PER_MPS)
-            digits = units.distinct_significant_digits(*speeds_kmh, least=6)
-            raise ValueError("initial_speed {:.{d}g} km/h is outside speed {:.{d}g}..{:.{d}g} km/h".format(
-                *speeds_kmh, d=digits))
-        if self.data > self.buffer:
-            digits = units.distinct_significant_digits(self.data / BITS_PER_MB, self.buffer / BITS_PER_MB, least=6)
-            raise ValueError(f"data {self.data / BITS_PER_MB:.{digits}g} MB exceeds buffer "
-                             f"{self.buffer / BITS_PER_MB:.{digits}g} MB")
-        return self
-
-    @property
-    def static(self) -> bool:
-        return self.position is not None
-
-    @property
-    def start_speed(self) -> float | None:
-        """v(0) [m/s]: ``initial_speed``, or the midpoint of the speed range (None for a cruise speed, which
-        the path decides)."""
-        if self.initial_speed is not None:
-            return self.initial_speed
-        if self.speed == CRUISE:
-            return None
-        return 0.5 * (self.speed.min + self.speed.max)  # type: ignore[union-attr]
 
 
 AUTO_INTERVALS = "auto"
@@ -515,62 +151,6 @@ class SolverOptions(_Model):
         if isinstance(value, bool) or (isinstance(value, float) and not value.is_integer()):
             raise ValueError(f"expected a whole number, got {value!r}")
         return value
-
-
-class GainError(_Model):
-    """One gain offset per link and run, normal in dB."""
-
-    std: NonNegativeDecibels = Field(0.0, description="standard deviation [dB]")
-
-
-class ExponentError(_Model):
-    """One path-loss exponent offset per link and run, normal."""
-
-    std: NonNegativeNumber = Field(0.0, description="standard deviation of alpha [-]")
-
-
-class Shadowing(_Model):
-    """Log-normal shadowing, correlated along the path of each link's moving end."""
-
-    std: NonNegativeDecibels = Field(0.0, description="standard deviation [dB]")
-    correlation_distance: PositiveLength = Field(500.0, description="distance at which the correlation falls "
-                                                 "to 1/e (exponential, Gudmundson) [m]")
-
-
-class SpeedError(_Model):
-    """The flown speed minus the commanded speed: a stationary Ornstein-Uhlenbeck process per node and run."""
-
-    std: NonNegativeSpeed = Field(0.0, description="standard deviation [m/s]")
-    correlation_time: PositiveTime = Field(30.0, description="time at which the correlation falls to 1/e [s]")
-
-
-class Truth(_Model):
-    """How the real world differs from the planning model (every error zero by default)."""
-
-    gain_error: GainError = Field(GainError(), description="a constant offset per link and run")
-    path_loss_exponent_error: ExponentError = Field(ExponentError(), description="an exponent offset per link and run")
-    shadowing: Shadowing = Field(Shadowing(), description="spatially correlated log-normal shadowing")
-    speed_error: SpeedError = Field(SpeedError(), description="flown minus commanded speed, before the flight is "
-                                    "clipped to the node's speed range and to reaching its path's end at T (a fixed "
-                                    "speed is the whole range: no effect)")
-
-
-class Simulation(_Model):
-    """Closed-loop Monte Carlo: how often the controller re-plans, and how the world differs from its model."""
-
-    replan_every: PositiveTime = Field(description="the controller re-solves the rest of the mission this often [s]")
-    runs: int = Field(100, ge=1, le=100_000, description="Monte Carlo runs")
-    seed: int = Field(0, ge=0, le=2**63 - 1, description="seed of the realizations (run r uses seed and r)")
-    truth: Truth = Field(Truth(), description="the real world's errors against the model")
-    estimator: Literal["none", "measured-gain"] = Field(
-        "measured-gain", description="none: plan on the model; measured-gain: after every interval, correct each "
-        "link's model by the mean of the gain offsets [dB] measured on it so far (on the intervals it sent in, "
-        "with measurement_noise), less margin times their spread")
-    margin: NonNegativeNumber = Field(0.5, description="measured-gain plans this many standard deviations of the "
-                                      "measured offsets below their mean: the shadowing ahead is unknown [-]")
-    measurement_noise: MeasurementNoise = Field(
-        1.0, description="standard deviation of the noise on each measured gain, per link and interval [dB]; "
-        "a link that sent nothing in an interval is not measured in it")
 
 
 class Scenario(_Model):
