@@ -93,7 +93,6 @@ PENDING_CLI: frozenset[str] = frozenset({
 PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.analysis.compare",
     "aerocomm_cli.cli",
-    "aerocomm_cli.io.schemas",
     "aerocomm_cli.methods.ferry",
     "aerocomm_cli.methods.mac",
     "aerocomm_cli.methods.network",
