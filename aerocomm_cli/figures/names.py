@@ -26,7 +26,7 @@ PER_ID = ("node", "mac", "capacity_region")
 """The families of one figure per node or receiver, ``<family>_<id>``."""
 PER_NODE_MOST = 8
 """By default a solution of up to this many nodes has a figure per node (``node``); beyond, one
-figure of all nodes (``nodes``): 31 figures of a 16-node swarm took three times its solve."""
+figure of all nodes (``nodes``): 31 figures of a 16-node swarm take three times its solve to draw."""
 PER_RECEIVER_MOST = 8
 """By default up to this many receivers of two or more transmitters have figures of their own
 (``mac``, ``capacity_region``); beyond, one figure of all of them (``multiple_access``)."""

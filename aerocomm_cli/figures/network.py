@@ -1,6 +1,6 @@
 """Figures of a whole network at a glance: every node, and every receiver of two or more transmitters.
 
-A swarm of 16 relaying nodes has 16 node figures and 12 multiple-access figures, which took three
+A swarm of 16 relaying nodes has 16 node figures and 12 multiple-access figures, which take three
 times its solve to draw and which nobody reads side by side. These two figures hold the same time
 series as heat maps, one row per node or receiver, and cost what one figure costs.
 """

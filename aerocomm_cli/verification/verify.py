@@ -54,9 +54,8 @@ _CELLS_PER_CHUNK = 2**21
 ENUMERATED_TRANSMITTERS = 8
 """A receiver with at most this many transmitters has every face of its capacity region
 evaluated; above, :func:`aerocomm_cli.core.polymatroid.membership` finds the same (exactly) from
-``n (n + 1)`` candidate faces. Measured on the fine grid of 400 intervals (4000 instants), per
-receiver, enumerated against exact: 6 transmitters 0.08 s against 0.02 s, 8 0.14 s against
-0.01 s, 12 1.4 s against 0.03 s, 16 27 s against 0.03 s; 64 transmitters 0.35 s exact."""
+``n (n + 1)`` candidate faces, where enumerating ``2^n - 1`` of them becomes the slow part of the
+verification (timings in docs/methods.md, Verification)."""
 
 DISCRETIZATION_TOLERANCE = 1e-3
 """Default tolerance of the discretization errors (``solver.tolerance`` overrides it)."""
