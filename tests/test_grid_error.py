@@ -16,7 +16,7 @@ import pytest
 from typer.testing import CliRunner
 
 import aerocomm_cli as ac
-from aerocomm_cli.cli import app
+from aerocomm_cli.cli import app, tables
 from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.methods import METHODS, grid_error_rel
 from aerocomm_cli.model.problem import build_problem
@@ -170,6 +170,8 @@ def test_auto_doubles_an_ipopt_method_once_and_reports_the_change():
     change = abs(solution.total_J - at_400.total_J) / solution.total_J
     assert solution.check["grid_change_rel"] == pytest.approx(change, rel=1e-6)
     assert 1e-4 < change < 1e-3 and solution.warnings == ()  # within the tolerance: no warning
+    caption = tables.summary_table(solution.summary()).caption
+    assert "800 intervals (grids 400, 800), grid error not bounded by position (the optimum moved 0.00075" in caption
     tighter = ac.solve(ac.load(PLAIN, ["solver.method=position", "solver.tolerance=1e-5"]))
     assert tighter.status == "optimal" and any(warning.startswith("the optimum moved with the grid")
                                                for warning in tighter.warnings)

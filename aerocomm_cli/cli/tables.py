@@ -72,6 +72,18 @@ def _add_columns(table: RichTable, headers: Sequence[str], left: Sequence[str] =
         table.add_column(escape(header), justify="left" if header in left else "right", overflow="fold")
 
 
+def _grid_error_note(summary: dict[str, Any]) -> str:
+    """``, grid error ...``: the bound on the optimum's distance to its grid limit, or that the method has none."""
+    checks = summary.get("verification", {})
+    if "grid_error_rel" not in checks:  # a failed solve's summary has no metrics
+        return ""
+    if checks["grid_error_rel"] is not None:
+        return f", grid error at most {checks['grid_error_rel']:.2g}"
+    change = checks.get("grid_change_rel")
+    return f", grid error not bounded by {summary['method']}" + (
+        f" (the optimum moved {change:.2g} from the coarser grid)" if change is not None else "")
+
+
 def summary_table(summary: Mapping[str, Any], relaying: bool | None = None) -> RichTable:
     """A solve's table (the ``summary.json`` mapping): one row per node, and the network's totals.
 
@@ -88,8 +100,8 @@ def summary_table(summary: Mapping[str, Any], relaying: bool | None = None) -> R
     caption = (f"method {summary['method']} ({optimality(summary['certified_global'], stats.get('duality_gap_J'))}); "
                f"{stats['solver']} {stats['return_status']}, {stats['iterations']} iterations, "
                f"{stats['solve_time_s']:.3f} s solve, {stats['intervals']} intervals"
-               + (f" (grids {', '.join(str(grid) for grid in grids)})" if len(grids) > 1 else "") + "\n"
-               + prices_line(summary["prices"]))
+               + (f" (grids {', '.join(str(grid) for grid in grids)})" if len(grids) > 1 else "")
+               + _grid_error_note(summary) + "\n" + prices_line(summary["prices"]))
     table = Table(title=escape(f"{summary['scenario']}: {summary['status']}"), caption=escape(caption))
     if relaying is None:
         relaying = any(node["relayed_bits"] > 0 for node in nodes.values())
