@@ -286,3 +286,230 @@ def _with_solver_options(scenario: Scenario, changes: dict[str, Any]) -> Scenari
     raw = parse_yaml_mapping(scenario_yaml(scenario), "<scenario>")
     raw["solver"] = {**(raw.get("solver") or {}), **changes}
     return _remembering(scenario.model_copy(update={"solver": solver}), dump_yaml(raw))
+
+
+# ---- What the other commands do, for the command line and any other front end: the light names it
+# needs (figure options, units, verbosity) re-exported, and facades whose imports wait for their first call.
+
+from aerocomm_cli.core import verbosity  # noqa: E402  (how much a command tells: quiet, normal, verbose)
+from aerocomm_cli.core.units import (  # noqa: E402
+    BITS_PER_MB,
+    energy_column,
+    format_data,
+    format_duration,
+    format_speed,
+    readable,
+)
+from aerocomm_cli.figures.names import DEFAULT_DPI, DPI_RANGE, FIGURE_FAMILIES, parse_figure_options  # noqa: E402
+from aerocomm_cli.io.files import FIGURE_FORMATS, figure_files  # noqa: E402
+from aerocomm_cli.model.prices import describe_data  # noqa: E402
+
+if TYPE_CHECKING:
+    from contextlib import AbstractContextManager
+
+    from aerocomm_cli.figures.drawing import FigureProcess
+    from aerocomm_cli.io.examples import Example
+    from aerocomm_cli.io.result_folders import Claim
+    from aerocomm_cli.model.problem import Problem
+    from aerocomm_cli.runs.reproduce import Row
+    from aerocomm_cli.runs.sweep import Progress, Sweep
+
+
+def bare_number_notes(overrides: Sequence[str]) -> list[str]:
+    """What each bare number of ``overrides`` for a key with units is read as (``nodes.U1.data=60`` is
+    60 bit), one line each; none for an override that states its unit."""
+    from aerocomm_cli.scenario.bare_numbers import bare_number_notes as notes
+
+    return notes(overrides)
+
+
+def normalized(scenario: Scenario) -> dict[str, Any]:
+    """The scenario with every default resolved, as plain SI numbers (m, s, m/s, bit, kg, W, Hz, N),
+    as ``aerocomm validate`` prints it: itself a valid scenario.
+
+    Raises
+    ------
+    ScenarioError
+        If the scenario cannot be flown or no method solves it.
+    """
+    from aerocomm_cli.model.normalized import normalized_scenario
+
+    problem = build_problem(scenario)
+    methods.choose(problem)
+    return normalized_scenario(scenario, problem)
+
+
+def json_schema(of: str = "scenario") -> dict[str, Any]:
+    """The JSON Schema of scenario files (``of="scenario"``), of ``summary.json`` (``"summary"``) or of
+    sweep files (``"sweep"``)."""
+    if of == "summary":
+        from aerocomm_cli.io.schemas import summary_json_schema as schema
+    elif of == "sweep":
+        from aerocomm_cli.runs.sweep.schema import sweep_json_schema as schema
+    else:
+        from aerocomm_cli.scenario import scenario_json_schema as schema
+    return schema()
+
+
+def is_sweep_file(path: str | os.PathLike[str]) -> bool:
+    """Whether ``path`` is a sweep file: it names a ``base`` scenario and what to ``vary``; a scenario has neither."""
+    from aerocomm_cli.scenario import read_yaml_mapping
+
+    return {"base", "vary"} <= set(read_yaml_mapping(Path(path)))
+
+
+def load_sweep(path: str | os.PathLike[str]) -> Sweep:
+    """Load a sweep file and validate every point of it (:func:`aerocomm_cli.runs.sweep.load_sweep`)."""
+    from aerocomm_cli.runs.sweep import load_sweep as load_sweep_file
+
+    return load_sweep_file(path)
+
+
+def run_sweep(definition: Sweep, output: str | os.PathLike[str] = "results", **options: Any) -> Path:
+    """Solve every point of ``definition`` not yet in ``output/<name>/sweep.csv``, as ``aerocomm sweep``
+    does; returns the sweep's folder. ``options`` are those of :func:`aerocomm_cli.runs.sweep.run_sweep`
+    (``jobs``, ``executor``, ``address``, ``scheduler_file``, ``force``, ``warm_start``, ``on_progress``)."""
+    from aerocomm_cli.runs.sweep import run_sweep as run
+
+    return run(definition, output, **options)
+
+
+def sweep_summary(definition: Sweep, folder: Path, final: Progress) -> dict[str, Any]:
+    """The ``sweep --json`` mapping: the sweep, its files, the outcome counts of ``final`` (the last
+    progress :func:`run_sweep` reported) and every row of ``sweep.csv``, typed."""
+    from aerocomm_cli.runs.sweep import typed_rows
+
+    figures = ["sweep.png"] + (["sweep_savings.png"] if definition.compare else [])
+    return {"sweep": definition.name, "folder": str(folder), "table": str(folder / "sweep.csv"),
+            "figures": [str(folder / name) for name in figures],
+            "points": final.total, "solved": final.optimal, "infeasible": final.infeasible, "failed": final.failed,
+            "done_before": final.skipped, "rows": typed_rows(definition, folder / "sweep.csv")}
+
+
+def claim_folder(output: str | os.PathLike[str], scenario: Scenario, overrides: Sequence[str], *, writes: str,
+                 force: bool = False) -> Claim:
+    """The result folder of ``scenario`` (with ``overrides``) under ``output``, claimed for the files of
+    ``writes`` (``"solution"``, ``"comparison"`` or ``"simulation"``) before any work is done
+    (:mod:`aerocomm_cli.io.result_folders`); ``claim.prepare()`` makes it.
+
+    Raises
+    ------
+    OutputError
+        If the folder holds results of another scenario text and ``force`` is not given.
+    """
+    from aerocomm_cli.io import files
+    from aerocomm_cli.io.result_folders import claim, result_folder
+
+    owns = {"solution": files.is_solution_file, "comparison": files.is_comparison_file,
+            "simulation": files.is_simulation_file}[writes]
+    return claim(result_folder(output, scenario.name, overrides), scenario_yaml(scenario), owns, force=force)
+
+
+def drawing_ahead(plots: bool) -> AbstractContextManager[FigureProcess | None]:
+    """Where figures are drawn and a core is spare, a :class:`~aerocomm_cli.figures.drawing.FigureProcess`
+    (matplotlib loads in it while this process solves) that draws them with a process per CPU;
+    else a context of ``None`` (the figures are drawn in this process). ``plots``: whether figures are
+    drawn at all."""
+    from contextlib import nullcontext
+
+    cpus = os.cpu_count() or 1
+    if not plots or cpus < 2:
+        return nullcontext()
+    from aerocomm_cli.figures.drawing import FigureProcess
+
+    return FigureProcess(workers=cpus)
+
+
+def save_comparison(summary: Mapping[str, Any], claim: Claim) -> Path:
+    """Write ``comparison.json`` (``summary``, from :func:`compare`) and ``comparison.png`` into the claimed
+    folder (:func:`claim_folder`), both or neither, with the scenario they compare; returns the folder."""
+    from aerocomm_cli.figures.overview import write_comparison_figure
+    from aerocomm_cli.io.files import atomic_folder, is_comparison_file, write_json, write_scenario_record
+
+    folder = claim.prepare()
+    with atomic_folder(folder, owns=is_comparison_file) as temporary:
+        write_json(temporary / "comparison.json", summary)
+        write_comparison_figure(summary, temporary / "comparison.png")
+        write_scenario_record(temporary, claim.scenario_text)
+    return folder
+
+
+def read_mapping(path: str | os.PathLike[str]) -> tuple[str, dict[str, Any]]:
+    """The kind of a result file (``solution``, ``summary``, ``comparison``, ``simulation``,
+    ``simulation-summary``) and its summary mapping, as ``aerocomm show --json`` prints it
+    (:func:`aerocomm_cli.io.results.read_mapping`)."""
+    from aerocomm_cli.io.results import read_mapping as read_result_mapping
+
+    return read_result_mapping(path)
+
+
+def plot_file(result: str | os.PathLike[str], folder: str | os.PathLike[str] | None = None, fmt: str = "png", *,
+              at: Sequence[str] = (), figures: Sequence[str] = (), dpi: str | None = None) -> list[Path]:
+    """Draw the figures of a result file, as ``aerocomm plot`` does; returns the files written
+    (:func:`aerocomm_cli.figures.result_files.draw_result_file`: ``at`` the capacity-region instants,
+    ``figures`` and ``dpi`` the families and resolution [dots per inch] of a solution's figures)."""
+    from aerocomm_cli.figures.result_files import draw_result_file
+
+    return draw_result_file(Path(result), None if folder is None else Path(folder), fmt, at=at, figures=figures,
+                            dpi=dpi)
+
+
+def capacity_of(problem: Problem) -> NodeCapacity | NetworkCapacity:
+    """:func:`capacity` of a problem already built (:func:`build_problem`)."""
+    from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
+
+    return network_capacity(problem) if len(problem.nodes) > 1 else single_node_capacity(problem)
+
+
+def capacity_summary(limits: NodeCapacity | NetworkCapacity) -> dict[str, object]:
+    """The ``capacity --json`` mapping of a node's or a network's limits (:func:`capacity`)."""
+    from aerocomm_cli.analysis.capacity import NodeCapacity, capacity_summary as node_summary, network_capacity_summary
+
+    return node_summary(limits) if isinstance(limits, NodeCapacity) else network_capacity_summary(limits)
+
+
+def run_simulation(scenario: Scenario, **options: Any) -> SimulationResult:
+    """:func:`simulate` with every option of :func:`aerocomm_cli.analysis.simulation.simulate`, as
+    ``aerocomm simulate`` runs it: ``runs``, ``seed``, ``jobs`` (default: the CPU count), ``executor``
+    (``local`` or ``dask``), ``address``, ``scheduler_file`` and ``progress`` (called with the runs done
+    and their total)."""
+    from aerocomm_cli.analysis.simulation import simulate as simulate_runs
+
+    return simulate_runs(scenario, **{"jobs": None, **options})
+
+
+def reproduce(scenarios: Path | None, output: Path) -> list[Row]:
+    """Solve the paper's Section V and write ``reproduction.md`` and ``figures/`` into ``output``, as
+    ``aerocomm reproduce`` does; one row per published number, next to ours (``scenarios``: the folder
+    of the paper's scenarios, default the shipped examples)."""
+    from aerocomm_cli.runs.reproduce import reproduce as reproduce_paper
+
+    return reproduce_paper(scenarios, output)
+
+
+def examples() -> list[Example]:
+    """The example scenarios and sweeps shipped with aerocomm, each with its name and description."""
+    from aerocomm_cli.io.examples import examples as shipped
+
+    return shipped()
+
+
+def find_example(name: str) -> Example:
+    """The shipped example called ``name``, as :func:`examples` lists it.
+
+    Raises
+    ------
+    ScenarioError
+        If there is none of that name (the message names the examples).
+    """
+    from aerocomm_cli.io.examples import find
+
+    return find(name)
+
+
+def copy_example(name: str, folder: str | os.PathLike[str] = ".") -> Path:
+    """Copy the shipped example ``name`` into ``folder`` (a sweep into ``folder/sweeps/``, with its base
+    scenario); returns the file written. Never overwrites a file (:class:`~aerocomm_cli.errors.OutputError`)."""
+    from aerocomm_cli.io.examples import copy
+
+    return copy(name, folder)

@@ -59,40 +59,10 @@ PENDING_UPWARD: frozenset[str] = frozenset({
     "aerocomm_cli.runs.sweep.executors -> aerocomm_cli.api",
 })
 """Imports that still run upward (``importer -> imported``)."""
-PENDING_CLI: frozenset[str] = frozenset({
-    "aerocomm_cli.cli -> aerocomm_cli.analysis.capacity",
-    "aerocomm_cli.cli -> aerocomm_cli.analysis.compare",
-    "aerocomm_cli.cli -> aerocomm_cli.analysis.simulation",
-    "aerocomm_cli.cli -> aerocomm_cli.core.geometry",
-    "aerocomm_cli.cli -> aerocomm_cli.core.units",
-    "aerocomm_cli.cli -> aerocomm_cli.core.verbosity",
-    "aerocomm_cli.cli -> aerocomm_cli.figures.drawing",
-    "aerocomm_cli.cli -> aerocomm_cli.figures.names",
-    "aerocomm_cli.cli -> aerocomm_cli.figures.overview",
-    "aerocomm_cli.cli -> aerocomm_cli.figures.plots",
-    "aerocomm_cli.cli -> aerocomm_cli.figures.simulation",
-    "aerocomm_cli.cli -> aerocomm_cli.io.examples",
-    "aerocomm_cli.cli -> aerocomm_cli.io.files",
-    "aerocomm_cli.cli -> aerocomm_cli.io.hdf5",
-    "aerocomm_cli.cli -> aerocomm_cli.io.result_folders",
-    "aerocomm_cli.cli -> aerocomm_cli.io.results",
-    "aerocomm_cli.cli -> aerocomm_cli.io.schemas",
-    "aerocomm_cli.cli -> aerocomm_cli.io.simulation_file",
-    "aerocomm_cli.cli -> aerocomm_cli.methods",
-    "aerocomm_cli.cli -> aerocomm_cli.model.problem",
-    "aerocomm_cli.cli -> aerocomm_cli.runs.reproduce",
-    "aerocomm_cli.cli -> aerocomm_cli.runs.sweep",
-    "aerocomm_cli.cli -> aerocomm_cli.runs.sweep.schema",
-    "aerocomm_cli.cli -> aerocomm_cli.scenario",
-    "aerocomm_cli.cli -> aerocomm_cli.scenario.bare_numbers",
-    "aerocomm_cli.cli -> aerocomm_cli.scenario.schema",
-    "aerocomm_cli.cli.tables -> aerocomm_cli.core.units",
-    "aerocomm_cli.cli.tables -> aerocomm_cli.model.prices",
-})
+PENDING_CLI: frozenset[str] = frozenset()
 """Imports of the command line that still reach past the API."""
 PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.analysis.compare",
-    "aerocomm_cli.cli",
     "aerocomm_cli.io.schemas",
     "aerocomm_cli.methods.ferry",
     "aerocomm_cli.methods.mac",
@@ -238,5 +208,5 @@ def test_no_module_is_longer_than_600_lines(name: str) -> None:
 
 def test_the_graph_sees_lazy_imports() -> None:
     """A function-level import is a dependency too (the CLI imports the API inside its commands)."""
-    assert "aerocomm_cli.api" in GRAPH["aerocomm_cli.cli"]
+    assert "aerocomm_cli.api" in GRAPH["aerocomm_cli.cli.solve"]
     assert any(target.startswith("aerocomm_cli.analysis.simulation") for target in GRAPH["aerocomm_cli.api"])

@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from aerocomm_cli import cli
+from aerocomm_cli.cli import console
 from aerocomm_cli.io import examples
 from aerocomm_cli.cli import app
 from aerocomm_cli.scenario import read_yaml_mapping
@@ -33,7 +33,7 @@ WHEEL_TEST_BUDGET_S = 60.0
 @pytest.fixture
 def wide(monkeypatch):
     """A console wide enough that no table cell wraps."""
-    monkeypatch.setattr(cli, "stdout", Console(width=250, soft_wrap=True))
+    monkeypatch.setattr(console, "stdout", Console(width=250, soft_wrap=True))
 
 
 def _description(path: Path) -> str:

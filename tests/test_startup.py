@@ -64,8 +64,8 @@ def test_a_json_solve_loads_no_rich_casadi_or_matplotlib(tmp_path):
     The live status asks rich whether stderr is a terminal once a solve outlasts its delay; the
     delay is made an hour here, so that a slow machine does not decide the import graph.
     """
-    patience = ("import aerocomm_cli.cli as cli\nlive_status = cli._live_status\n"
-                "cli._live_status = lambda what, delay_s=1.0: live_status(what, delay_s=3600.0)\n")
+    patience = ("import aerocomm_cli.cli.console as console\nlive_status = console.live_status\n"
+                "console.live_status = lambda what, delay_s=1.0: live_status(what, delay_s=3600.0)\n")
     loaded = _loaded_after(patience + _invoking("solve", "scenarios/paper_single_node.yaml", "--set",
                                                 "solver.intervals=200", "--no-plots", "--json", "-o", str(tmp_path)),
                            HEAVY + TABLES + ("rich.console",))
@@ -86,9 +86,10 @@ def test_a_solve_with_figures_leaves_matplotlib_to_the_processes_that_draw(tmp_p
 
 
 def test_the_deferred_console_is_built_on_first_use_and_keeps_quiet():
-    from aerocomm_cli.cli import _DeferredConsole, Table, escape
+    from aerocomm_cli.cli.console import DeferredConsole
+    from aerocomm_cli.cli.tables import Table, escape
 
-    console = _DeferredConsole(soft_wrap=True)
+    console = DeferredConsole(soft_wrap=True)
     console.quiet = True  # held until the console is built
     assert console._console is None and console.quiet
     assert console.console.quiet and console.soft_wrap  # built with both
@@ -145,11 +146,15 @@ def test_the_cli_imports_without_fcntl():
     assert done.stdout.strip() == "ok"
 
 
-def test_the_figure_formats_the_cli_offers_are_the_ones_plots_writes():
-    from aerocomm_cli import cli
+def test_the_figure_options_the_cli_offers_are_the_ones_the_api_draws():
+    """The help needs no API: its formats, figure names and resolutions are written out, and agree."""
+    from aerocomm_cli import api
+    from aerocomm_cli.cli.app import DEFAULT_DPI, DPI_RANGE, FIGURE_FORMATS, FIGURE_NAMES, FigureFormat
     from aerocomm_cli.figures import plots
 
-    assert tuple(member.value for member in cli.FigureFormat) == plots.FORMATS
+    assert tuple(member.value for member in FigureFormat) == FIGURE_FORMATS == api.FIGURE_FORMATS == plots.FORMATS
+    assert FIGURE_NAMES == tuple(api.FIGURE_FAMILIES)
+    assert (DPI_RANGE, DEFAULT_DPI) == (api.DPI_RANGE, api.DEFAULT_DPI)
 
 
 # ---- units without pint, against pint ----

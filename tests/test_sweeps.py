@@ -386,15 +386,15 @@ def test_a_rerun_counts_the_earlier_points_by_their_outcome_as_the_summary_does(
 
 
 def test_the_time_left_is_readable_from_the_start():
-    from aerocomm_cli.cli import _sweep_time_text
+    from aerocomm_cli.cli.console import sweep_time_text
 
-    assert _sweep_time_text(None, 0, 10) == ""  # not started
-    assert _sweep_time_text(3.14, 0, 10) == "3.1 s so far"  # no rate yet: no dashes
-    assert _sweep_time_text(12.0, 3, 10, solved_at_s=12.0) == "12 s, ~28 s left"
-    assert _sweep_time_text(14.0, 3, 10, solved_at_s=12.0) == "14 s, ~26 s left"  # counts down between points
-    assert _sweep_time_text(600.0, 1, 10, solved_at_s=600.0) == "10:00, ~1:30:00 left"
-    assert _sweep_time_text(100.0, 10, 10) == "took 1:40"
-    assert _sweep_time_text(2.0, 0, 0) == ""  # every point done before
+    assert sweep_time_text(None, 0, 10) == ""  # not started
+    assert sweep_time_text(3.14, 0, 10) == "3.1 s so far"  # no rate yet: no dashes
+    assert sweep_time_text(12.0, 3, 10, solved_at_s=12.0) == "12 s, ~28 s left"
+    assert sweep_time_text(14.0, 3, 10, solved_at_s=12.0) == "14 s, ~26 s left"  # counts down between points
+    assert sweep_time_text(600.0, 1, 10, solved_at_s=600.0) == "10:00, ~1:30:00 left"
+    assert sweep_time_text(100.0, 10, 10) == "took 1:40"
+    assert sweep_time_text(2.0, 0, 0) == ""  # every point done before
 
 
 def test_the_sweep_figures_name_their_axes_with_units_and_keep_the_legend_below(data_sweep, tmp_path):

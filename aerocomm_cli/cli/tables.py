@@ -1,12 +1,13 @@
 """The command line's tables, built from the mappings the commands print with ``--json``.
 
-Only the command line imports this module: it draws with rich, imported by the first table
-drawn (``import aerocomm_cli.cli`` loads no rich: ``tests/test_startup.py``). Each table is
+Only the command line imports this module, in the commands that print a table (``import
+aerocomm_cli.cli`` loads neither it nor the API: ``tests/test_startup.py``); it draws with rich,
+imported by the first table drawn. Each table is
 built from a JSON mapping (``summary.json``, ``comparison.json``, ``simulation.json``, the
 ``verify --json`` report), so ``show`` prints the same table from a file as the command
 that wrote it.
 
-Energies read in the unit each column's values read in (:func:`aerocomm_cli.core.units.energy_column`:
+Energies read in the unit each column's values read in (:func:`aerocomm_cli.api.energy_column`:
 J, kJ or MJ, by the column's largest magnitude), and small values keep significant digits
 (0.36 J in a kJ column is ``0.00036``, not ``0.000``); the header names the unit.
 """
@@ -16,13 +17,20 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
-from aerocomm_cli.core.units import BITS_PER_MB, energy_column, readable
+from aerocomm_cli.api import (
+    BITS_PER_MB,
+    describe_data,
+    energy_column,
+    format_data,
+    format_duration,
+    format_speed,
+    readable,
+)
 
 if TYPE_CHECKING:
     from rich.table import Table as RichTable
 
-    from aerocomm_cli.analysis.capacity import NetworkCapacity, NodeCapacity
-    from aerocomm_cli.model.problem import Problem
+    from aerocomm_cli.api import NetworkCapacity, NodeCapacity, Problem
 
 
 def Table(*args: Any, **kwargs: Any) -> RichTable:  # noqa: N802 - stands for rich's class, imported on first use
@@ -59,8 +67,6 @@ def optimality(certified_global: bool, duality_gap_J: float | None = None) -> st
 
 def prices_line(prices: Mapping[str, Any]) -> str:
     """The marginal prices of a summary (its ``prices`` mapping), in words."""
-    from aerocomm_cli.model.prices import describe_data
-
     data = describe_data(prices)
     horizon = prices["horizon_J_per_s"]
     return (f"marginal prices ({prices['source'] or 'none'}): one more MB of data: {data}; one more second of "
@@ -229,8 +235,6 @@ def points_table(definition: Any) -> RichTable:
 
 def node_capacity_table(problem: Problem, limits: NodeCapacity) -> RichTable:
     """One node's limits: with its speed range and at the fixed speed that flies its path in the horizon."""
-    from aerocomm_cli.core.units import format_duration, format_speed
-
     table = Table(
         title=escape(f"{problem.name}: feasibility limits in {format_duration(problem.horizon_s)}"),
         caption=("both limits are exact (certified global): full power all the way, time spent where the channel "
@@ -251,8 +255,6 @@ def node_capacity_table(problem: Problem, limits: NodeCapacity) -> RichTable:
 
 def network_capacity_table(problem: Problem, limits: NetworkCapacity) -> RichTable:
     """A network's largest feasible scale of all data loads, with the speed ranges and at cruise speeds."""
-    from aerocomm_cli.core.units import format_data, format_duration
-
     table = Table(
         title=escape(f"{problem.name}: largest feasible scale of all data loads in "
                      f"{format_duration(problem.horizon_s)}"),
@@ -278,4 +280,4 @@ TABLE_OF_KIND: dict[str, Callable[[Mapping[str, Any]], RichTable]] = {
     "simulation": simulation_table,
     "simulation-summary": simulation_table,
 }
-"""The table ``aerocomm show`` prints for each kind of result (:func:`aerocomm_cli.io.results.kind_of`)."""
+"""The table ``aerocomm show`` prints for each kind of result (:func:`aerocomm_cli.api.read_mapping`)."""
