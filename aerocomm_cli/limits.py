@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.waterfill import band_powers_W
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
-from aerocomm_cli.methods.waterfill import band_powers_W
 from aerocomm_cli.model.problem import NodeSpec, Problem
 from aerocomm_cli.model.solution import subset_masks
 from aerocomm_cli.core.units import distinct_digits, format_data, format_duration, format_speed

@@ -66,7 +66,7 @@ import numpy as np
 from aerocomm_cli import methods
 from aerocomm_cli import limits
 from aerocomm_cli.errors import InfeasibleError, ScenarioError, SolverError
-from aerocomm_cli.methods.waterfill import band_powers_W
+from aerocomm_cli.core.waterfill import band_powers_W
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, decoding_orders, propulsion_J
 

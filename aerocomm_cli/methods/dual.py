@@ -11,7 +11,7 @@ cell k it is::
 * the power is water-filling, independent of u:
   ``p_k = clip(mu B / ln 2 - 1/c_k, 0, P_max)``; with several access points the
   power of a cell splits over their bands at the same level, capped at P_max in all
-  (:func:`~aerocomm_cli.methods.waterfill.band_powers_W`), and r is the sum of the rates;
+  (:func:`~aerocomm_cli.core.waterfill.band_powers_W`), and r is the sum of the rates;
 * the slowness solves a one-dimensional convex problem,
   ``min C1/u^2 + C2 u^2 + g_k u`` over ``[1/v_max, 1/v_min]`` with
   ``g_k = p_k + lambda - mu r_k``: the root of ``2 C2 u^4 + g u^3 - 2 C1``,
@@ -32,9 +32,9 @@ import time
 
 import numpy as np
 
+from aerocomm_cli.core.waterfill import band_powers_W, full_power_levels_W, optimal_powers_W
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods.waterfill import band_powers_W, full_power_levels_W, optimal_powers_W
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 from aerocomm_cli.core.units import BITS_PER_MB
@@ -173,7 +173,8 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
 
     # Start: the warm start's data price and slowness, or the cruise trajectory's water level,
     # with the time price that fits the horizon.
-    _, level_W, _ = optimal_powers_W(problem, node, gain, horizon / cells)
+    _, level_W, _ = optimal_powers_W(gain, horizon / cells, data_bits=node.data_bits, max_power_W=node.max_power_W,
+                                     noise_power_W=problem.noise_power_W, bandwidth_Hz=problem.bandwidth_Hz)
     # Beyond the level that puts every cell with a usable channel at full power, the cruise level
     # tells nothing (cells without one, as a replan's reserved period, drive it to absurd values).
     usable = np.max(snr_per_W, axis=0) >= _USABLE_SNR_REL * np.max(snr_per_W)

@@ -77,7 +77,8 @@ import numpy as np
 
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods.waterfill import full_power_levels_W, horizon_price_J_per_s
+from aerocomm_cli.core.waterfill import full_power_levels_W
+from aerocomm_cli.methods.waterfill import horizon_price_J_per_s
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 from aerocomm_cli.core.units import BITS_PER_MB
@@ -561,7 +562,7 @@ def _alone(noise_over_gain_W: np.ndarray, max_power_W: float, data_bits: float, 
     ``data_bits``, or full power and the level that gives it."""
     full_W = full_power_levels_W(noise_over_gain_W, max_power_W)
 
-    def powers(level_W: float) -> np.ndarray:  # waterfill.band_powers_W, its full-power levels computed once
+    def powers(level_W: float) -> np.ndarray:  # core.waterfill.band_powers_W, its full-power levels computed once
         return np.maximum(np.minimum(level_W, full_W) - noise_over_gain_W, 0.0)
 
     def bits_of(level_W: float) -> float:

@@ -35,10 +35,10 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.waterfill import optimal_powers_W
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
-from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
 
@@ -259,7 +259,8 @@ def _guess(problem: Problem, warm_start: Solution | None, gain: dict, time_scale
         if not outgoing:
             continue
         gains = np.array([gain[link] for link in outgoing])
-        power_W = optimal_powers_W(problem, node, gains, tau_s)[0]
+        power_W = optimal_powers_W(gains, tau_s, data_bits=node.data_bits, max_power_W=node.max_power_W,
+                                   noise_power_W=problem.noise_power_W, bandwidth_Hz=problem.bandwidth_Hz)[0]
         for link, power, link_gain in zip(outgoing, power_W, gains, strict=True):
             energy_J[link] = power * tau_s
             bits[link] = tau_s * physics.shannon_rate_bps(power, link_gain, problem.noise_power_W,

@@ -50,12 +50,12 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.waterfill import optimal_powers_W
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
-from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
 
@@ -290,7 +290,8 @@ def cruise_guess(problem: Problem) -> Decisions:
             continue
         gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
                          for source, receiver in direct])
-        powers, _, _ = optimal_powers_W(problem, node, gain, dt_s)
+        powers, _, _ = optimal_powers_W(gain, dt_s, data_bits=node.data_bits, max_power_W=node.max_power_W,
+                                        noise_power_W=problem.noise_power_W, bandwidth_Hz=problem.bandwidth_Hz)
         for link, link_power, link_gain in zip(direct, powers, gain, strict=True):
             power[link] = link_power
             rate[link] = physics.shannon_rate_bps(link_power, link_gain, problem.noise_power_W, problem.bandwidth_Hz)

@@ -6,25 +6,23 @@ With the trajectory fixed the gains ``eta_k`` are data, and minimizing
 with one water level ``w`` [W], found by bisection: the delivered data grows
 monotonically with ``w``. With several access points (each its own band) the
 power of each interval splits over the bands by the same water level, capped so
-that the node's powers sum to at most ``P_max`` (:func:`band_powers_W`).
+that the node's powers sum to at most ``P_max`` (the kernel: :mod:`aerocomm_cli.core.waterfill`).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from typing import Any
 
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.waterfill import full_power_levels_W, optimal_powers_W
 from aerocomm_cli.model import prices
 from aerocomm_cli.model.problem import NodeSpec, Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "waterfill"
-_RELATIVE_TOLERANCE = 1e-12
-_MAX_BISECTIONS = 200
 _AT_BOUND_REL = 1e-9
 """A band's power within this share of the water level of 0 or of full power sits at that bound [-]."""
 
@@ -39,98 +37,6 @@ def unsuitable(problem: Problem) -> str | None:
     return None
 
 
-def full_power_levels_W(noise_over_gain_W: np.ndarray, max_power_W: float) -> np.ndarray:
-    """Per cell, the water level at which the powers over its bands sum to ``max_power_W``.
-
-    Parameters
-    ----------
-    noise_over_gain_W
-        ``sigma^2 / eta`` of each band (row) in each cell (column), A x K [W].
-    max_power_W
-        The node's power limit, summed over its bands [W].
-
-    Returns
-    -------
-    Levels ``L_k`` [W] with ``sum_a max(0, L_k - sigma^2/eta_ak) = P_max`` (K values).
-    """
-    floors = np.sort(noise_over_gain_W, axis=0)
-    bands = np.arange(1, len(floors) + 1)[:, None]
-    candidates = (max_power_W + np.cumsum(floors, axis=0)) / bands  # the level if the j best bands are used
-    next_floor = np.vstack((floors[1:], np.full((1, floors.shape[1]), np.inf)))
-    fits = (candidates > floors) & (candidates <= next_floor)
-    return candidates[np.argmax(fits, axis=0), np.arange(floors.shape[1])]
-
-
-def band_powers_W(level_W: Any, noise_over_gain_W: np.ndarray, max_power_W: float) -> np.ndarray:
-    """Water-filling over a node's bands in each cell, capped at ``max_power_W`` in all.
-
-    ``p_ak = max(0, min(level, L_k) - sigma^2/eta_ak)`` with ``L_k`` the full-power level of
-    cell k (:func:`full_power_levels_W`); with one band this is ``clip(level - sigma^2/eta, 0, P_max)``.
-
-    Parameters
-    ----------
-    level_W
-        The water level [W], a scalar or one per cell (``inf``: full power).
-    noise_over_gain_W
-        A x K [W], as in :func:`full_power_levels_W`.
-
-    Returns
-    -------
-    Powers, A x K [W].
-    """
-    level = np.minimum(level_W, full_power_levels_W(noise_over_gain_W, max_power_W))
-    return np.maximum(level - noise_over_gain_W, 0.0)
-
-
-def optimal_powers_W(problem: Problem, node: NodeSpec, gain: np.ndarray,
-                     duration_s: Any) -> tuple[np.ndarray, float, int]:
-    """Water-filling: the least-energy powers that deliver the node's data.
-
-    Parameters
-    ----------
-    problem, node
-        Radio and the node's power limit and data.
-    gain
-        Channel gain ``eta_k`` in each interval [-]; A x K for a node with links to A access
-        points (each its own band), where the power of each interval splits over them.
-    duration_s
-        Length of each interval [s] (a scalar or K values).
-
-    Returns
-    -------
-    powers_W, level_W, bisections
-        Powers per interval [W] (the shape of ``gain``), the water level ``w`` [W] and the
-        number of bisection steps. If even full power cannot deliver the data, full power
-        everywhere (and the lowest level that gives it).
-    """
-    gains = np.atleast_2d(gain)
-    noise_over_gain_W = problem.noise_power_W / gains
-
-    def bits_of(power_W: np.ndarray) -> float:
-        rate_bps = physics.shannon_rate_bps(power_W, gains, problem.noise_power_W, problem.bandwidth_Hz)
-        return float(np.sum(np.sum(rate_bps, axis=0) * duration_s))
-
-    def powers(level_W: float) -> np.ndarray:
-        return band_powers_W(level_W, noise_over_gain_W, node.max_power_W)
-
-    shaped = (lambda p: p.reshape(np.shape(gain)))
-    full_level_W = float(np.max(full_power_levels_W(noise_over_gain_W, node.max_power_W)))
-    if node.data_bits <= 0:
-        return shaped(np.zeros_like(gains)), 0.0, 0
-    if bits_of(powers(np.inf)) <= node.data_bits:
-        return shaped(powers(np.inf)), full_level_W, 0
-    low_W, high_W = 0.0, full_level_W
-    for bisections in range(1, _MAX_BISECTIONS + 1):
-        level_W = 0.5 * (low_W + high_W)
-        if bits_of(powers(level_W)) < node.data_bits:
-            low_W = level_W
-        else:
-            high_W = level_W
-        if high_W - low_W <= _RELATIVE_TOLERANCE * high_W:
-            break
-    return shaped(powers(high_W)), high_W, bisections
-
-
 def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     """Energy-optimal powers for a single node on its fixed trajectory (exact; no warm start needed)."""
     started = time.perf_counter()
@@ -138,7 +44,9 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     intervals = problem.intervals
     dt_s = problem.horizon_s / intervals
     gain = problem.access_gains(node, node.cell_midpoints_m(intervals))
-    power_W, level_W, bisections = optimal_powers_W(problem, node, gain, dt_s)
+    power_W, level_W, bisections = optimal_powers_W(gain, dt_s, data_bits=node.data_bits, max_power_W=node.max_power_W,
+                                                    noise_power_W=problem.noise_power_W,
+                                                    bandwidth_Hz=problem.bandwidth_Hz)
     rate_bps = physics.shannon_rate_bps(power_W, gain, problem.noise_power_W, problem.bandwidth_Hz)
     time_s = np.linspace(0.0, problem.horizon_s, intervals + 1)
     speed_mps = np.full(intervals + 1, node.cruise_speed_mps(problem.horizon_s))

@@ -16,7 +16,7 @@ import numpy as np
 from aerocomm_cli import limits, methods
 from aerocomm_cli.core import physics
 from aerocomm_cli.errors import AerocommError, SolverError
-from aerocomm_cli.methods.waterfill import band_powers_W
+from aerocomm_cli.core.waterfill import band_powers_W
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
