@@ -32,10 +32,10 @@ from typing import Any
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.core.waterfill import band_powers_W
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
 from aerocomm_cli.model.problem import NodeSpec, Problem
-from aerocomm_cli.model.solution import subset_masks
 from aerocomm_cli.core.units import distinct_digits, format_data, format_duration, format_speed
 
 _CELLS_PER_CHUNK = 2**21
@@ -201,7 +201,7 @@ def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.n
     Returns
     -------
     masks : ndarray of bool, (2^N - 1) x N
-        The subsets, as in :func:`aerocomm_cli.model.solution.subset_masks`.
+        The subsets, as in :func:`aerocomm_cli.core.polymatroid.subset_masks`.
     bits : ndarray, 2^N - 1
         ``f(S)``: the most data [bit] the subset can deliver together (module docstring).
     """

@@ -34,7 +34,7 @@ from aerocomm_cli import __version__
 from aerocomm_cli.methods import METHODS, choose
 from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
-from aerocomm_cli.model.solution import subset_masks
+from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.runs.sweep import load_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -16,8 +16,8 @@ from aerocomm_cli.verification import verify
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.methods import transcription
 from aerocomm_cli.core.physics import capacity_bps
+from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.model.problem import build_problem
-from aerocomm_cli.model.solution import subset_masks
 from conftest import SCENARIOS
 
 BANDWIDTH_HZ = 1e5

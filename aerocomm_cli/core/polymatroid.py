@@ -144,3 +144,81 @@ def _prefix_sums(values: np.ndarray, order: np.ndarray) -> np.ndarray:
     """(m, n + 1): the sums of ``values`` (n, m) over the first j of ``order``, j = 0..n."""
     sorted_values = np.take_along_axis(values, order, axis=0).T
     return np.concatenate((np.zeros((len(sorted_values), 1)), np.cumsum(sorted_values, axis=1)), axis=1)
+
+
+def subset_masks(count: int) -> np.ndarray:
+    """Every non-empty subset of ``count`` items as rows of a boolean matrix ((2^count - 1) x count):
+    the faces of a region of ``count`` transmitters, enumerated."""
+    codes = np.arange(1, 2**count)
+    return ((codes[:, None] >> np.arange(count)) & 1).astype(bool)
+
+
+def decoding_ranks(rates_bps: np.ndarray, snr: np.ndarray, sending: np.ndarray, bandwidth_Hz: float) -> np.ndarray:
+    """The SIC decoding order of rates on the boundary of their regions: per transmitter its rank.
+
+    The tight faces of a region form a chain ``S_1 ⊂ S_2 ⊂ ...``; a transmitter in a smaller tight
+    set is decoded later (it sees less interference). The chain is found greedily among the sending
+    transmitters: grow ``S`` by the transmitter whose face ``S + {i}`` has the least slack
+    ``B log2(1 + a(S + i)) - r(S + i)``.
+
+    Parameters
+    ----------
+    rates_bps : ndarray, (n, m)
+        Rates [bit/s].
+    snr : ndarray, (n, m)
+        Received SNR ``eta p / sigma^2`` [-].
+    sending : ndarray of bool, (n, m)
+        Which transmitters send in each region.
+    bandwidth_Hz : float
+        The receiver's band ``B`` [Hz].
+
+    Returns
+    -------
+    ndarray, (n, m)
+        0 for the transmitter decoded first (against the most interference), up to one less than
+        the senders for the one decoded last (interference-free); NaN where it sends nothing.
+    """
+    count, intervals = rates_bps.shape
+    chosen = np.zeros((count, intervals), dtype=bool)
+    rank = np.full((count, intervals), np.nan)
+    columns = np.arange(intervals)
+    for step in range(count):
+        slack = np.full((count, intervals), np.inf)
+        for n in range(count):
+            members = chosen.copy()
+            members[n] = True
+            bound = capacity_bps(np.sum(snr * members, axis=0), bandwidth_Hz)
+            candidate = sending[n] & ~chosen[n]
+            slack[n, candidate] = (bound - np.sum(rates_bps * members, axis=0))[candidate]
+        pick = np.argmin(slack, axis=0)
+        valid = np.isfinite(slack[pick, columns])
+        chosen[pick[valid], columns[valid]] = True
+        rank[pick[valid], columns[valid]] = step  # picked first = decoded last
+    return (sending.sum(axis=0) - 1) - rank
+
+
+def two_user_priority(rates_bps: np.ndarray, snr: np.ndarray, sending: np.ndarray, bandwidth_Hz: float) -> np.ndarray:
+    """The priority ``rho`` in [0, 1] of two transmitters' rates (paper, Section V-B), per region.
+
+    ``r_1 = rho R_1(1) + (1 - rho) R_1(2)``: ``R_1(1) = B log2(1 + a_1)`` with transmitter 1 decoded
+    last, ``R_1(2) = B log2(1 + a_1 / (1 + a_2))`` decoded first.
+
+    Parameters
+    ----------
+    rates_bps, snr, sending : ndarray, (2, m)
+        As in :func:`decoding_ranks` [bit/s], [-], bool.
+    bandwidth_Hz : float
+        ``B`` [Hz].
+
+    Returns
+    -------
+    ndarray, (m,)
+        ``rho`` [-]; NaN where not both send.
+    """
+    first_last = capacity_bps(snr[0], bandwidth_Hz)
+    first_first = capacity_bps(snr[0] / (1 + snr[1]), bandwidth_Hz)
+    both = sending[0] & sending[1]
+    rho = np.full(rates_bps.shape[1], np.nan)
+    spread = first_last - first_first
+    rho[both] = np.clip((rates_bps[0, both] - first_first[both]) / spread[both], 0.0, 1.0)
+    return rho

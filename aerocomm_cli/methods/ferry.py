@@ -73,7 +73,8 @@ from aerocomm_cli.model import prices
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods import position
 from aerocomm_cli.model.problem import Problem
-from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
+from aerocomm_cli.core.polymatroid import subset_masks
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "ferry"
 _MAX_ITERATIONS = 150

@@ -35,12 +35,13 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.core.waterfill import optimal_powers_W
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.model.problem import Problem
-from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3

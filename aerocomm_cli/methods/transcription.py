@@ -50,6 +50,7 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.core.waterfill import optimal_powers_W
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
@@ -57,7 +58,7 @@ from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
 from aerocomm_cli.model.problem import Problem
-from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, received_snr
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3

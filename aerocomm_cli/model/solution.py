@@ -26,7 +26,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from aerocomm_cli.core import geometry, physics
+from aerocomm_cli.core import geometry, physics, polymatroid
 from aerocomm_cli.figures.names import DEFAULT_DPI
 from aerocomm_cli.model.problem import NodeSpec, Problem
 
@@ -467,59 +467,21 @@ def received_snr(problem: Problem, solution: Solution, receiver: str) -> tuple[l
     return incoming, snr
 
 
-def subset_masks(count: int) -> np.ndarray:
-    """Every non-empty subset of ``count`` items as rows of a boolean matrix ((2^count - 1) x count)."""
-    codes = np.arange(1, 2**count)
-    return ((codes[:, None] >> np.arange(count)) & 1).astype(bool)
-
-
 def decoding_orders(problem: Problem, solution: Solution) -> tuple[DecodingOrder, ...]:
-    """The SIC decoding order implied by the optimal rates at every multi-transmitter receiver.
-
-    At each interval the tight faces of the capacity region form a chain
-    S_1 ⊂ S_2 ⊂ ...; a transmitter in a smaller tight set is decoded later (it
-    sees less interference). The chain is found greedily: grow S by the
-    transmitter whose face S ∪ {n} has the least slack.
-    """
+    """The SIC decoding order implied by the optimal rates at every multi-transmitter receiver
+    (:func:`aerocomm_cli.core.polymatroid.decoding_ranks`; a link sends above
+    :data:`SENDING_THRESHOLD_REL` of the bandwidth)."""
     orders = []
     for receiver in problem.receivers:
         incoming, snr = received_snr(problem, solution, receiver)
         if len(incoming) < 2:
             continue
         rates = np.array([link.rate_bps for link in incoming])
-        count, intervals = rates.shape
         sending = rates > SENDING_THRESHOLD_REL * problem.bandwidth_Hz
-        chosen = np.zeros((count, intervals), dtype=bool)
-        rank = np.full((count, intervals), np.nan)
-        columns = np.arange(intervals)
-        for step in range(count):
-            slack = np.full((count, intervals), np.inf)
-            for n in range(count):
-                members = chosen.copy()
-                members[n] = True
-                bound = physics.capacity_bps(np.sum(snr * members, axis=0), problem.bandwidth_Hz)
-                candidate = sending[n] & ~chosen[n]
-                slack[n, candidate] = (bound - np.sum(rates * members, axis=0))[candidate]
-            pick = np.argmin(slack, axis=0)
-            valid = np.isfinite(slack[pick, columns])
-            chosen[pick[valid], columns[valid]] = True
-            rank[pick[valid], columns[valid]] = step  # picked first = decoded last
-        senders = sending.sum(axis=0)
-        rank = (senders - 1) - rank  # 0 = decoded first
-        rho = _two_user_priority(snr, rates, sending, problem.bandwidth_Hz) if count == 2 else None
+        rank = polymatroid.decoding_ranks(rates, snr, sending, problem.bandwidth_Hz)
+        rho = polymatroid.two_user_priority(rates, snr, sending, problem.bandwidth_Hz) if len(incoming) == 2 else None
         orders.append(DecodingOrder(receiver, tuple(link.source for link in incoming), rank.T, rho))
     return tuple(orders)
-
-
-def _two_user_priority(snr: np.ndarray, rates: np.ndarray, sending: np.ndarray, bandwidth_Hz: float) -> np.ndarray:
-    """rho with ``r_1 = rho r_1^(1) + (1 - rho) r_1^(2)`` (paper, Section V-B)."""
-    first_last = physics.capacity_bps(snr[0], bandwidth_Hz)  # R(1): user 1 decoded last
-    first_first = physics.capacity_bps(snr[0] / (1 + snr[1]), bandwidth_Hz)  # R(2)
-    both = sending[0] & sending[1]
-    rho = np.full(rates.shape[1], np.nan)
-    spread = first_last - first_first
-    rho[both] = np.clip((rates[0, both] - first_first[both]) / spread[both], 0.0, 1.0)
-    return rho
 
 
 def summary(solution: Solution) -> dict[str, Any]:

@@ -39,7 +39,8 @@ import numpy as np
 
 from aerocomm_cli.core import geometry, physics, polymatroid
 from aerocomm_cli.model.problem import NodeSpec, Problem
-from aerocomm_cli.model.solution import LinkTrajectory, NodeTrajectory, Solution, decoding_orders, subset_masks
+from aerocomm_cli.core.polymatroid import subset_masks
+from aerocomm_cli.model.solution import LinkTrajectory, NodeTrajectory, Solution, decoding_orders
 from aerocomm_cli.core.units import BITS_PER_MB
 
 REFINEMENT = 10

@@ -55,7 +55,7 @@ from aerocomm_cli.analysis.simulation import envelope
 from aerocomm_cli.analysis.simulation.estimator import GainEstimator
 from aerocomm_cli.analysis.simulation.plans import capacity_scale, exact_capacity, make_up_plan, plan_or_capacity
 from aerocomm_cli.analysis.simulation.truth import Realization
-from aerocomm_cli.model.solution import Solution, propulsion_J, subset_masks
+from aerocomm_cli.model.solution import Solution, propulsion_J
 from aerocomm_cli.verification.verify import ENUMERATED_TRANSMITTERS
 
 POLICIES = ("open-loop", "closed-loop", "clairvoyant")
@@ -452,7 +452,7 @@ def _region_scale(rates_bps: np.ndarray, snr: np.ndarray, bandwidth_Hz: float) -
         check = polymatroid.membership(rates_bps, snr, bandwidth_Hz)
         scale = float(np.min(check.tightest))
         return 1.0 if scale < 1.0 and check.excess_bps <= slack else scale
-    masks = subset_masks(len(rates_bps))
+    masks = polymatroid.subset_masks(len(rates_bps))
     capacity = bandwidth_Hz * np.log2(1.0 + masks @ snr)
     wanted = masks @ rates_bps
     return float(np.min(np.where(capacity >= wanted, capacity / wanted, np.minimum(1.0, (capacity + slack) / wanted))))
