@@ -1,8 +1,10 @@
 """Running Ipopt through CasADi's ``nlpsol``, and mapping its return codes.
 
 Shared by the NLP methods. Problems come in scaled units (unknowns near 1);
-Ipopt's return code maps to a small status set, and ``stats()['success']`` is
-checked because ``nlpsol`` does not raise on, e.g., ``Invalid_Option``.
+Ipopt's return code maps to a small status set (:data:`_STATUS`, the one map), and
+``stats()['success']`` is checked because ``nlpsol`` does not raise on, e.g.,
+``Invalid_Option``; :meth:`NlpResult.require_converged` turns a status that is not
+converged into the package's error.
 """
 
 from __future__ import annotations
@@ -18,16 +20,15 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import verbosity
+from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 
 _CACHE_SIZE = 8
 _SOLVERS: dict[Hashable, casadi.Function] = {}
 """Built Ipopt solvers by structure key, least recently used first (per process)."""
 
 METIS = {"mumps_pivot_order": 5}
-"""``ipopt_options`` that order MUMPS's factorizations with METIS instead of the default QAMD: measured
-faster on network NLPs (15 % at 16 relaying nodes, the free-speed transcription of 8 relaying nodes
-61.8 -> 53.3 s, the same iterates) and on the position form's load-scale NLP (14x); QAMD stays the
-default, as the position form's energy NLP is faster with it."""
+"""``ipopt_options`` that order MUMPS's factorizations with METIS instead of the default QAMD, for the
+NLPs where it is faster (measured: docs/methods.md, position, Ipopt); QAMD stays the default."""
 
 _STATUS = {
     "Solve_Succeeded": "optimal",
@@ -81,6 +82,20 @@ class NlpResult:
     def converged(self) -> bool:
         """A usable point: ``optimal``, or ``acceptable`` (never certified global)."""
         return self.status in ("optimal", "acceptable")
+
+    def require_converged(self, what: str) -> None:
+        """Raise unless :attr:`converged`; ``what`` opens the message (``"network: load scale"``).
+
+        Raises
+        ------
+        LocalInfeasibilityError
+            Where Ipopt found the problem locally infeasible.
+        SolverError
+            Where it stopped otherwise.
+        """
+        if not self.converged:
+            error = LocalInfeasibilityError if self.status == "infeasible" else SolverError
+            raise error(f"{what}: Ipopt stopped with {self.stopped}")
 
 
 def solve_nlp(

@@ -38,7 +38,7 @@ from aerocomm_cli.core import physics
 from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.core.waterfill import optimal_powers_W
 from aerocomm_cli.model import prices
-from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
+from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
@@ -105,9 +105,7 @@ def load_scale(problem: Problem) -> float:
     form = _PositionForm(problem, None, maximize_load_scale=True)
     result = form.nlp.solve(form.objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
                             ipopt_options=METIS)  # 14x faster than QAMD here (measured on the ferry)
-    if not result.converged:
-        error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-        raise error(f"{NAME}: load scale: Ipopt stopped with {result.stopped}")
+    result.require_converged(f"{NAME}: load scale")
     return float(form.nlp.value(result, "load_scale")[0])
 
 
