@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from pydantic import ValidationError
 
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import (
@@ -110,7 +110,7 @@ def solve(scenario: Scenario, *, method: str | None = None, intervals: int | Non
     if changes:
         scenario = _with_solver_options(scenario, changes)
     problem = build_problem(scenario)
-    solution = methods.solve(problem, warm_start=warm_start)
+    solution = pipeline.solve(problem, warm_start=warm_start)
     return replace(solution, problem=problem, scenario_yaml=scenario_yaml(scenario))
 
 
@@ -157,6 +157,7 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
     """
     from aerocomm_cli.io import integrity
     from aerocomm_cli.verification.verify import verify as verify_solution
+    from aerocomm_cli.verification.grid_error import with_grid_error
 
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("tolerance", f"expected a positive, finite tolerance, got {tolerance:g}", "verify()")
@@ -172,7 +173,7 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
         solution, problem = load_result(result)
         file_check = integrity.check_file(result)  # digest, units, totals, summary.json
     tolerance = problem.tolerance if tolerance is None else tolerance
-    verification = methods.with_grid_error(problem, solution, verify_solution(
+    verification = with_grid_error(problem, solution, verify_solution(
         problem, solution, refinement=refinement, tolerance=tolerance), tolerance)
     return verification if file_check is None else integrity.merged(verification, file_check)
 

@@ -75,7 +75,7 @@ class SolverError(AerocommError):
 class LocalInfeasibilityError(SolverError):
     """Ipopt found an NLP locally infeasible: not a proof where the problem is non-convex.
 
-    :func:`aerocomm_cli.methods.solve` turns it into an :class:`InfeasibleError` that
+    :func:`aerocomm_cli.pipeline.solve` turns it into an :class:`InfeasibleError` that
     gives demand against capacity, or into a plain :class:`SolverError`.
     """
 

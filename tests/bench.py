@@ -31,7 +31,8 @@ from rich.markup import escape
 from rich.table import Table
 
 from aerocomm_cli import __version__
-from aerocomm_cli.methods import METHODS, choose
+from aerocomm_cli.methods import METHODS
+from aerocomm_cli.pipeline import choose
 from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.core.polymatroid import subset_masks
@@ -77,7 +78,7 @@ def median_run(run, repeats: int) -> dict:
 
 
 def ours(path: Path, method: str, intervals: int, repeats: int) -> dict:
-    """``method`` may be ``auto``: the method :func:`aerocomm_cli.methods.choose` picks."""
+    """``method`` may be ``auto``: the method :func:`aerocomm_cli.pipeline.choose` picks."""
     problem = problem_of(path, f"solver.intervals={intervals}", f"solver.method={method}")
     module = choose(problem)
 
@@ -388,12 +389,12 @@ def process_verdicts(rows: list[dict]) -> list[str]:
 MEMORY_PROBE = """
 import json, sys
 sys.path.insert(0, {tests!r})
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 import bench
 problem = {problem}
-methods.solve(problem)
+pipeline.solve(problem)
 # VmHWM, not ru_maxrss: Linux carries ru_maxrss over from the forking parent.
 peak_kB = next(int(line.split()[1]) for line in open("/proc/self/status") if line.startswith("VmHWM:"))
 print(json.dumps(peak_kB / 1024))

@@ -25,7 +25,7 @@ from rich.console import Console
 from rich.table import Table
 
 import aerocomm_cli as ac
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.analysis.simulation import run_once, simulate
 from closed_loop_figures import MAC, README, SINGLE, disagreements, read_record, write_record
@@ -40,7 +40,7 @@ def replan_latency_ms(name: str, runs: int, overrides: tuple[str, ...] = ()) -> 
     """Every closed-loop replan's wall time [ms] over ``runs`` runs of a shipped scenario."""
     scenario = ac.load(ROOT / "scenarios" / f"{name}.yaml", list(overrides))
     problem = build_problem(scenario)
-    nominal = methods.solve(problem)
+    nominal = pipeline.solve(problem)
     latencies = []
     for run in range(runs):
         latencies += run_once(problem, nominal, scenario.simulation, run).flights["closed-loop"].replan_latency_s

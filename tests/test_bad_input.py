@@ -651,7 +651,7 @@ def test_more_than_64_nodes_are_refused_with_the_reason(tmp_path):
 
 
 def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces(tmp_path):
-    from aerocomm_cli import api, methods
+    from aerocomm_cli import api, pipeline
     from aerocomm_cli.model.problem import build_problem
 
     path = write(tmp_path, fleet(20))
@@ -664,7 +664,7 @@ def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces
                     "transmitters at AP, at most 16 transmitters per receiver; use mac")
     relaying = solve_fails(tmp_path, path, "relaying=true", "solver.method=transcription")
     assert relaying.endswith("2^20 - 1 for the 20 transmitters at AP, at most 16 transmitters per receiver; use network")
-    assert methods.choose(build_problem(api.load(path, ["relaying=true"]))).NAME == "network"  # auto
+    assert pipeline.choose(build_problem(api.load(path, ["relaying=true"]))).NAME == "network"  # auto
 
 
 # --------------------------------------------------------------------------- existing results

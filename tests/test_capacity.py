@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.core import physics
 from aerocomm_cli.analysis.capacity import single_node_capacity
 from aerocomm_cli.cli import app
@@ -86,12 +86,12 @@ def test_just_below_the_limit_solves_and_just_above_is_infeasible(path):
     node = problem.nodes[0]
     limits = single_node_capacity(problem)
     limit = limits.fixed_speed_bits if node.fixed_speed else limits.variable_speed_bits
-    below = methods.solve(problem_of(path, f"nodes.U1.data={0.995 * limit}"))
+    below = pipeline.solve(problem_of(path, f"nodes.U1.data={0.995 * limit}"))
     assert below.status == "optimal"
     assert below.node("U1").delivered_bits == pytest.approx(0.995 * limit, rel=1e-6)
     assert below.transmit_J <= node.max_power_W * problem.horizon_s * (1 + 1e-8)
     with pytest.raises(InfeasibleError) as raised:
-        methods.solve(problem_of(path, f"nodes.U1.data={1.005 * limit}"))
+        pipeline.solve(problem_of(path, f"nodes.U1.data={1.005 * limit}"))
     assert f"at most {limit / 8e6:.2f} MB" in str(raised.value)
 
 

@@ -10,7 +10,7 @@ import pytest
 
 import aerocomm_cli as ac
 from aerocomm_cli.analysis import compare
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.cli import app
 from aerocomm_cli.io.hdf5 import read_solution
 from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
@@ -212,7 +212,7 @@ def test_compare_costs_at_most_three_solves():
             times.append(time.perf_counter() - started)
         return min(times)
 
-    one_solve = fastest(lambda: methods.solve(problem))
+    one_solve = fastest(lambda: pipeline.solve(problem))
     assert fastest(lambda: compare.compare(problem)) <= 3 * one_solve
 
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.runs import reproduce as report
 from aerocomm_cli.cli import app
 from aerocomm_cli.io.hdf5 import read_solution, write_solution
@@ -104,7 +104,7 @@ def test_show_rejects_a_file_that_is_not_a_result(runner, tmp_path):
 def test_hdf5_round_trip_is_equal_array_by_array(tmp_path, case):
     path, _ = CASES[case]
     scenario, text = load_scenario(path)
-    solution = methods.solve(build_problem(scenario))
+    solution = pipeline.solve(build_problem(scenario))
     write_solution(tmp_path / "s.h5", solution, text)
     read, read_text = read_solution(tmp_path / "s.h5")
     assert read_text == text

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from aerocomm_cli.io import frames, hdf5
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.model.problem import build_problem
@@ -42,7 +42,7 @@ NODE_SCALARS = {"data": "data_bits", "delivered": "delivered_bits", "relayed": "
 
 def _solve(path):
     scenario, text = load_scenario(path, [f"solver.intervals={K}"])
-    return methods.solve(build_problem(scenario)), text
+    return pipeline.solve(build_problem(scenario)), text
 
 
 @pytest.fixture(scope="module")
@@ -330,7 +330,7 @@ def test_solution_h5_also_opens_as_a_datatree_with_the_solver_and_the_checks(wri
 def test_a_result_of_more_than_8180_intervals_is_written_and_opens(tmp_path):
     """A K-element attribute would pass HDF5's 64 KiB object header limit near 8180 intervals."""
     scenario, text = load_scenario(SCENARIOS / "paper_single_node.yaml", ["solver.intervals=9000"])
-    solution = methods.solve(build_problem(scenario))
+    solution = pipeline.solve(build_problem(scenario))
     hdf5.write_solution(tmp_path / "solution.h5", solution, text)
     read, _ = hdf5.read_solution(tmp_path / "solution.h5")
     np.testing.assert_array_equal(read.node("U1").power_W, solution.node("U1").power_W)

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
-from aerocomm_cli import api, methods
+from aerocomm_cli import api, pipeline
 from aerocomm_cli.core import geometry
 from aerocomm_cli.cli import app
 from aerocomm_cli.io.hdf5 import load_result
@@ -40,11 +40,11 @@ def raw_of(path, *overrides):
 
 
 def solve_raw(raw):
-    return methods.solve(build_problem(scenario_from_dict(copy.deepcopy(raw))))
+    return pipeline.solve(build_problem(scenario_from_dict(copy.deepcopy(raw))))
 
 
 def solve(path, *overrides):
-    return methods.solve(build_problem(load_scenario(path, list(overrides))[0]))
+    return pipeline.solve(build_problem(load_scenario(path, list(overrides))[0]))
 
 
 def paper_node(**changes):

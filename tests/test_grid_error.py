@@ -18,8 +18,9 @@ from typer.testing import CliRunner
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import AerocommError
-from aerocomm_cli.methods import METHODS, grid_error_rel
+from aerocomm_cli.methods import METHODS, SPECS
 from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.verification.grid_error import grid_error_rel
 from conftest import result_folder, the_result
 
 DRIFTING = """
@@ -188,9 +189,7 @@ def test_auto_stops_at_the_memory_budget_with_a_warning():
     800 stops auto before the second grid it would solve."""
     problem = build_problem(ac.load("scenarios/relay_chain.yaml", ["solver.method=network",
                                                                     "solver.intervals=400"]))
-    from aerocomm_cli.methods import memory
-
-    at_400, at_800 = (memory.estimate(replace(problem, intervals=cells), METHODS["network"])[0] for cells in (400, 800))
+    at_400, at_800 = (SPECS["network"].memory(replace(problem, intervals=cells))[0] for cells in (400, 800))
     budget = f"{(at_400 + at_800) / 2:.0f}"
     solution = ac.solve(ac.load("scenarios/relay_chain.yaml", ["solver.method=network", "solver.intervals=auto",
                                                                 f"solver.memory_limit={budget}"]))

@@ -47,7 +47,6 @@ PENDING_UPWARD: frozenset[str] = frozenset({
     "aerocomm_cli.analysis.simulation -> aerocomm_cli.runs.sweep.executors",
     "aerocomm_cli.io.files -> aerocomm_cli.figures.names",
     "aerocomm_cli.io.simulation_file -> aerocomm_cli.figures.simulation",
-    "aerocomm_cli.methods -> aerocomm_cli.verification.verify",
     "aerocomm_cli.model.solution -> aerocomm_cli.figures.names",
     "aerocomm_cli.model.solution -> aerocomm_cli.figures.plots",
     "aerocomm_cli.model.solution -> aerocomm_cli.io.files",
@@ -77,8 +76,8 @@ PENDING_CLI: frozenset[str] = frozenset({
     "aerocomm_cli.cli -> aerocomm_cli.io.results",
     "aerocomm_cli.cli -> aerocomm_cli.io.schemas",
     "aerocomm_cli.cli -> aerocomm_cli.io.simulation_file",
-    "aerocomm_cli.cli -> aerocomm_cli.methods",
     "aerocomm_cli.cli -> aerocomm_cli.model.problem",
+    "aerocomm_cli.cli -> aerocomm_cli.pipeline",
     "aerocomm_cli.cli -> aerocomm_cli.runs.reproduce",
     "aerocomm_cli.cli -> aerocomm_cli.runs.sweep",
     "aerocomm_cli.cli -> aerocomm_cli.runs.sweep.schema",
@@ -96,7 +95,6 @@ PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.methods.ferry",
     "aerocomm_cli.methods.mac",
     "aerocomm_cli.methods.network",
-    "aerocomm_cli.methods.transcription",
     "aerocomm_cli.scenario.schema",
 })
 """Modules still over 600 lines."""

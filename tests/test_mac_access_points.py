@@ -216,11 +216,11 @@ def arrays_of(problem):
 
 @pytest.mark.parametrize("links", [None, [["U1", "A"], ["U1", "B"], ["U2", "B"], ["U3", "A"], ["U3", "B"]]])
 def test_two_access_points_through_the_pipeline(links):
-    from aerocomm_cli import methods
+    from aerocomm_cli import pipeline
 
     problem = two_ap_network(3, intervals=240, links=links)
     assert mac.unsuitable(problem) is None
-    solved = methods.solve(problem)
+    solved = pipeline.solve(problem)
     assert solved.method == "mac" and solved.certified_global
     assert not solved.failures
     assert {(link.source, link.receiver) for link in solved.links} == set(problem.links)
@@ -233,13 +233,13 @@ def test_two_access_points_through_the_pipeline(links):
 def test_a_static_sensor_among_uavs_through_the_pipeline():
     """A ground sensor between the two APs among two UAVs: zero speed, power on both of its links,
     and the optimum is the NLP's."""
-    from aerocomm_cli import methods
+    from aerocomm_cli import pipeline
 
     raw = two_ap_raw(2, intervals=240)
     raw["nodes"].append({"id": "S", "position": ["2.5 km", "800 m", "0 m"], "data": "10 MB", "max_power": "2 W"})
     problem = build(raw)
     assert problem.node("S").static and mac.unsuitable(problem) is None
-    solved = methods.solve(problem)
+    solved = pipeline.solve(problem)
     assert solved.method == "mac" and not solved.failures
     assert np.all(solved.node("S").speed_mps == 0)
     assert all(np.any(solved.link("S", ap).power_W > 0.1) for ap in ("A", "B"))
@@ -247,10 +247,10 @@ def test_a_static_sensor_among_uavs_through_the_pipeline():
 
 
 def test_two_access_points_agree_with_the_transcription():
-    from aerocomm_cli import methods
+    from aerocomm_cli import pipeline
 
-    exact = methods.solve(two_ap_network(3, intervals=60))
-    general = methods.solve(two_ap_network(3, intervals=60, method="transcription"))
+    exact = pipeline.solve(two_ap_network(3, intervals=60))
+    general = pipeline.solve(two_ap_network(3, intervals=60, method="transcription"))
     assert exact.method == "mac" and general.method == "transcription"
     assert exact.transmit_J == pytest.approx(general.transmit_J, rel=1e-6)
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-import types
 from pathlib import Path
 
 import pytest
@@ -18,7 +17,7 @@ import yaml
 from typer.testing import CliRunner
 
 from aerocomm_cli import api
-from aerocomm_cli.methods import memory
+from aerocomm_cli.methods import MethodSpec, memory
 from aerocomm_cli.scenario import swarms
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
@@ -103,18 +102,26 @@ def test_a_method_without_an_estimate_is_never_refused():
     assert api.solve(scenario).status == "optimal"  # dual: no estimate
 
 
-def test_a_method_module_s_own_estimate_is_asked_first():
+def test_a_method_is_refused_by_the_estimate_its_spec_names():
     problem = swarm_problem(2, 10, memory_limit=1e9)
-    own = types.SimpleNamespace(NAME="transcription", estimated_memory_bytes=lambda problem: 3e9)
+
+    def needing(size_bytes: float) -> MethodSpec:
+        return MethodSpec("transcription", certifies="fixed speeds", memory=lambda problem: (size_bytes, "its size"))
+
     with pytest.raises(ScenarioError) as refused:
-        memory.check(problem, own)
+        memory.check(problem, needing(3e9))
     assert refused.value.key_path == "solver.memory_limit"
-    assert "an estimated 3 GB of memory (4 links x 10 intervals), more than the budget of 1 GB" in str(refused.value)
-    memory.check(problem, types.SimpleNamespace(NAME="transcription", estimated_memory_bytes=lambda problem: 9e8))
-    memory.check(problem, types.SimpleNamespace(NAME="unknown"))  # no estimate: never refused
-    close = types.SimpleNamespace(NAME="transcription", estimated_memory_bytes=lambda problem: 1.0004e9)
+    assert "transcription would need an estimated 3 GB of memory (its size), more than the budget of 1 GB" in str(
+        refused.value)
+    memory.check(problem, needing(9e8))
+    memory.check(problem, MethodSpec("unknown", certifies="may"))  # no estimate: never refused
     with pytest.raises(ScenarioError, match="estimated 1.0004 GB of memory .* more than the budget of 1 GB"):
-        memory.check(problem, close)  # never the same number on both sides
+        memory.check(problem, needing(1.0004e9))  # never the same number on both sides
+
+
+def test_network_s_estimate_counts_every_link_and_interval():
+    size_bytes, size_text = memory.network_estimate(swarm_problem(2, 10))
+    assert size_bytes == 200e6 + 2e3 * 4 * 10 and size_text == "4 links x 10 intervals"
 
 
 # --------------------------------------------------------------------------- the key

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 import reference as ref
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
@@ -28,7 +28,7 @@ def problem_of(path, *overrides):
 
 
 def solve(path, *overrides):
-    return methods.solve(problem_of(path, *overrides))
+    return pipeline.solve(problem_of(path, *overrides))
 
 
 @pytest.fixture(scope="module")
@@ -235,8 +235,8 @@ def test_thrust_limits_that_forbid_slow_flight_shrink_the_capacity():
 
 
 def test_lazy_faces_give_the_same_optimum_as_all_faces():
-    everything = methods.solve(network(5, subset_constraints="all", method="transcription"))
-    lazy = methods.solve(network(5, subset_constraints="lazy", method="transcription"))
+    everything = pipeline.solve(network(5, subset_constraints="all", method="transcription"))
+    lazy = pipeline.solve(network(5, subset_constraints="lazy", method="transcription"))
     assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-6)
     assert lazy.stats.face_constraints < everything.stats.face_constraints
     assert lazy.check["face_violation_rel"] < 1e-6
@@ -244,13 +244,13 @@ def test_lazy_faces_give_the_same_optimum_as_all_faces():
 
 def test_six_relaying_nodes_at_200_intervals():
     problem = network(6, intervals=200)
-    solution = methods.solve(problem)
+    solution = pipeline.solve(problem)
     assert solution.certified_global
     assert solution.stats.face_constraints < 200 * (63 + 6 * 31)  # auto chose lazy faces
     assert solution.check["face_violation_rel"] < 1e-6
     assert not solution.failures
     assert sum(node.relayed_bits for node in solution.nodes) > 4 * 8e6  # the outer nodes relay inwards
-    direct = methods.solve(network(6, intervals=200, relaying=False))
+    direct = pipeline.solve(network(6, intervals=200, relaying=False))
     assert solution.total_J < direct.total_J
 
 
@@ -357,10 +357,10 @@ def test_lazy_faces_seeded_weakest_first_need_one_round_on_a_many_node_mac():
     """Without relaying the faces that bind are the chains of the weakest transmitters (the
     least-energy point decodes the weakest last): seeded with them, the lazy NLP needs no
     second round, and it equals the NLP with every one of the 63 faces."""
-    lazy = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="lazy", method="transcription"))
-    everything = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="all",
+    lazy = pipeline.solve(network(6, relaying=False, intervals=150, subset_constraints="lazy", method="transcription"))
+    everything = pipeline.solve(network(6, relaying=False, intervals=150, subset_constraints="all",
                                        method="transcription"))
-    exact = methods.solve(network(6, relaying=False, intervals=150))
+    exact = pipeline.solve(network(6, relaying=False, intervals=150))
     assert exact.method == "mac"  # the price search converges on six equal nodes now
     assert exact.total_J == pytest.approx(everything.total_J, rel=1e-7)
     assert lazy.stats.rounds == 1

@@ -78,13 +78,13 @@ def test_hdf5_is_self_describing(solved):
 
 
 def test_hdf5_round_trip_is_exact(solved):
-    from aerocomm_cli import methods
+    from aerocomm_cli import pipeline
     from aerocomm_cli.model.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
     _, folder = solved
     read, _ = read_solution(folder / "solution.h5")
-    fresh = methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
+    fresh = pipeline.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
     assert read.method == fresh.method and read.status == fresh.status
     np.testing.assert_allclose(read.time_s, fresh.time_s, rtol=1e-9)
     for name in ("distance_m", "position_m", "speed_mps", "buffer_bits", "power_W", "rate_bps", "thrust_N"):
@@ -129,15 +129,15 @@ def test_validate_prints_the_normalized_scenario_in_si(runner):
 
 
 def test_the_normalized_scenario_is_itself_a_valid_scenario_with_the_same_optimum(runner, tmp_path):
-    from aerocomm_cli import methods
+    from aerocomm_cli import pipeline
     from aerocomm_cli.model.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
     result = runner.invoke(app, ["validate", str(PAPER_SINGLE)])
     normalized = tmp_path / "normalized.yaml"
     normalized.write_text(result.stdout.split("\n", 1)[1])
-    again = methods.solve(build_problem(load_scenario(normalized)[0]))
-    first = methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
+    again = pipeline.solve(build_problem(load_scenario(normalized)[0]))
+    first = pipeline.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
     assert again.total_J == pytest.approx(first.total_J, rel=1e-12)
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
@@ -17,7 +17,7 @@ from conftest import PAPER_FIXED, PAPER_SINGLE
 
 def solve(path, *overrides):
     scenario, _ = load_scenario(path, list(overrides))
-    return methods.solve(build_problem(scenario))
+    return pipeline.solve(build_problem(scenario))
 
 
 @pytest.fixture(scope="module")

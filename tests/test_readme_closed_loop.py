@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 import aerocomm_cli as ac
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.analysis.simulation import SimulationResult, aggregate, run_once
 from aerocomm_cli.analysis.simulation.world import POLICIES
@@ -51,7 +51,7 @@ def test_the_recorded_runs_are_what_the_program_flies(name):
     scenario = ac.load(ROOT / "scenarios" / f"{name}.yaml")
     recorded = read_record()[name]
     problem = build_problem(scenario)
-    nominal = methods.solve(problem)
+    nominal = pipeline.solve(problem)
     assert nominal.total_J == pytest.approx(recorded["nominal_total_J"], rel=1e-9), STALE
     flown = [run_once(problem, nominal, scenario.simulation, run) for run in FLOWN_AGAIN[name]]
     for result in flown:

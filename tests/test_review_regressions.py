@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.analysis.capacity import network_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
@@ -31,7 +31,7 @@ def test_capacity_with_thrust_bounds_is_not_the_unbounded_limit_and_not_certifie
     # Drag above 10 N below 54.6 km/h: the greedy fill with that minimum speed gives 62.94 MB.
     assert limits["variable_speed_bits"] / 8e6 == pytest.approx(62.94, rel=0.01)
     with pytest.raises(InfeasibleError, match=r"at most 6\d\.\d\d MB"):
-        methods.solve(problem_of(PAPER_SINGLE, "solver.intervals=200", "nodes.U1.thrust={min: 0 N, max: 10 N}",
+        pipeline.solve(problem_of(PAPER_SINGLE, "solver.intervals=200", "nodes.U1.thrust={min: 0 N, max: 10 N}",
                                  "nodes.U1.data=70 MB"))
 
 
@@ -50,21 +50,21 @@ def test_a_thrust_bound_that_forbids_the_path_is_infeasible(runner, tmp_path, da
 
 
 def test_no_drag_with_thrust_bounds_solves_cleanly():
-    solution = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}",
+    solution = pipeline.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}",
                                         "nodes.U1.thrust={min: -5 N, max: 5 N}", "solver.intervals=100"))
     assert solution.status == "optimal" and not solution.failures
 
 
 def test_no_drag_is_not_given_to_the_dual_method():
-    solution = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}"))
+    solution = pipeline.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}"))
     assert solution.method == "ferry"  # the general position-domain methods have no trouble with it
     assert solution.total_J / 1e3 == pytest.approx(96.93, rel=1e-3)
-    ipopt = methods.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}", "solver.method=position"))
+    ipopt = pipeline.solve(problem_of(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}", "solver.method=position"))
     assert ipopt.total_J == pytest.approx(solution.total_J, rel=1e-6)
 
 
 def test_a_network_without_data_verifies():
-    solution = methods.solve(problem_of(MAC, "nodes.U1.data=0", "nodes.U2.data=0", "solver.intervals=50"))
+    solution = pipeline.solve(problem_of(MAC, "nodes.U1.data=0", "nodes.U2.data=0", "solver.intervals=50"))
     assert solution.status == "optimal", solution.failures
 
 

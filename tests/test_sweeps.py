@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.cli import app
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
@@ -46,7 +46,7 @@ def test_a_sweep_gives_the_same_numbers_as_solving_each_point_alone(tmp_path):
             row = next(r for r in rows.values() if float(r["nodes.U1.data [MB]"]) == data_MB
                        and (float(r["nodes.U1.speed.min [km/h]"]), float(r["nodes.U1.speed.max [km/h]"])) == (low, high))
             try:
-                alone = methods.solve(build_problem(load_scenario(PAPER_SINGLE, overrides)[0]))
+                alone = pipeline.solve(build_problem(load_scenario(PAPER_SINGLE, overrides)[0]))
             except Exception as error:  # noqa: BLE001 - the sweep must say the same
                 assert row["status"] == "infeasible", error
                 assert "55.97 MB" in row["message"] or "at most" in row["message"]

@@ -15,7 +15,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.runs import sweep
 from aerocomm_cli.core import physics
 from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
@@ -134,7 +134,7 @@ def test_discretization_error_shrinks_with_the_grid():
     errors = []
     for intervals in (100, 200, 400):
         problem = build_problem(load_scenario(PAPER_SINGLE, [f"solver.intervals={intervals}"])[0])
-        errors.append(verify(problem, methods.solve(problem)).metrics["energy_error_rel"])
+        errors.append(verify(problem, pipeline.solve(problem)).metrics["energy_error_rel"])
     assert errors[0] > errors[1] > errors[2]
     assert errors[1] / errors[2] > 3  # second order
 
@@ -145,10 +145,10 @@ def test_auto_intervals_double_the_grid_until_the_error_is_small_enough():
     The pipeline refines from the problem's grid (``auto`` starts on 400; 200 here)."""
     problem = build_problem(load_scenario(PAPER_SINGLE, ["solver.tolerance=3e-4", "solver.intervals=200",
                                                          "nodes.U1.final_speed=initial"])[0])
-    solution = methods.solve(replace(problem, refine=True))
+    solution = pipeline.solve(replace(problem, refine=True))
     assert solution.stats.grids == (200, 400, 800, 1600)
     assert solution.check["energy_error_rel"] <= 3e-4
-    assert solution.check["grid_error_rel"] <= 3e-4 < methods.solve(replace(problem, refine=False, intervals=800)
+    assert solution.check["grid_error_rel"] <= 3e-4 < pipeline.solve(replace(problem, refine=False, intervals=800)
                                                                      ).check["grid_error_rel"]
     assert not solution.failures and solution.status == "optimal"
 
@@ -176,18 +176,18 @@ def test_the_iteration_limit_is_a_solver_failure(runner, tmp_path):
 def test_nan_from_a_bad_model_is_a_solver_failure(monkeypatch):
     monkeypatch.setattr(physics, "drag_energy_per_metre_J", lambda u, c1, c2: u * np.nan)
     with pytest.raises(SolverError, match="Ipopt stopped with"):
-        methods.solve(build_problem(load_scenario(PAPER_SINGLE, ["solver.method=position"])[0]))
+        pipeline.solve(build_problem(load_scenario(PAPER_SINGLE, ["solver.method=position"])[0]))
 
 
 def test_a_crashing_sweep_worker_fails_only_its_own_point(tmp_path, monkeypatch):
-    original = methods.solve
+    original = pipeline.solve
 
     def crash_on_40_MB(problem, warm_start=None):
         if abs(problem.nodes[0].data_bits - 40 * 8e6) < 1:
             os._exit(13)  # the worker process dies
         return original(problem, warm_start=warm_start)
 
-    monkeypatch.setattr(methods, "solve", crash_on_40_MB)  # inherited by forked workers
+    monkeypatch.setattr(pipeline, "solve", crash_on_40_MB)  # inherited by forked workers
     path = tmp_path / "sweep.yaml"
     path.write_text(f"base: {PAPER_SINGLE}\nset: {{solver.intervals: 100}}\n"
                     "vary: {nodes.U1.data: {from: 20 MB, to: 60 MB, steps: 5}}\n")
@@ -232,7 +232,7 @@ def test_random_single_nodes_solve_and_verify_or_are_infeasible(altitude, latera
     problem = replace(build_problem(scenario_from_dict(raw)), refine=True)  # auto, from a coarse grid
     limit = single_node_capacity(problem).variable_speed_bits
     try:
-        solution = methods.solve(problem)
+        solution = pipeline.solve(problem)
     except InfeasibleError as error:
         assert problem.nodes[0].data_bits > limit
         assert "at most" in str(error)
@@ -257,7 +257,7 @@ def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relayin
         raw["node_defaults"]["speed"] = {"min": "40 km/h", "max": "90 km/h"}
     problem = replace(build_problem(scenario_from_dict(raw)), refine=True)  # auto, from a coarse grid
     try:
-        solution = methods.solve(problem)
+        solution = pipeline.solve(problem)
     except InfeasibleError as error:
         assert "at most" in str(error)
         assert network_capacity(problem).variable_speed_scale < 1 + 1e-3

@@ -12,8 +12,9 @@ from dataclasses import dataclass, replace
 
 from aerocomm_cli.errors import InfeasibleError, LocalInfeasibilityError, ScenarioError
 from aerocomm_cli.limits import NetworkCapacity, mission_max_data_bits
-from aerocomm_cli.methods import METHODS, network_capacity
+from aerocomm_cli.methods import METHODS
 from aerocomm_cli.model.problem import NodeSpec, Problem
+from aerocomm_cli.pipeline import network_capacity
 
 __all__ = ["NetworkCapacity", "NodeCapacity", "capacity_summary", "network_capacity", "network_capacity_summary",
            "node_capacity", "single_node_capacity"]

@@ -25,7 +25,7 @@ approximated by an optimizer:
     way round): every node that sends then transmits the same fraction of its ``max_power``, the
     least fraction that empties every buffer by T (relays forward what they hold, as above).
 ``cruise-waterfill``
-    Cruise speed, optimal powers: the paper's fixed trajectory, solved by :func:`aerocomm_cli.methods.solve`
+    Cruise speed, optimal powers: the paper's fixed trajectory, solved by :func:`aerocomm_cli.pipeline.solve`
     on :meth:`Problem.at_cruise_speeds` (water-filling for one node, the MAC prices for several).
 ``orthogonal`` (two or more nodes, no relaying)
     Each access point's band split equally among the n nodes linked to it: a sub-band of B/n
@@ -51,7 +51,7 @@ cruise to it at the end is counted too (m/2 (v(T)^2 - v_c^2)).
 A baseline that cannot deliver the data is infeasible, reported with the most it delivers:
 full-power and constant-power policies at ``max_power`` (what they deliver by T); the solved
 policies at their limit (one node: full power everywhere, :func:`aerocomm_cli.limits.max_data_bits`;
-a network: the largest common scale of the loads, :func:`aerocomm_cli.methods.network_capacity`).
+a network: the largest common scale of the loads, :func:`aerocomm_cli.pipeline.network_capacity`).
 """
 
 from __future__ import annotations
@@ -63,7 +63,8 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
+from aerocomm_cli.methods import METHODS
 from aerocomm_cli import limits
 from aerocomm_cli.errors import InfeasibleError, ScenarioError, SolverError
 from aerocomm_cli.core.waterfill import band_powers_W
@@ -207,7 +208,7 @@ def compare(problem: Problem, optimum: Solution | None = None) -> Comparison:
     """
     started = time.perf_counter()
     if optimum is None:
-        optimum = methods.solve(problem)
+        optimum = pipeline.solve(problem)
     intervals = len(optimum.time_s) - 1  # with solver.intervals: auto, the grid the optimum ended on
     grid = replace(problem, intervals=intervals, refine=False)
     if not optimum.decoding:
@@ -244,7 +245,7 @@ def cruise_waterfill(problem: Problem, optimum: Solution | None = None) -> Polic
         solution = optimum
     else:
         try:
-            solution = methods.solve(cruise)
+            solution = pipeline.solve(cruise)
         except (InfeasibleError, ScenarioError) as error:
             return _at_limit(name, cruise, propulsion, str(error))
         except SolverError as error:
@@ -328,7 +329,7 @@ def orthogonal(problem: Problem) -> PolicyResult:
         alone = _solvable(replace(problem, nodes=(node,), links=links, bandwidth_Hz=problem.bandwidth_Hz / share,
                                   noise_power_W=problem.noise_power_W / share))
         try:
-            solution = methods.solve(alone)
+            solution = pipeline.solve(alone)
         except (InfeasibleError, ScenarioError) as error:
             limit = _at_limit(name, alone, None, str(error))
             transmit[node.id] = limit.transmit_J[node.id]
@@ -359,7 +360,7 @@ def no_relaying(problem: Problem) -> PolicyResult:
         note = f"{', '.join(stranded)} cannot reach an access point without relaying; solved without their data"
     direct = _solvable(direct)
     try:
-        solution = methods.solve(direct)
+        solution = pipeline.solve(direct)
     except (InfeasibleError, ScenarioError) as error:
         result = _at_limit(name, direct, None, str(error))
         return replace(result, data_bits=_data(problem), note="; ".join(filter(None, (note, result.note))))
@@ -466,7 +467,7 @@ def _root(shortfall, cap: float, tolerance: float) -> float:
 
 def _solvable(problem: Problem) -> Problem:
     """``problem`` with its requested method, or ``auto`` where that method cannot solve it."""
-    if problem.method != "auto" and methods.METHODS[problem.method].unsuitable(problem) is not None:
+    if problem.method != "auto" and METHODS[problem.method].unsuitable(problem) is not None:
         return replace(problem, method="auto")
     return problem
 
@@ -492,7 +493,7 @@ def _at_limit(name: str, problem: Problem, cruise_propulsion: dict[str, float] |
         return PolicyResult(name, False, node.data_bits, min(bits, node.data_bits), {node.id: node.max_power_W
                             * problem.horizon_s}, {node.id: propulsion}, why)
     try:
-        capacity = methods.network_capacity(problem)
+        capacity = pipeline.network_capacity(problem)
         free = any(not node.fixed_speed for node in problem.nodes)
         scale = capacity.variable_speed_scale if free else capacity.fixed_speed_scale
         delivered: float | None = min(scale, 1.0) * _data(problem)

@@ -288,7 +288,7 @@ def validate(
     """Check scenario files and print each normalized, in SI units; sweep files: every point."""
     import yaml
 
-    from aerocomm_cli import methods
+    from aerocomm_cli import pipeline
     from aerocomm_cli.model.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
@@ -305,7 +305,7 @@ def validate(
         scenario, _ = load_scenario(path, set_)
         with _about(path):
             problem = build_problem(scenario)
-            methods.choose(problem)
+            pipeline.choose(problem)
         stdout.print(f"# {path}: valid; SI units (m, s, m/s, bit, kg, W, Hz, N)", markup=False, highlight=False)
         stdout.print(yaml.safe_dump(_normalized(scenario, problem), sort_keys=False).rstrip(), markup=False, highlight=False)
 

@@ -53,6 +53,9 @@ import numpy as np
 
 from aerocomm_cli.core.physics import capacity_bps
 
+FACE_TOLERANCE_REL = 1e-7
+"""A face counts as violated when its sum rate exceeds its bound by this fraction of ``B`` [-]."""
+
 
 def sic_order(rates_bps: np.ndarray, snr: np.ndarray) -> np.ndarray:
     """The transmitters by rate per unit of received SNR, largest first: the order whose prefixes

@@ -1,12 +1,11 @@
 """Memory budgets: a problem whose estimated peak memory exceeds the budget is refused before it is built.
 
 The budget is ``solver.memory_limit`` (:attr:`Problem.memory_limit_bytes`) where it is set, else
-the memory the machine has available (:func:`available_bytes`). A method module may define
-``estimated_memory_bytes(problem) -> float``, the peak resident memory its solve will need;
-:func:`check` asks it (or, for a method that does not define one, the estimate here by the
-method's name: :data:`ESTIMATES`) and raises :class:`~aerocomm_cli.errors.ScenarioError` at
-``solver.memory_limit`` with the estimate, the budget and what the estimate depends on. A method
-with no estimate is never refused.
+the memory the machine has available (:func:`available_bytes`). A method's spec may name an
+estimate of the peak resident memory its solve will need (``MethodSpec.memory``: here, those of
+``network`` and ``transcription``); :func:`check` asks it and raises
+:class:`~aerocomm_cli.errors.ScenarioError` at ``solver.memory_limit`` with the estimate, the budget
+and what the estimate depends on. A method with no estimate is never refused.
 
 The transcription (:func:`transcription_bytes`)
 -----------------------------------------------
@@ -21,7 +20,7 @@ chains), after which every round of the lazy search adds the faces the solution 
 CasADi's expression graph and its derivatives, Ipopt and the MUMPS factors all grow with those
 entries, and every round's solver stays cached (:mod:`aerocomm_cli.methods._ipopt`, up to 8).
 
-The formula (:func:`transcription_bytes`)::
+The formula::
 
     peak = 100 MB + 330 B * K * (E_first + 2 * E_last)      (E_last only where lazy faces are added)
 
@@ -30,63 +29,19 @@ links (its Jacobian, and its Hessian counted twice: the Hessian's expression gra
 ``2 out + in + 2`` per node (power budget and buffer balance). ``E_last`` adds the faces the lazy
 search is expected to add (:func:`lazy_faces_added`, of ``0.75 n`` links each): per receiver of ``n``
 transmitters and interval ``0.3 * 3.4^(n - 9)`` with relaying and ``2 * 2.2^(n - 8)`` without (where
-the weakest-first chains start imposed), fitted to the measurements below. With free speeds the NLP
-part is 4 times as large (speeds and distances are unknowns that every face depends on, and the
-solve builds the fixed-speed start, the free-speed NLP and, with relaying, the one without).
-
-Measured: peak resident memory (``VmHWM``) of a fresh process (65 MB before the solve) that solves
-``swarms.swarm(n, relaying, intervals=K)`` (fixed 65 km/h) by ``transcription`` and verifies it;
-CPython 3.11, CasADi 3.8 with Ipopt and MUMPS, 2 cores:
-
-=====  ========  ===  =====  =============  =========  ==========  =====
-nodes  relaying  K    links  faces (final)  peak [MB]  estimate    ratio
-=====  ========  ===  =====  =============  =========  ==========  =====
-2      yes       50   4      250            87         101 MB      1.16
-4      yes       100  16     4 300          95         115 MB      1.22
-4      yes       400  16     17 200         130        162 MB      1.24
-4      no        400  4      6 000          95         125 MB      1.32
-6      yes       50   36     2 150          86         127 MB      1.47
-6      yes       200  36     8 600          114        209 MB      1.83
-8      yes       50   64     3 650          96         155 MB      1.61
-8      yes       100  64     7 300          125        210 MB      1.68
-8      yes       200  64     14 616         219        320 MB      1.46
-8      yes       400  64     29 328         336        541 MB      1.61
-8      no        400  8      6 798          187        276 MB      1.47
-10     yes       50   100    5 678          143        204 MB      1.43
-10     yes       100  100    11 548         201        308 MB      1.53
-12     yes       25   144    5 205          173        260 MB      1.50
-12     yes       50   144    10 922         358        420 MB      1.17
-12     yes       100  144    20 820         517        741 MB      1.43
-14     yes       10   196    7 229          437        733 MB      1.68
-12     no        400  12     > 28 654       > 845 (*)  1.82 GB     < 2.2
-16     yes       5    256    > 38 228       > 213 (*)  4.99 GB
-16     no        100  16     > 34 332       > 165 (*)  13.3 GB
-16     no        400  16     > 328 926      > 295 (*)  53.1 GB
-16     yes       400  256    (not run)                 391 GB
-=====  ========  ===  =====  =============  =========  ==========  =====
-
-(*) stopped after 60 to 90 s, inside the second lazy round (its build or its ``nlpsol``: 705 MB and
-66 s for the 28 654 faces of 12 nodes without relaying). With free speeds (40 to 90 km/h, parallel
-tracks 1.5 km apart, ``relaying`` yes/no): 2 yes 200: 87 MB (estimate 111 MB); 4 yes 100: 115 (162);
-4 yes 200: 150 (224); 6 no 200: 214 (264; 7 lazy rounds); 6 yes 50: 138 (209).
-
-The lazy search is what makes large receivers expensive: the faces its second round added per
-receiver and interval grew from 0.2 (9 transmitters, relaying) to 4 (11), 34 (13), 360 to 450 (15),
-and without relaying from 2 (8) to 49 (12) and 300 to 800 (16). So 16 relaying nodes at 400
-intervals, which ran out of memory after minutes, are estimated at 391 GB and refused at once.
-The estimate is above every completed measurement, by a factor of 1.16 to 1.83 (2.1 for a free-speed
-swarm that needed fewer lazy rounds than allowed for). It does not count what a process already holds
-from earlier solves (a sweep's cached solvers, :mod:`aerocomm_cli.methods._ipopt`).
+the weakest-first chains start imposed). With free speeds the NLP part is 4 times as large (speeds
+and distances are unknowns that every face depends on, and the solve builds the fixed-speed start,
+the free-speed NLP and, with relaying, the one without). The constants are fitted to measured peaks
+(docs/methods.md, Memory budgets), which the estimate exceeds; it does not count what a process
+already holds from earlier solves (a sweep's cached solvers).
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
-from types import ModuleType
-
 from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.methods.spec import MethodSpec
 from aerocomm_cli.model.problem import Problem
 
 PROCESS_BYTES = 100e6
@@ -154,7 +109,7 @@ def _face_entries(size: float) -> float:
 
 
 def lazy_faces_added(transmitters: int, relaying: bool) -> float:
-    """Faces the lazy search adds per receiver and interval (measured on swarms, module docstring):
+    """Faces the lazy search adds per receiver and interval (fitted to swarms, module docstring):
     ``0.3 * 3.4^(n - 9)`` with relaying, ``2 * 2.2^(n - 8)`` without (where the weakest-first chains
     are imposed from the start), at most every face not imposed from the start."""
     if transmitters < 3:
@@ -213,26 +168,23 @@ def transcription_size(problem: Problem) -> str:
     return text
 
 
-ESTIMATES: dict[str, tuple[Callable[[Problem], float], Callable[[Problem], str]]] = {
-    "transcription": (transcription_bytes, transcription_size),
-}
-"""Estimates of methods that do not define ``estimated_memory_bytes`` themselves, by method name:
-(peak memory [byte], what it depends on in words)."""
+def transcription_estimate(problem: Problem) -> tuple[float, str]:
+    """``transcription``'s peak resident memory [byte] (:func:`transcription_bytes`) and what it
+    depends on (:func:`transcription_size`)."""
+    return transcription_bytes(problem), transcription_size(problem)
+
+
+# --------------------------------------------------------------------------- network
+
+
+def network_estimate(problem: Problem) -> tuple[float, str]:
+    """``network``'s peak resident memory of a solve [byte], ``200 MB + 2 kB * links * intervals`` with
+    every link counted (the prices may call all of them in), and what it depends on."""
+    return (200e6 + 2e3 * len(problem.links) * problem.intervals,
+            f"{len(problem.links)} links x {problem.intervals} intervals")
 
 
 # --------------------------------------------------------------------------- the check
-
-
-def estimate(problem: Problem, method: ModuleType) -> tuple[float, str] | None:
-    """The method's estimate of its peak memory [byte] and what it depends on, or None if it has none."""
-    own = getattr(method, "estimated_memory_bytes", None)
-    if own is not None:
-        return float(own(problem)), f"{len(problem.links)} links x {problem.intervals} intervals"
-    known = ESTIMATES.get(getattr(method, "NAME", ""))
-    if known is None:
-        return None
-    size_bytes, size_text = known
-    return float(size_bytes(problem)), size_text(problem)
 
 
 def budget(problem: Problem) -> tuple[float | None, bool]:
@@ -243,8 +195,8 @@ def budget(problem: Problem) -> tuple[float | None, bool]:
     return available_bytes(), False
 
 
-def check(problem: Problem, method: ModuleType) -> None:
-    """Refuse ``problem`` before ``method`` builds anything if its estimated memory exceeds the budget.
+def check(problem: Problem, spec: MethodSpec) -> None:
+    """Refuse ``problem`` before the method of ``spec`` builds anything if its estimated memory exceeds the budget.
 
     Raises
     ------
@@ -252,10 +204,9 @@ def check(problem: Problem, method: ModuleType) -> None:
         At ``solver.memory_limit``, in one line: the estimate, the budget, what the estimate
         depends on, and what to change.
     """
-    estimated = estimate(problem, method)
-    if estimated is None:
+    if spec.memory is None:
         return
-    need, size_text = estimated
+    need, size_text = spec.memory(problem)
     allowed, is_limit = budget(problem)
     if allowed is None or need <= allowed:
         return
@@ -267,6 +218,5 @@ def check(problem: Problem, method: ModuleType) -> None:
         allowed_text = f"the {format_bytes(allowed, digits)} the machine has available"
         hint = ("use fewer intervals (solver.intervals) or fewer links, a machine with more memory, or set "
                 "solver.memory_limit")
-    name = getattr(method, "NAME", "the method")
-    raise ScenarioError("solver.memory_limit", f"{name} would need an estimated {format_bytes(need, digits)} of "
+    raise ScenarioError("solver.memory_limit", f"{spec.name} would need an estimated {format_bytes(need, digits)} of "
                         f"memory ({size_text}), more than {allowed_text}: {hint}")

@@ -63,11 +63,11 @@ import numpy as np
 
 from aerocomm_cli.core import physics
 from aerocomm_cli.model import prices
-from aerocomm_cli.errors import LocalInfeasibilityError, ScenarioError, SolverError
-from aerocomm_cli.methods import transcription
+from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, lagrangian_lower_bound, solve_nlp
 from aerocomm_cli.methods._sparse import Layout, Rows, times, times_transpose
-from aerocomm_cli.core.polymatroid import membership
+from aerocomm_cli.methods.guesses import cruise_guess, decisions_of
+from aerocomm_cli.core.polymatroid import FACE_TOLERANCE_REL, membership
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
@@ -98,14 +98,6 @@ def unsuitable(problem: Problem) -> str | None:
         return (f"it solves fixed trajectories only, and {', '.join(free)} "
                 f"{'has' if len(free) == 1 else 'have'} a speed range")
     return None
-
-
-def estimated_memory_bytes(problem: Problem) -> float:
-    """Peak resident memory of a solve [byte]: ``200 MB + 2 kB * links * intervals``, every link counted
-    (the prices may call all of them in). Measured (``make bench-swarms``: fresh processes, build, solve
-    and verification, relaying swarms at 200 intervals): 8 nodes 175 MB (estimate 226 MB), 16 nodes
-    283 MB (302 MB), 32 nodes 290 MB (610 MB), 48 nodes 475 MB (1.12 GB)."""
-    return 200e6 + 2e3 * len(problem.links) * problem.intervals
 
 
 # --------------------------------------------------------------------------- the data of the NLP
@@ -195,9 +187,9 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     started = time.perf_counter()
     network = _Network(problem)
     if warm_start is not None:
-        guess = transcription.decisions_of(problem, warm_start)
+        guess = decisions_of(problem, warm_start)
     else:
-        guess = transcription.cruise_guess(problem)
+        guess = cruise_guess(problem)
     power = np.array([guess.power_W[link] for link in network.links]) / network.max_power_W[:, None]
     rate = np.array([guess.rate_bps[link] for link in network.links]) / problem.bandwidth_Hz
     # the objective in units of the first guess's energy, so that Ipopt's tolerance is relative to it
@@ -216,9 +208,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         if not result.converged and not network.active.all() and result.status == "infeasible":
             network.restrict(np.ones(len(network.links), dtype=bool))  # the left-out links were needed
             continue
-        if not result.converged:
-            error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-            raise error(f"{NAME}: Ipopt stopped with {result.stopped}")
+        result.require_converged(NAME)
         solved_power, rate = nlp.link_values(result)
         # An interior point leaves every idle rate a hair above 0, where the weak links it sits on
         # would cost power to carry it: below 1e-7 B a rate is taken as 0.
@@ -436,7 +426,7 @@ def _violated_faces(network: _Network, power: np.ndarray, rate: np.ndarray, face
             continue
         snr = power[receiver.links] * network.snr_per_power[receiver.links]
         found = membership(rate[receiver.links] * problem.bandwidth_Hz, snr, problem.bandwidth_Hz)
-        violated = found.excess_bps > transcription.FACE_TOLERANCE_REL * problem.bandwidth_Hz
+        violated = found.excess_bps > FACE_TOLERANCE_REL * problem.bandwidth_Hz
         groups: dict[tuple[int, ...], list[int]] = {}
         for k in np.flatnonzero(violated):
             members = tuple(int(receiver.links[i]) for i in np.flatnonzero(found.members[:, k]))

@@ -50,21 +50,19 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import physics
-from aerocomm_cli.core.polymatroid import subset_masks
-from aerocomm_cli.core.waterfill import optimal_powers_W
+from aerocomm_cli.core.polymatroid import FACE_TOLERANCE_REL, subset_masks
 from aerocomm_cli.model import prices
-from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
+from aerocomm_cli.errors import AerocommError, ScenarioError
 from aerocomm_cli.limits import max_data_bits
 from aerocomm_cli.methods.memory import lazy_faces
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
+from aerocomm_cli.methods.guesses import Decisions, cruise_guess, decisions_of, perturbed_guess
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, received_snr
 
 NAME = "transcription"
 _ENERGY_SCALE_J = 1e3
 _MAX_ROUNDS = 30
-FACE_TOLERANCE_REL = 1e-7
-"""A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
 _FACES_PER_CHUNK = 2048
 """Faces scanned at once by the lazy search (its arrays are faces x intervals)."""
 
@@ -85,29 +83,6 @@ def unsuitable(problem: Problem) -> str | None:
     hint = ("; use network" if problem.relaying else "; use mac") if fixed else ""
     return (f"it enumerates the 2^n - 1 capacity-region faces of each receiver at every interval: 2^{n} - 1 for "
             f"the {n} transmitters at {crowded}, at most {MAX_TRANSMITTERS} transmitters per receiver{hint}")
-
-
-@dataclass
-class Decisions:
-    """One point of the NLP in physical units: the initial guess or a solution.
-
-    Attributes
-    ----------
-    speeds_mps : dict
-        Per node, K interval speeds [m/s].
-    power_W, rate_bps : dict
-        Per link (source, receiver), K values [W], [bit/s].
-    load_scale : float
-        Factor applied to every data load (1 unless maximizing it).
-    data_price_J_per_bit : dict
-        Of a solution: per node with links, dE/dD from the multiplier of its data constraint [J/bit].
-    """
-
-    speeds_mps: dict[str, np.ndarray]
-    power_W: dict[tuple[str, str], np.ndarray]
-    rate_bps: dict[tuple[str, str], np.ndarray]
-    load_scale: float = 1.0
-    data_price_J_per_bit: dict[str, float] | None = None
 
 
 @dataclass
@@ -197,10 +172,10 @@ def fixed_trajectory_start(problem: Problem) -> tuple[Decisions, int] | None:
     """The optimum with every node at cruise speed (convex), as the first guess with free speeds, and
     the iterations it took; None where it is not worth a solve (:func:`_cruise_can_deliver`) or fails.
 
-    Solved by the exact method ``auto`` picks for the fixed trajectories (``mac``, ``network``,
-    ``waterfill``): 8 relaying nodes at 200 intervals take about a second by ``network``, 12 s here.
+    Solved by the exact method ``auto`` picks for the fixed trajectories (``waterfill``, ``mac``,
+    ``ferry``, ``network``): 8 relaying nodes at 200 intervals take about a second by ``network``, 12 s here.
     """
-    from aerocomm_cli import methods
+    from aerocomm_cli.methods import ferry, mac, network, waterfill
 
     if not _cruise_can_deliver(problem):
         return None
@@ -208,8 +183,7 @@ def fixed_trajectory_start(problem: Problem) -> tuple[Decisions, int] | None:
         replace(node, speed_min_mps=node.cruise_speed_mps(problem.horizon_s),
                 speed_max_mps=node.cruise_speed_mps(problem.horizon_s)) for node in problem.nodes))
     try:
-        with prices.multipliers_only():  # a start: its prices are not used
-            solution = methods.choose(cruise).solve(cruise)
+        solution = _start_solved(cruise, (waterfill, mac, ferry, network))
     except AerocommError:  # infeasible at cruise speed, or a solver failure: start from cruise_guess
         return None
     return decisions_of(problem, solution), solution.stats.iterations
@@ -219,7 +193,7 @@ def single_node_start(problem: Problem, base: Decisions) -> Decisions | None:
     """``base`` with each free node's speeds from its own optimum alone (its data, its links to access
     points, solved exactly by ``dual``): one more start for a network of two or more free nodes, None
     for fewer (or where no node's own optimum could be found)."""
-    from aerocomm_cli import methods
+    from aerocomm_cli.methods import dual, ferry
 
     free = [node for node in problem.nodes if not node.fixed_speed]
     if len(free) < 2:
@@ -232,14 +206,33 @@ def single_node_start(problem: Problem, base: Decisions) -> Decisions | None:
             continue
         alone = replace(problem, method="auto", refine=False, nodes=(node,), links=direct)
         try:
-            with prices.multipliers_only():  # a start: its prices are not used
-                solution = methods.choose(alone).solve(alone)
+            solution = _start_solved(alone, (dual, ferry))
         except AerocommError:  # it cannot deliver its data alone: keep the base speeds
             continue
         flown = np.interp(edges_s, solution.time_s, solution.node(node.id).distance_m)
         speeds[node.id] = np.clip(np.diff(flown) / np.diff(edges_s), node.speed_min_mps, node.speed_max_mps)
         found = True
     return replace(base, speeds_mps=speeds) if found else None
+
+
+def _start_solved(problem: Problem, preferred: tuple) -> Solution:
+    """``problem`` solved as a start (its prices are not used) by the first of the ``preferred`` method
+    modules that can solve it, else by this one: the method ``auto`` would choose, where ``preferred``
+    are those of its methods before ``transcription`` that can apply to such a problem.
+
+    Raises
+    ------
+    ScenarioError
+        If no method can solve it.
+    """
+    solver = next((method.solve for method in preferred if method.unsuitable(problem) is None), None)
+    if solver is None:
+        reason = unsuitable(problem)
+        if reason is not None:
+            raise ScenarioError("solver.method", f"no method can solve this start ({NAME}: {reason})")
+        solver = solve
+    with prices.multipliers_only():
+        return solver(problem)
 
 
 def _cruise_can_deliver(problem: Problem) -> bool:
@@ -268,58 +261,6 @@ def to_solution(problem: Problem, decisions: Decisions, *, certified_global: boo
         prices=prices.summary(problem, prices.multipliers(problem, decisions.data_price_J_per_bit), None, "multipliers")
         if decisions.data_price_J_per_bit is not None else None,
     )
-
-
-# --------------------------------------------------------------------------- guesses
-
-
-def cruise_guess(problem: Problem) -> Decisions:
-    """Constant cruise speeds; each node water-fills its own data over its links to access points
-    (over all its links if it has none), alone."""
-    K = problem.intervals
-    dt_s = problem.horizon_s / K
-    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
-    speeds, power, rate = {}, {}, {}
-    for node in problem.nodes:
-        speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
-        outgoing = problem.outgoing(node.id)
-        for link in outgoing:
-            power[link] = np.zeros(K)
-            rate[link] = np.zeros(K)
-        direct = [link for link in outgoing if problem.is_access_point(link[1])] or list(outgoing)
-        if not direct:
-            continue
-        gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
-                         for source, receiver in direct])
-        powers, _, _ = optimal_powers_W(gain, dt_s, data_bits=node.data_bits, max_power_W=node.max_power_W,
-                                        noise_power_W=problem.noise_power_W, bandwidth_Hz=problem.bandwidth_Hz)
-        for link, link_power, link_gain in zip(direct, powers, gain, strict=True):
-            power[link] = link_power
-            rate[link] = physics.shannon_rate_bps(link_power, link_gain, problem.noise_power_W, problem.bandwidth_Hz)
-    return Decisions(speeds, power, rate)
-
-
-def decisions_of(problem: Problem, solution: Solution) -> Decisions:
-    """A solution's decisions, as an initial guess for a problem of the same shape."""
-    return Decisions(
-        {node.id: node.speed_mps[1:].copy() for node in solution.nodes},
-        {(link.source, link.receiver): link.power_W.copy() for link in solution.links},
-        {(link.source, link.receiver): link.rate_bps.copy() for link in solution.links},
-    )
-
-
-def perturbed_guess(problem: Problem, base: Decisions, seed: int) -> Decisions:
-    """``base`` with a smooth random speed profile per free node (deterministic in ``seed``)."""
-    rng = np.random.default_rng(seed)
-    phase = np.linspace(0.0, 1.0, problem.intervals)
-    speeds = dict(base.speeds_mps)
-    for node in problem.nodes:
-        if node.fixed_speed:
-            continue
-        profile = 1.0 + sum(rng.uniform(-0.4, 0.4) * np.cos(np.pi * (h + 1) * phase) for h in range(3))
-        cruise = node.cruise_speed_mps(problem.horizon_s)
-        speeds[node.id] = np.clip(cruise * profile / profile.mean(), node.speed_min_mps, node.speed_max_mps)
-    return replace(base, speeds_mps=speeds)
 
 
 # --------------------------------------------------------------------------- the NLP
@@ -643,7 +584,4 @@ def free_speed_load_scale(problem: Problem, guess: Decisions | None = None) -> f
 
 def _require_converged(outcome: Outcome, what: str = "") -> None:
     """Raise :class:`LocalInfeasibilityError` or :class:`SolverError` unless Ipopt converged."""
-    result = outcome.result
-    if not result.converged:
-        error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-        raise error(f"{NAME}: {what + ': ' if what else ''}Ipopt stopped with {result.stopped}")
+    outcome.result.require_converged(f"{NAME}: {what}" if what else NAME)

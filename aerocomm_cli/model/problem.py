@@ -142,7 +142,7 @@ class Problem:
     links : tuple[tuple[str, str], ...]
         Every (source id, receiver id) pair that may carry data; a receiver is a node or an AP.
     method : str
-        Requested method (``auto`` lets :func:`aerocomm_cli.methods.choose` decide).
+        Requested method (``auto`` lets :func:`aerocomm_cli.pipeline.choose` decide).
     intervals : int
         The grid to solve on (with ``refine``, the first).
     max_iterations : int

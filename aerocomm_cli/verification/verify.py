@@ -40,6 +40,7 @@ import numpy as np
 from aerocomm_cli.core import geometry, physics, polymatroid
 from aerocomm_cli.model.problem import NodeSpec, Problem
 from aerocomm_cli.core.polymatroid import subset_masks
+from aerocomm_cli.methods import METHODS, SPECS
 from aerocomm_cli.model.solution import LinkTrajectory, NodeTrajectory, Solution, decoding_orders
 from aerocomm_cli.core.units import BITS_PER_MB
 
@@ -416,17 +417,9 @@ def _derived_arrays(problem: Problem, solution: Solution, flights: list[_Flight]
                   f"({where} differs from what the speeds and links imply)")
 
 
-CERTIFYING = {"waterfill": "always", "dual": "always", "ferry": "always", "mac": "may", "network": "may",
-              "position": "may", "transcription": "fixed speeds"}
-"""Per method, when it certifies a global optimum (its ``certified_global=``): ``always``; ``may``
-(where it converges fully); ``fixed speeds`` (only when no node has a free speed)."""
-
-
 def _labels(problem: Problem, solution: Solution) -> Check:
     """``status`` is ``failed`` exactly when failures are stored; ``method`` is one that applies to
-    the problem; ``certified_global`` is what that method can claim (:data:`CERTIFYING`)."""
-    from aerocomm_cli.methods import METHODS  # they verify what they solve
-
+    the problem; ``certified_global`` is what that method can claim (its spec's ``certifies``)."""
     failures = []
     if solution.status not in ("optimal", "failed") or (solution.status == "failed") != bool(solution.failures):
         failures.append(f"status {solution.status!r} does not match the {len(solution.failures)} stored failures")
@@ -434,7 +427,7 @@ def _labels(problem: Problem, solution: Solution) -> Check:
     if why is not None:
         failures.append(f"method {solution.method!r} cannot have solved this problem ({why})")
     else:
-        when = CERTIFYING[solution.method]
+        when = SPECS[solution.method].certifies
         free = any(not node.fixed_speed for node in problem.nodes)
         if (solution.certified_global and when == "fixed speeds" and free) or (
                 when == "always" and not solution.certified_global):

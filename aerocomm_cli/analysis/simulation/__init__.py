@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from aerocomm_cli import methods
+from aerocomm_cli import pipeline
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario
@@ -127,7 +127,7 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
     if changes:
         settings = Simulation.model_validate(settings.model_dump())
     problem = build_problem(scenario)
-    nominal = methods.solve(problem)
+    nominal = pipeline.solve(problem)
     if nominal.status != "optimal":
         from aerocomm_cli.errors import SolverError
 

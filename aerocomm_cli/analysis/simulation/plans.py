@@ -13,7 +13,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from aerocomm_cli import limits, methods
+from aerocomm_cli import limits, pipeline
+from aerocomm_cli.methods import METHODS, SPECS
 from aerocomm_cli.core import physics
 from aerocomm_cli.errors import AerocommError, SolverError
 from aerocomm_cli.core.waterfill import band_powers_W
@@ -45,14 +46,14 @@ def plan_or_capacity(problem: Problem, previous: Solution | None) -> tuple[Solut
 
 def optimal_or_full_power(problem: Problem, previous: Solution | None) -> Solution:
     """The optimum by the method ``auto`` chooses, its general twin where it fails, else full power."""
-    method = methods.choose(problem)
-    if previous is not None and method.NAME not in _TAIL_WARM_STARTS and not methods.same_shape(problem, previous):
+    method = pipeline.choose(problem)
+    if previous is not None and method.NAME not in _TAIL_WARM_STARTS and not pipeline.same_shape(problem, previous):
         previous = None
-    for candidate, warm_start in ((method.NAME, previous), (methods.FALLBACKS.get(method.NAME), None)):
+    for candidate, warm_start in ((method.NAME, previous), (SPECS[method.NAME].fallback, None)):
         if candidate is None:
             continue
         try:
-            return methods.METHODS[candidate].solve(problem, warm_start=warm_start)
+            return METHODS[candidate].solve(problem, warm_start=warm_start)
         except AerocommError:
             continue
     return capacity_plan(problem, 0.0)
@@ -162,4 +163,4 @@ def capacity_scale(problem: Problem) -> float:
     fixed = limits.fixed_speed_load_scale(problem, mission=False)
     if fixed is not None and all(node.fixed_speed for node in problem.nodes):
         return fixed
-    return methods.network_capacity(problem).variable_speed_scale
+    return pipeline.network_capacity(problem).variable_speed_scale

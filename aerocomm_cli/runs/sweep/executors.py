@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import aerocomm_cli
-from aerocomm_cli import api, methods
+from aerocomm_cli import api, pipeline
 from aerocomm_cli.io import hdf5
 from aerocomm_cli.errors import AerocommError, InfeasibleError, ScenarioError
 from aerocomm_cli.model.problem import build_problem
@@ -56,7 +56,7 @@ def solve_point(
         effective = apply_settings(base_raw, list(settings), base_source)
         effective.setdefault("name", Path(base_source).stem)
         scenario = api.load(effective)
-        shape = methods.shape(build_problem(scenario))
+        shape = pipeline.shape(build_problem(scenario))
         solution = api.solve(scenario, warm_start=_WARM.get(shape) if warm_start else None)
         if solution.status == "optimal":  # a failed result is no start for a neighbour
             _WARM[shape] = solution
