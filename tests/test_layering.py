@@ -47,8 +47,6 @@ PENDING_UPWARD: frozenset[str] = frozenset({
     "aerocomm_cli.analysis.simulation -> aerocomm_cli.runs.sweep.executors",
     "aerocomm_cli.io.files -> aerocomm_cli.figures.names",
     "aerocomm_cli.io.simulation_file -> aerocomm_cli.figures.simulation",
-    "aerocomm_cli.limits -> aerocomm_cli.methods.waterfill",
-    "aerocomm_cli.methods -> aerocomm_cli.verification.verify",
     "aerocomm_cli.model.solution -> aerocomm_cli.figures.names",
     "aerocomm_cli.model.solution -> aerocomm_cli.figures.plots",
     "aerocomm_cli.model.solution -> aerocomm_cli.io.files",
@@ -66,7 +64,6 @@ PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.methods.ferry",
     "aerocomm_cli.methods.mac",
     "aerocomm_cli.methods.network",
-    "aerocomm_cli.methods.transcription",
 })
 """Modules still over 600 lines."""
 

@@ -35,12 +35,13 @@ import casadi
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.core.polymatroid import subset_masks
+from aerocomm_cli.core.waterfill import optimal_powers_W
 from aerocomm_cli.model import prices
-from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
+from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
-from aerocomm_cli.methods.waterfill import optimal_powers_W
 from aerocomm_cli.model.problem import Problem
-from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
@@ -104,9 +105,7 @@ def load_scale(problem: Problem) -> float:
     form = _PositionForm(problem, None, maximize_load_scale=True)
     result = form.nlp.solve(form.objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
                             ipopt_options=METIS)  # 14x faster than QAMD here (measured on the ferry)
-    if not result.converged:
-        error = LocalInfeasibilityError if result.status == "infeasible" else SolverError
-        raise error(f"{NAME}: load scale: Ipopt stopped with {result.stopped}")
+    result.require_converged(f"{NAME}: load scale")
     return float(form.nlp.value(result, "load_scale")[0])
 
 
@@ -259,7 +258,8 @@ def _guess(problem: Problem, warm_start: Solution | None, gain: dict, time_scale
         if not outgoing:
             continue
         gains = np.array([gain[link] for link in outgoing])
-        power_W = optimal_powers_W(problem, node, gains, tau_s)[0]
+        power_W = optimal_powers_W(gains, tau_s, data_bits=node.data_bits, max_power_W=node.max_power_W,
+                                   noise_power_W=problem.noise_power_W, bandwidth_Hz=problem.bandwidth_Hz)[0]
         for link, power, link_gain in zip(outgoing, power_W, gains, strict=True):
             energy_J[link] = power * tau_s
             bits[link] = tau_s * physics.shannon_rate_bps(power, link_gain, problem.noise_power_W,
