@@ -91,7 +91,6 @@ PENDING_CLI: frozenset[str] = frozenset({
 })
 """Imports of the command line that still reach past the API."""
 PENDING_LONG: frozenset[str] = frozenset({
-    "aerocomm_cli.analysis.compare",
     "aerocomm_cli.cli",
     "aerocomm_cli.io.schemas",
     "aerocomm_cli.methods.ferry",
