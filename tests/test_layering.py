@@ -45,7 +45,6 @@ PENDING_UPWARD: frozenset[str] = frozenset({
     "aerocomm_cli.analysis.simulation -> aerocomm_cli.api",
     "aerocomm_cli.analysis.simulation -> aerocomm_cli.io.simulation_file",
     "aerocomm_cli.analysis.simulation -> aerocomm_cli.runs.sweep.executors",
-    "aerocomm_cli.io.files -> aerocomm_cli.figures.names",
     "aerocomm_cli.io.simulation_file -> aerocomm_cli.figures.simulation",
     "aerocomm_cli.limits -> aerocomm_cli.methods.waterfill",
     "aerocomm_cli.methods -> aerocomm_cli.verification.verify",

@@ -2,6 +2,7 @@
 
 ``aerocomm solve`` and ``aerocomm plot`` check ``--figures`` and ``--dpi`` before they solve or
 read anything, so this module imports nothing that draws (:mod:`aerocomm_cli.figures.plots` draws).
+The families themselves, and the names of their files, are :data:`aerocomm_cli.io.files.FIGURE_FAMILIES`.
 """
 
 from __future__ import annotations
@@ -9,21 +10,8 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.io.files import FIGURE_FAMILIES
 
-FIGURE_FAMILIES = {
-    "node": "the paper's Fig. 3 for each node (node_<id>)",
-    "nodes": "every node's transmit power, data rate and speed at a glance",
-    "buffers": "the data each node holds",
-    "geometry": "top and side views of the paths and links",
-    "energy": "energy per node",
-    "mac": "the paper's Fig. 4 for each receiver of two or more transmitters (mac_<receiver>)",
-    "multiple_access": "every receiver of two or more transmitters at a glance",
-    "capacity_region": "the capacity region of each receiver of two transmitters (capacity_region_<receiver>)",
-}
-"""The figure families a solution may have: the name of ``--figures`` and what it draws. A family
-whose description names ``<id>`` or ``<receiver>`` has one figure per node or receiver, named so."""
-PER_ID = ("node", "mac", "capacity_region")
-"""The families of one figure per node or receiver, ``<family>_<id>``."""
 PER_NODE_MOST = 8
 """By default a solution of up to this many nodes has a figure per node (``node``); beyond, one
 figure of all nodes (``nodes``): 31 figures of a 16-node swarm took three times its solve."""

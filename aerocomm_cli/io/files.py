@@ -23,7 +23,6 @@ from pathlib import Path
 from typing import Any
 
 from aerocomm_cli.errors import OutputError
-from aerocomm_cli.figures.names import FIGURE_FAMILIES, PER_ID
 
 
 def _read_umask() -> int:
@@ -294,6 +293,21 @@ def _fsync(folder: Path) -> None:
         os.close(handle)
 
 
+FIGURE_FAMILIES = {
+    "node": "the paper's Fig. 3 for each node (node_<id>)",
+    "nodes": "every node's transmit power, data rate and speed at a glance",
+    "buffers": "the data each node holds",
+    "geometry": "top and side views of the paths and links",
+    "energy": "energy per node",
+    "mac": "the paper's Fig. 4 for each receiver of two or more transmitters (mac_<receiver>)",
+    "multiple_access": "every receiver of two or more transmitters at a glance",
+    "capacity_region": "the capacity region of each receiver of two transmitters (capacity_region_<receiver>)",
+}
+"""The figure families a solution may have, named as their files are: the name of ``--figures`` and
+what it draws. A family whose description names ``<id>`` or ``<receiver>`` has one figure per node
+or receiver, named so."""
+PER_ID = ("node", "mac", "capacity_region")
+"""The families of one figure per node or receiver, ``<family>_<id>``."""
 FIGURE_FORMATS = ("png", "pdf", "svg")
 """File formats of figures (:func:`aerocomm_cli.figures.plots.write_figures`); here, away from matplotlib,
 so that ``--help`` and ``solve --no-plots`` do not import it."""
