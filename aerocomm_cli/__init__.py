@@ -29,7 +29,7 @@ _PUBLIC = {
     "simulate": "aerocomm_cli.api",
     "sweep": "aerocomm_cli.api",
     "Scenario": "aerocomm_cli.scenario",
-    "Solution": "aerocomm_cli.model.solution",
+    "Solution": "aerocomm_cli.runs.solution",
     "AerocommError": "aerocomm_cli.errors",
     "ScenarioError": "aerocomm_cli.errors",
     "InfeasibleError": "aerocomm_cli.errors",

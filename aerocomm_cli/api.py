@@ -1,8 +1,9 @@
 """The public API: load a scenario, solve it, read a result back, and what the other commands do.
 
 Every command (``solve``, ``sweep``, ``reproduce``, ...) is built on :func:`load`,
-:func:`solve` and :func:`read` and on the methods of :class:`~aerocomm_cli.model.solution.Solution`
-(``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframes``, ``to_dataframe``);
+:func:`solve` and :func:`read` and on the methods of the :class:`~aerocomm_cli.runs.solution.Solution`
+they return (``save``, ``summary``, ``verify``, ``plot``, ``to_xarray``, ``to_dataframes``,
+``to_dataframe``): the model's plain record with the behaviour of the layers above it;
 :func:`verify`, :func:`compare`, :func:`capacity`, :func:`simulate` and :func:`sweep` do what the
 commands of those names do, and return what they print::
 
@@ -18,63 +19,24 @@ commands of those names do, and return what they print::
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
-from dataclasses import replace
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
-
-from pydantic import ValidationError
+from typing import TYPE_CHECKING
 
 from aerocomm_cli import methods
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.model.problem import build_problem
-from aerocomm_cli.scenario import (
-    Scenario,
-    SolverOptions,
-    dump_yaml,
-    load_scenario,
-    parse_yaml_mapping,
-    resolve_overrides,
-    scenario_from_dict,
-)
-from aerocomm_cli.model.solution import Solution
+from aerocomm_cli.model import solution as record
+from aerocomm_cli.runs.solution import Solution
+from aerocomm_cli.runs.solving import solve_scenario
+from aerocomm_cli.scenario import Scenario
+from aerocomm_cli.scenario.sources import load, scenario_yaml  # noqa: F401 - the API's own
 
 if TYPE_CHECKING:
     from aerocomm_cli.analysis.capacity import NetworkCapacity, NodeCapacity
     from aerocomm_cli.analysis.compare import Comparison
-    from aerocomm_cli.analysis.simulation import SimulationResult
+    from aerocomm_cli.runs.simulation import SimulationResult
     from aerocomm_cli.verification.verify import Verification
-
-
-def load(source: str | os.PathLike[str] | Mapping[str, Any], overrides: Sequence[str] = ()) -> Scenario:
-    """Load and validate a scenario.
-
-    Parameters
-    ----------
-    source
-        A path to a YAML file (a :class:`~pathlib.Path`, or a one-line string naming an
-        existing file or ending in ``.yaml``/``.yml``), YAML text, or a mapping as YAML
-        would give it.
-    overrides
-        ``"dotted.path=value"`` strings, as on the command line (``--set``).
-
-    Returns
-    -------
-    Scenario
-        Validated, every quantity in SI; it remembers its effective YAML (after the
-        overrides) for the provenance of the results solved from it.
-
-    Raises
-    ------
-    ScenarioError
-        With the key path of the first problem found.
-    """
-    if isinstance(source, Mapping):
-        return _from_mapping(dict(source), overrides, "<dict>")
-    if isinstance(source, os.PathLike) or _names_a_file(source):
-        scenario, yaml_text = load_scenario(Path(source), tuple(overrides))
-        return _remembering(scenario, yaml_text)
-    return _from_mapping(parse_yaml_mapping(source, "<yaml>"), overrides, "<yaml>")
 
 
 def solve(scenario: Scenario, *, method: str | None = None, intervals: int | None = None,
@@ -106,28 +68,25 @@ def solve(scenario: Scenario, *, method: str | None = None, intervals: int | Non
     SolverError
         If the method fails.
     """
-    changes = {key: value for key, value in (("method", method), ("intervals", intervals)) if value is not None}
-    if changes:
-        scenario = _with_solver_options(scenario, changes)
-    problem = build_problem(scenario)
-    solution = methods.solve(problem, warm_start=warm_start)
-    return replace(solution, problem=problem, scenario_yaml=scenario_yaml(scenario))
+    return Solution.of(solve_scenario(scenario, method=method, intervals=intervals, warm_start=warm_start))
 
 
 def read(path: str | os.PathLike[str]) -> Solution:
     """Read a ``solution.h5`` written by :meth:`Solution.save` (or ``aerocomm solve``).
 
+    The problem is rebuilt from the scenario stored in the file (:func:`aerocomm_cli.io.hdf5.load_result`,
+    the one read path of a ``solution.h5``).
+
     Raises
     ------
     ScenarioError
-        If the file is missing or not an aerocomm result.
+        If the file is missing, not an aerocomm result, or its nodes and links are not those of its
+        stored scenario.
     """
-    from aerocomm_cli.io.hdf5 import read_solution
+    from aerocomm_cli.io.hdf5 import load_result
 
-    solution, yaml_text = read_solution(path)
-    source = f"{path} (stored scenario)"
-    problem = build_problem(scenario_from_dict(parse_yaml_mapping(yaml_text, source), source=source))
-    return replace(solution, problem=problem, scenario_yaml=yaml_text)
+    solution, _ = load_result(path)
+    return Solution.of(solution)
 
 
 def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
@@ -160,7 +119,7 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
 
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("tolerance", f"expected a positive, finite tolerance, got {tolerance:g}", "verify()")
-    if isinstance(result, Solution):
+    if isinstance(result, record.Solution):
         solution, problem, file_check = result, result._problem(), None
     else:
         from aerocomm_cli.io.hdf5 import load_result
@@ -170,7 +129,7 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
         if kind != "solution":
             raise ScenarioError("", f"expected a solution.h5 to re-check, got a {FILE_OF_KIND[kind]}", str(result))
         solution, problem = load_result(result)
-        file_check = integrity.check_file(result)  # digest, units, totals, summary.json
+        file_check = integrity.check_file(result, solution)  # digest, units, totals, summary.json
     tolerance = problem.tolerance if tolerance is None else tolerance
     verification = methods.with_grid_error(problem, solution, verify_solution(
         problem, solution, refinement=refinement, tolerance=tolerance), tolerance)
@@ -197,7 +156,7 @@ def compare(source: Scenario | Solution) -> Comparison:
     """
     from aerocomm_cli.analysis.compare import compare as compare_policies
 
-    optimum = source if isinstance(source, Solution) else solve(source)
+    optimum = Solution.of(source) if isinstance(source, record.Solution) else solve(source)
     return compare_policies(optimum._problem(), optimum)
 
 
@@ -218,7 +177,9 @@ def capacity(scenario: Scenario) -> NodeCapacity | NetworkCapacity:
 
 
 def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = None,
-             jobs: int | None = 1) -> SimulationResult:
+             jobs: int | None = 1, executor: str = "local", address: str | None = None,
+             scheduler_file: str | os.PathLike[str] | None = None,
+             progress: Callable[[int, int], None] | None = None) -> SimulationResult:
     """Fly the plan blindly, re-plan it closed loop, and the clairvoyant optimum through Monte Carlo
     worlds, as ``aerocomm simulate`` does (:func:`aerocomm_cli.analysis.simulation.simulate`).
 
@@ -229,11 +190,22 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
     runs, seed
         Override ``simulation.runs`` and ``simulation.seed``.
     jobs
-        Processes; 1 runs in this one.
-    """
-    from aerocomm_cli.analysis.simulation import simulate as simulate_runs
+        Processes (``local``) or workers (a local Dask cluster); 1 runs in this one.
+    executor, address, scheduler_file
+        ``local`` (a process pool) or ``dask``: the scheduler at ``address``, or the one the
+        scheduler file names, or a local cluster.
+    progress
+        Called with (runs done, runs) after every run.
 
-    return simulate_runs(scenario, runs=runs, seed=seed, jobs=jobs)
+    Returns
+    -------
+    SimulationResult
+        ``summary()`` is ``simulation.json``; ``save(folder)`` writes its files and figures.
+    """
+    from aerocomm_cli.runs.simulation import simulate as simulate_runs
+
+    return simulate_runs(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor, address=address,
+                         progress=progress, scheduler_file=scheduler_file)
 
 
 def sweep(source: str | os.PathLike[str], output: str | os.PathLike[str] = "results", *, jobs: int | None = None,
@@ -254,35 +226,3 @@ def sweep(source: str | os.PathLike[str], output: str | os.PathLike[str] = "resu
     from aerocomm_cli.runs.sweep import load_sweep, run_sweep
 
     return run_sweep(load_sweep(source), output, jobs=jobs, force=force)
-
-
-def scenario_yaml(scenario: Scenario) -> str:
-    """The YAML a scenario was loaded from (after overrides), or its normalized dump."""
-    return scenario._source_yaml or dump_yaml(scenario.model_dump(mode="json", by_alias=True, exclude_none=True))
-
-
-def _names_a_file(text: str) -> bool:
-    return "\n" not in text and (text.endswith((".yaml", ".yml")) or Path(text).is_file())
-
-
-def _from_mapping(raw: dict[str, Any], overrides: Sequence[str], source: str) -> Scenario:
-    effective = resolve_overrides(raw, tuple(overrides), source)
-    return _remembering(scenario_from_dict(effective, source=source), dump_yaml(effective))
-
-
-def _remembering(scenario: Scenario, yaml_text: str) -> Scenario:
-    scenario._source_yaml = yaml_text
-    return scenario
-
-
-def _with_solver_options(scenario: Scenario, changes: dict[str, Any]) -> Scenario:
-    """``scenario`` with some ``solver`` options replaced, in its remembered YAML too (results
-    store it, and ``verify`` rebuilds the problem from it)."""
-    try:
-        solver = SolverOptions.model_validate({**scenario.solver.model_dump(), **changes})
-    except ValidationError as error:
-        first = error.errors()[0]
-        raise ScenarioError("solver." + ".".join(str(part) for part in first["loc"]), first["msg"], "solve()") from None
-    raw = parse_yaml_mapping(scenario_yaml(scenario), "<scenario>")
-    raw["solver"] = {**(raw.get("solver") or {}), **changes}
-    return _remembering(scenario.model_copy(update={"solver": solver}), dump_yaml(raw))

@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from aerocomm_cli.cli import app
+from aerocomm_cli.core import dask_cluster
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.runs import sweep as sweeps
 from aerocomm_cli.runs.sweep import executors, load_sweep, read_rows, run_sweep
@@ -103,7 +104,7 @@ def test_a_worker_of_another_version_that_joins_later_solves_no_point(sweep_path
 
 def test_workers_of_this_version_pass_the_check_and_solve(sweep_path, tmp_path, cluster):
     with distributed.Client(cluster) as client:
-        executors._check_worker_versions(client, "--address")  # no error
+        dask_cluster.check_worker_versions(client, "--address")  # no error
     folder = run_sweep(load_sweep(sweep_path), tmp_path / "out", executor="dask", address=cluster.scheduler_address)
     assert [row["status"] for row in read_rows(folder / "sweep.csv")] == ["optimal"] * 3
 
@@ -162,7 +163,7 @@ def _frequent_heartbeats():
 
 
 def test_a_local_cluster_closes_without_a_comm_closed_error_on_stderr(capfd):
-    with executors._dask(None, 2) as client:
+    with dask_cluster.dask_client(None, 2) as client:
         client.run(_frequent_heartbeats())
         assert client.submit(sum, [1, 2]).result() == 3
         asyncio.run(asyncio.sleep(0.3))  # heartbeats in flight
@@ -175,7 +176,7 @@ def test_a_local_cluster_says_nothing_when_the_dashboard_port_is_taken(capfd):
         with contextlib.suppress(OSError):  # taken already, by another cluster: the same case
             taken.bind(("", 8787))
             taken.listen()
-        with executors._dask(None, 1) as client:
+        with dask_cluster.dask_client(None, 1) as client:
             assert client.submit(sum, [1, 2]).result() == 3
     assert capfd.readouterr().err == ""
 

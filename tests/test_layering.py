@@ -42,26 +42,13 @@ CLI_MAY_IMPORT = ("aerocomm_cli.errors", "aerocomm_cli.api", "aerocomm_cli.cli")
 # Being moved into place: each entry is a known breach, to be removed with it; a new one fails, and
 # an entry that no longer breaches fails too, so the lists only shrink. Empty when the move is done.
 PENDING_UPWARD: frozenset[str] = frozenset({
-    "aerocomm_cli.analysis.simulation -> aerocomm_cli.api",
-    "aerocomm_cli.analysis.simulation -> aerocomm_cli.io.simulation_file",
-    "aerocomm_cli.analysis.simulation -> aerocomm_cli.runs.sweep.executors",
-    "aerocomm_cli.io.simulation_file -> aerocomm_cli.figures.simulation",
     "aerocomm_cli.limits -> aerocomm_cli.methods.waterfill",
     "aerocomm_cli.methods -> aerocomm_cli.verification.verify",
-    "aerocomm_cli.model.solution -> aerocomm_cli.figures.names",
-    "aerocomm_cli.model.solution -> aerocomm_cli.figures.plots",
-    "aerocomm_cli.model.solution -> aerocomm_cli.io.files",
-    "aerocomm_cli.model.solution -> aerocomm_cli.io.frames",
-    "aerocomm_cli.model.solution -> aerocomm_cli.io.hdf5",
-    "aerocomm_cli.model.solution -> aerocomm_cli.verification.verify",
-    "aerocomm_cli.runs.reproduce -> aerocomm_cli.api",
-    "aerocomm_cli.runs.sweep.executors -> aerocomm_cli.api",
 })
 """Imports that still run upward (``importer -> imported``)."""
 PENDING_CLI: frozenset[str] = frozenset({
     "aerocomm_cli.cli -> aerocomm_cli.analysis.capacity",
     "aerocomm_cli.cli -> aerocomm_cli.analysis.compare",
-    "aerocomm_cli.cli -> aerocomm_cli.analysis.simulation",
     "aerocomm_cli.cli -> aerocomm_cli.core.geometry",
     "aerocomm_cli.cli -> aerocomm_cli.core.units",
     "aerocomm_cli.cli -> aerocomm_cli.core.verbosity",
@@ -237,4 +224,4 @@ def test_no_module_is_longer_than_600_lines(name: str) -> None:
 def test_the_graph_sees_lazy_imports() -> None:
     """A function-level import is a dependency too (the CLI imports the API inside its commands)."""
     assert "aerocomm_cli.api" in GRAPH["aerocomm_cli.cli"]
-    assert any(target.startswith("aerocomm_cli.analysis.simulation") for target in GRAPH["aerocomm_cli.api"])
+    assert "aerocomm_cli.analysis.capacity" in GRAPH["aerocomm_cli.api"]

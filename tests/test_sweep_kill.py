@@ -15,7 +15,8 @@ import pytest
 
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import OutputError
-from aerocomm_cli.runs.sweep import executors, load_sweep, read_rows, run_sweep
+from aerocomm_cli.core import dask_cluster
+from aerocomm_cli.runs.sweep import load_sweep, read_rows, run_sweep
 from aerocomm_cli.runs.sweep.store import _append
 from conftest import PAPER_SINGLE, ROOT
 
@@ -162,7 +163,7 @@ def dask_sweep(tmp_path: Path, runner, address: str) -> tuple[object, float]:
 
 def test_a_listener_that_is_not_dask_fails_within_the_stated_deadline(tmp_path, runner, monkeypatch):
     pytest.importorskip("dask.distributed")
-    monkeypatch.setattr(executors, "_DASK_CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 2.0)
     with socket.socket() as listener:  # accepts connections (the kernel does) and never answers
         listener.bind(("127.0.0.1", 0))
         listener.listen()
@@ -176,7 +177,7 @@ def test_a_listener_that_is_not_dask_fails_within_the_stated_deadline(tmp_path, 
 
 def test_a_scheduler_without_workers_fails_after_the_stated_wait(tmp_path, runner, monkeypatch):
     distributed = pytest.importorskip("dask.distributed")
-    monkeypatch.setattr(executors, "_DASK_WORKERS_TIMEOUT_S", 1.0, raising=False)
+    monkeypatch.setattr(dask_cluster, "WORKERS_TIMEOUT_S", 1.0)
     with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
         address = cluster.scheduler_address
         result, elapsed_s = dask_sweep(tmp_path, runner, address)

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
     from aerocomm_cli.model.problem import Problem
     from aerocomm_cli.io.result_folders import Claim
     from aerocomm_cli.scenario import Scenario
-    from aerocomm_cli.model.solution import Solution
+    from aerocomm_cli.api import Solution
 
 
 class _DeferredConsole:
@@ -866,7 +866,6 @@ def simulate(
     Monte Carlo worlds; write simulation.h5, simulation.json and figures."""
     _check_dask_options(executor, address, scheduler_file)
     from aerocomm_cli import api
-    from aerocomm_cli.analysis import simulation
     from aerocomm_cli.io.files import is_simulation_file
 
     scenario = api.load(file, set_)
@@ -879,7 +878,7 @@ def simulate(
     bar, task = _runs_bar(f"{scenario.name}" + (" (free-speed network: Ipopt replans, slow)" if slow else ""), total,
                           hidden=as_json)
     with _about(file), bar:
-        result = simulation.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
+        result = api.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
                                      address=address, scheduler_file=scheduler_file,
                                      progress=lambda done, _: bar.update(task, completed=done))
     folder = claim.prepare()

@@ -13,6 +13,7 @@ import signal
 import sys
 import threading
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 FORKING = sys.platform.startswith("linux")
@@ -63,6 +64,11 @@ def die_with(parent: int, watch: bool = True) -> None:
     if watch:
         threading.Thread(target=_watch_parent, args=(started_by,), name="aerocomm-watch-parent",
                          daemon=True).start()
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` processes that die with this one (:func:`die_with`)."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=die_with, initargs=(os.getpid(),))
 
 
 def _watch_parent(parent: int) -> None:

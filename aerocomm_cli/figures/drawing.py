@@ -14,15 +14,15 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
 import traceback
 from multiprocessing.connection import wait
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from aerocomm_cli.errors import AerocommError, OutputError
+from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.figures.names import DEFAULT_DPI
-from aerocomm_cli.core.processes import FORKING, die_with
+from aerocomm_cli.core.processes import FORKING
+from aerocomm_cli.figures.processes import died, start_drawing_process
 
 if TYPE_CHECKING:
     from multiprocessing.connection import Connection
@@ -121,21 +121,6 @@ class FigureProcess:
 
     def __exit__(self, *exception: object) -> None:
         self.close()
-
-
-def died(folder: str | Path) -> OutputError:
-    """The error of a process drawing the figures for ``folder`` that died."""
-    return OutputError(f"cannot write the figures into {folder}: a process drawing them died")
-
-
-def start_drawing_process(parent: int) -> None:
-    """In a process that draws, forked by ``parent``: die with it, and at Ctrl-C, silently.
-
-    Ctrl-C reaches every process of the terminal's group; the parent reports it, the others
-    end without a traceback of their own (SIGINT's default action).
-    """
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    die_with(parent, watch=False)
 
 
 class _RemoteTraceback(Exception):

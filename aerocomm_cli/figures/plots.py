@@ -21,7 +21,7 @@ from pathlib import Path
 import matplotlib
 from matplotlib.figure import Figure
 
-from aerocomm_cli.figures.drawing import died, start_drawing_process
+from aerocomm_cli.figures.processes import died, start_drawing_process
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.figures.base import FORMATS, save_figure, style
 from aerocomm_cli.io.files import figure_files  # noqa: F401 - re-exported

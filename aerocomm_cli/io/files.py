@@ -327,7 +327,7 @@ writer of a result (solution, comparison, simulation) writes it with its files."
 
 
 def is_solution_file(name: str) -> bool:
-    """Whether a file name is one of the files a solution's save writes (:meth:`~aerocomm_cli.model.solution.Solution.save`)."""
+    """Whether a file name is one of the files a solution's save writes (:meth:`~aerocomm_cli.runs.solution.Solution.save`)."""
     return name in ("solution.h5", "summary.json", SCENARIO_RECORD) or is_figure(name)
 
 

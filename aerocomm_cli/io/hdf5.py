@@ -3,7 +3,7 @@
 The file is also a netCDF-4 file that follows the CF conventions (``Conventions``: CF-1.10): the
 arrays are at the root, their dimensions attached to HDF5 dimension scales, so
 ``xarray.open_dataset(path, engine="h5netcdf")`` (or ``ncdump``) shows them with named dimensions
-and real coordinates: the same variables as :meth:`Solution.to_xarray` (:mod:`aerocomm_cli.model.variables`).
+and real coordinates: the same variables as :meth:`aerocomm_cli.runs.solution.Solution.to_xarray` (:mod:`aerocomm_cli.model.variables`).
 Every number array has ``units`` and ``long_name`` attributes; text coordinates only ``long_name``.
 No attribute grows with the grid or the links: what does is a dataset.
 
@@ -42,7 +42,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import json
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import h5py
@@ -224,7 +224,9 @@ def _ipopt_version(casadi_folder: Path) -> str:
 
 
 def load_result(source: str | Path) -> tuple[Solution, Problem]:
-    """Read a result file and rebuild the problem it solved from the scenario stored in it.
+    """Read a result file and rebuild the problem it solved from the scenario stored in it: the one
+    way a ``solution.h5`` is read back whole (:func:`aerocomm_cli.read`, :func:`aerocomm_cli.verify`,
+    ``aerocomm plot``).
 
     Parameters
     ----------
@@ -234,7 +236,8 @@ def load_result(source: str | Path) -> tuple[Solution, Problem]:
     Returns
     -------
     solution, problem
-        What the file holds, and the problem rebuilt from its stored scenario.
+        What the file holds (with ``problem`` and ``scenario_yaml`` set), and the problem rebuilt
+        from its stored scenario.
 
     Raises
     ------
@@ -247,7 +250,7 @@ def load_result(source: str | Path) -> tuple[Solution, Problem]:
     raw = parse_yaml_mapping(scenario_yaml, where)
     problem = build_problem(scenario_from_dict(raw, source=where))
     _check_against(solution, problem, str(source))
-    return solution, problem
+    return replace(solution, problem=problem, scenario_yaml=scenario_yaml), problem
 
 
 def _check_against(solution: Solution, problem: Problem, source: str) -> None:
@@ -274,7 +277,8 @@ def _check_against(solution: Solution, problem: Problem, source: str) -> None:
 
 
 def read_solution(source: str | Path) -> tuple[Solution, str]:
-    """Read a file written by :func:`write_solution`: the solution and its scenario text.
+    """Read a file written by :func:`write_solution`: the solution and its scenario text, the problem
+    not rebuilt (:func:`load_result` rebuilds it and checks the solution against it).
 
     Every array is checked for its type (numbers) and shape (K+1 grid points or K intervals, as
     ``/time`` has them), every required attribute for its presence and type.

@@ -2,7 +2,8 @@
 
 :func:`check_file` re-reads ``solution.h5`` and checks
 
-* nothing of its shapes and types: :func:`aerocomm_cli.io.hdf5.read_solution` refuses a malformed file (exit 1);
+* nothing of its shapes and types: :func:`aerocomm_cli.io.hdf5.load_result`, which read the solution it is
+  given, refuses a malformed file (exit 1);
 * its digest (:func:`aerocomm_cli.io.hdf5.file_digest`): the file is what :func:`~aerocomm_cli.io.hdf5.write_solution`
   wrote, down to the stored scenario text; a file without one (written before the digest) is
   reported as *not sealed* and checked on the rest;
@@ -28,7 +29,7 @@ import h5py
 from aerocomm_cli.model import variables
 from aerocomm_cli.io import hdf5, hdf5_group_layout
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.model.solution import summary
+from aerocomm_cli.model.solution import Solution, summary
 from aerocomm_cli.verification.verify import EXACT_TOLERANCE, Verification
 
 THRESHOLDS = {"digest_mismatch": 0.0, "units_mismatch": 0.0, "totals_mismatch_rel": EXACT_TOLERANCE,
@@ -57,16 +58,22 @@ class FileCheck:
     notes: tuple[str, ...] = ()
 
 
-def check_file(path: str | Path) -> FileCheck:
+def check_file(path: str | Path, solution: Solution) -> FileCheck:
     """Check the result file ``path`` (and a ``summary.json`` beside it) as a file.
+
+    Parameters
+    ----------
+    path
+        The ``solution.h5`` file.
+    solution
+        What :func:`aerocomm_cli.io.hdf5.load_result` read from it.
 
     Raises
     ------
     ScenarioError
-        If it is not a readable result file (:func:`aerocomm_cli.io.hdf5.read_solution`).
+        If it is not a readable result file.
     """
     path = Path(path)
-    solution, _ = hdf5.read_solution(path)
     failures: list[str] = []
     notes: list[str] = []
     try:

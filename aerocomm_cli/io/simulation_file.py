@@ -1,4 +1,4 @@
-"""A simulation's files: ``simulation.h5`` (every run), ``simulation.json`` (the aggregates), figures.
+"""A simulation's files: ``simulation.h5`` (every run) and ``simulation.json`` (the aggregates), written and read.
 
 ``simulation.h5`` layout (every dataset with ``units`` and ``long_name`` attributes)::
 
@@ -31,7 +31,7 @@ import numpy as np
 
 from aerocomm_cli import __version__
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.io.files import atomic_folder, atomic_hdf5, is_simulation_file, write_json, write_scenario_record
+from aerocomm_cli.io.files import atomic_hdf5, write_json, write_scenario_record
 from aerocomm_cli.analysis.simulation.world import POLICIES
 
 if TYPE_CHECKING:
@@ -52,31 +52,23 @@ _LINK_ARRAYS = {
 
 
 
-def save(result: SimulationResult, folder: str | Path, *, figures: bool = True) -> list[str]:
-    """Write ``simulation.h5``, ``simulation.json``, ``scenario.yaml`` and (with ``figures``) the figures into ``folder``
-    as one unit (:func:`aerocomm_cli.io.files.atomic_folder`); returns the paths.
-
-    Files of an older simulation in the folder go (its figures too, with ``figures=False``);
-    other files stay.
+def write_files(result: SimulationResult, folder: Path) -> list[Path]:
+    """Write ``simulation.h5``, ``simulation.json`` and ``scenario.yaml`` into ``folder`` (the temporary
+    folder of :func:`aerocomm_cli.io.files.atomic_folder`, which :meth:`aerocomm_cli.runs.simulation.SimulationResult.save`
+    opens, the figures drawn into it too); returns the paths of the first two.
 
     Raises
     ------
     OutputError
-        If any of them cannot be written; the folder is then untouched.
+        If any of them cannot be written.
     """
-    folder = Path(folder)
     summary = result.summary()
-    with atomic_folder(folder, owns=is_simulation_file) as temporary:
-        written = [write_hdf5(result, temporary / "simulation.h5", summary)]
-        write_json(temporary / "simulation.json", summary)
-        written.append(temporary / "simulation.json")
-        if result.scenario_yaml:
-            write_scenario_record(temporary, result.scenario_yaml)
-        if figures:
-            from aerocomm_cli.figures.simulation import draw_figures
-
-            written += draw_figures(result, temporary)
-    return [str(folder / path.name) for path in written]
+    written = [write_hdf5(result, folder / "simulation.h5", summary)]
+    write_json(folder / "simulation.json", summary)
+    written.append(folder / "simulation.json")
+    if result.scenario_yaml:
+        write_scenario_record(folder, result.scenario_yaml)
+    return written
 
 
 def write_hdf5(result: SimulationResult, target: Path, summary: dict[str, Any]) -> Path:

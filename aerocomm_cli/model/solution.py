@@ -5,6 +5,10 @@ time grid); positions, buffers, thrust and energies are derived here from those
 arrays and the physics, never from the solver's internal variables.
 :mod:`aerocomm_cli.verification.verify` re-checks every constraint independently.
 
+:class:`Solution` is a plain record: its data, what is derived from it (energies, the
+``summary.json`` mapping) and how it prints. What writes, draws or re-checks it lives above the
+model, on :class:`aerocomm_cli.runs.solution.Solution`, the subclass the API returns.
+
 Grid convention
 ---------------
 ``time_s`` has K+1 points. Node arrays (``distance_m``, ``position_m`` with its
@@ -19,20 +23,13 @@ the force balance ``F = m dv/dt + Omega(v)`` discretized so that the energy
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from aerocomm_cli.core import geometry, physics
-from aerocomm_cli.figures.names import DEFAULT_DPI
 from aerocomm_cli.model.problem import NodeSpec, Problem
-
-if TYPE_CHECKING:
-    from aerocomm_cli.figures.drawing import FigureProcess
-    from aerocomm_cli.verification.verify import Verification
 
 STATUSES = ("optimal", "infeasible", "failed")
 
@@ -189,7 +186,8 @@ class DecodingOrder:
 
 @dataclass(frozen=True)
 class Solution:
-    """The result of one solve.
+    """The result of one solve, as a plain record (the API returns it as
+    :class:`aerocomm_cli.runs.solution.Solution`, which saves, plots and re-checks it).
 
     Attributes
     ----------
@@ -233,7 +231,8 @@ class Solution:
     decoding: tuple[DecodingOrder, ...] = ()
     prices: dict[str, Any] = field(default_factory=dict, compare=False)
     problem: Problem | None = field(default=None, repr=False, compare=False)
-    """The problem it solves (set by :func:`aerocomm_cli.solve` and :func:`aerocomm_cli.read`)."""
+    """The problem it solves (set by :func:`aerocomm_cli.runs.solving.solve_scenario` and
+    :func:`aerocomm_cli.io.hdf5.load_result`)."""
     scenario_yaml: str = field(default="", repr=False, compare=False)
     """The effective scenario it was solved from, as YAML (stored in ``solution.h5``)."""
 
@@ -270,102 +269,6 @@ class Solution:
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` mapping (:func:`summary`)."""
         return summary(self)
-
-    def save(self, folder: str | Path, *, plots: bool = True, format: str = "png",
-             drawing: FigureProcess | None = None, figures: Sequence[str] | None = None,
-             dpi: int | None = None) -> Path:
-        """Write ``solution.h5``, ``summary.json``, ``scenario.yaml`` (the scenario text) and (``plots``) the
-        figures into ``folder``, as one unit.
-
-        The figures are drawn here, one after the other, or by ``drawing``, a
-        :class:`~aerocomm_cli.figures.drawing.FigureProcess`: a process started earlier (it loads
-        matplotlib meanwhile) that draws them with a process per worker. ``figures``: the figure
-        families to write (:data:`~aerocomm_cli.figures.names.FIGURE_FAMILIES`; by default those
-        that suit the size of the network); ``dpi``: their resolution [dots per inch] (default
-        :data:`~aerocomm_cli.figures.names.DEFAULT_DPI`).
-
-        They are written into a temporary folder beside ``folder`` that then takes its place
-        (:func:`aerocomm_cli.io.files.atomic_folder`): ``folder`` holds the whole old result or the
-        whole new one, even after a crash. The files of an older result go, its figures too;
-        other files in the folder stay.
-
-        Returns
-        -------
-        The folder.
-
-        Raises
-        ------
-        OutputError
-            If any file cannot be written (no permission, a full disk, a folder in the place of a
-            file); ``folder`` is then untouched.
-        """
-        from aerocomm_cli.io.files import atomic_folder, is_solution_file, write_json, write_scenario_record
-        from aerocomm_cli.io.hdf5 import write_solution
-
-        folder = Path(folder)
-        with atomic_folder(folder, owns=is_solution_file) as new:
-            write_solution(new / "solution.h5", self, self.scenario_yaml)
-            write_json(new / "summary.json", self.summary())
-            if self.scenario_yaml:
-                write_scenario_record(new, self.scenario_yaml)
-            chosen = {"families": tuple(figures) if figures is not None else None, "dpi": dpi or DEFAULT_DPI}
-            if plots and drawing is not None:
-                drawing.write_figures(self, self._problem(), new, format, **chosen)
-            elif plots:  # matplotlib is imported only to draw
-                from aerocomm_cli.figures.plots import write_figures
-
-                write_figures(self, self._problem(), new, format, **chosen)
-        return folder
-
-    def verify(self, *, refinement: int = 10, tolerance: float | None = None) -> Verification:
-        """Re-check against the problem on a grid ``refinement`` times finer (:func:`aerocomm_cli.verification.verify.verify`);
-        ``tolerance`` defaults to the scenario's ``solver.tolerance``."""
-        from aerocomm_cli.verification.verify import verify
-
-        problem = self._problem()
-        return verify(problem, self, refinement=refinement,
-                      tolerance=problem.tolerance if tolerance is None else tolerance)
-
-    def plot(self, name: str | None = None, *, at_min: Sequence[float] = (), figures: Sequence[str] | None = None,
-             dpi: int | None = None) -> Any:
-        """The figures as matplotlib figures: a mapping name -> figure of the ``figures`` families
-        (:data:`~aerocomm_cli.figures.names.FIGURE_FAMILIES`; by default those that suit the size of the
-        network, as ``save`` writes them), or the one called ``name``, of any family (``geometry``,
-        ``buffers``, ``energy``, ``nodes``, ``multiple_access``, ``node_<id>``, ``mac_<receiver>``,
-        ``capacity_region_<receiver>``); ``at_min``: instants of the capacity-region figures [min];
-        ``dpi``: their resolution [dots per inch]."""
-        from aerocomm_cli.figures.names import FIGURE_FAMILIES
-        from aerocomm_cli.figures.plots import draw, figure_makers
-
-        dpi = dpi or DEFAULT_DPI
-        if name is None:
-            makers = figure_makers(self, self._problem(), tuple(at_min), tuple(figures) if figures else None)
-            return {figure: draw(make, dpi) for figure, make in makers.items()}
-        makers = figure_makers(self, self._problem(), tuple(at_min), tuple(FIGURE_FAMILIES))
-        if name not in makers:
-            raise KeyError(f"no figure {name!r} for this solution (figures: {', '.join(makers)})")
-        return draw(makers[name], dpi)
-
-    def to_xarray(self) -> Any:
-        """An :class:`xarray.Dataset` (needs the ``xarray`` extra; :func:`aerocomm_cli.io.frames.to_xarray`)."""
-        from aerocomm_cli.io.frames import to_xarray
-
-        return to_xarray(self)
-
-    def to_dataframes(self) -> dict[str, Any]:
-        """Tidy :class:`pandas.DataFrame` tables by name: ``samples`` (per node and grid point), ``intervals``
-        (per node and interval, with ``duration_s``), ``links`` (per link and interval, with ``source`` and
-        ``receiver``), ``nodes`` (per node); needs the ``xarray`` extra (:func:`aerocomm_cli.io.frames.to_dataframes`)."""
-        from aerocomm_cli.io.frames import to_dataframes
-
-        return to_dataframes(self)
-
-    def to_dataframe(self, table: str = "samples") -> Any:
-        """One tidy table of :meth:`to_dataframes`: ``samples`` (the default), ``intervals``, ``links`` or
-        ``nodes`` (:func:`aerocomm_cli.io.frames.to_dataframe`)."""
-        from aerocomm_cli.io.frames import to_dataframe
-
-        return to_dataframe(self, table)
 
     def _problem(self) -> Problem:
         if self.problem is None:

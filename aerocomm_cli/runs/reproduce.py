@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from aerocomm_cli import __version__, api
+from aerocomm_cli import __version__
 from aerocomm_cli.io import examples
 from aerocomm_cli.analysis.capacity import single_node_capacity
 from aerocomm_cli.errors import InfeasibleError
@@ -23,6 +23,8 @@ from aerocomm_cli.io.files import atomic_path, make_folder
 from aerocomm_cli.figures.overview import write_comparison_figure
 from aerocomm_cli.figures.plots import write_figures
 from aerocomm_cli.model.prices import describe_data
+from aerocomm_cli.runs.solving import solve_scenario
+from aerocomm_cli.scenario.sources import load
 from aerocomm_cli.core.units import BITS_PER_MB, J_PER_KJ
 
 @dataclass(frozen=True)
@@ -81,7 +83,7 @@ def reproduce(scenarios: Path | None, output: Path) -> list[Row]:
 def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
     rows: list[Row] = []
 
-    single = api.solve(api.load(single_path))
+    single = solve_scenario(load(single_path))
     node = single.node("U1")
     case = "one node, 75 MB, 30..100 km/h"
     rows += [
@@ -91,7 +93,7 @@ def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
         _compare(case, "extra propulsion over 65 km/h cruise", 48.01, node.extra_propulsion_J / J_PER_KJ, 0.03, "kJ"),
     ]
     try:
-        api.solve(api.load(single_path, ["nodes.U1.speed=65 km/h"]))
+        solve_scenario(load(single_path, ["nodes.U1.speed=65 km/h"]))
         rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible", "solved", None, "exact", False))
     except InfeasibleError as error:
         rows.append(Row("one node, 75 MB, fixed 65 km/h", "feasibility", "infeasible",
@@ -110,7 +112,7 @@ def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
             ">= 30%", limits.gain_percent >= 30),
     ]
 
-    mac = api.solve(api.load(mac_path))
+    mac = solve_scenario(load(mac_path))
     case = "two nodes, 25 MB each, fixed 65 km/h"
     rows += [
         _compare(case, "U1 transmit energy", 52.707, mac.node("U1").transmit_J / J_PER_KJ, 0.005, "kJ", 3),
@@ -120,7 +122,7 @@ def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
     largest_rho = float(np.nanmax(np.abs(rho)))
     rows.append(Row(case, "SIC priority ρ(t) while both transmit", "0", f"at most {largest_rho:.1e}", None,
                     "≤ 0.01", largest_rho <= 0.01))
-    mac_ipopt = api.solve(api.load(mac_path), method="transcription")
+    mac_ipopt = solve_scenario(load(mac_path), method="transcription")
     rows.append(Row(case, "Ipopt iterations", "42", str(mac_ipopt.stats.iterations), None, "(for information)", True))
     for case, solution in (("one node, 75 MB, 30..100 km/h", single), ("two nodes, 25 MB each, fixed 65 km/h", mac),
                            ("two nodes, by transcription", mac_ipopt)):
@@ -128,7 +130,7 @@ def _reproduce(single_path: Path, mac_path: Path, output: Path) -> list[Row]:
                         "passes, certified global", solution.status == "optimal" and solution.certified_global))
 
     comparisons = [(f"one node, {mb} MB, 30..100 km/h", f"comparison_single_node_{mb}MB.png",
-                    _compared(api.solve(api.load(single_path, [f"nodes.U1.data={mb} MB"])))) for mb in (30, 50)]
+                    _compared(solve_scenario(load(single_path, [f"nodes.U1.data={mb} MB"])))) for mb in (30, 50)]
     comparisons.append(("two nodes, 25 MB each, fixed 65 km/h", "comparison_two_node_mac.png", _compared(mac)))
     _write(output, rows, single, mac, mac_ipopt, comparisons)
     return rows

@@ -4,6 +4,9 @@
 world (:mod:`.truth` draws it, :mod:`.world` flies it): the plan flown blindly, the
 receding-horizon controller, and the clairvoyant optimum. Runs are independent and seeded
 by ``(seed, run)``, so the results do not depend on how many processes compute them.
+
+:class:`SimulationResult` is a plain record of the runs; :class:`aerocomm_cli.runs.simulation.SimulationResult`,
+the one :func:`aerocomm_cli.simulate` returns, writes its files and figures.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import Scenario
 from aerocomm_cli.scenario.schema import Simulation
+from aerocomm_cli.scenario.sources import scenario_yaml
 from aerocomm_cli.analysis.simulation.truth import draw
 from aerocomm_cli.analysis.simulation.world import POLICIES, Flight, fly, position_world
 from aerocomm_cli.model.solution import Solution
@@ -82,13 +86,6 @@ class SimulationResult:
 
         return simulation_html(self)
 
-    def save(self, folder: str | os.PathLike[str], *, figures: bool = True) -> list[str]:
-        """Write ``simulation.h5``, ``simulation.json`` and (with ``figures``) the figures into ``folder``;
-        returns the paths written."""
-        from aerocomm_cli.io.simulation_file import save
-
-        return save(self, folder, figures=figures)
-
 
 def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = None, jobs: int | None = 1,
              executor: str = "local", address: str | None = None,
@@ -134,8 +131,6 @@ def simulate(scenario: Scenario, *, runs: int | None = None, seed: int | None = 
         raise SolverError(f"the nominal plan did not verify ({'; '.join(nominal.failures)}): nothing to simulate")
     tasks = [(problem, nominal, settings, run) for run in range(settings.runs)]
     results = list(_run_all(tasks, jobs, executor, address, progress, scheduler_file))
-    from aerocomm_cli.api import scenario_yaml
-
     return SimulationResult(problem.name, settings, nominal, results, scenario_yaml(scenario), problem)
 
 
@@ -150,9 +145,9 @@ def _run_all(tasks: list[tuple], jobs: int | None, executor: str, address: str |
              ) -> Iterable[RunResult]:
     total = len(tasks)
     if executor == "dask":
-        from aerocomm_cli.runs.sweep.executors import _dask, on_checked_worker, refuse_wrong_version
+        from aerocomm_cli.core.dask_cluster import dask_client, on_checked_worker, refuse_wrong_version
 
-        with _dask(address, jobs, scheduler_file) as client:
+        with dask_client(address, jobs, scheduler_file) as client:
             checked = on_checked_worker(__name__, "run_once")  # a worker of another aerocomm runs nothing
             futures = [client.submit(checked, *task, pure=False) for task in tasks]
             for done, future in enumerate(futures, start=1):
@@ -167,9 +162,9 @@ def _run_all(tasks: list[tuple], jobs: int | None, executor: str, address: str |
             if progress:
                 progress(done, total)
         return
-    from aerocomm_cli.runs.sweep.executors import _pool
+    from aerocomm_cli.core.processes import worker_pool
 
-    with _pool(workers) as pool:  # workers that die with this process (kill -9 leaves none behind)
+    with worker_pool(workers) as pool:  # workers that die with this process (kill -9 leaves none behind)
         for done, result in enumerate(pool.map(run_once, *zip(*tasks, strict=True), chunksize=1), start=1):
             yield result
             if progress:

@@ -34,7 +34,8 @@ from typing import Any, Literal
 from aerocomm_cli.core import verbosity
 from aerocomm_cli.io.files import make_folder
 from aerocomm_cli.io.result_folders import safe_name
-from aerocomm_cli.runs.sweep.executors import _dask, _run_dask, _run_pool, solve_point
+from aerocomm_cli.core.dask_cluster import dask_client
+from aerocomm_cli.runs.sweep.executors import _run_dask, _run_pool, solve_point
 from aerocomm_cli.runs.sweep.lock import _only_writer
 from aerocomm_cli.runs.sweep.points import RESULT_COLUMNS, Axis, Point, Sweep, load_sweep
 from aerocomm_cli.runs.sweep.schema import MAX_POINTS, Outputs, Range, SweepFile, sweep_json_schema
@@ -127,7 +128,7 @@ def run_sweep(
         Called with the counts (:class:`Progress`) when the points start and after each finishes.
     """
     with ExitStack() as stack:
-        client = (stack.enter_context(_dask(address, jobs, scheduler_file))  # before any write
+        client = (stack.enter_context(dask_client(address, jobs, scheduler_file))  # before any write
                   if executor == "dask" else None)
         folder = make_folder(Path(output) / safe_name(sweep.name))
         with _only_writer(folder) as note:
