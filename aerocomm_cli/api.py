@@ -30,7 +30,7 @@ from aerocomm_cli.model import solution as record
 from aerocomm_cli.runs.solution import Solution
 from aerocomm_cli.runs.solving import solve_scenario
 from aerocomm_cli.scenario import Scenario
-from aerocomm_cli.scenario.sources import load, scenario_yaml  # noqa: F401 - the API's own
+from aerocomm_cli.scenario.sources import load, scenario_yaml  # noqa: F401 - part of the API
 
 if TYPE_CHECKING:
     from aerocomm_cli.analysis.capacity import NetworkCapacity, NodeCapacity

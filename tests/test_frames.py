@@ -15,6 +15,7 @@ from aerocomm_cli import methods
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.runs.solution import Solution
 from aerocomm_cli.scenario import load_scenario
 
 from conftest import SCENARIOS
@@ -42,7 +43,7 @@ NODE_SCALARS = {"data": "data_bits", "delivered": "delivered_bits", "relayed": "
 
 def _solve(path):
     scenario, text = load_scenario(path, [f"solver.intervals={K}"])
-    return methods.solve(build_problem(scenario)), text
+    return Solution.of(methods.solve(build_problem(scenario))), text
 
 
 @pytest.fixture(scope="module")
