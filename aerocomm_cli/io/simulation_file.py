@@ -53,9 +53,11 @@ _LINK_ARRAYS = {
 
 
 def write_files(result: SimulationResult, folder: Path) -> list[Path]:
-    """Write ``simulation.h5``, ``simulation.json`` and ``scenario.yaml`` into ``folder`` (the temporary
-    folder of :func:`aerocomm_cli.io.files.atomic_folder`, which :meth:`aerocomm_cli.runs.simulation.SimulationResult.save`
-    opens, the figures drawn into it too); returns the paths of the first two.
+    """Write ``simulation.h5``, ``simulation.json`` and ``scenario.yaml`` into ``folder``; returns the
+    paths of the first two.
+
+    ``folder`` is the temporary folder of :func:`aerocomm_cli.io.files.atomic_folder` that
+    :meth:`aerocomm_cli.runs.simulation.SimulationResult.save` opens and draws the figures into.
 
     Raises
     ------
