@@ -19,8 +19,10 @@ from aerocomm_cli.core import verbosity
 from aerocomm_cli.core.units import format_data, format_duration
 from aerocomm_cli.errors import AerocommError, InfeasibleError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.methods import METHODS, SPECS, memory
-from aerocomm_cli.model.problem import Problem
+from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.model.solution import Solution, decoding_orders
+from aerocomm_cli.scenario import Scenario
+from aerocomm_cli.scenario.sources import scenario_yaml, with_solver_options
 from aerocomm_cli.verification.grid_error import with_grid_error
 from aerocomm_cli.verification.verify import verified, verify
 
@@ -247,3 +249,33 @@ def _explain_infeasibility(problem: Problem, error: LocalInfeasibilityError) -> 
         f"offloaded in {horizon} ({loads}){proof}"
     )
 
+
+def solve_scenario(scenario: Scenario, *, method: str | None = None, intervals: int | None = None,
+                   warm_start: Solution | None = None) -> Solution:
+    """Solve ``scenario`` and verify the result independently of the solver (:func:`solve`).
+
+    Parameters
+    ----------
+    scenario
+        From :func:`aerocomm_cli.scenario.sources.load`.
+    method, intervals
+        Override ``solver.method`` and ``solver.intervals`` (in the stored scenario text too).
+    warm_start
+        A solution of a scenario of the same shape (nodes, links, intervals) to start from.
+
+    Returns
+    -------
+    Solution
+        The plain record, with ``problem`` and ``scenario_yaml`` set.
+
+    Raises
+    ------
+    ScenarioError, InfeasibleError, SolverError
+        As :func:`aerocomm_cli.solve` documents them.
+    """
+    changes = {key: value for key, value in (("method", method), ("intervals", intervals)) if value is not None}
+    if changes:
+        scenario = with_solver_options(scenario, changes)
+    problem = build_problem(scenario)
+    solution = solve(problem, warm_start=warm_start)
+    return replace(solution, problem=problem, scenario_yaml=scenario_yaml(scenario))

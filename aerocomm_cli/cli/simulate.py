@@ -55,9 +55,9 @@ def simulate(
     bar, task = console.runs_bar(f"{scenario.name}" + (" (free-speed network: Ipopt replans, slow)" if slow else ""),
                                  total, hidden=as_json)
     with about(file), bar:
-        result = api.run_simulation(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
-                                    address=address, scheduler_file=scheduler_file,
-                                    progress=lambda done, _: bar.update(task, completed=done))
+        result = api.simulate(scenario, runs=runs, seed=seed, jobs=jobs, executor=executor.value,
+                              address=address, scheduler_file=scheduler_file,
+                              progress=lambda done, _: bar.update(task, completed=done))
     folder = claim.prepare()
     result.save(folder, figures=not no_plots)
     summary = result.summary()
