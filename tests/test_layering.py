@@ -95,7 +95,6 @@ PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.cli",
     "aerocomm_cli.io.schemas",
     "aerocomm_cli.methods.ferry",
-    "aerocomm_cli.methods.mac",
     "aerocomm_cli.methods.network",
     "aerocomm_cli.methods.transcription",
     "aerocomm_cli.scenario.schema",

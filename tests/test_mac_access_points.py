@@ -15,6 +15,7 @@ import casadi
 import numpy as np
 import pytest
 
+from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods import mac
 
 NOISE_W = 1e-10
@@ -161,7 +162,7 @@ def test_nodes_on_separate_access_points_are_independent_macs():
 
 def test_a_node_with_data_and_no_link_is_refused():
     gain, linked, max_power, demand, dt = instance(14, 2, 2, load=MODERATE)
-    with pytest.raises(mac.SolverError, match="no link"):
+    with pytest.raises(SolverError, match="no link"):
         mac.offload(gain, np.array([[True, True], [False, False]]), max_power, demand, dt, BANDWIDTH_HZ, NOISE_W)
 
 
