@@ -20,7 +20,9 @@ import yaml
 
 from aerocomm_cli.verification import verify
 from aerocomm_cli.errors import SolverError
-from aerocomm_cli.methods import dual, ferry, position, waterfill
+from aerocomm_cli.methods import _ferry_interior_point, dual, ferry, position, waterfill
+from aerocomm_cli.methods._ferry_interior_point import duality_gap, start
+from aerocomm_cli.methods._ferry_model import Model
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.core.units import BITS_PER_MB
@@ -263,17 +265,17 @@ def test_the_certificate_bounds_the_optimum():
 def test_the_gap_of_a_suboptimal_point_is_large():
     """The certificate is not a formality: at the starting point (multipliers of the start) it
     is far from zero."""
-    model = ferry._Model(problem_of(FERRY, "solver.intervals=100"))
-    x, s = ferry._start(model)
+    model = Model(problem_of(FERRY, "solver.intervals=100"))
+    x, s = start(model)
     g, faces = model.constraints(x)
-    assert ferry._duality_gap(model, x, s, np.concatenate((np.maximum(-g, 1.0).ravel(), np.ones(model.pairs - g.size))),
-                              np.full(model.pairs, 1.0), np.zeros((model.R, model.K)), np.zeros(model.G),
-                              model.objective(x), g, *model.equality_residual(x, s),
-                              np.ones((model.nc, model.K)), np.ones((model.R, model.K))) > 1.0
+    assert duality_gap(model, x, s, np.concatenate((np.maximum(-g, 1.0).ravel(), np.ones(model.pairs - g.size))),
+                       np.full(model.pairs, 1.0), np.zeros((model.R, model.K)), np.zeros(model.G),
+                       model.objective(x), g, *model.equality_residual(x, s),
+                       np.ones((model.nc, model.K)), np.ones((model.R, model.K))) > 1.0
 
 
 def test_it_never_returns_an_unconverged_result(monkeypatch):
-    monkeypatch.setattr(ferry, "_MAX_ITERATIONS", 3)
+    monkeypatch.setattr(_ferry_interior_point, "_MAX_ITERATIONS", 3)
     with pytest.raises(SolverError, match="no convergence"):
         ferry.solve(problem_of(FERRY))
 
