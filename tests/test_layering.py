@@ -94,8 +94,6 @@ PENDING_LONG: frozenset[str] = frozenset({
     "aerocomm_cli.analysis.compare",
     "aerocomm_cli.cli",
     "aerocomm_cli.io.schemas",
-    "aerocomm_cli.methods.network",
-    "aerocomm_cli.methods.transcription",
     "aerocomm_cli.scenario.schema",
 })
 """Modules still over 600 lines."""

@@ -14,7 +14,7 @@ from aerocomm_cli import limits
 from aerocomm_cli.core import polymatroid
 from aerocomm_cli.verification import verify
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.methods import transcription
+from aerocomm_cli.methods import _transcription_faces, transcription
 from aerocomm_cli.core.physics import capacity_bps
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.model.solution import subset_masks
@@ -160,7 +160,7 @@ def no_enumeration_above_16(monkeypatch):
     def refuse(count, _masks=subset_masks):
         assert count <= 16, f"the subsets of {count} items enumerated"
         return _masks(count)
-    for module in (limits, transcription, verify):
+    for module in (limits, _transcription_faces, verify):
         monkeypatch.setattr(module, "subset_masks", refuse)
 
 

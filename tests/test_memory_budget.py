@@ -59,7 +59,7 @@ def test_a_relaying_network_over_its_memory_limit_is_refused_before_building(tmp
     def never(*args, **kwargs):
         raise AssertionError("the transcription built its NLP although the problem is over its memory budget")
 
-    monkeypatch.setattr(transcription, "_build", never)
+    monkeypatch.setattr(transcription, "build", never)
     path = swarm_file(tmp_path, memory_limit="1 MB")
     out = tmp_path / "out"
     line = one_error_line(solve(path, out))

@@ -12,6 +12,7 @@ import yaml
 from aerocomm_cli import api
 from aerocomm_cli.scenario import swarms
 from aerocomm_cli.methods import network, transcription
+from aerocomm_cli.methods._network_nlp import Nlp
 from aerocomm_cli.core.polymatroid import membership
 from aerocomm_cli.model.problem import build_problem
 
@@ -167,13 +168,13 @@ def test_binding_power_limits_take_the_powers_and_the_oracles_faces_and_still_eq
     raw["node_defaults"]["max_power"] = "3 W"  # 80-95 % of what the network can carry
     scenario = api.load(raw)
     modes = []
-    build = network._Nlp.__init__
+    build = Nlp.__init__
 
     def spy(self, net, faces, power, rate, with_powers=True):
         modes.append(with_powers)
         build(self, net, faces, power, rate, with_powers)
 
-    monkeypatch.setattr(network._Nlp, "__init__", spy)
+    monkeypatch.setattr(Nlp, "__init__", spy)
     exact = api.solve(scenario, method="network")
     assert modes[0] is False and modes[-1] is True  # the rates alone would take some node over P_max
     assert exact.certified_global and 0 <= exact.stats.duality_gap_J <= 1e-5 * exact.transmit_J

@@ -39,6 +39,10 @@ one is added at the intervals where it is violated, until none is.
 
 Scaling: speeds by v(0), positions by the path length, powers by P_max, rates by
 B, buffers by the largest load; objective in kJ.
+
+The NLP of a round is assembled by :mod:`aerocomm_cli.methods._transcription_nlp`, its faces
+chosen and checked by :mod:`aerocomm_cli.methods._transcription_faces`, and its points (guesses,
+solutions) are :mod:`aerocomm_cli.methods._transcription_decisions`.
 """
 
 from __future__ import annotations
@@ -46,28 +50,21 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
-import casadi
 import numpy as np
 
-from aerocomm_cli.core import physics
 from aerocomm_cli.model import prices
 from aerocomm_cli.errors import AerocommError, LocalInfeasibilityError, ScenarioError, SolverError
 from aerocomm_cli.limits import max_data_bits
-from aerocomm_cli.methods.memory import lazy_faces
-from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult, ScaledNlp
-from aerocomm_cli.methods.waterfill import optimal_powers_W
+from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, NlpResult
+from aerocomm_cli.methods._transcription_decisions import (Decisions, cruise_guess, decisions_of, perturbed_guess,
+                                                           to_solution)
+from aerocomm_cli.methods._transcription_faces import face_constraints, initial_faces, violated_faces
+from aerocomm_cli.methods._transcription_nlp import ENERGY_SCALE_J, build, structure_key
 from aerocomm_cli.model.problem import Problem
-from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, received_snr, subset_masks
+from aerocomm_cli.model.solution import Solution, SolverStats
 
 NAME = "transcription"
-_ENERGY_SCALE_J = 1e3
 _MAX_ROUNDS = 30
-FACE_TOLERANCE_REL = 1e-7
-"""A face counts as violated when its sum rate exceeds the bound by this fraction of B."""
-_FACES_PER_CHUNK = 2048
-"""Faces scanned at once by the lazy search (its arrays are faces x intervals)."""
-
-
 MAX_TRANSMITTERS = 16
 """The most transmitters a receiver may have: its ``2^n - 1`` faces are enumerated at every
 interval (imposed, or checked for violation with lazy faces)."""
@@ -84,29 +81,6 @@ def unsuitable(problem: Problem) -> str | None:
     hint = ("; use network" if problem.relaying else "; use mac") if fixed else ""
     return (f"it enumerates the 2^n - 1 capacity-region faces of each receiver at every interval: 2^{n} - 1 for "
             f"the {n} transmitters at {crowded}, at most {MAX_TRANSMITTERS} transmitters per receiver{hint}")
-
-
-@dataclass
-class Decisions:
-    """One point of the NLP in physical units: the initial guess or a solution.
-
-    Attributes
-    ----------
-    speeds_mps : dict
-        Per node, K interval speeds [m/s].
-    power_W, rate_bps : dict
-        Per link (source, receiver), K values [W], [bit/s].
-    load_scale : float
-        Factor applied to every data load (1 unless maximizing it).
-    data_price_J_per_bit : dict
-        Of a solution: per node with links, dE/dD from the multiplier of its data constraint [J/bit].
-    """
-
-    speeds_mps: dict[str, np.ndarray]
-    power_W: dict[tuple[str, str], np.ndarray]
-    rate_bps: dict[tuple[str, str], np.ndarray]
-    load_scale: float = 1.0
-    data_price_J_per_bit: dict[str, float] | None = None
 
 
 @dataclass
@@ -152,7 +126,7 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
         if not converged:
             _require_converged(outcomes[0])
         outcome = min(converged, key=lambda o: o.result.objective)
-        spread_J = (max(o.result.objective for o in converged) - outcome.result.objective) * _ENERGY_SCALE_J
+        spread_J = (max(o.result.objective for o in converged) - outcome.result.objective) * ENERGY_SCALE_J
     stats = SolverStats(
         "ipopt", outcome.result.return_status, iterations, outcome.build_time_s,
         time.perf_counter() - started - outcome.build_time_s, problem.intervals,
@@ -253,125 +227,6 @@ def _cruise_can_deliver(problem: Problem) -> bool:
     return True
 
 
-def to_solution(problem: Problem, decisions: Decisions, *, certified_global: bool, stats: SolverStats) -> Solution:
-    """Turn NLP decisions into a :class:`Solution` (positions etc. re-derived there)."""
-    K = problem.intervals
-    speeds = {
-        node.id: np.concatenate(([node.initial_speed_mps], decisions.speeds_mps[node.id])) for node in problem.nodes
-    }
-    return build_solution(
-        problem, method=NAME, certified_global=certified_global,
-        time_s=np.linspace(0.0, problem.horizon_s, K + 1), speeds_mps=speeds,
-        link_power_W=decisions.power_W, link_rate_bps=decisions.rate_bps, stats=stats,
-        # no multiplier for the horizon: the grid is in time (dt = T/K enters every constraint)
-        prices=prices.summary(problem, prices.multipliers(problem, decisions.data_price_J_per_bit), None, "multipliers")
-        if decisions.data_price_J_per_bit is not None else None,
-    )
-
-
-# --------------------------------------------------------------------------- guesses
-
-
-def cruise_guess(problem: Problem) -> Decisions:
-    """Constant cruise speeds; each node water-fills its own data over its links to access points
-    (over all its links if it has none), alone."""
-    K = problem.intervals
-    dt_s = problem.horizon_s / K
-    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
-    speeds, power, rate = {}, {}, {}
-    for node in problem.nodes:
-        speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
-        outgoing = problem.outgoing(node.id)
-        for link in outgoing:
-            power[link] = np.zeros(K)
-            rate[link] = np.zeros(K)
-        direct = [link for link in outgoing if problem.is_access_point(link[1])] or list(outgoing)
-        if not direct:
-            continue
-        gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
-                         for source, receiver in direct])
-        powers, _, _ = optimal_powers_W(problem, node, gain, dt_s)
-        for link, link_power, link_gain in zip(direct, powers, gain, strict=True):
-            power[link] = link_power
-            rate[link] = physics.shannon_rate_bps(link_power, link_gain, problem.noise_power_W, problem.bandwidth_Hz)
-    return Decisions(speeds, power, rate)
-
-
-def decisions_of(problem: Problem, solution: Solution) -> Decisions:
-    """A solution's decisions, as an initial guess for a problem of the same shape."""
-    return Decisions(
-        {node.id: node.speed_mps[1:].copy() for node in solution.nodes},
-        {(link.source, link.receiver): link.power_W.copy() for link in solution.links},
-        {(link.source, link.receiver): link.rate_bps.copy() for link in solution.links},
-    )
-
-
-def perturbed_guess(problem: Problem, base: Decisions, seed: int) -> Decisions:
-    """``base`` with a smooth random speed profile per free node (deterministic in ``seed``)."""
-    rng = np.random.default_rng(seed)
-    phase = np.linspace(0.0, 1.0, problem.intervals)
-    speeds = dict(base.speeds_mps)
-    for node in problem.nodes:
-        if node.fixed_speed:
-            continue
-        profile = 1.0 + sum(rng.uniform(-0.4, 0.4) * np.cos(np.pi * (h + 1) * phase) for h in range(3))
-        cruise = node.cruise_speed_mps(problem.horizon_s)
-        speeds[node.id] = np.clip(cruise * profile / profile.mean(), node.speed_min_mps, node.speed_max_mps)
-    return replace(base, speeds_mps=speeds)
-
-
-# --------------------------------------------------------------------------- the NLP
-
-
-Faces = dict[str, dict[tuple[int, ...], np.ndarray]]
-"""Per receiver: capacity-region face (indices into its incoming links) -> intervals where it is imposed."""
-
-
-def initial_faces(problem: Problem) -> Faces:
-    """Faces of each receiver's capacity region to start with.
-
-    Lazy: at every interval the singletons and the full set; without relaying also the
-    chain of the weakest j transmitters at cruise positions (j = 2 .. n-1): without
-    binding power limits the least-energy point decodes the weakest last (the cost of
-    interference falls on the strongest), so those are the faces that bind and the
-    rest are rarely violated. Otherwise all 2^n - 1 faces at every interval.
-    """
-    everywhere = np.ones(problem.intervals, dtype=bool)
-    faces: Faces = {}
-    for receiver in problem.receivers:
-        incoming = list(problem.incoming(receiver))
-        count = len(incoming)
-        if lazy_faces(problem, count):
-            chosen = {(i,) for i in range(count)} | ({tuple(range(count))} if count else set())
-            faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
-            if not problem.relaying:  # measured: with relaying the chains add more faces than they save
-                for face, where in _weakest_first_chains(problem, receiver, incoming).items():
-                    faces[receiver][face] = faces[receiver].get(face, np.zeros_like(everywhere)) | where
-        else:
-            chosen = {tuple(int(i) for i in np.flatnonzero(mask)) for mask in subset_masks(count)}
-            faces[receiver] = {face: everywhere.copy() for face in sorted(chosen)}
-    return faces
-
-
-def _weakest_first_chains(problem: Problem, receiver: str, incoming: list[tuple[str, str]]) -> dict:
-    """Per interval, the sets of the j weakest transmitters (by channel gain at cruise positions)."""
-    K = problem.intervals
-    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
-    gains = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
-                      for source, _ in incoming])  # n x K
-    weakest_first = np.argsort(gains, axis=0, kind="stable")  # n x K
-    chains: dict[tuple[int, ...], np.ndarray] = {}
-    for k in range(K):
-        for j in range(2, len(incoming)):
-            face = tuple(sorted(int(i) for i in weakest_first[:j, k]))
-            chains.setdefault(face, np.zeros(K, dtype=bool))[k] = True
-    return chains
-
-
-def _face_constraints(faces: Faces) -> int:
-    return int(sum(mask.sum() for receiver in faces.values() for mask in receiver.values()))
-
-
 def optimize(
     problem: Problem,
     *,
@@ -405,210 +260,30 @@ def optimize(
     build_time_s = 0.0
     for rounds in range(1, _MAX_ROUNDS + 1):
         started = time.perf_counter()
-        nlp, objective, extract = _build(problem, faces, free_speed, guess, maximize_load_scale)
+        nlp, objective, extract = build(problem, faces, free_speed, guess, maximize_load_scale)
         build_time_s += time.perf_counter() - started
         # The data loads enter only the constraint bounds, so problems that differ in their
         # loads alone (a data sweep) share the built solver.
-        key = None if maximize_load_scale else _structure_key(problem, faces, free_speed)
+        key = None if maximize_load_scale else structure_key(problem, faces, free_speed)
         result = nlp.solve(objective, max_iterations=problem.max_iterations, tolerance=problem.ipopt_tolerance,
                            cache_key=key, ipopt_options=METIS)
         iterations += max(result.iterations, 0)
         decisions = extract(result)
         outcome = Outcome(
-            decisions, result, iterations, rounds, _face_constraints(faces), build_time_s,
+            decisions, result, iterations, rounds, face_constraints(faces), build_time_s,
         )
         if not result.converged:
             return outcome
-        violated = _violated_faces(problem, decisions, faces)
+        violated = violated_faces(problem, decisions, faces)
         if not violated:
             if not free_speed and not maximize_load_scale:  # convex, and a relaxation of the full region
-                outcome = replace(outcome, lower_bound_J=nlp.lower_bound(objective, result) * _ENERGY_SCALE_J)
+                outcome = replace(outcome, lower_bound_J=nlp.lower_bound(objective, result) * ENERGY_SCALE_J)
             return outcome
         for receiver, new in violated.items():
             for face, mask in new.items():
                 faces[receiver][face] = faces[receiver].get(face, np.zeros_like(mask)) | mask
         guess = decisions
     return outcome
-
-
-def _structure_key(problem: Problem, faces: Faces, free_speed: bool) -> tuple:
-    """Everything the NLP's expressions depend on: the problem without its data loads, the faces."""
-    without_data = replace(problem, name="", nodes=tuple(replace(node, data_bits=0.0) for node in problem.nodes))
-    face_key = tuple((receiver, face, mask.tobytes()) for receiver in sorted(faces)
-                     for face, mask in sorted(faces[receiver].items()))
-    return (NAME, without_data, face_key, free_speed)
-
-
-def _violated_faces(problem: Problem, decisions: Decisions, faces: Faces) -> Faces:
-    """Faces the solution violates at intervals where the NLP does not impose them yet."""
-    stats = SolverStats("ipopt", "", 0, 0.0, 0.0, problem.intervals)
-    solution = to_solution(problem, decisions, certified_global=False, stats=stats)
-    violated: Faces = {}
-    for receiver in problem.receivers:
-        incoming, snr = received_snr(problem, solution, receiver)
-        if len(incoming) < 2:
-            continue
-        masks = subset_masks(len(incoming))
-        rates = np.array([link.rate_bps for link in incoming])
-        limit_bps = FACE_TOLERANCE_REL * problem.bandwidth_Hz
-        new = {}
-        # In chunks of faces, as verify scans them: 2^16 faces x 400 intervals would be dense arrays of GB.
-        for begin in range(0, len(masks), _FACES_PER_CHUNK):
-            weights = masks[begin:begin + _FACES_PER_CHUNK].astype(float)
-            excess = weights @ rates - physics.capacity_bps(weights @ snr, problem.bandwidth_Hz)
-            for row in np.flatnonzero(np.max(excess, axis=1) > limit_bps):
-                face = tuple(int(i) for i in np.flatnonzero(weights[row]))
-                where = excess[row] > limit_bps
-                imposed = faces[receiver].get(face)
-                if imposed is not None:
-                    where &= ~imposed
-                if where.any():
-                    new[face] = where
-        if new:
-            violated[receiver] = new
-    return violated
-
-
-def _build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize_load_scale: bool):
-    """Assemble the NLP; returns it, its objective, and a function extracting :class:`Decisions`."""
-    K = problem.intervals
-    dt_s = problem.horizon_s / K
-    nlp = ScaledNlp()
-    midpoint: dict[str, object] = {}
-    propulsion_J = []
-    speed_vars: dict[str, bool] = {}
-    for node in problem.nodes:
-        free = free_speed and not node.fixed_speed
-        speed_vars[node.id] = free
-        if not free:
-            cruise = node.cruise_speed_mps(problem.horizon_s)
-            midpoint[node.id] = node.cell_midpoints_m(K)
-            kinetic = physics.kinetic_energy_J(node.mass_kg, cruise) - physics.kinetic_energy_J(
-                node.mass_kg, node.initial_speed_mps
-            )
-            propulsion_J.append(problem.horizon_s * float(node.drag_power_W(cruise)) + kinetic)
-            continue
-        v0 = node.initial_speed_mps
-        guess_speed = guess.speeds_mps[node.id]
-        speed_lower = np.full(K, node.speed_min_mps)
-        speed_upper = np.full(K, node.speed_max_mps)
-        if node.final_speed_mps is not None:  # v(T) is the last interval's speed
-            speed_lower[-1] = speed_upper[-1] = node.final_speed_mps
-        speed = nlp.variable(f"speed:{node.id}", K, scale=v0, lower=speed_lower, upper=speed_upper,
-                             guess=np.clip(guess_speed, speed_lower, speed_upper))
-        # The distance flown by the end of each interval: 0 at t = 0, the path's length at T.
-        distance_lower = np.full(K, 0.0)
-        distance_upper = np.full(K, node.path_length_m)
-        distance_lower[-1] = node.path_length_m
-        distance_end = nlp.variable(f"distance:{node.id}", K, scale=max(node.path_length_m, 1.0),
-                                    lower=distance_lower, upper=distance_upper,
-                                    guess=np.clip(dt_s * np.cumsum(guess_speed), 0.0, node.path_length_m))
-        distance_start = casadi.vertcat(0.0, distance_end[: K - 1])
-        nlp.constrain(distance_end - distance_start - dt_s * speed, 0.0, 0.0, scale=v0 * dt_s)
-        midpoint[node.id] = distance_start + dt_s * speed / 2
-        kinetic = physics.kinetic_energy_J(node.mass_kg, speed[K - 1]) - physics.kinetic_energy_J(node.mass_kg, v0)
-        if node.thrust_bounded:
-            previous = casadi.vertcat(v0, speed[: K - 1])
-            balance_N = node.thrust_N(speed, previous, dt_s)
-            guess_thrust = node.thrust_N(guess_speed, np.concatenate(([v0], guess_speed[:-1])), dt_s)
-            thrust_scale = max(float(physics.drag_force_N(v0, node.parasitic_drag, node.induced_drag)), 1.0)
-            thrust = nlp.variable(f"thrust:{node.id}", K, scale=thrust_scale, lower=node.thrust_min_N,
-                                  upper=node.thrust_max_N, guess=np.clip(guess_thrust, node.thrust_min_N,
-                                                                         node.thrust_max_N))
-            nlp.constrain(thrust - balance_N, 0.0, 0.0, scale=thrust_scale)
-            propulsion_J.append(dt_s * casadi.sum1(thrust * speed))
-        else:
-            propulsion_J.append(dt_s * casadi.sum1(node.drag_power_W(speed)) + kinetic)
-
-    largest_scale = min((node.buffer_bits / node.data_bits for node in problem.nodes if node.data_bits > 0),
-                        default=np.inf)  # a load cannot exceed its buffer
-    load_scale = (
-        nlp.variable("load_scale", 1, scale=1.0, lower=0.0, upper=largest_scale,
-                     guess=min(guess.load_scale, largest_scale))
-        if maximize_load_scale else 1.0
-    )
-    power, rate, snr = {}, {}, {}
-    for link in problem.links:
-        source = problem.node(link[0])
-        power[link] = nlp.variable(f"power:{link}", K, scale=source.max_power_W, lower=0.0,
-                                   upper=source.max_power_W, guess=guess.power_W[link])
-        gain = problem.link_gain(link[0], link[1], midpoint[link[0]], midpoint.get(link[1], 0.0))
-        # at fixed positions the singleton face bounds the rate by that of full power (for the certificate)
-        largest_bps = (physics.capacity_bps(gain * source.max_power_W / problem.noise_power_W, problem.bandwidth_Hz)
-                       if isinstance(gain, (float, np.ndarray)) else None)
-        rate[link] = nlp.variable(f"rate:{link}", K, scale=problem.bandwidth_Hz, lower=0.0, upper=np.inf,
-                                  guess=guess.rate_bps[link], implied_upper=largest_bps)
-        snr[link] = gain * power[link] / problem.noise_power_W
-    for node in problem.nodes:
-        outgoing = [link for link in problem.links if link[0] == node.id]
-        if len(outgoing) > 1:
-            nlp.constrain(sum(power[link] for link in outgoing), -np.inf, node.max_power_W, scale=node.max_power_W)
-    for receiver in problem.receivers:
-        incoming = problem.incoming(receiver)
-        for face, where in faces[receiver].items():
-            members = [incoming[i] for i in face]
-            bound = physics.capacity_bps(sum(snr[link] for link in members), problem.bandwidth_Hz)
-            slack = bound - sum(rate[link] for link in members)
-            if not where.all():
-                slack = slack[np.flatnonzero(where).tolist()]
-            nlp.constrain(slack, 0.0, np.inf, scale=problem.bandwidth_Hz)
-    data_scale = problem.bandwidth_Hz * problem.horizon_s  # what one band carries in the horizon [bit]
-    for node in problem.nodes:
-        if not problem.outgoing(node.id) and not problem.incoming(node.id):
-            continue  # no links at all: the routes check gave it no data
-        # a node that receives but cannot send holds what it receives: its buffer keeps it at 0
-        sent = sum((rate[link] for link in problem.outgoing(node.id)), casadi.MX.zeros(K))
-        if not problem.incoming(node.id):
-            # A buffer that receives nothing only drains: 0 <= s <= M holds once it empties at T.
-            if maximize_load_scale:
-                nlp.constrain(dt_s * casadi.sum1(sent) - node.data_bits * load_scale, 0.0, 0.0, scale=data_scale)
-            else:  # the load as a bound, not in the expression: see _structure_key
-                nlp.constrain(dt_s * casadi.sum1(sent), node.data_bits, node.data_bits, scale=data_scale,
-                              name=f"data:{node.id}")
-            continue
-        received = sum(rate[link] for link in problem.incoming(node.id))
-        upper = np.full(K, node.buffer_bits)
-        upper[-1] = 0.0
-        guess_sent = sum((guess.rate_bps[link] for link in problem.outgoing(node.id)), np.zeros(K))
-        guess_buffer = np.clip(node.data_bits - dt_s * np.cumsum(guess_sent), 0.0, node.buffer_bits)
-        buffer = nlp.variable(f"buffer:{node.id}", K, scale=data_scale, lower=0.0, upper=upper, guess=guess_buffer)
-        initial = np.zeros(K)
-        if maximize_load_scale:
-            previous = casadi.vertcat(node.data_bits * load_scale, buffer[: K - 1])
-        else:  # s_1 - dt (received - sent) = D: the load as a bound
-            previous = casadi.vertcat(0.0, buffer[: K - 1])
-            initial[0] = node.data_bits
-        nlp.constrain(buffer - previous - dt_s * (received - sent), initial, initial, scale=data_scale,
-                      name=f"buffer:{node.id}")  # the first row's bound is the load
-
-    if maximize_load_scale:
-        objective = -load_scale
-    else:
-        transmit_J = dt_s * sum(casadi.sum1(power[link]) for link in problem.links)
-        objective = (transmit_J + sum(propulsion_J)) / _ENERGY_SCALE_J
-
-    def extract(result: NlpResult) -> Decisions:
-        speeds = {}
-        for node in problem.nodes:
-            if speed_vars[node.id]:
-                speeds[node.id] = np.clip(nlp.value(result, f"speed:{node.id}"), node.speed_min_mps, node.speed_max_mps)
-            else:
-                speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
-        powers = {link: np.clip(nlp.value(result, f"power:{link}"), 0.0, problem.node(link[0]).max_power_W)
-                  for link in problem.links}
-        rates = {link: np.maximum(nlp.value(result, f"rate:{link}"), 0.0) for link in problem.links}
-        scale = float(nlp.value(result, "load_scale")[0]) if maximize_load_scale else 1.0
-        multipliers_J_per_bit = None
-        if not maximize_load_scale and len(result.lam_g):  # the objective is in kJ; it grows by -lam per unit bound
-            multipliers_J_per_bit = {node.id: -_ENERGY_SCALE_J * float(nlp.multiplier(
-                result, f"data:{node.id}" if not problem.incoming(node.id) else f"buffer:{node.id}")[0])
-                for node in problem.nodes if problem.outgoing(node.id)}
-        return Decisions(speeds, powers, rates, scale, multipliers_J_per_bit)
-
-    return nlp, objective, extract
-
-
-# --------------------------------------------------------------------------- feasibility limits
 
 
 def fixed_speed_load_scale(problem: Problem) -> tuple[float, Decisions]:
