@@ -1,9 +1,9 @@
-"""``ferry``'s solver: a Mehrotra predictor-corrector interior point on :class:`~aerocomm_cli.methods._ferry_model.Model`.
+"""``ferry``'s solver: a Mehrotra predictor-corrector interior point on its model's arrays.
 
-Its start (:func:`start`), the Newton equations reduced cell by cell (a Cholesky vectorized over
-the cells, :func:`_cholesky`; the banded system of the buffers, :class:`_Band`), and the
-certificate, the duality gap from the final multipliers (:func:`duality_gap`). The method is
-described in :mod:`aerocomm_cli.methods.ferry`.
+The model is :class:`aerocomm_cli.methods._ferry_model.Model`. Here: its start (:func:`start`), the
+Newton equations reduced cell by cell (a Cholesky vectorized over the cells, :func:`_cholesky`;
+the banded system of the buffers, :class:`_Band`), and the certificate, the duality gap from the
+final multipliers (:func:`duality_gap`). The method is described in :mod:`aerocomm_cli.methods.ferry`.
 """
 
 from __future__ import annotations
