@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-from conftest import PAPER_SINGLE
+from conftest import PAPER_SINGLE, SCENARIOS
 
 
 def test_channel_gain_of_the_paper_at_closest_approach():
@@ -50,6 +51,21 @@ def test_a_scenario_with_airframe_drag_gets_those_coefficients():
     node = build_problem(load_scenario(PAPER_SINGLE, [f"nodes.U1.drag={drag}"])[0]).nodes[0]
     assert node.parasitic_drag == pytest.approx(physics.parasitic_drag_coefficient(1.225, 0.02, 0.5))
     assert node.induced_drag == pytest.approx(physics.induced_drag_coefficient(3.0, 1.225, 0.5, 0.8, 10.0))
+
+
+def test_midpoint_gains_are_the_path_loss_between_the_ends_at_the_middle_of_each_interval():
+    # G d^(-2 alpha), each node at the middle of its k-th of K equal stretches of path, relay links too.
+    problem = build_problem(load_scenario(SCENARIOS / "relay_chain.yaml", ["solver.intervals=4"])[0])
+    gains = midpoint_gains(problem, problem.links)
+    assert gains.shape == (len(problem.links), 4)
+    for row, (source, receiver) in enumerate(problem.links):
+        for k in range(4):
+            source_xyz = problem.node(source).coordinates(problem.node(source).path_length_m * (k + 0.5) / 4)
+            receiver_xyz = problem.receiver_coordinates(receiver, 0.0 if problem.is_access_point(receiver)
+                                                        else problem.node(receiver).path_length_m * (k + 0.5) / 4)
+            squared_m2 = sum((a - b) ** 2 for a, b in zip(source_xyz, receiver_xyz, strict=True))
+            assert gains[row, k] == pytest.approx(problem.antenna_gain * squared_m2 ** -problem.path_loss_exponent,
+                                                  rel=1e-12)
 
 
 def test_numpy_and_casadi_give_the_same_numbers():

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import subset_masks
 
@@ -64,12 +65,8 @@ class Model:
         self.index = {link: j for j, link in enumerate(links)}
         nodes = {node.id: node for node in problem.nodes}
         self.link_power_W = np.array([nodes[s].max_power_W for s, _ in links])
-        distance = {node.id: (mover.cell_midpoints_m(K) if node is mover else np.zeros(K)) for node in problem.nodes}
-        snr = np.empty((L, K))  # at the source's full power
-        for j, (s, r) in enumerate(links):
-            gain = problem.link_gain(s, r, distance[s], distance.get(r, 0.0))
-            snr[j] = np.broadcast_to(gain, (K,)) * nodes[s].max_power_W / problem.noise_power_W
-        self.snr = snr
+        # at the source's full power, the mover at each cell's midpoint
+        snr = self.snr = midpoint_gains(problem, links) * self.link_power_W[:, None] / problem.noise_power_W
         self.snr_outer = snr[:, None, :] * snr[None, :, :]
         transmitters = [n.id for n in problem.nodes if any(link[0] == n.id for link in links)]
         relays = [n.id for n in problem.nodes if any(link[1] == n.id for link in links)]

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aerocomm_cli.core import physics
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 
 FIRST_NEIGHBOURS = 1
@@ -52,12 +53,10 @@ class Network:
         K = problem.intervals
         self.K = K
         self.dt_s = problem.horizon_s / K
-        along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
         self.links = list(problem.links)
         self.index = {link: i for i, link in enumerate(self.links)}
         self.max_power_W = np.array([problem.node(source).max_power_W for source, _ in self.links])
-        self.gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0))
-                              + np.zeros(K) for source, receiver in self.links]).reshape(len(self.links), K)
+        self.gain = midpoint_gains(problem, self.links)
         # received SNR per unit of scaled power p / P_max
         self.snr_per_power = self.gain * self.max_power_W[:, None] / problem.noise_power_W
         self.energy_scale_J = 1.0

@@ -16,6 +16,7 @@ import numpy as np
 from aerocomm_cli.core import physics
 from aerocomm_cli.model import prices
 from aerocomm_cli.methods.waterfill import optimal_powers_W
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
@@ -64,7 +65,6 @@ def cruise_guess(problem: Problem) -> Decisions:
     (over all its links if it has none), alone."""
     K = problem.intervals
     dt_s = problem.horizon_s / K
-    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
     speeds, power, rate = {}, {}, {}
     for node in problem.nodes:
         speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
@@ -75,8 +75,7 @@ def cruise_guess(problem: Problem) -> Decisions:
         direct = [link for link in outgoing if problem.is_access_point(link[1])] or list(outgoing)
         if not direct:
             continue
-        gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
-                         for source, receiver in direct])
+        gain = midpoint_gains(problem, direct)
         powers, _, _ = optimal_powers_W(problem, node, gain, dt_s)
         for link, link_power, link_gain in zip(direct, powers, gain, strict=True):
             power[link] = link_power

@@ -13,6 +13,7 @@ import numpy as np
 from aerocomm_cli.core import physics
 from aerocomm_cli.methods._transcription_decisions import Decisions, to_solution
 from aerocomm_cli.methods.memory import lazy_faces
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import SolverStats, received_snr, subset_masks
 
@@ -55,9 +56,7 @@ def initial_faces(problem: Problem) -> Faces:
 def _weakest_first_chains(problem: Problem, receiver: str, incoming: list[tuple[str, str]]) -> dict:
     """Per interval, the sets of the j weakest transmitters (by channel gain at cruise positions)."""
     K = problem.intervals
-    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
-    gains = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
-                      for source, _ in incoming])  # n x K
+    gains = midpoint_gains(problem, incoming)  # n x K
     weakest_first = np.argsort(gains, axis=0, kind="stable")  # n x K
     chains: dict[tuple[int, ...], np.ndarray] = {}
     for k in range(K):

@@ -78,6 +78,7 @@ import numpy as np
 from aerocomm_cli.model import prices
 from aerocomm_cli.methods._mac_prices import Offload, offload
 from aerocomm_cli.methods.waterfill import horizon_price_J_per_s
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 from aerocomm_cli.core.units import BITS_PER_MB
@@ -104,18 +105,16 @@ def solve(problem: Problem, warm_start: Solution | None = None) -> Solution:
     started = time.perf_counter()
     K = problem.intervals
     nodes, aps = problem.nodes, problem.access_point_ids
+    row = {node.id: i for i, node in enumerate(nodes)}
+    column = {ap: a for a, ap in enumerate(aps)}
     linked = np.array([[(node.id, ap) in problem.links for ap in aps] for node in nodes], dtype=bool)
     gain = np.zeros((K, len(nodes), len(aps)))
-    for i, node in enumerate(nodes):
-        midpoints_m = node.cell_midpoints_m(K)
-        for a in np.flatnonzero(linked[i]):
-            gain[:, i, a] = np.broadcast_to(problem.link_gain(node.id, aps[a], midpoints_m), (K,))
+    for (source, access_point), link_gain in zip(problem.links, midpoint_gains(problem, problem.links), strict=True):
+        gain[:, row[source], column[access_point]] = link_gain
     result = offload(gain, linked, np.array([n.max_power_W for n in nodes]), np.array([n.data_bits for n in nodes]),
                      problem.horizon_s / K, problem.bandwidth_Hz, problem.noise_power_W,
                      start_price_J_per_bit=_start_prices(problem, warm_start))
     elapsed = time.perf_counter() - started
-    row = {node.id: i for i, node in enumerate(nodes)}
-    column = {ap: a for a, ap in enumerate(aps)}
     speeds = {n.id: np.full(K + 1, n.cruise_speed_mps(problem.horizon_s)) for n in nodes}
     solution = build_solution(
         problem, method=NAME, certified_global=result.certified, time_s=np.linspace(0.0, problem.horizon_s, K + 1),

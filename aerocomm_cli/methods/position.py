@@ -39,6 +39,7 @@ from aerocomm_cli.model import prices
 from aerocomm_cli.errors import LocalInfeasibilityError, SolverError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, METIS, ScaledNlp
 from aerocomm_cli.methods.waterfill import optimal_powers_W
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution, subset_masks
 
@@ -119,11 +120,7 @@ class _PositionForm:
         self.problem, self.mover = problem, mover
         cells = problem.intervals
         self.cell_m = cell_m = mover.path_length_m / cells
-        distance_m = {node.id: (mover.cell_midpoints_m(cells) if node is mover else np.zeros(cells))
-                      for node in problem.nodes}
-        gain = {link: np.broadcast_to(problem.link_gain(link[0], link[1], distance_m[link[0]],
-                                                        distance_m.get(link[1], 0.0)), (cells,))
-                for link in problem.links}
+        gain = dict(zip(problem.links, midpoint_gains(problem, problem.links), strict=True))  # at the cells' midpoints
         time_scale_s = problem.horizon_s / cells
         bits_scale = problem.bandwidth_Hz * time_scale_s
         self.shortest_s = np.full(cells, cell_m / mover.speed_max_mps)
