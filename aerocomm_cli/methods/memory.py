@@ -12,7 +12,7 @@ The transcription (:func:`transcription_bytes`)
 -----------------------------------------------
 
 Its NLP has, per interval, two unknowns per link (power, rate), and per receiver one constraint per
-capacity-region face it imposes (:func:`aerocomm_cli.methods.transcription.initial_faces`): all
+capacity-region face it imposes (:func:`aerocomm_cli.methods._transcription_faces.initial_faces`): all
 ``2^n - 1`` for ``n`` transmitters, or with lazy faces (``subset_constraints: lazy``, or ``auto`` above
 4 transmitters) the ``n`` singletons and the full set (and without relaying the ``n - 2`` weakest-first
 chains), after which every round of the lazy search adds the faces the solution violates. A face of
