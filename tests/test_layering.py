@@ -46,11 +46,7 @@ PENDING_UPWARD: frozenset[str] = frozenset({
 """Imports that still run upward (``importer -> imported``)."""
 PENDING_CLI: frozenset[str] = frozenset()
 """Imports of the command line that still reach past the API."""
-PENDING_LONG: frozenset[str] = frozenset({
-    "aerocomm_cli.methods.ferry",
-    "aerocomm_cli.methods.mac",
-    "aerocomm_cli.methods.network",
-})
+PENDING_LONG: frozenset[str] = frozenset()
 """Modules still over 600 lines."""
 
 

@@ -1,6 +1,11 @@
-"""Points of the time-grid NLPs (``transcription``, ``network``) in physical units, and the initial
-guesses they start from: cruise speeds with each node water-filling alone (:func:`cruise_guess`),
-an earlier solution (:func:`decisions_of`), or smooth random speed profiles (:func:`perturbed_guess`).
+"""Points of the NLP methods (``transcription``, ``network``) in physical units: the initial guesses,
+and a solution built from a point.
+
+:class:`Decisions` is one point of the NLP (speeds, powers and rates per link); the guesses are
+the cruise point (:func:`cruise_guess`), a solution's point (:func:`decisions_of`) and random speed
+profiles (:func:`perturbed_guess`); :func:`to_solution` turns a point into a
+:class:`~aerocomm_cli.model.solution.Solution`. The method is described in
+:mod:`aerocomm_cli.methods.transcription`.
 """
 
 from __future__ import annotations
@@ -11,8 +16,10 @@ import numpy as np
 
 from aerocomm_cli.core import physics
 from aerocomm_cli.core.waterfill import optimal_powers_W
+from aerocomm_cli.model import prices
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
-from aerocomm_cli.model.solution import Solution
+from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 
 @dataclass
@@ -38,12 +45,27 @@ class Decisions:
     data_price_J_per_bit: dict[str, float] | None = None
 
 
+def to_solution(problem: Problem, decisions: Decisions, *, certified_global: bool, stats: SolverStats) -> Solution:
+    """Turn NLP decisions into a :class:`Solution` (positions etc. re-derived there)."""
+    K = problem.intervals
+    speeds = {
+        node.id: np.concatenate(([node.initial_speed_mps], decisions.speeds_mps[node.id])) for node in problem.nodes
+    }
+    return build_solution(
+        problem, method="transcription", certified_global=certified_global,
+        time_s=np.linspace(0.0, problem.horizon_s, K + 1), speeds_mps=speeds,
+        link_power_W=decisions.power_W, link_rate_bps=decisions.rate_bps, stats=stats,
+        # no multiplier for the horizon: the grid is in time (dt = T/K enters every constraint)
+        prices=prices.summary(problem, prices.multipliers(problem, decisions.data_price_J_per_bit), None, "multipliers")
+        if decisions.data_price_J_per_bit is not None else None,
+    )
+
+
 def cruise_guess(problem: Problem) -> Decisions:
     """Constant cruise speeds; each node water-fills its own data over its links to access points
     (over all its links if it has none), alone."""
     K = problem.intervals
     dt_s = problem.horizon_s / K
-    along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
     speeds, power, rate = {}, {}, {}
     for node in problem.nodes:
         speeds[node.id] = np.full(K, node.cruise_speed_mps(problem.horizon_s))
@@ -54,8 +76,7 @@ def cruise_guess(problem: Problem) -> Decisions:
         direct = [link for link in outgoing if problem.is_access_point(link[1])] or list(outgoing)
         if not direct:
             continue
-        gain = np.array([problem.link_gain(source, receiver, along[source], along.get(receiver, 0.0)) + np.zeros(K)
-                         for source, receiver in direct])
+        gain = midpoint_gains(problem, direct)
         powers, _, _ = optimal_powers_W(gain, dt_s, data_bits=node.data_bits, max_power_W=node.max_power_W,
                                         noise_power_W=problem.noise_power_W, bandwidth_Hz=problem.bandwidth_Hz)
         for link, link_power, link_gain in zip(direct, powers, gain, strict=True):
