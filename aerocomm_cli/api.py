@@ -20,23 +20,56 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from importlib import import_module
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from aerocomm_cli import pipeline
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.model.problem import build_problem
-from aerocomm_cli.model import solution as record
-from aerocomm_cli.runs.solution import Solution
-from aerocomm_cli.pipeline import solve_scenario
-from aerocomm_cli.scenario import Scenario
-from aerocomm_cli.scenario.sources import load, scenario_yaml  # noqa: F401 - part of the API
 
 if TYPE_CHECKING:
+    from contextlib import AbstractContextManager
+
     from aerocomm_cli.analysis.capacity import NetworkCapacity, NodeCapacity
     from aerocomm_cli.analysis.compare import Comparison
+    from aerocomm_cli.figures.drawing import FigureProcess
+    from aerocomm_cli.io.examples import Example
+    from aerocomm_cli.io.result_folders import Claim
+    from aerocomm_cli.model.problem import Problem
+    from aerocomm_cli.runs.reproduce import Row
     from aerocomm_cli.runs.simulation import SimulationResult
+    from aerocomm_cli.runs.solution import Solution
+    from aerocomm_cli.runs.sweep import Progress, Sweep
+    from aerocomm_cli.scenario import Scenario
     from aerocomm_cli.verification.verify import Verification
+
+_NAMES = {
+    "load": "aerocomm_cli.scenario.sources",
+    "scenario_yaml": "aerocomm_cli.scenario.sources",
+    "build_problem": "aerocomm_cli.model.problem",
+    "Solution": "aerocomm_cli.runs.solution",
+    "describe_data": "aerocomm_cli.model.prices",
+    **dict.fromkeys(("BITS_PER_MB", "energy_column", "format_data", "format_duration", "format_speed", "readable"),
+                    "aerocomm_cli.core.units"),
+    **dict.fromkeys(("DEFAULT_DPI", "DPI_RANGE", "FIGURE_FAMILIES", "parse_figure_options"), "aerocomm_cli.figures.names"),
+    **dict.fromkeys(("FIGURE_FORMATS", "figure_files"), "aerocomm_cli.io.files"),
+}
+"""Names of the API defined in the layers below, by the module that defines them, imported on first use
+(so that ``import aerocomm_cli.api``, which every command does, loads neither numpy nor pydantic):
+``load`` and ``scenario_yaml`` (:mod:`aerocomm_cli.scenario.sources`), ``build_problem``, the
+:class:`~aerocomm_cli.runs.solution.Solution` the API returns, and what a front end prints with
+(units, figure options, prices); ``verbosity`` is the module that says how much a command tells."""
+
+
+def __getattr__(name: str) -> Any:
+    if name == "verbosity":
+        return import_module("aerocomm_cli.core.verbosity")
+    if name in _NAMES:
+        return getattr(import_module(_NAMES[name]), name)
+    raise AttributeError(f"module 'aerocomm_cli.api' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_NAMES, "verbosity"})
 
 
 def solve(scenario: Scenario, *, method: str | None = None, intervals: int | None = None,
@@ -68,6 +101,9 @@ def solve(scenario: Scenario, *, method: str | None = None, intervals: int | Non
     SolverError
         If the method fails.
     """
+    from aerocomm_cli.pipeline import solve_scenario
+    from aerocomm_cli.runs.solution import Solution
+
     return Solution.of(solve_scenario(scenario, method=method, intervals=intervals, warm_start=warm_start))
 
 
@@ -86,6 +122,8 @@ def read(path: str | os.PathLike[str]) -> Solution:
     from aerocomm_cli.io.hdf5 import load_result
 
     solution, _ = load_result(path)
+    from aerocomm_cli.runs.solution import Solution
+
     return Solution.of(solution)
 
 
@@ -120,6 +158,8 @@ def verify(result: str | os.PathLike[str] | Solution, *, refinement: int = 10,
 
     if tolerance is not None and not 0 < tolerance < float("inf"):
         raise ScenarioError("tolerance", f"expected a positive, finite tolerance, got {tolerance:g}", "verify()")
+    from aerocomm_cli.model import solution as record
+
     if isinstance(result, record.Solution):
         solution, problem, file_check = result, result._problem(), None
     else:
@@ -157,6 +197,9 @@ def compare(source: Scenario | Solution) -> Comparison:
     """
     from aerocomm_cli.analysis.compare import compare as compare_policies
 
+    from aerocomm_cli.model import solution as record
+    from aerocomm_cli.runs.solution import Solution
+
     optimum = Solution.of(source) if isinstance(source, record.Solution) else solve(source)
     return compare_policies(optimum._problem(), optimum)
 
@@ -171,6 +214,8 @@ def capacity(scenario: Scenario) -> NodeCapacity | NetworkCapacity:
         in the horizon; for a network, the largest scale of all data loads at the scenario's speeds
         and at cruise speeds.
     """
+    from aerocomm_cli.model.problem import build_problem
+
     return capacity_of(build_problem(scenario))
 
 
@@ -226,31 +271,8 @@ def sweep(source: str | os.PathLike[str], output: str | os.PathLike[str] = "resu
     return run_sweep(load_sweep(source), output, jobs=jobs, force=force)
 
 
-# ---- What the other commands do, for the command line and any other front end: the light names it
-# needs (figure options, units, verbosity) re-exported, and facades whose imports wait for their first call.
-
-from aerocomm_cli.core import verbosity  # noqa: E402  (how much a command tells: quiet, normal, verbose)
-from aerocomm_cli.core.units import (  # noqa: E402
-    BITS_PER_MB,
-    energy_column,
-    format_data,
-    format_duration,
-    format_speed,
-    readable,
-)
-from aerocomm_cli.figures.names import DEFAULT_DPI, DPI_RANGE, FIGURE_FAMILIES, parse_figure_options  # noqa: E402
-from aerocomm_cli.io.files import FIGURE_FORMATS, figure_files  # noqa: E402
-from aerocomm_cli.model.prices import describe_data  # noqa: E402
-
-if TYPE_CHECKING:
-    from contextlib import AbstractContextManager
-
-    from aerocomm_cli.figures.drawing import FigureProcess
-    from aerocomm_cli.io.examples import Example
-    from aerocomm_cli.io.result_folders import Claim
-    from aerocomm_cli.model.problem import Problem
-    from aerocomm_cli.runs.reproduce import Row
-    from aerocomm_cli.runs.sweep import Progress, Sweep
+# ---- What the other commands do, for the command line and any other front end; the light names it
+# needs (figure options, units, verbosity) are in _NAMES above.
 
 
 def bare_number_notes(overrides: Sequence[str]) -> list[str]:
@@ -271,6 +293,9 @@ def normalized(scenario: Scenario) -> dict[str, Any]:
         If the scenario cannot be flown or no method solves it.
     """
     from aerocomm_cli.model.normalized import normalized_scenario
+
+    from aerocomm_cli import pipeline
+    from aerocomm_cli.model.problem import build_problem
 
     problem = build_problem(scenario)
     pipeline.choose(problem)
@@ -337,6 +362,7 @@ def claim_folder(output: str | os.PathLike[str], scenario: Scenario, overrides: 
     """
     from aerocomm_cli.io import files
     from aerocomm_cli.io.result_folders import claim, result_folder
+    from aerocomm_cli.scenario.sources import scenario_yaml
 
     owns = {"solution": files.is_solution_file, "comparison": files.is_comparison_file,
             "simulation": files.is_simulation_file}[writes]

@@ -39,16 +39,6 @@ CLI_MAY_IMPORT = ("aerocomm_cli.errors", "aerocomm_cli.api", "aerocomm_cli.cli")
 ``__version__``): the API, its errors and their own."""
 
 
-# Being moved into place: each entry is a known breach, to be removed with it; a new one fails, and
-# an entry that no longer breaches fails too, so the lists only shrink. Empty when the move is done.
-PENDING_UPWARD: frozenset[str] = frozenset({
-})
-"""Imports that still run upward (``importer -> imported``)."""
-PENDING_CLI: frozenset[str] = frozenset()
-"""Imports of the command line that still reach past the API."""
-PENDING_LONG: frozenset[str] = frozenset()
-"""Modules still over 600 lines."""
-
 
 def module_name(path: Path) -> str:
     parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
@@ -111,16 +101,10 @@ def test_every_module_is_in_a_layer() -> None:
         layer_of(name)
 
 
-def _beyond(found: set[str], pending: frozenset[str], what: str) -> None:
-    new, stale = sorted(found - pending), sorted(pending - found)
-    assert new == [], f"{what}:\n" + "\n".join(new)
-    assert stale == [], "no longer breached, remove from the pending list:\n" + "\n".join(stale)
-
-
 def test_no_module_imports_from_a_layer_above_its_own() -> None:
-    upward = {f"{name} -> {target}" for name, targets in GRAPH.items() for target in targets
-              if layer_of(target) > layer_of(name)}
-    _beyond(upward, PENDING_UPWARD, "imports run upward")
+    upward = sorted(f"{name} -> {target}" for name, targets in GRAPH.items() for target in targets
+                    if layer_of(target) > layer_of(name))
+    assert upward == [], "imports run upward:\n" + "\n".join(upward)
 
 
 def _circles() -> list[list[str]]:
@@ -159,27 +143,21 @@ def _circles() -> list[list[str]]:
 
 
 def test_no_modules_import_each_other_in_a_circle() -> None:
-    """Every circle passes through an upward import (a circle within a layer has none to blame)."""
-    circles = [circle for circle in _circles()
-               if not any(f"{name} -> {target}" in PENDING_UPWARD for name in circle for target in GRAPH[name]
-                          if target in circle)]
+    circles = _circles()
     assert circles == [], "circles of imports:\n" + "\n".join(" <-> ".join(circle) for circle in circles)
 
 
 def test_the_command_line_is_built_on_the_api_alone() -> None:
-    beyond = {f"{name} -> {target}" for name, targets in GRAPH.items()
-              if layer_of(name) == len(LAYERS) - 1 for target in targets
-              if target != "aerocomm_cli"
-              and not any(target == allowed or target.startswith(allowed + ".") for allowed in CLI_MAY_IMPORT)}
-    _beyond(beyond, PENDING_CLI, "the CLI reaches past the API")
+    beyond = sorted(f"{name} -> {target}" for name, targets in GRAPH.items()
+                    if layer_of(name) == len(LAYERS) - 1 for target in targets
+                    if target != "aerocomm_cli"
+                    and not any(target == allowed or target.startswith(allowed + ".") for allowed in CLI_MAY_IMPORT))
+    assert beyond == [], "the CLI reaches past the API:\n" + "\n".join(beyond)
 
 
 @pytest.mark.parametrize("name", sorted(MODULES))
 def test_no_module_is_longer_than_600_lines(name: str) -> None:
     lines = MODULES[name].read_text(encoding="utf-8").count("\n")
-    if name in PENDING_LONG:
-        assert lines > 600, f"{name} has {lines} lines now: remove it from PENDING_LONG"
-        return
     assert lines <= 600, f"{MODULES[name].relative_to(PACKAGE.parent)} has {lines} lines: split it along its jobs"
 
 

@@ -1,9 +1,9 @@
 """The ``aerocomm`` typer app: its options shared by the commands, and errors turned into exit codes.
 
 Start-up imports typer and what defines the options, no more: ``aerocomm --help`` pays for typer and
-its rich help only. The API (:mod:`aerocomm_cli.api`, which loads numpy and pydantic) and rich's
-tables and consoles are imported by the commands that use them (``tests/test_startup.py`` checks
-the import graph).
+its rich help only. :mod:`aerocomm_cli.api` loads what a name needs when it is first used (numpy and
+pydantic only for what computes), and rich's tables and consoles are imported by the commands that
+use them (``tests/test_startup.py`` checks the import graph).
 """
 
 from __future__ import annotations
@@ -19,17 +19,16 @@ from typing import Annotated, Any
 import typer
 import typer.core
 
+from aerocomm_cli import api
 from aerocomm_cli.cli import console
 from aerocomm_cli.errors import AerocommError, ScenarioError
 
-FIGURE_FORMATS = ("png", "pdf", "svg")
-FIGURE_NAMES = ("node", "nodes", "buffers", "geometry", "energy", "mac", "multiple_access", "capacity_region")
-DPI_RANGE = (50, 600)
-DEFAULT_DPI = 110
-"""What the figure options offer: :data:`aerocomm_cli.api.FIGURE_FORMATS`, the names of
-:data:`aerocomm_cli.api.FIGURE_FAMILIES`, :data:`aerocomm_cli.api.DPI_RANGE` and
-:data:`aerocomm_cli.api.DEFAULT_DPI` [dots per inch], written out here so that the help needs no
-API; ``tests/test_startup.py`` checks that they agree."""
+FIGURE_FORMATS: tuple[str, ...] = tuple(api.FIGURE_FORMATS)
+FIGURE_NAMES: tuple[str, ...] = tuple(api.FIGURE_FAMILIES)
+DPI_RANGE: tuple[int, int] = api.DPI_RANGE
+DEFAULT_DPI: int = api.DEFAULT_DPI
+"""What the figure options offer, from the API: the formats, the figure families, the range and the
+default of the resolution [dots per inch]."""
 
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
 """Click's UsageError, from whichever click typer uses (recent typers vendor their own)."""
