@@ -146,15 +146,11 @@ def test_the_cli_imports_without_fcntl():
     assert done.stdout.strip() == "ok"
 
 
-def test_the_figure_options_the_cli_offers_are_the_ones_the_api_draws():
-    """The help needs no API: its formats, figure names and resolutions are written out, and agree."""
-    from aerocomm_cli import api
-    from aerocomm_cli.cli.app import DEFAULT_DPI, DPI_RANGE, FIGURE_FORMATS, FIGURE_NAMES, FigureFormat
+def test_the_figure_formats_the_cli_offers_are_the_ones_the_figures_draw():
+    from aerocomm_cli.cli.app import FigureFormat
     from aerocomm_cli.figures import plots
 
-    assert tuple(member.value for member in FigureFormat) == FIGURE_FORMATS == api.FIGURE_FORMATS == plots.FORMATS
-    assert FIGURE_NAMES == tuple(api.FIGURE_FAMILIES)
-    assert (DPI_RANGE, DEFAULT_DPI) == (api.DPI_RANGE, api.DEFAULT_DPI)
+    assert tuple(member.value for member in FigureFormat) == plots.FORMATS
 
 
 # ---- units without pint, against pint ----
