@@ -50,7 +50,7 @@ import numpy as np
 
 from aerocomm_cli import __version__
 from aerocomm_cli.model import variables
-from aerocomm_cli.model.variables import DIMENSIONS, NODE_ARRAYS, NODE_SCALARS
+from aerocomm_cli.model.variables import DIMENSIONS, LINK_ARRAYS, NODE_AMOUNTS, NODE_ARRAYS
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.io.files import atomic_hdf5
 from aerocomm_cli.io.hdf5_checked import (
@@ -134,7 +134,7 @@ def write_solution(target: str | Path, solution: Solution, scenario_yaml: str) -
         file.attrs[DIGEST_ATTRIBUTE] = file_digest(file)
 
 
-def _dataset(file: h5py.File, name: str, variable: variables.Variable) -> h5py.Dataset:
+def _dataset(file: h5py.File, name: str, variable: variables.LabelledArray) -> h5py.Dataset:
     """The dataset ``name`` of ``variable``'s values (text as variable-length UTF-8) and attributes."""
     text_values = variable.values.dtype.kind in "OSU"
     created = file.create_dataset(name, data=variable.values, dtype=h5py.string_dtype() if text_values else None)
@@ -391,25 +391,25 @@ def _read_root(file: h5py.File, points: int
         if name != f"{source}->{receiver}":
             raise BadPart("/link", f"expected {source}->{receiver} (its /source and /receiver), got {name!r}")
     count = len(node_ids)
-    per_node = {"nodes": ((count, points), f"a row per node of /node and a value per point of /time: {count} x "
-                                           f"{points}"),
-                "intervals": ((count, intervals), f"a row per node of /node and a value per interval of /time: "
-                                                  f"{count} x {intervals}")}
-    arrays = {}
-    for name, field in NODE_ARRAYS.items():
-        shape, meaning = per_node[NodeTrajectory.ARRAY_UNITS[field][1]]
-        if name == "position":
-            shape, meaning = (count, points, 3), f"x, y, z per node and point of /time: {count} x {points} x 3"
-        arrays[field] = array(file, name, shape, meaning, rows=("node", node_ids))
-    amounts = {field: array(file, name, (count,), f"one value per node of /node: {count}", rows=("node", node_ids))
-               for name, (field, _, _) in NODE_SCALARS.items()}
+    per_node = {("node", "time"): ((count, points), f"a row per node of /node and a value per point of /time: "
+                                                    f"{count} x {points}"),
+                ("node", "interval"): ((count, intervals), f"a row per node of /node and a value per interval of "
+                                                           f"/time: {count} x {intervals}"),
+                ("node", "time", "xyz"): ((count, points, 3), f"x, y, z per node and point of /time: {count} x "
+                                                              f"{points} x 3")}
+    arrays = {variable.field: array(file, variable.name, *per_node[variable.dims], rows=("node", node_ids))
+              for variable in NODE_ARRAYS}
+    amounts = {variable.field: array(file, variable.name, (count,), f"one value per node of /node: {count}",
+                                     rows=("node", node_ids))
+               for variable in NODE_AMOUNTS}
     nodes = tuple(NodeTrajectory(id=node_id, **{field: values[index] for field, values in arrays.items()},
                                  **{field: float(values[index]) for field, values in amounts.items()})
                   for index, node_id in enumerate(node_ids))
     per_link = ((len(link_names), intervals),
                 f"a row per link of /link and a value per interval of /time: {len(link_names)} x {intervals}")
-    power, rate = (array(file, name, *per_link, rows=("link", link_names)) for name in ("link_power", "link_rate"))
-    links = tuple(LinkTrajectory(source, receiver, power[index], rate[index])
+    link_arrays = {variable.field: array(file, variable.name, *per_link, rows=("link", link_names))
+                   for variable in LINK_ARRAYS}
+    links = tuple(LinkTrajectory(source, receiver, **{field: values[index] for field, values in link_arrays.items()})
                   for index, (source, receiver) in enumerate(zip(sources, receivers, strict=True)))
     rank = array(file, "decoding_rank", *per_link, finite=False)
     priority = array(file, "sic_priority", *per_link, finite=False)

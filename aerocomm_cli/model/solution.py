@@ -115,7 +115,8 @@ class NodeTrajectory:
 
     ``power_W`` and ``rate_bps`` are summed over the node's outgoing links;
     ``delivered_bits`` is what it sent to access points (own and relayed data),
-    ``relayed_bits`` what it received from other nodes.
+    ``relayed_bits`` what it received from other nodes. The units and grid of every field:
+    :data:`aerocomm_cli.model.variables.NODE_ARRAYS` and :data:`~aerocomm_cli.model.variables.NODE_AMOUNTS`.
     """
 
     id: str
@@ -135,16 +136,6 @@ class NodeTrajectory:
     propulsion_J: float
     extra_propulsion_J: float
     """Propulsion above flying the same path at the one constant speed that fits the horizon [J]."""
-
-    ARRAY_UNITS = {
-        "distance_m": ("m", "nodes"),
-        "position_m": ("m", "nodes"),
-        "speed_mps": ("m/s", "nodes"),
-        "buffer_bits": ("bit", "nodes"),
-        "power_W": ("W", "intervals"),
-        "rate_bps": ("bit/s", "intervals"),
-        "thrust_N": ("N", "intervals"),
-    }
 
     @property
     def total_J(self) -> float:

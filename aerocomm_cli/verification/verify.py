@@ -42,6 +42,7 @@ from aerocomm_cli.model.problem import NodeSpec, Problem
 from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.methods import METHODS, SPECS
 from aerocomm_cli.model.solution import LinkTrajectory, NodeTrajectory, Solution, decoding_orders
+from aerocomm_cli.model.variables import LINK_ARRAYS, NODE_ARRAYS
 from aerocomm_cli.core.units import BITS_PER_MB
 
 REFINEMENT = 10
@@ -488,10 +489,11 @@ def _non_finite(solution: Solution) -> list[str]:
     """Names of the stored arrays and amounts that hold NaN or infinity."""
     named = [("time", solution.time_s)]
     for node in solution.nodes:
-        named += [(f"{node.id}.{name}", getattr(node, name)) for name in node.ARRAY_UNITS]
+        named += [(f"{node.id}.{variable.field}", getattr(node, variable.field)) for variable in NODE_ARRAYS]
         named += [(f"{node.id}.{name}", getattr(node, name))
                   for name in ("data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J")]
-    named += [(f"{link.name}.{name}", getattr(link, name)) for link in solution.links for name in ("power_W", "rate_bps")]
+    named += [(f"{link.name}.{variable.field}", getattr(link, variable.field))
+              for link in solution.links for variable in LINK_ARRAYS]
     return [name for name, values in named if not np.all(np.isfinite(np.asarray(values, dtype=float)))]
 
 
