@@ -85,18 +85,26 @@ def to_xarray(solution: Solution) -> xarray.Dataset:
                       attrs=variables.attributes(solution))
 
 
-SAMPLE_COLUMNS = ("node", "sample", "time_s", "distance_m", "x_m", "y_m", "z_m", "speed_mps", "buffer_bits")
-"""The columns of the ``samples`` table: one row per node and grid point (K+1 per node)."""
-INTERVAL_COLUMNS = ("node", "interval", "start_s", "end_s", "duration_s", "speed_mps", "power_W", "rate_bps",
-                    "thrust_N")
-"""The columns of the ``intervals`` table: one row per node and interval (K per node)."""
-LINK_COLUMNS = ("source", "receiver", "interval", "start_s", "end_s", "duration_s", "power_W", "rate_bps",
-                "decoding_rank")
-"""The columns of the ``links`` table: one row per link and interval (K per link)."""
-NODE_COLUMNS = ("node", "data_bits", "delivered_bits", "relayed_bits", "transmit_J", "propulsion_J",
-                "extra_propulsion_J")
-"""The columns of the ``nodes`` table: one row per node."""
-TABLES = {"samples": SAMPLE_COLUMNS, "intervals": INTERVAL_COLUMNS, "links": LINK_COLUMNS, "nodes": NODE_COLUMNS}
+POSITION_COLUMNS = ("x_m", "y_m", "z_m")
+"""The columns of a variable on ``xyz`` (the position), one per coordinate [m]."""
+_INTERVAL_GRID = ("interval", "start_s", "end_s", "duration_s")
+"""The columns that place a row of a table on an interval."""
+
+
+def _columns(variable: variables.Variable) -> tuple[str, ...]:
+    """The columns of ``variable`` in the tables: its field, or one per coordinate on ``xyz``."""
+    return POSITION_COLUMNS if "xyz" in variable.dims else (variable.field,)
+
+
+TABLES = {
+    "samples": ("node", "sample", "time_s", *(column for variable in variables.NODE_ARRAYS
+                                              if variable.dims[1] == "time" for column in _columns(variable))),
+    "intervals": ("node", *_INTERVAL_GRID, "speed_mps", *(variable.field for variable in variables.NODE_ARRAYS
+                                                          if variable.dims[1] == "interval")),
+    "links": ("source", "receiver", *_INTERVAL_GRID, *(variable.field for variable in variables.LINK_ARRAYS),
+              "decoding_rank"),
+    "nodes": ("node", *(variable.field for variable in variables.NODE_AMOUNTS)),
+}
 """The tables of :func:`to_dataframes`, by name, and their columns in order."""
 
 
@@ -158,17 +166,17 @@ def to_dataframe(solution: Solution, table: str = "samples") -> pandas.DataFrame
 def _samples(solution: Solution) -> dict[str, np.ndarray]:
     time_s = np.asarray(solution.time_s, dtype=float)
     nodes = solution.nodes
-    position = np.array([np.asarray(node.position_m, dtype=float).reshape(len(time_s), 3) for node in nodes]
-                        ).reshape(-1, 3) if nodes else np.zeros((0, 3))
-    return {
+    columns = {
         "node": np.repeat(np.array([node.id for node in nodes], dtype=object), len(time_s)),
         "sample": np.tile(np.arange(len(time_s)), len(nodes)),
         "time_s": np.tile(time_s, len(nodes)),
-        "distance_m": _stacked(node.distance_m for node in nodes),
-        "x_m": position[:, 0], "y_m": position[:, 1], "z_m": position[:, 2],
-        "speed_mps": _stacked(node.speed_mps for node in nodes),
-        "buffer_bits": _stacked(node.buffer_bits for node in nodes),
     }
+    for variable in variables.NODE_ARRAYS:
+        if variable.dims[1] == "time":
+            names = _columns(variable)
+            stacked = _stacked(getattr(node, variable.field) for node in nodes).reshape(-1, len(names))
+            columns.update(zip(names, stacked.T, strict=True))
+    return columns
 
 
 def _interval_columns(time_s: np.ndarray, rows: int) -> dict[str, np.ndarray]:
@@ -184,9 +192,8 @@ def _intervals(solution: Solution) -> dict[str, np.ndarray]:
         "node": np.repeat(np.array([node.id for node in nodes], dtype=object), len(time_s) - 1),
         **_interval_columns(time_s, len(nodes)),
         "speed_mps": _stacked(np.asarray(node.speed_mps, dtype=float)[1:] for node in nodes),
-        "power_W": _stacked(node.power_W for node in nodes),
-        "rate_bps": _stacked(node.rate_bps for node in nodes),
-        "thrust_N": _stacked(node.thrust_N for node in nodes),
+        **{variable.field: _stacked(getattr(node, variable.field) for node in nodes)
+           for variable in variables.NODE_ARRAYS if variable.dims[1] == "interval"},
     }
 
 
@@ -197,17 +204,16 @@ def _links(solution: Solution) -> dict[str, np.ndarray]:
         "source": np.repeat(np.array([link.source for link in links], dtype=object), intervals),
         "receiver": np.repeat(np.array([link.receiver for link in links], dtype=object), intervals),
         **_interval_columns(time_s, len(links)),
-        "power_W": _stacked(link.power_W for link in links),
-        "rate_bps": _stacked(link.rate_bps for link in links),
+        **{variable.field: _stacked(getattr(link, variable.field) for link in links)
+           for variable in variables.LINK_ARRAYS},
         "decoding_rank": decoding_rank(solution).reshape(-1),
     }
 
 
 def _nodes(solution: Solution) -> dict[str, np.ndarray]:
-    columns: dict[str, np.ndarray] = {"node": np.array([node.id for node in solution.nodes], dtype=object)}
-    for name in NODE_COLUMNS[1:]:
-        columns[name] = np.array([getattr(node, name) for node in solution.nodes], dtype=float)
-    return columns
+    return {"node": np.array([node.id for node in solution.nodes], dtype=object),
+            **{variable.field: np.array([getattr(node, variable.field) for node in solution.nodes], dtype=float)
+               for variable in variables.NODE_AMOUNTS}}
 
 
 def _stacked(arrays) -> np.ndarray:
