@@ -17,6 +17,7 @@ from pydantic.json_schema import SkipJsonSchema
 from aerocomm_cli.scenario.schema import JSON_SCHEMA_DIALECT, SolverOptions
 from aerocomm_cli.model.prices import KINDS as PRICE_KINDS
 from aerocomm_cli.model.solution import STATUSES, SolverStats
+from aerocomm_cli.model.variables import SUMMARY_NODE_AMOUNTS
 
 METHOD_NAMES: tuple[str, ...] = tuple(name for name in get_args(SolverOptions.model_fields["method"].annotation)
                                       if name != "auto")
@@ -36,16 +37,12 @@ class EnergySummary(_Part):
                               "summed over the flying nodes [J]")
 
 
-class NodeSummary(_Part):
-    """One node's energies and data."""
-
-    transmit_J: float = Field(description="transmit energy over the node's links [J]")
-    propulsion_J: float = Field(description="drag work plus the change of kinetic energy [J]; 0 for a static node")
-    extra_propulsion_J: float = Field(description="propulsion above flying the same path at the one constant speed "
-                                      "that fits the horizon [J]; 0 for a static node")
-    data_bits: float = Field(description="data to offload, initially in the buffer [bit]")
-    delivered_bits: float = Field(description="data it sent to access points, its own and relayed [bit]")
-    relayed_bits: float = Field(description="data it received from other nodes [bit]")
+NodeSummary = create_model(
+    "NodeSummary",
+    __base__=_Part,
+    __doc__="One node's energies and data.",
+    **{amount.field: (float, Field(description=amount.description)) for amount in SUMMARY_NODE_AMOUNTS},
+)
 
 
 class RhoSummary(_Part):
@@ -178,7 +175,8 @@ class Summary(_Part):
     certified_global: bool = Field(description="true when the method solved a convex (or exact) formulation: the "
                                    "optimum is global; false for a local optimum")
     energy_J: EnergySummary = Field(description="the network's energies [J]")
-    nodes: dict[str, NodeSummary] = Field(description="per node id: its energies [J] and data [bit]")
+    nodes: dict[str, NodeSummary] = Field(  # type: ignore[valid-type]
+        description="per node id: its energies [J] and data [bit]")
     decoding: dict[str, DecodingSummary] = Field(
         description="per receiver that hears two or more transmitters: the SIC decoding order")
     prices: PricesSummary | SkipJsonSchema[None] = Field(

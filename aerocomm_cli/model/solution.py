@@ -30,6 +30,7 @@ import numpy as np
 
 from aerocomm_cli.core import geometry, physics, polymatroid
 from aerocomm_cli.model.problem import NodeSpec, Problem
+from aerocomm_cli.model.variables import SUMMARY_NODE_AMOUNTS
 
 STATUSES = ("optimal", "infeasible", "failed")
 
@@ -389,17 +390,8 @@ def summary(solution: Solution) -> dict[str, Any]:
         "method": solution.method,
         "certified_global": solution.certified_global,
         "energy_J": {"total": solution.total_J, "transmit": solution.transmit_J, "propulsion": solution.propulsion_J},
-        "nodes": {
-            node.id: {
-                "transmit_J": node.transmit_J,
-                "propulsion_J": node.propulsion_J,
-                "extra_propulsion_J": node.extra_propulsion_J,
-                "data_bits": node.data_bits,
-                "delivered_bits": node.delivered_bits,
-                "relayed_bits": node.relayed_bits,
-            }
-            for node in solution.nodes
-        },
+        "nodes": {node.id: {amount.field: getattr(node, amount.field) for amount in SUMMARY_NODE_AMOUNTS}
+                  for node in solution.nodes},
         "decoding": {order.receiver: _decoding_summary(order) for order in solution.decoding},
         "prices": solution.prices or {"data_J_per_MB": {node.id: None for node in solution.nodes},
                                       "data_kind": {node.id: None for node in solution.nodes},

@@ -132,6 +132,8 @@ NODE_ARRAYS = tuple(variable for variable in VARIABLES.values() if variable.dims
 """The variables on (node, time) or (node, interval), read from a :class:`NodeTrajectory` array."""
 NODE_AMOUNTS = tuple(variable for variable in VARIABLES.values() if variable.dims == ("node",) and variable.field)
 """The variables on (node), read from a :class:`NodeTrajectory` amount."""
+SUMMARY_NODE_AMOUNTS = tuple(sorted(NODE_AMOUNTS, key=lambda variable: variable.units != "J"))
+"""The amounts of a node in ``summary.json``, in its order: the energies [J], then the data [bit]."""
 LINK_ARRAYS = tuple(variable for variable in VARIABLES.values() if variable.dims[0] == "link" and variable.field)
 """The variables on (link, interval), read from a :class:`LinkTrajectory` array."""
 UNITS: dict[str, str | None] = {name: variable.units for name, variable in VARIABLES.items()}
