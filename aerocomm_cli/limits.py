@@ -35,6 +35,7 @@ from aerocomm_cli.core import physics
 from aerocomm_cli.core.polymatroid import subset_masks
 from aerocomm_cli.core.waterfill import band_powers_W
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import NodeSpec, Problem
 from aerocomm_cli.core.units import distinct_digits, format_data, format_duration, format_speed
 
@@ -208,10 +209,9 @@ def joint_limits_bits(problem: Problem, nodes: Sequence[NodeSpec]) -> tuple[np.n
     K = problem.intervals
     dt_s = problem.horizon_s / K
     (access_point,) = problem.access_point_ids
-    full_power_snr = np.array([
-        problem.link_gain(node.id, access_point, node.cell_midpoints_m(K)) * node.max_power_W / problem.noise_power_W
-        + np.zeros(K) for node in nodes
-    ])  # N x K
+    max_power_W = np.array([[node.max_power_W] for node in nodes])
+    full_power_snr = (midpoint_gains(problem, [(node.id, access_point) for node in nodes]) * max_power_W
+                      / problem.noise_power_W)  # N x K
     masks = subset_masks(len(nodes))
     weights = masks.astype(float)
     step = max(1, _CELLS_PER_CHUNK // len(masks))  # (subsets x intervals) arrays stay small

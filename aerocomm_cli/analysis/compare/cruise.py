@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from aerocomm_cli.core.waterfill import band_powers_W
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution
 
@@ -98,9 +99,7 @@ class CruiseNetwork:
                 weight = sum(energy[link] for link in used)
                 shares += [energy[link] / weight for link in used]
             links += used
-        along = {node.id: node.cell_midpoints_m(K) for node in problem.nodes}
-        snr = np.array([np.broadcast_to(problem.link_gain(s, r, along[s], along.get(r, 0.0)), (K,))
-                        / problem.noise_power_W for s, r in links]).reshape(len(links), K)
+        snr = midpoint_gains(problem, links) / problem.noise_power_W
         source = np.array([index[s] for s, _ in links], dtype=int)
         target = np.array([index.get(r, -1) for _, r in links], dtype=int)
         count = len(problem.nodes)

@@ -18,6 +18,7 @@ from aerocomm_cli.methods import METHODS, SPECS
 from aerocomm_cli.core import physics
 from aerocomm_cli.errors import AerocommError, SolverError
 from aerocomm_cli.core.waterfill import band_powers_W
+from aerocomm_cli.model.link_gains import midpoint_gains
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
@@ -114,8 +115,7 @@ def full_power_plan(problem: Problem) -> Solution:
         links = [link for link in problem.outgoing(node.id) if problem.is_access_point(link[1])]
         if not links:
             continue
-        node_gain = np.array([np.broadcast_to(problem.link_gain(s, r, node.cell_midpoints_m(K)), (K,))
-                              for s, r in links])
+        node_gain = midpoint_gains(problem, links)
         for link, link_power, link_gain in zip(links, band_powers_W(np.inf, problem.noise_power_W / node_gain,
                                                                     node.max_power_W), node_gain, strict=True):
             power[link], gain[link] = link_power, link_gain
