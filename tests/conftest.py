@@ -1,4 +1,9 @@
-"""Shared fixtures: the shipped scenarios and a CLI runner."""
+"""Shared helpers and fixtures: the shipped scenarios, a CLI runner, and the solves many modules read.
+
+The session-scoped solutions and result folders are solved once per test process (once per xdist
+worker) and only read: a test that changes one works on a copy (``dataclasses.replace``, or a file
+copied to its own ``tmp_path``).
+"""
 
 from __future__ import annotations
 
@@ -11,6 +16,23 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 PAPER_SINGLE = SCENARIOS / "paper_single_node.yaml"
 PAPER_FIXED = SCENARIOS / "paper_single_node_fixed_speed.yaml"
+MAC = SCENARIOS / "paper_two_node_mac.yaml"
+
+
+def problem_of(path, *overrides: str):
+    """The problem of scenario ``path`` with the ``--set`` ``overrides``."""
+    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.scenario import load_scenario
+
+    return build_problem(load_scenario(path, list(overrides))[0])
+
+
+def solve(path, *overrides: str):
+    """The solution of scenario ``path`` with the ``--set`` ``overrides`` (``methods.solve``: no problem
+    or scenario text attached, as the API attaches them)."""
+    from aerocomm_cli import methods
+
+    return methods.solve(problem_of(path, *overrides))
 
 
 def result_folder(output: Path, name: str, *overrides: str) -> Path:
@@ -43,6 +65,50 @@ def the_result(output: Path, name: str) -> Path:
 @pytest.fixture
 def runner() -> CliRunner:
     return CliRunner()
+
+
+# --------------------------------------------------------------------------- solves many modules read
+
+@pytest.fixture(scope="session")
+def paper_solution():
+    """The paper's single-node case as shipped, solved through the API (it carries its problem)."""
+    import aerocomm_cli as ac
+
+    return ac.solve(ac.load(PAPER_SINGLE))
+
+
+@pytest.fixture(scope="session")
+def mac_solution():
+    """The paper's two-node MAC case as shipped, solved through the API (it carries its problem)."""
+    import aerocomm_cli as ac
+
+    return ac.solve(ac.load(MAC))
+
+
+@pytest.fixture(scope="session")
+def mac_coarse_h5(tmp_path_factory) -> Path:
+    """``solution.h5`` of the two-node MAC case that ``aerocomm solve`` writes on 20 intervals, without
+    figures (it has links and decoding orders). Read only: copy it to change it."""
+    from aerocomm_cli.cli import app
+
+    out = tmp_path_factory.mktemp("mac-coarse")
+    result = CliRunner().invoke(app, ["solve", str(MAC), "--set", "solver.intervals=20", "--no-plots",
+                                      "-o", str(out)])
+    assert result.exit_code in (0, 3), result.output
+    (path,) = out.glob("*/solution.h5")
+    return path
+
+
+@pytest.fixture(scope="session")
+def paper_solved_with_figures(tmp_path_factory):
+    """``aerocomm solve`` of the paper's single-node case, figures included: its result and the folder
+    it wrote. Read only."""
+    from aerocomm_cli.cli import app
+
+    out = tmp_path_factory.mktemp("paper-with-figures")
+    result = CliRunner().invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(out)])
+    assert result.exit_code == 0, result.output
+    return result, the_result(out, "paper-single-node")
 
 
 def one_error_line(result, exit_code: int = 1) -> str:

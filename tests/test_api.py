@@ -16,9 +16,9 @@ from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 
 
-@pytest.fixture(scope="module")
-def mac():
-    return ac.solve(ac.load(MAC))
+@pytest.fixture
+def mac(mac_solution):
+    return mac_solution
 
 
 def test_load_takes_a_path_a_string_path_yaml_text_and_a_mapping():

@@ -13,13 +13,7 @@ from aerocomm_cli import methods, physics
 from aerocomm_cli.capacity import single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
-
-
-def problem_of(path, *overrides):
-    return build_problem(load_scenario(path, list(overrides))[0])
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of
 
 
 @pytest.fixture(scope="module")

@@ -30,8 +30,8 @@ def compared(path, *overrides) -> compare.Comparison:
 
 
 @pytest.fixture(scope="module")
-def mac():
-    return compared(MAC)
+def mac(mac_solution):
+    return compare.compare(mac_solution.problem, mac_solution)
 
 
 # --------------------------------------------------------------------------- the policies

@@ -15,11 +15,11 @@ from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
-from aerocomm_cli import api, drawing, plots
+from aerocomm_cli import drawing, plots
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import OutputError, ScenarioError
 from aerocomm_cli.processes import FORKING, running
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS, one_error_line, the_result
+from conftest import PAPER_SINGLE, ROOT, one_error_line, the_result
 
 forking = pytest.mark.skipif(not FORKING, reason="figures are drawn in forked processes on Linux only")
 MAC_FIGURES = {"node_U1", "node_U2", "buffers", "geometry", "energy", "mac_AP", "capacity_region_AP"}
@@ -39,11 +39,6 @@ class _CountingPool(ProcessPoolExecutor):
 def _die(*args):
     """A drawing task whose process dies."""
     os._exit(9)
-
-
-@pytest.fixture(scope="module")
-def mac_solution():
-    return api.solve(api.load(SCENARIOS / "paper_two_node_mac.yaml"))
 
 
 @forking

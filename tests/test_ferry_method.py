@@ -22,9 +22,9 @@ from aerocomm_cli import verify
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods import dual, ferry, position, waterfill
 from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario, scenario_from_dict
+from aerocomm_cli.scenario import scenario_from_dict
 from aerocomm_cli.units import BITS_PER_MB
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
 AGREEMENT_REL = 1e-6
@@ -37,10 +37,6 @@ DERIVATIVE_REL = 1e-2
 """A price against a finite difference of two solves (as in test_compare)."""
 FIXED_16 = ("nodes.R.speed.min=16 m/s", "nodes.R.speed.max=16 m/s")
 """The shipped ferry's relay at a fixed speed: its path in the horizon at 16 m/s."""
-
-
-def problem_of(path, *overrides):
-    return build_problem(load_scenario(path, list(overrides))[0])
 
 
 def certified_gap_rel(solution) -> float:

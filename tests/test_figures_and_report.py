@@ -32,13 +32,16 @@ EXPECTED_FIGURES = {
 
 
 @pytest.fixture(scope="module")
-def solved(tmp_path_factory):
-    """Each case solved once through the CLI, figures included."""
+def solved(tmp_path_factory, paper_solved_with_figures):
+    """Each case solved once through the CLI, figures included (the paper's single node by the session)."""
     from typer.testing import CliRunner
 
     out = tmp_path_factory.mktemp("out")
-    outputs = {}
+    result, folder = paper_solved_with_figures
+    outputs = {"one-node": (folder, result.stdout)}
     for case, (path, name) in CASES.items():
+        if case in outputs:
+            continue
         result = CliRunner().invoke(app, ["solve", str(path), "--output", str(out)])
         assert result.exit_code == 0, result.output
         outputs[case] = (out / name, result.stdout)

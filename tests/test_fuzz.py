@@ -177,15 +177,6 @@ def test_markup_in_names_ends_as_designed(name, command, tmp_path_factory):
         run("capacity", PAPER_SINGLE, "--set", f"name={quoted}")
 
 
-@pytest.fixture(scope="module")
-def solved(tmp_path_factory):
-    """A solution.h5 of the two-node MAC case on 20 intervals."""
-    out = tmp_path_factory.mktemp("solved")
-    CliRunner().invoke(app, ["solve", str(SCENARIOS / "paper_two_node_mac.yaml"), *FAST, "--no-plots", "-o", str(out)])
-    (path,) = out.glob("*/solution.h5")
-    return path
-
-
 def datasets_of(path: Path) -> list[str]:
     names: list[str] = []
     with h5py.File(path, "r") as file:
@@ -218,10 +209,10 @@ ATTRIBUTES = st.one_of(st.sampled_from(["text", b"\xff\xfe", "", "[/]", "{not js
 
 @FUZZ
 @given(data=st.data(), command=st.sampled_from(["show", "verify", "plot"]))
-def test_malformed_result_files_end_as_designed(solved, data, command):
+def test_malformed_result_files_end_as_designed(mac_coarse_h5, data, command):
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "solution.h5"
-        shutil.copy(solved, path)
+        shutil.copy(mac_coarse_h5, path)
         for _ in range(data.draw(st.integers(1, 3))):
             if data.draw(st.booleans()):
                 name = data.draw(st.sampled_from(datasets_of(path)))

@@ -17,7 +17,7 @@ from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verify import verify
-from conftest import PAPER_SINGLE, SCENARIOS, the_result
+from conftest import PAPER_SINGLE, SCENARIOS, solve, the_result
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
 SPLIT = SCENARIOS / "split_over_two_relays.yaml"
@@ -40,10 +40,6 @@ def raw_of(path, *overrides):
 
 def solve_raw(raw):
     return methods.solve(build_problem(scenario_from_dict(copy.deepcopy(raw))))
-
-
-def solve(path, *overrides):
-    return methods.solve(build_problem(load_scenario(path, list(overrides))[0]))
 
 
 def paper_node(**changes):

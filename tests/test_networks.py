@@ -16,24 +16,16 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.hdf5 import read_solution
 from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario, scenario_from_dict
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, the_result
+from aerocomm_cli.scenario import scenario_from_dict
+from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of, solve, the_result
 
 MAC = SCENARIOS / "paper_two_node_mac.yaml"
 RELAY = SCENARIOS / "relay_far_node.yaml"
 
 
-def problem_of(path, *overrides):
-    return build_problem(load_scenario(path, list(overrides))[0])
-
-
-def solve(path, *overrides):
-    return methods.solve(problem_of(path, *overrides))
-
-
-@pytest.fixture(scope="module")
-def mac():
-    return solve(MAC)
+@pytest.fixture
+def mac(mac_solution):
+    return mac_solution
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
+from conftest import PAPER_FIXED, PAPER_SINGLE
 
 FAST = ("--set", "solver.intervals=20")
 
@@ -191,17 +191,6 @@ def test_a_file_larger_than_the_bound_is_refused_unread(tmp_path):
 
 # ---- malformed result files ---------------------------------------------------------------------------------
 
-@pytest.fixture(scope="module")
-def solved(tmp_path_factory):
-    """solution.h5 of the paper's two-node MAC case on 20 intervals (it has links and decoding orders)."""
-    out = tmp_path_factory.mktemp("solved")
-    result = CliRunner().invoke(app, ["solve", str(SCENARIOS / "paper_two_node_mac.yaml"), *FAST, "--no-plots",
-                                      "-o", str(out)])
-    assert result.exit_code in (0, 3), result.output
-    (path,) = out.glob("*/solution.h5")
-    return path
-
-
 def _replace(file: h5py.File, name: str, data: object) -> None:
     del file[name]
     file.create_dataset(name, data=data)
@@ -242,10 +231,10 @@ TAMPERING = {
 
 @pytest.mark.parametrize("case", TAMPERING, ids=lambda case: case.replace(" ", "-"))
 @pytest.mark.parametrize("command", ["verify", "show", "plot"])
-def test_a_malformed_result_file_is_one_line_naming_the_dataset(solved, tmp_path, command, case):
+def test_a_malformed_result_file_is_one_line_naming_the_dataset(mac_coarse_h5, tmp_path, command, case):
     where, edit = TAMPERING[case]
     path = tmp_path / "solution.h5"
-    shutil.copy(solved, path)
+    shutil.copy(mac_coarse_h5, path)
     with h5py.File(path, "r+") as file:
         edit(file)
     result = invoke(command, path, *(("-o", tmp_path / "figures") if command == "plot" else ()))
@@ -254,9 +243,9 @@ def test_a_malformed_result_file_is_one_line_naming_the_dataset(solved, tmp_path
     assert line.startswith(f"error: {path}: {where}: "), line
 
 
-def test_a_result_whose_nodes_are_not_its_scenarios_is_one_line(solved, tmp_path):
+def test_a_result_whose_nodes_are_not_its_scenarios_is_one_line(mac_coarse_h5, tmp_path):
     path = tmp_path / "solution.h5"
-    shutil.copy(solved, path)
+    shutil.copy(mac_coarse_h5, path)
     with h5py.File(path, "r+") as file:
         file["node"][...] = np.array(["U1", "U3"], dtype=object)
     result = invoke("verify", path)
@@ -264,8 +253,8 @@ def test_a_result_whose_nodes_are_not_its_scenarios_is_one_line(solved, tmp_path
     assert "/node: expected the stored scenario's nodes ['U1', 'U2'], got ['U1', 'U3']" in one_line_error(result)
 
 
-def test_an_untouched_result_still_reads(solved):
-    assert invoke("show", solved).exit_code == 0
+def test_an_untouched_result_still_reads(mac_coarse_h5):
+    assert invoke("show", mac_coarse_h5).exit_code == 0
 
 
 def test_a_nul_character_in_a_name_is_one_line(tmp_path):

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -19,13 +21,9 @@ from aerocomm_cli.hdf5 import read_solution
 from conftest import PAPER_SINGLE, ROOT, the_result
 
 
-@pytest.fixture(scope="module")
-def solved(tmp_path_factory):
-    from typer.testing import CliRunner
-
-    out = tmp_path_factory.mktemp("out")
-    result = CliRunner().invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(out)])
-    return result, the_result(out, "paper-single-node")
+@pytest.fixture
+def solved(paper_solved_with_figures):
+    return paper_solved_with_figures
 
 
 def test_solve_prints_a_summary_table(solved):
@@ -77,14 +75,10 @@ def test_hdf5_is_self_describing(solved):
     assert scenario["nodes"][0]["data"] == "75 MB"
 
 
-def test_hdf5_round_trip_is_exact(solved):
-    from aerocomm_cli import methods
-    from aerocomm_cli.problem import build_problem
-    from aerocomm_cli.scenario import load_scenario
-
+def test_hdf5_round_trip_is_exact(solved, paper_solution):
     _, folder = solved
     read, _ = read_solution(folder / "solution.h5")
-    fresh = methods.solve(build_problem(load_scenario(PAPER_SINGLE)[0]))
+    fresh = paper_solution
     assert read.method == fresh.method and read.status == fresh.status
     np.testing.assert_allclose(read.time_s, fresh.time_s, rtol=1e-9)
     for name in ("distance_m", "position_m", "speed_mps", "buffer_bits", "power_W", "rate_bps", "thrust_N"):
@@ -167,10 +161,9 @@ def test_atomic_write_leaves_the_old_file_when_writing_fails(tmp_path):
     assert list(tmp_path.iterdir()) == [target]
 
 
-def test_a_new_result_removes_the_figures_of_the_old_one(runner, tmp_path):
-    first = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path)])
-    assert first.exit_code == 0, first.output
-    folder = the_result(tmp_path, "paper-single-node")
+def test_a_new_result_removes_the_figures_of_the_old_one(runner, tmp_path, paper_solved_with_figures):
+    _, written = paper_solved_with_figures  # the old result, figures included
+    folder = Path(shutil.copytree(written, tmp_path / written.name))
     (folder / "notes.txt").write_text("mine\n")
     assert (folder / "node_U1.png").exists()
     edited = tmp_path / "edited" / PAPER_SINGLE.name  # the same scenario, its data changed in the file

@@ -8,21 +8,13 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.scenario import load_scenario
-from conftest import PAPER_FIXED, PAPER_SINGLE
+from conftest import PAPER_FIXED, PAPER_SINGLE, solve
 
 
-def solve(path, *overrides):
-    scenario, _ = load_scenario(path, list(overrides))
-    return methods.solve(build_problem(scenario))
-
-
-@pytest.fixture(scope="module")
-def paper():
-    return solve(PAPER_SINGLE)
+@pytest.fixture
+def paper(paper_solution):
+    return paper_solution
 
 
 def test_auto_uses_the_exact_dual_method_and_certifies_it(paper):

@@ -11,20 +11,20 @@ import pytest
 
 import aerocomm_cli as ac
 from aerocomm_cli import api
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS
 
 MOST_LINES = 8
 """A repr is a few lines."""
 
 
-@pytest.fixture(scope="module")
-def paper():
-    return ac.solve(ac.load(PAPER_SINGLE))
+@pytest.fixture
+def paper(paper_solution):
+    return paper_solution
 
 
-@pytest.fixture(scope="module")
-def mac():
-    return ac.solve(ac.load(SCENARIOS / "paper_two_node_mac.yaml"))
+@pytest.fixture
+def mac(mac_solution):
+    return mac_solution
 
 
 def _short(text: str) -> None:
