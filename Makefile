@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
 
-# What testing adds (pytest, hypothesis, dask, xarray, h5netcdf, pandas, jsonschema): after a runtime
+# What testing adds (pytest, pytest-xdist, hypothesis, dask, xarray, h5netcdf, pandas, jsonschema): after a runtime
 # (re)install, so `make run` then `make test` adds the extras and `make test` then `make run` installs nothing.
 $(TEST_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
@@ -25,8 +25,11 @@ run: $(STAMP)
 	$(BIN)/aerocomm solve scenarios/paper_single_node.yaml
 
 ## test: install the test extra, check the paper's feasibility limits, then run the whole test suite
+# on every core (pytest-xdist); --durations shows the slowest tests. Work stealing balances the
+# few long tests against the many short ones; a module's fixtures are set up again only in a
+# process that stole some of its tests.
 test: $(TEST_STAMP) check-limits
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n auto --dist worksteal --durations=25
 
 ## check-limits: recompute the paper's 78 MB / 56 MB / 120 kJ limits; fail outside tolerance
 check-limits: $(STAMP)
