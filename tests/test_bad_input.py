@@ -15,7 +15,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_FIXED, PAPER_SINGLE, one_error_line
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, one_error_line
 
 GOOD = PAPER_SINGLE.read_text(encoding="utf-8")
 FIXED = PAPER_FIXED.read_text(encoding="utf-8")
@@ -738,3 +738,33 @@ def test_a_billion_laughs_is_refused_quickly(tmp_path):
     line, _ = bad_file(tmp_path, "\n".join(lines) + "\n" + GOOD)
     assert "more than 100 aliases: a scenario needs only a few" in line
     assert "line " in line
+
+
+@pytest.mark.parametrize(
+    ("override", "key_path"),
+    [
+        ("nodes.U1.speed.max=100 km/h)", "nodes.U1.speed.max"),
+        ("nodes.U1.data=(75 MB", "nodes.U1.data"),
+        ("nodes.U1.data=1" + "0" * 400, "nodes.U1.data"),
+        ("nodes.U1.data=75 MB MB", "nodes.U1.data"),
+        ("radio.path_loss_exponent=1.5 B", "radio.path_loss_exponent"),
+    ],
+)
+def test_unreadable_or_misdimensioned_numbers_are_bad_input(override, key_path):
+    result = invoke("validate", PAPER_SINGLE, "--set", override)
+    assert result.exit_code == 1, result.output
+    assert result.stderr.startswith(f"error: {PAPER_SINGLE}: {key_path}: expected "), result.stderr
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize("args", [["solve", str(PAPER_SINGLE), "--jsn"], ["solve"], ["nosuch"],
+                                  ["sweep", "x.yaml", "--jobs", "0"], ["plot", "x.h5", "--format", "jpg"]])
+def test_command_line_usage_errors_exit_1_not_the_infeasible_code(args):
+    result = invoke(*args)
+    assert result.exit_code == 1, result.output
+
+
+def test_a_replaced_node_list_is_blamed_for_its_own_mistakes():
+    result = invoke("validate", MAC, "--set", "nodes=[{id: U1, speed: -5 km/h}]")
+    assert result.exit_code == 1
+    assert ": nodes.U1.speed: " in result.stderr and "node_defaults" not in result.stderr

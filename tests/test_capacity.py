@@ -10,10 +10,10 @@ import pytest
 
 import reference as ref
 from aerocomm_cli import methods, physics
-from aerocomm_cli.capacity import single_node_capacity
+from aerocomm_cli.capacity import network_capacity, single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of
 
 
 @pytest.fixture(scope="module")
@@ -138,3 +138,34 @@ def test_capacity_with_thrust_bounds_that_forbid_the_path_is_infeasible_not_a_so
                                  "--set", "solver.intervals=100"])
     assert result.exit_code == 2, result.output
     assert "no trajectory within thrust 0..5 N was found" in result.stderr and "not a proof" in result.stderr
+
+
+def test_capacity_with_thrust_bounds_is_not_the_unbounded_limit_and_not_certified(runner):
+    result = runner.invoke(app, ["capacity", str(PAPER_SINGLE), "--json", "--set", "solver.intervals=200",
+                                 "--set", "nodes.U1.thrust={min: 0 N, max: 10 N}"])
+    assert result.exit_code == 0, result.output
+    limits = json.loads(result.stdout)["nodes"]["U1"]
+    assert limits["certified_global"] is False
+    # Drag above 10 N below 54.6 km/h: the greedy fill with that minimum speed gives 62.94 MB.
+    assert limits["variable_speed_bits"] / 8e6 == pytest.approx(62.94, rel=0.01)
+    with pytest.raises(InfeasibleError, match=r"at most 6\d\.\d\d MB"):
+        methods.solve(problem_of(PAPER_SINGLE, "solver.intervals=200", "nodes.U1.thrust={min: 0 N, max: 10 N}",
+                                 "nodes.U1.data=70 MB"))
+
+
+def test_network_capacity_respects_the_buffers():
+    limits = network_capacity(problem_of(MAC, "node_defaults.buffer=30 MB", "solver.intervals=100"))
+    assert limits.fixed_speed_scale * 25 == pytest.approx(30.0, rel=1e-6)  # 30 MB buffers, not 33.54 MB
+
+
+def test_fixed_speed_nodes_together_are_judged_by_the_mission_not_a_coarse_grid(runner, tmp_path):
+    long = ["--set", "horizon=200 min", "--set", "solver.intervals=10"]
+    coarse = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path), "--no-plots", *long])
+    assert coarse.exit_code == 1, coarse.output
+    assert "the 50.00 MB of U1 and U2 fit in the mission (at most 80.44 MB) but not on 10 intervals" in coarse.stderr
+    refined = runner.invoke(app, ["solve", str(MAC), "-o", str(tmp_path), "--no-plots", "--json", *long,
+                                  "--set", "solver.refine=true"])
+    assert refined.exit_code == 0, refined.output
+    assert json.loads(refined.stdout)["status"] == "optimal"
+    limits = runner.invoke(app, ["capacity", str(MAC), "--json", *long])
+    assert json.loads(limits.stdout)["network"]["fixed_speed_scale"] * 50 == pytest.approx(80.44, abs=0.01)

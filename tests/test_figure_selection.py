@@ -171,3 +171,12 @@ def test_plot_asked_for_figures_the_result_does_not_have_says_which_it_has(runne
                                 "--figures", "capacity_region,mac"])
     assert one_error_line(asked) == ("error: --figures: this result has no figure of mac, capacity_region "
                                      "(its figures: node_U1, buffers, geometry, energy)")
+
+
+def test_plot_at_on_a_result_without_a_capacity_region_is_bad_input_and_writes_nothing(runner, tmp_path,
+                                                                                         paper_solved_with_figures):
+    _, folder = paper_solved_with_figures
+    out = tmp_path / "figures"
+    plotted = runner.invoke(app, ["plot", str(folder / "solution.h5"), "-o", str(out), "--at", "5"])
+    assert plotted.exit_code == 1 and "no capacity-region figure" in plotted.stderr
+    assert not out.exists()

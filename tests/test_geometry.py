@@ -17,7 +17,7 @@ from aerocomm_cli.hdf5 import load_result
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verify import verify
-from conftest import PAPER_SINGLE, SCENARIOS, solve, the_result
+from conftest import PAPER_SINGLE, SCENARIOS, problem_of, solve, the_result
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
 SPLIT = SCENARIOS / "split_over_two_relays.yaml"
@@ -379,3 +379,15 @@ def test_a_fixed_speed_typed_to_seven_digits_flies_the_exact_cruise_speed():
     assert typed.node("U1").speed_mps[1:] == pytest.approx(exact_mps, rel=1e-12)
     assert typed.node("U1").distance_m[-1] == pytest.approx(np.hypot(1000.0, 1000.0), rel=1e-12)
     assert typed.total_J == pytest.approx(cruise.total_J, rel=1e-12)
+
+
+def test_the_default_path_is_symmetric_about_the_access_point():
+    node = problem_of(PAPER_SINGLE, "access_point.position=[5 km, 0 m, 0 m]").nodes[0]
+    (start, end) = node.path.waypoints
+    assert (start[0] + end[0]) / 2 == pytest.approx(5000.0)
+    assert node.path_length_m == pytest.approx(1200 * 65 / 3.6)
+
+
+def test_sweeping_the_top_speed_of_the_paper_case_keeps_its_path():
+    slow, fast = (problem_of(PAPER_SINGLE, f"nodes.U1.speed.max={v} km/h").nodes[0] for v in (80, 120))
+    assert slow.path == fast.path

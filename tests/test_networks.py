@@ -359,3 +359,8 @@ def test_lazy_faces_seeded_weakest_first_need_one_round_on_a_many_node_mac():
     assert lazy.stats.face_constraints < everything.stats.face_constraints / 3
     assert lazy.total_J == pytest.approx(everything.total_J, rel=1e-7)
     assert lazy.check["face_violation_rel"] < 1e-6 and not lazy.failures
+
+
+def test_a_network_without_data_verifies():
+    solution = solve(MAC, "nodes.U1.data=0", "nodes.U2.data=0", "solver.intervals=50")
+    assert solution.status == "optimal", solution.failures

@@ -160,3 +160,28 @@ def test_a_problem_solved_twice_gives_the_same_answer(paper):
     again = solve(PAPER_SINGLE)
     assert again.total_J == pytest.approx(paper.total_J, rel=1e-9)
     assert dataclasses.asdict(again.stats)["intervals"] == 400
+
+
+@pytest.mark.parametrize("data", ["75 MB", "0"])
+def test_a_thrust_bound_that_forbids_the_path_is_infeasible(runner, tmp_path, data):
+    from aerocomm_cli.cli import app
+
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(tmp_path), "--set",
+                                 "nodes.U1.thrust={min: -5 N, max: 5 N}", "--set", "solver.intervals=50",
+                                 "--set", f"nodes.U1.data={data}"])
+    assert result.exit_code == 2, result.output
+    assert "no feasible trajectory" in result.stderr or "at most" in result.stderr
+
+
+def test_no_drag_with_thrust_bounds_solves_cleanly():
+    solution = solve(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}", "nodes.U1.thrust={min: -5 N, max: 5 N}",
+                     "solver.intervals=100")
+    assert solution.status == "optimal" and not solution.failures
+
+
+def test_no_drag_is_not_given_to_the_dual_method():
+    solution = solve(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}")
+    assert solution.method == "ferry"  # the general position-domain methods have no trouble with it
+    assert solution.total_J / 1e3 == pytest.approx(96.93, rel=1e-3)
+    ipopt = solve(PAPER_SINGLE, "nodes.U1.drag={parasitic: 0, induced: 0}", "solver.method=position")
+    assert ipopt.total_J == pytest.approx(solution.total_J, rel=1e-6)

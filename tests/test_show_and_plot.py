@@ -244,3 +244,14 @@ def test_sweep_dry_run_json_lists_the_points(runner, tmp_path, sweep_file):
     assert [point["values"] for point in report["points"]] == [{"nodes.U1.data [MB]": 40.0},
                                                                {"nodes.U1.data [MB]": 90.0}]
     assert not (tmp_path / "out").exists()
+
+
+def test_a_result_file_without_newer_solver_fields_is_still_read(runner, tmp_path, paper_solved_with_figures):
+    _, folder = paper_solved_with_figures
+    path = tmp_path / "solution.h5"
+    path.write_bytes((folder / "solution.h5").read_bytes())
+    with h5py.File(path, "r+") as file:
+        for name in ("face_constraints", "inner_iterations"):
+            del file["solver"].attrs[name]
+    shown = runner.invoke(app, ["show", str(path)])
+    assert shown.exit_code == 0, shown.output

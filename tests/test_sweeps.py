@@ -16,7 +16,8 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from aerocomm_cli.sweep import load_sweep, read_rows, run_sweep
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS
+from aerocomm_cli.errors import ScenarioError
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, ROOT, SCENARIOS
 
 SMALL = """\
 name: small
@@ -420,3 +421,33 @@ def test_the_sweep_figures_name_their_axes_with_units_and_keep_the_legend_below(
     assert figure.axes[-1].get_xlabel() == "maximum speed [km/h]"
     assert speed.axis_label(speed.axes[1]) == "data load [MB]"
     assert "nodes.U1" not in figure.get_suptitle()
+
+
+def test_a_changed_sweep_definition_is_not_mixed_into_old_rows(tmp_path):
+    path = tmp_path / "sweep.yaml"
+    text = f"name: sw\nbase: {PAPER_SINGLE}\nvary:\n  nodes.U1.data: {{from: 10 MB, to: 30 MB, steps: 3}}\n"
+    path.write_text(text)
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    path.write_text(text.replace("from: 10 MB, to: 30 MB, steps: 3", "from: 40 MB, to: 50 MB, steps: 2"))
+    with pytest.raises(ScenarioError, match="not in this sweep .* use --force"):
+        run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1, force=True)
+    assert len(read_rows(folder / "sweep.csv")) == 2
+
+
+def test_resuming_a_sweep_that_keeps_solutions_does_not_solve_infeasible_points_again(tmp_path):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"base: {PAPER_FIXED}\nset: {{solver.intervals: 100}}\nvary:\n  nodes.U1.data: [20 MB, 60 MB]\n"
+                    "outputs: {solutions: true}\n")
+    seen = []
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    run_sweep(load_sweep(path), tmp_path / "out", jobs=1, on_progress=lambda progress: seen.append(progress.done))
+    assert seen == [0]  # nothing solved again: the infeasible 60 MB point has its row and no file, rightly
+    assert len(read_rows(tmp_path / "out" / "sweep" / "sweep.csv")) == 2
+
+
+def test_a_sweep_over_a_boolean_draws_its_figure(tmp_path):
+    path = tmp_path / "sweep.yaml"
+    path.write_text(f"base: {MAC}\nset: {{solver.intervals: 40}}\nvary:\n  relaying: [false, true]\n")
+    folder = run_sweep(load_sweep(path), tmp_path / "out", jobs=1)
+    assert (folder / "sweep.png").stat().st_size > 10_000
