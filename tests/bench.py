@@ -55,7 +55,7 @@ PROCESS_FIGURES = "process: solve with figures (2000 intervals)"
 PROCESS_PEER = "process: CVXPY+Clarabel script (2000 intervals)"
 PROCESS_PYTHON = "process: python -c pass (interpreter alone)"
 PROCESS_TARGETS_S = {PROCESS_HELP: 0.2, PROCESS_SOLVE: 0.4, PROCESS_FIGURES: 1.2}
-"""Start-up targets (issue 15): the median wall time of each whole process at most this [s]."""
+"""Start-up targets: the median wall time of each whole process at most this [s]."""
 PROCESS_PEER_SPEEDUP = 3.0
 """``solve --no-plots --json`` as a process at least this many times faster than the peer's script."""
 
@@ -113,7 +113,7 @@ def method_run(method: str, problem, repeats: int) -> dict:
 
 MAC_64 = "mac, 64 nodes, 400 intervals"
 SWARM_TARGETS_S = {MAC_64: 10.0}
-"""Swarm targets (issue 16): the median wall time of each solve at most this [s] on the 2-core machine."""
+"""Swarm targets: the median wall time of each solve at most this [s] on the 2-core machine."""
 
 
 def mac_64() -> Problem:

@@ -1,6 +1,6 @@
 """``make bench-swarms`` (and a quick part of ``make bench``): the structured methods against network size.
 
-Not a test: it measures, on this machine, and prints a table against the targets of issue 16.
+Not a test: it measures, on this machine, and prints a table against the swarm targets.
 Every solve runs in a fresh process on :func:`aerocomm_cli.swarms.swarm` (the generator of the
 shipped swarm scenarios), so its time and peak memory are its own:
 

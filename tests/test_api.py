@@ -1,4 +1,4 @@
-"""The public API (issue 12): load, solve, read and the Solution's methods, on which the CLI is built."""
+"""The public API: load, solve, read and the Solution's methods, on which the CLI is built."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Feasibility limits (issue 3): the paper's 78 MB and 56 MB, checked two ways."""
+"""Feasibility limits: the paper's 78 MB and 56 MB, checked two ways."""
 
 from __future__ import annotations
 

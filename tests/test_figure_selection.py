@@ -146,8 +146,8 @@ def test_the_buffers_of_a_crowd_have_a_legend_of_kinds_of_line_not_of_nodes(swar
 
 
 def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path):
-    """31 figures of this swarm took 24.8 s to draw against a 7.5 s solve; its default figures now cost
-    less than the solve, in processor time (of this process alone: drawn here, one after the other)."""
+    """A swarm's default figures (a few of all nodes, not 31 of one each) cost less than its solve, in
+    processor time (of this process alone: drawn here, one after the other)."""
     started = time.process_time()
     solution = api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml"))
     solving = time.process_time() - started

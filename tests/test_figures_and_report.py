@@ -1,4 +1,4 @@
-"""Issue 5: figures from any result, `show`, the HDF5 round trip and `make reproduce`."""
+"""Figures from any result, `show`, the HDF5 round trip and `make reproduce`."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 17: a structure-aware fuzz of the command line; no input ends in a traceback.
+"""A structure-aware fuzz of the command line; no input ends in a traceback.
 
 Each case goes through the CLI (validate, solve --no-plots on 20 intervals, show, verify) and must
 exit 0, 1, 2 or 3 with no traceback in its output. CI runs a small budget per test

@@ -1,4 +1,4 @@
-"""Networks as they are flown (issue 11): 3-D paths, circles, static nodes, several access points,
+"""Networks as they are flown: 3-D paths, circles, static nodes, several access points,
 explicit links and the final-speed convention, with the same guarantees as the paper's geometry."""
 
 from __future__ import annotations

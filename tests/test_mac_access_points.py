@@ -266,8 +266,7 @@ def test_what_mac_does_not_solve():
 def test_where_the_optimum_needs_equal_prices_the_decoding_orders_are_time_shared():
     """The optimum of this instance time-shares a face of an AP's region: at Ipopt's optimum two
     data prices agree to 1e-11, where the dual is not differentiable. ``mac`` gives them one price
-    and shares the two decoding orders in time, and meets the NLP (before issue 16 its price search
-    did not converge here, and ``auto`` fell back to the transcription)."""
+    and shares the two decoding orders in time, and meets the NLP."""
     gain, linked, max_power, demand, dt = instance(203, 4, 2, load=HIGH, heavy=1)
     found = mac.offload(gain, linked, max_power, demand, dt, BANDWIDTH_HZ, NOISE_W)
     assert found.certified

@@ -1,10 +1,10 @@
-"""``mac`` on swarms (issue 16): equal loads whose optimum time-shares decoding orders, a random MAC of
+"""``mac`` on swarms: equal loads whose optimum time-shares decoding orders, a random MAC of
 16 nodes through the pipeline, 64 nodes, and the warm start.
 
 Equal loads on parallel tracks near the MAC's capacity put the optimum inside a face of the
 capacity region (prices tie, the decoding order of the tied nodes is time-shared), where the
-dual is not differentiable; the price search of ``mac`` before issue 16 failed on every case
-here and ``auto`` fell back to the transcription.
+dual is not differentiable; ``mac`` solves each case here itself (``auto`` does not fall back to
+the transcription).
 """
 
 from __future__ import annotations

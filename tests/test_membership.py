@@ -115,8 +115,8 @@ def mac_network(count: int, intervals: int, method: str) -> dict:
 
 @pytest.fixture(scope="module")
 def fourteen_at_one_ap():
-    # mac's price search does not converge on this network yet (issue 16); the transcription
-    # solves it (lazy faces) in about a second at 20 intervals.
+    # mac's price search does not converge on this network; the transcription solves it (lazy
+    # faces) in about a second at 20 intervals.
     return ac.solve(ac.load(mac_network(14, 20, "transcription")))
 
 

@@ -1,4 +1,4 @@
-"""Memory budgets (issue 17): ``solver.memory_limit``, the estimates, and the refusal before building.
+"""Memory budgets: ``solver.memory_limit``, the estimates, and the refusal before building.
 
 A problem whose estimated peak memory exceeds ``solver.memory_limit`` (where it is set, else the
 machine's available memory) is refused with exit 1 and one line (the estimate, the budget, what the

@@ -1,4 +1,4 @@
-"""``network`` (issue 16): fixed trajectories of any network, exact, against the general transcription
+"""``network``: fixed trajectories of any network, exact, against the general transcription
 and ``mac``; relaying never costs energy; the shipped swarm files are what their generator writes."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Networks (issue 4): the paper's two-node MAC, relaying, buffers, thrust bounds, lazy faces."""
+"""Networks: the paper's two-node MAC, relaying, buffers, thrust bounds, lazy faces."""
 
 from __future__ import annotations
 
@@ -80,8 +80,8 @@ def test_the_mac_method_agrees_with_the_transcription(intervals):
 
 
 def test_nearly_equal_channels_are_solved_by_mac_itself():
-    """Nearly equal channels: the price search of ``mac`` used to stall on the tie and hand the
-    problem to the transcription; it now solves it, certified, and agrees with it."""
+    """Nearly equal channels, a near tie of the prices: ``mac`` solves the problem itself, certified,
+    without handing it to the transcription, and agrees with it."""
     overrides = ("nodes.U1.lateral=500 m", "nodes.U2.lateral=520 m", "nodes.U2.data=24 MB")
     chosen = solve(MAC, *overrides)
     assert chosen.method == "mac"
@@ -326,8 +326,8 @@ def test_problems_that_differ_only_in_their_loads_share_the_built_solver(monkeyp
 
 
 def test_relaying_with_free_speeds_never_costs_more_than_without():
-    """Found by review: Ipopt's local optimum with relaying (363.09 kJ) was worse than without (353.03 kJ);
-    the optimum without relaying is feasible with it, so it competes as a start."""
+    """Ipopt alone finds a local optimum with relaying (363.09 kJ) worse than without (353.03 kJ); the
+    optimum without relaying is feasible with it, so it competes as a start and relaying costs nothing."""
     free = ("node_defaults.speed={min: 30 km/h, max: 100 km/h}", "node_defaults.initial_speed=65 km/h",
             "solver.intervals=200")
     relayed = solve(MAC, *free, "relaying=true")
@@ -353,7 +353,7 @@ def test_lazy_faces_seeded_weakest_first_need_one_round_on_a_many_node_mac():
     everything = methods.solve(network(6, relaying=False, intervals=150, subset_constraints="all",
                                        method="transcription"))
     exact = methods.solve(network(6, relaying=False, intervals=150))
-    assert exact.method == "mac"  # the price search converges on six equal nodes now
+    assert exact.method == "mac"  # the price search converges on six equal nodes
     assert exact.total_J == pytest.approx(everything.total_J, rel=1e-7)
     assert lazy.stats.rounds == 1
     assert lazy.stats.face_constraints < everything.stats.face_constraints / 3

@@ -1,7 +1,5 @@
-"""Issue 17: no traceback from any input (markup in names, hostile YAML, malformed result files).
-
-Each test is a defect the hostile review found; each failed before the fix.
-"""
+"""No traceback from any input (markup in names, hostile YAML, malformed result files): each ends in
+one ``error:`` line or a clean result."""
 
 from __future__ import annotations
 
@@ -258,6 +256,6 @@ def test_an_untouched_result_still_reads(mac_coarse_h5):
 
 
 def test_a_nul_character_in_a_name_is_one_line(tmp_path):
-    """Found by the large fuzz budget: h5py cannot store a NUL in a string attribute."""
+    """h5py cannot store a NUL in a string attribute: a name with one is bad input."""
     result = invoke("solve", PAPER_FIXED, *FAST, "--set", 'name="x\\0"', "--no-plots", "-o", tmp_path)
     assert result.exit_code == 1 and "NUL character" in one_line_error(result)

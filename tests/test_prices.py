@@ -175,7 +175,7 @@ def test_a_relay_without_data_of_its_own_is_priced_by_its_first_bit():
     """A moving relay F with no data, two ground sensors, one access point: F flies low over the AP and
     holds nothing until it reaches the sensors. Its buffer's multiplier was any point of a range reaching
     down to the price of a negative load (it printed -137 J/MB); one more bit of F's own costs +421 J/MB."""
-    raw = scenario("issue-ferry", [
+    raw = scenario("relay-ferry", [
         {"id": "S1", "position": ["-19.2 km", "0 m", "0 m"], "data": "10 MB"},
         {"id": "S2", "position": ["-18.2 km", "0 m", "0 m"], "data": "10 MB"},
         {"id": "F", "path": {"from": ["-25 km", "0 m", "100 m"], "to": ["2 km", "0 m", "100 m"]}, "speed": FERRY_SPEED,

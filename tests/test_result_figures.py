@@ -183,8 +183,8 @@ def _over(rgba, background) -> np.ndarray:
 
 
 def test_the_fan_chart_bands_stand_out_from_the_page_from_each_other_and_from_the_median(plan):
-    """Two nodes' colours at 5-95 % over 25-75 %: the outer band was 15 % of the colour on white (orange at
-    1.15:1), the inner one hardly darker, the median the inner band's own colour."""
+    """Two nodes' colours at 5-95 % over 25-75 %: the outer band contrasts with white, the inner one with
+    the outer, and the median with the inner band (at least 1.3:1, 1.3:1 and 2.5:1)."""
     from aerocomm_cli.simulation.figures import fan_chart
     from matplotlib.collections import PolyCollection
 

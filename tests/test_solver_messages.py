@@ -1,4 +1,4 @@
-"""Solver messages that make sense (issue 17): Ipopt's counter after a memory failure."""
+"""Solver messages that make sense: Ipopt's counter after a memory failure."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from aerocomm_cli.methods._ipopt import NlpResult
 
 
 def test_an_ipopt_counter_that_makes_no_sense_is_not_reported():
-    """Insufficient_Memory was reported "after -88138560 iterations": an unusable count is left out."""
+    """Insufficient_Memory "after -88138560 iterations" is no message: an unusable count is left out."""
     garbage = NlpResult(x=None, objective=0.0, status="failed", return_status="Insufficient_Memory", iterations=-1,
                         solve_time_s=0.0)
     assert garbage.stopped == "Insufficient_Memory (iteration count unavailable)"

@@ -1,4 +1,4 @@
-"""Issue 17: sweeps that survive kill -9, Dask with deadlines, and sweep files read back without tracebacks."""
+"""Sweeps that survive kill -9, Dask with deadlines, and sweep files read back without tracebacks."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 6: batch sweeps: same numbers as single solves, resumable, Dask, bad sweep files."""
+"""Batch sweeps: same numbers as single solves, resumable, Dask, bad sweep files."""
 
 from __future__ import annotations
 

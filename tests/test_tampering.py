@@ -1,4 +1,4 @@
-"""Issue 17: ``verify`` checks everything a result stores; a tampered copy fails and names what changed."""
+"""``verify`` checks everything a result stores; a tampered copy fails and names what changed."""
 
 from __future__ import annotations
 

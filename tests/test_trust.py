@@ -1,4 +1,4 @@
-"""Issue 7: independent verification, refinement, hostile input, solver failures."""
+"""Independent verification, refinement, hostile input, solver failures."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""Issue 15, the figures looked at one by one: each defect found, as a property of the figure objects."""
+"""How the figures are laid out, checked on the figure objects: each quantity in its own band, labels
+clear of markers and of each other, everything inside the canvas, legends that count large networks."""
 
 from __future__ import annotations
 
@@ -57,8 +58,8 @@ def _pixel_range(axis) -> tuple[float, float]:
 
 @pytest.mark.parametrize("case", ["fixed", "single"])
 def test_node_figure_gives_each_quantity_its_own_band(solved, case):
-    """The force at a fixed speed is no longer drawn on the max-power line, nor the speed on the
-    rate's peak: each axis' curves and bounds have a band of the panel that the twin's do not enter."""
+    """Each axis' curves and bounds have a band of the panel that the twin's do not enter (the force at a
+    fixed speed is not drawn on the max-power line, nor the speed on the rate's peak)."""
     figure = solved[case].plot("node_U1")
     _renderer(figure)
     by_label = {axis.get_ylabel(): axis for axis in figure.axes}
@@ -88,8 +89,8 @@ def _views(figure):
 
 
 def test_the_single_node_top_view_fits_its_straight_track(solved):
-    """Neither a band of +-0.04 km nor a strip in an empty square: at equal scale, the top view
-    is about as flat as the track it shows and still holds the AP and every label."""
+    """At equal scale, the top view is about as flat as the track it shows (neither a band of +-0.04 km
+    nor a strip in an empty square) and still holds the AP and every label."""
     solution = solved["single"]
     figure = solution.plot("geometry")
     renderer = _renderer(figure)
@@ -110,7 +111,7 @@ def test_the_single_node_top_view_fits_its_straight_track(solved):
 
 @pytest.mark.parametrize("case", ["single", "mac"])
 def test_time_labels_keep_clear_of_the_access_point(solved, case):
-    """The '10 min' label of the snapshot over the AP is no longer next to the AP's marker."""
+    """The '10 min' label of the snapshot over the AP keeps clear of the AP's marker."""
     solution = solved[case]
     figure = solution.plot("geometry")
     renderer = _renderer(figure)
@@ -237,8 +238,8 @@ def swarm_64():
 
 
 def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(swarm_64, recwarn):
-    """64 names in three legends covered the figure, and 64 rank ticks overlapped: the figure now
-    says how many transmitters it shows, keeps the max-power legend, and ticks ranks sparsely."""
+    """Instead of 64 names in three legends and 64 rank ticks, the figure says how many transmitters it
+    shows, keeps the max-power legend, and ticks ranks sparsely; two transmitters are named."""
     solution = swarm_64
     figure = plots.draw(lambda: plots.mac_figure(solution, solution.problem, "AP"))
     FigureCanvasAgg(figure).draw()
@@ -255,8 +256,8 @@ def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(swa
 
 
 def test_the_geometry_of_64_nodes_counts_them_and_gives_the_snapshot_times_once(swarm_64):
-    """A legend of 64 names ran off the figure and 320 time labels hid the paths: beyond
-    GEOMETRY_NAMED_MOST nodes the legend counts them and says when the snapshots are."""
+    """Beyond GEOMETRY_NAMED_MOST nodes the legend counts them and says when the snapshots are, instead
+    of a name per node and a time label per snapshot of each; a few nodes are named."""
     figure = plots.draw(lambda: plots.geometry_figure(swarm_64, swarm_64.problem))
     top, side = figure.axes[:2]
     legend = [text.get_text() for text in top.get_legend().get_texts()]
