@@ -18,7 +18,7 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli import sweep as sweeps
 from aerocomm_cli.sweep import executors, load_sweep, read_rows, run_sweep
-from conftest import PAPER_SINGLE, one_error_line
+from conftest import PAPER_SINGLE, ROOT, one_error_line
 
 distributed = pytest.importorskip("dask.distributed")
 
@@ -120,6 +120,14 @@ def test_a_scheduler_file_names_the_scheduler(runner, sweep_path, tmp_path, clus
     assert len(read_rows(tmp_path / "out" / "few" / "sweep.csv")) == 3
 
 
+def test_the_deadlines_are_the_ones_the_sweep_guide_states():
+    """The tests that wait for a deadline shorten it; the deadlines themselves are docs/sweeps.md's."""
+    guide = " ".join((ROOT / "docs" / "sweeps.md").read_text(encoding="utf-8").split())
+    assert (f"The scheduler has {executors._DASK_CONNECT_TIMEOUT_S:g} s to answer as one (whatever listens at "
+            f"the address), and {executors._DASK_WORKERS_TIMEOUT_S:g} s to have a worker") in guide
+    assert (executors._DASK_CONNECT_TIMEOUT_S, executors._DASK_WORKERS_TIMEOUT_S) == (10.0, 30.0)
+
+
 @pytest.mark.parametrize(("arguments", "content", "message"), [
     (["--executor", "dask", "--scheduler-file", "{file}"], None,
      "error: --scheduler-file: no such file {file} (dask scheduler --scheduler-file {file} writes it)"),
@@ -128,14 +136,15 @@ def test_a_scheduler_file_names_the_scheduler(runner, sweep_path, tmp_path, clus
     (["--executor", "dask", "--scheduler-file", "{file}"], '{"type": "Scheduler"}',
      "error: --scheduler-file: {file} is not a Dask scheduler file (it has no address)"),
     (["--executor", "dask", "--scheduler-file", "{file}"], '{"address": "tcp://127.0.0.1:9"}',
-     "error: --scheduler-file: cannot reach a Dask scheduler at tcp://127.0.0.1:9 within 10 s"),
+     "error: --scheduler-file: cannot reach a Dask scheduler at tcp://127.0.0.1:9 within 1 s"),
     (["--scheduler-file", "{file}"], '{"address": "tcp://127.0.0.1:9"}',
      "error: --scheduler-file: names a Dask scheduler: give --executor dask with it"),
     (["--executor", "dask", "--scheduler-file", "{file}", "--address", "tcp://127.0.0.1:9"], "{{}}",
      "error: --scheduler-file: names the scheduler as --address does: give one of them"),
 ])
-def test_a_bad_scheduler_file_is_one_line_and_writes_nothing(runner, sweep_path, tmp_path, arguments, content,
-                                                             message):
+def test_a_bad_scheduler_file_is_one_line_and_writes_nothing(runner, sweep_path, tmp_path, monkeypatch, arguments,
+                                                             content, message):
+    monkeypatch.setattr(executors, "_DASK_CONNECT_TIMEOUT_S", 1.0)  # nothing listens there: it waits it out
     scheduler_file = tmp_path / "scheduler.json"
     if content is not None:
         scheduler_file.write_text(content)
