@@ -86,6 +86,19 @@ def mac_solution():
 
 
 @pytest.fixture(scope="session")
+def swarm_16_solved():
+    """The shipped 16-node relaying swarm as shipped, solved through the API, and the processor time
+    that solve took in this process [s]."""
+    import time
+
+    import aerocomm_cli as ac
+
+    started = time.process_time()
+    solution = ac.solve(ac.load(SCENARIOS / "swarm_16_relaying.yaml"))
+    return solution, time.process_time() - started
+
+
+@pytest.fixture(scope="session")
 def mac_coarse_h5(tmp_path_factory) -> Path:
     """``solution.h5`` of the two-node MAC case that ``aerocomm solve`` writes on 20 intervals, without
     figures (it has links and decoding orders). Read only: copy it to change it."""

@@ -145,12 +145,10 @@ def test_the_buffers_of_a_crowd_have_a_legend_of_kinds_of_line_not_of_nodes(swar
     assert axis.get_title() == "swarm-16-relaying: buffers of 16 nodes, colours by node"
 
 
-def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path):
+def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path, swarm_16_solved):
     """A swarm's default figures (a few of all nodes, not 31 of one each) cost less than its solve, in
     processor time (of this process alone: drawn here, one after the other)."""
-    started = time.process_time()
-    solution = api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml"))
-    solving = time.process_time() - started
+    solution, solving = swarm_16_solved
     started = time.process_time()
     written = plots.write_figures(solution, solution.problem, tmp_path, workers=1)
     drawing = time.process_time() - started

@@ -151,8 +151,8 @@ def test_free_speeds_start_from_the_exact_fixed_trajectory_optimum_and_each_node
     assert solution.total_J <= fixed.total_J * (1 + 1e-9)
 
 
-def test_the_shipped_16_node_swarm_solves_certified_and_verifies_at_its_tolerance(tmp_path):
-    solution = api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml"))
+def test_the_shipped_16_node_swarm_solves_certified_and_verifies_at_its_tolerance(swarm_16_solved):
+    solution, _ = swarm_16_solved
     assert solution.method == "network" and solution.certified_global
     assert solution.status == "optimal" and not solution.failures
     assert 0 <= solution.stats.duality_gap_J <= 1e-5 * solution.transmit_J
