@@ -11,9 +11,7 @@ import yaml
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
-
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE
 
 
 @pytest.fixture

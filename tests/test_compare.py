@@ -12,9 +12,8 @@ import aerocomm_cli as ac
 from aerocomm_cli import compare, methods
 from aerocomm_cli.cli import app
 from aerocomm_cli.hdf5 import read_solution
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 PATH = "{start: -10833.333333333334, end: 10833.333333333334}"
 """The paper's default path written out, so that a change of horizon does not move it."""
 LENGTH_M = 21666.666666666668

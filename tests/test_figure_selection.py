@@ -11,9 +11,8 @@ from PIL import Image
 
 from aerocomm_cli import api, plots
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS, one_error_line, the_result
+from conftest import MAC, PAPER_SINGLE, SCENARIOS, one_error_line, the_result
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 FAST = ["--set", "solver.intervals=200"]
 FIGURE_FAMILIES = ("node", "nodes", "buffers", "geometry", "energy", "mac", "multiple_access", "capacity_region")
 """The names of ``--figures``, as docs/outputs.md gives them."""

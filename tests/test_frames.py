@@ -16,13 +16,12 @@ from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 
-from conftest import SCENARIOS
+from conftest import MAC, SCENARIOS
 
 xr = pytest.importorskip("xarray")
 pd = pytest.importorskip("pandas")
 pytest.importorskip("h5netcdf")
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"
 K = 60
 

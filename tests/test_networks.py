@@ -17,9 +17,8 @@ from aerocomm_cli.errors import InfeasibleError
 from aerocomm_cli.hdf5 import read_solution
 from aerocomm_cli.problem import build_problem
 from aerocomm_cli.scenario import scenario_from_dict
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of, solve, the_result
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of, solve, the_result
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 RELAY = SCENARIOS / "relay_far_node.yaml"
 
 

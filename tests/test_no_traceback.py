@@ -13,7 +13,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import PAPER_FIXED, PAPER_SINGLE
+from conftest import PAPER_FIXED, PAPER_SINGLE, one_error_line
 
 FAST = ("--set", "solver.intervals=20")
 
@@ -26,14 +26,6 @@ def invoke(*args: object):
     assert "Traceback" not in result.output, result.output
     assert result.exit_code in (0, 1, 2, 3), result.output
     return result
-
-
-def one_line_error(result) -> str:
-    """The single line of a failed command's stderr."""
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith("error: "), lines[0]
-    return lines[0]
 
 
 def scenario(tmp_path: Path, text: str, name: str = "s.yaml") -> Path:
@@ -89,14 +81,14 @@ def test_yaml_nested_ten_thousand_deep_is_one_line(tmp_path):
     path = scenario(tmp_path, GOOD.replace("description: One", "notes: " + "[" * 10000 + "]" * 10000 + "\nx: One"))
     result = invoke("validate", path)
     assert result.exit_code == 1
-    line = one_line_error(result)
+    line = one_error_line(result)
     assert "nested more than 64 levels deep" in line and "line 7" in line
 
 
 def test_yaml_nested_deep_in_block_style_is_one_line(tmp_path):
     deep = "".join(f"{'  ' * level}k:\n" for level in range(200))
     result = invoke("validate", scenario(tmp_path, deep))
-    assert result.exit_code == 1 and "nested more than" in one_line_error(result)
+    assert result.exit_code == 1 and "nested more than" in one_error_line(result)
 
 
 def test_a_complex_key_is_one_line_naming_the_key_path(tmp_path):
@@ -104,13 +96,13 @@ def test_a_complex_key_is_one_line_naming_the_key_path(tmp_path):
                                            "    speed: {min: 30 km/h, max: 100 km/h, ? [a, b] : 1}"))
     result = invoke("validate", path)
     assert result.exit_code == 1
-    line = one_line_error(result)
+    line = one_error_line(result)
     assert "nodes.U1.speed: the key '[a, b]'" in line and "is a sequence, expected a plain name" in line
 
 
 def test_a_complex_key_at_the_top_is_one_line(tmp_path):
     result = invoke("validate", scenario(tmp_path, GOOD + "? {a: 1}\n: 2\n"))
-    assert result.exit_code == 1 and "is a mapping, expected a plain name" in one_line_error(result)
+    assert result.exit_code == 1 and "is a mapping, expected a plain name" in one_error_line(result)
 
 
 def test_a_merge_key_is_supported(tmp_path):
@@ -144,7 +136,7 @@ def test_an_alias_bomb_in_the_description_is_refused_before_it_expands(tmp_path)
     result = invoke("validate", path)
     assert time.monotonic() - started < 10
     assert result.exit_code == 1
-    line = one_line_error(result)
+    line = one_error_line(result)
     assert "description" in line and "expands to more than" in line and len(line) < 300
 
 
@@ -153,38 +145,38 @@ def test_an_alias_bomb_in_a_set_value_is_refused(tmp_path):
     result = invoke("validate", PAPER_SINGLE, "--set", f"description={bomb()}")
     assert time.monotonic() - started < 10
     assert result.exit_code == 1
-    line = one_line_error(result)
+    line = one_error_line(result)
     assert "--set: description" in line and "expands to more than" in line
 
 
 def test_a_set_value_nested_deep_is_one_line(tmp_path):
     result = invoke("validate", PAPER_SINGLE, "--set", "description=" + "[" * 5000 + "]" * 5000)
-    assert result.exit_code == 1 and "--set: description" in one_line_error(result)
+    assert result.exit_code == 1 and "--set: description" in one_error_line(result)
 
 
 def test_a_set_value_with_too_many_aliases_is_refused(tmp_path):
     value = "[&a x, " + ", ".join(["*a"] * 150) + "]"
     result = invoke("validate", PAPER_SINGLE, "--set", f"description={value}")
-    assert result.exit_code == 1 and "aliases" in one_line_error(result)
+    assert result.exit_code == 1 and "aliases" in one_error_line(result)
 
 
 def test_a_recursive_alias_is_one_line(tmp_path):
     result = invoke("validate", scenario(tmp_path, GOOD + "notes: &n [x, *n]\n"))
-    assert result.exit_code == 1 and "recursive alias" in one_line_error(result)
+    assert result.exit_code == 1 and "recursive alias" in one_error_line(result)
 
 
 def test_an_integer_of_five_thousand_digits_is_one_line(tmp_path):
     result = invoke("validate", PAPER_SINGLE, "--set", "nodes.U1.data=" + "9" * 5000)
     assert result.exit_code == 1
-    one_line_error(result)
+    one_error_line(result)
     result = invoke("validate", scenario(tmp_path, GOOD.replace("data: 75 MB", "data: " + "9" * 5000)))
-    assert result.exit_code == 1 and "line " in one_line_error(result)
+    assert result.exit_code == 1 and "line " in one_error_line(result)
 
 
 def test_a_file_larger_than_the_bound_is_refused_unread(tmp_path):
     path = scenario(tmp_path, GOOD + "# " + "x" * (5 * 1024 * 1024) + "\n")
     result = invoke("validate", path)
-    assert result.exit_code == 1 and "larger than 4 MiB" in one_line_error(result)
+    assert result.exit_code == 1 and "larger than 4 MiB" in one_error_line(result)
 
 
 # ---- malformed result files ---------------------------------------------------------------------------------
@@ -237,7 +229,7 @@ def test_a_malformed_result_file_is_one_line_naming_the_dataset(mac_coarse_h5, t
         edit(file)
     result = invoke(command, path, *(("-o", tmp_path / "figures") if command == "plot" else ()))
     assert result.exit_code == 1, result.output
-    line = one_line_error(result)
+    line = one_error_line(result)
     assert line.startswith(f"error: {path}: {where}: "), line
 
 
@@ -248,7 +240,7 @@ def test_a_result_whose_nodes_are_not_its_scenarios_is_one_line(mac_coarse_h5, t
         file["node"][...] = np.array(["U1", "U3"], dtype=object)
     result = invoke("verify", path)
     assert result.exit_code == 1, result.output
-    assert "/node: expected the stored scenario's nodes ['U1', 'U2'], got ['U1', 'U3']" in one_line_error(result)
+    assert "/node: expected the stored scenario's nodes ['U1', 'U2'], got ['U1', 'U3']" in one_error_line(result)
 
 
 def test_an_untouched_result_still_reads(mac_coarse_h5):
@@ -258,4 +250,4 @@ def test_an_untouched_result_still_reads(mac_coarse_h5):
 def test_a_nul_character_in_a_name_is_one_line(tmp_path):
     """h5py cannot store a NUL in a string attribute: a name with one is bad input."""
     result = invoke("solve", PAPER_FIXED, *FAST, "--set", 'name="x\\0"', "--no-plots", "-o", tmp_path)
-    assert result.exit_code == 1 and "NUL character" in one_line_error(result)
+    assert result.exit_code == 1 and "NUL character" in one_error_line(result)

@@ -20,7 +20,7 @@ from aerocomm_cli import cli, examples
 from aerocomm_cli.cli import app
 from aerocomm_cli.scenario import read_yaml_mapping
 from aerocomm_cli.sweep import load_sweep
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, one_error_line
 
 SHIPPED = {path.stem: path for path in sorted(SCENARIOS.glob("*.yaml"))} | {
     f"sweeps/{path.stem}": path for path in sorted((SCENARIOS / "sweeps").glob("*.yaml"))}
@@ -122,11 +122,9 @@ def test_a_second_sweep_reuses_an_identical_base(tmp_path):
 
 
 def _one_line_error(result) -> str:
-    assert result.exit_code == 1, result.output
-    assert result.stdout == ""
-    lines = result.stderr.splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
-    return lines[0]
+    """The one ``error:`` line of a command that failed with exit 1 and printed nothing on stdout."""
+    assert result.stdout == "", result.stdout
+    return one_error_line(result)
 
 
 def test_copy_refuses_to_overwrite_an_existing_file(runner, tmp_path):

@@ -11,9 +11,8 @@ from typer.testing import CliRunner
 
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS, one_error_line, written_with
+from conftest import MAC, PAPER_SINGLE, SCENARIOS, one_error_line, written_with
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 CLOSED_LOOP = SCENARIOS / "closed_loop_single_node.yaml"
 
 

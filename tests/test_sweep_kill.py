@@ -17,7 +17,7 @@ from aerocomm_cli.cli import app
 from aerocomm_cli.errors import OutputError
 from aerocomm_cli.sweep import executors, load_sweep, read_rows, run_sweep
 from aerocomm_cli.sweep.store import _append
-from conftest import PAPER_SINGLE, ROOT
+from conftest import PAPER_SINGLE, ROOT, one_error_line
 
 FAST = """\
 name: fast
@@ -59,14 +59,6 @@ def dead_pid() -> int:
     process = subprocess.Popen([sys.executable, "-c", "pass"])
     process.wait()
     return process.pid
-
-
-def one_line_error(result) -> str:
-    """The one line on stderr of a command that failed with exit 1."""
-    assert result.exit_code == 1, result.output
-    lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.stderr
-    return lines[0]
 
 
 @pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="reads the workers from /proc")
@@ -168,7 +160,7 @@ def test_a_listener_that_is_not_dask_fails_within_the_stated_deadline(tmp_path, 
         listener.listen()
         address = f"tcp://127.0.0.1:{listener.getsockname()[1]}"
         result, elapsed_s = dask_sweep(tmp_path, runner, address)
-    assert one_line_error(result) == (f"error: --address: cannot reach a Dask scheduler at {address} within 2 s "
+    assert one_error_line(result) == (f"error: --address: cannot reach a Dask scheduler at {address} within 2 s "
                                       "(nothing answered there as a Dask scheduler)")
     assert elapsed_s < 2 + 3  # the deadline, and loading the sweep (on shared cores)
     assert not (tmp_path / "out").exists()
@@ -180,7 +172,7 @@ def test_a_scheduler_without_workers_fails_after_the_stated_wait(tmp_path, runne
     with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
         address = cluster.scheduler_address
         result, elapsed_s = dask_sweep(tmp_path, runner, address)
-    assert one_line_error(result) == (f"error: --address: the Dask scheduler at {address} has no workers: none "
+    assert one_error_line(result) == (f"error: --address: the Dask scheduler at {address} has no workers: none "
                                       f"joined within 1 s (start one: dask worker {address})")
     assert elapsed_s < 1 + 4  # the wait, connecting and loading the sweep (on shared cores)
 
@@ -220,7 +212,7 @@ def test_a_damaged_lock_or_table_is_one_line_and_exit_1(tmp_path, runner, damage
         os.mkfifo(table)
     else:
         table.write_bytes(",".join(load_sweep(path).columns).encode() + b"\n0,\xff\xfe\x80,1\n")
-    line = one_line_error(invoke(runner, ["sweep", str(path), "-o", str(tmp_path / "out"), "-j", "1"])[0])
+    line = one_error_line(invoke(runner, ["sweep", str(path), "-o", str(tmp_path / "out"), "-j", "1"])[0])
     expected = {"lock folder": f"cannot lock {folder}: {folder / '.lock'}: Is a directory",
                 "table folder": f"cannot read {table}: it is not a file",
                 "table fifo": f"cannot read {table}: it is not a file",
