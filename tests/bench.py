@@ -32,10 +32,10 @@ from rich.table import Table
 
 from aerocomm_cli import __version__
 from aerocomm_cli.methods import METHODS, choose
-from aerocomm_cli.problem import Problem, build_problem
+from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
-from aerocomm_cli.solution import subset_masks
-from aerocomm_cli.sweep import load_sweep, run_sweep
+from aerocomm_cli.model.solution import subset_masks
+from aerocomm_cli.runs.sweep import load_sweep, run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
@@ -117,8 +117,8 @@ SWARM_TARGETS_S = {MAC_64: 10.0}
 
 
 def mac_64() -> Problem:
-    """The shipped ``scenarios/mac_64.yaml``, from its generator (:mod:`aerocomm_cli.swarms`)."""
-    from aerocomm_cli import swarms
+    """The shipped ``scenarios/mac_64.yaml``, from its generator (:mod:`aerocomm_cli.scenario.swarms`)."""
+    from aerocomm_cli.scenario import swarms
 
     return build_problem(scenario_from_dict(swarms.swarm(**swarms.SHIPPED["mac_64.yaml"])))
 
@@ -389,7 +389,7 @@ MEMORY_PROBE = """
 import json, sys
 sys.path.insert(0, {tests!r})
 from aerocomm_cli import methods
-from aerocomm_cli.problem import Problem, build_problem
+from aerocomm_cli.model.problem import Problem, build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 import bench
 problem = {problem}

@@ -23,8 +23,8 @@ from rich.table import Table
 
 import aerocomm_cli as ac
 from aerocomm_cli import methods
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.simulation import run_once, simulate
+from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.analysis.simulation import run_once, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGETS = {"single node replan median [ms]": 5.0, "single node replan median, nominal world (all dual) [ms]": 5.0,

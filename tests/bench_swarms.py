@@ -1,7 +1,7 @@
 """``make bench-swarms`` (and a quick part of ``make bench``): the structured methods against network size.
 
 Not a test: it measures, on this machine, and prints a table against the swarm targets.
-Every solve runs in a fresh process on :func:`aerocomm_cli.swarms.swarm` (the generator of the
+Every solve runs in a fresh process on :func:`aerocomm_cli.scenario.swarms.swarm` (the generator of the
 shipped swarm scenarios), so its time and peak memory are its own:
 
 * ``network``, fixed speeds with relaying, 200 intervals, N = 4, 8, 16, 24, 32 (targets: 16 nodes at
@@ -32,7 +32,8 @@ TEN_MINUTES_S = 600.0
 TRANSCRIPTION_CAP_S = 300.0
 CHILD = """
 import json, sys, time
-from aerocomm_cli import api, swarms
+from aerocomm_cli import api
+from aerocomm_cli.scenario import swarms
 options = json.loads(sys.argv[1])
 method = options.pop("method")
 scenario = api.load(swarms.swarm(**options))

@@ -21,7 +21,7 @@ MAC = SCENARIOS / "paper_two_node_mac.yaml"
 
 def problem_of(path, *overrides: str):
     """The problem of scenario ``path`` with the ``--set`` ``overrides``."""
-    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.model.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
     return build_problem(load_scenario(path, list(overrides))[0])
@@ -37,7 +37,7 @@ def solve(path, *overrides: str):
 
 def result_folder(output: Path, name: str, *overrides: str) -> Path:
     """Where a command writes the results of scenario ``name`` run with ``--set`` ``overrides``."""
-    from aerocomm_cli.result_folders import result_folder as folder_of
+    from aerocomm_cli.io.result_folders import result_folder as folder_of
 
     return folder_of(output, name, overrides)
 

@@ -20,7 +20,7 @@ import h5py
 import pytest
 
 import aerocomm_cli as ac
-from aerocomm_cli import files
+from aerocomm_cli.io import files
 from aerocomm_cli.errors import OutputError
 from conftest import PAPER_SINGLE, ROOT, SCENARIOS, written_with
 
@@ -248,7 +248,7 @@ def test_a_file_size_limit_is_one_line_exit_1_and_the_old_result_intact(tmp_path
 
 
 def test_simulation_results_are_written_as_a_unit(tmp_path):
-    from aerocomm_cli.simulation import simulate
+    from aerocomm_cli.analysis.simulation import simulate
 
     result = simulate(ac.load(SCENARIOS / "closed_loop_single_node.yaml", ["solver.intervals=60"]), runs=2)
     folder = tmp_path / "simulation"

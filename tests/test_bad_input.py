@@ -648,7 +648,7 @@ def test_more_than_64_nodes_are_refused_with_the_reason(tmp_path):
 
 def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces(tmp_path):
     from aerocomm_cli import api, methods
-    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.model.problem import build_problem
 
     path = write(tmp_path, fleet(20))
     result = invoke("validate", path)

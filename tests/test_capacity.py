@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods, physics
-from aerocomm_cli.capacity import network_capacity, single_node_capacity
+from aerocomm_cli import methods
+from aerocomm_cli.core import physics
+from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
 from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of

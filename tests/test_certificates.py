@@ -16,7 +16,7 @@ import pytest
 from aerocomm_cli import api
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.methods._ipopt import CERTIFICATE_GAP_REL, lagrangian_lower_bound
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 
 DRAG = {"parasitic": 9.26e-4, "induced": 2250}
 RADIO = {"noise_power": "1e-10 W", "bandwidth": "100 kHz", "antenna_gain": 1, "path_loss_exponent": 1.5}

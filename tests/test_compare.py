@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 import aerocomm_cli as ac
-from aerocomm_cli import compare, methods
+from aerocomm_cli.analysis import compare
+from aerocomm_cli import methods
 from aerocomm_cli.cli import app
-from aerocomm_cli.hdf5 import read_solution
+from aerocomm_cli.io.hdf5 import read_solution
 from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
 
 PATH = "{start: -10833.333333333334, end: 10833.333333333334}"
@@ -323,8 +324,8 @@ def test_compare_exit_codes_follow_solve(runner, tmp_path):
 
 
 def test_a_sweep_row_carries_the_comparison(tmp_path):
-    from aerocomm_cli import sweep as sweeps
-    from aerocomm_cli.sweep.points import COMPARE_COLUMNS
+    from aerocomm_cli.runs import sweep as sweeps
+    from aerocomm_cli.runs.sweep.points import COMPARE_COLUMNS
 
     definition = tmp_path / "savings.yaml"
     definition.write_text(f"name: savings\nbase: {PAPER_SINGLE}\nvary:\n  nodes.U1.data: [30 MB, 50 MB, 70 MB]\n"
@@ -345,7 +346,7 @@ def test_a_sweep_row_carries_the_comparison(tmp_path):
 
 
 def test_the_shipped_savings_sweep_loads():
-    from aerocomm_cli import sweep as sweeps
+    from aerocomm_cli.runs import sweep as sweeps
 
     loaded = sweeps.load_sweep(SCENARIOS / "sweeps" / "savings.yaml")
     assert loaded.compare and len(loaded.points) == 15

@@ -16,8 +16,8 @@ import pytest
 
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli import sweep as sweeps
-from aerocomm_cli.sweep import executors, load_sweep, read_rows, run_sweep
+from aerocomm_cli.runs import sweep as sweeps
+from aerocomm_cli.runs.sweep import executors, load_sweep, read_rows, run_sweep
 from conftest import PAPER_SINGLE, ROOT, one_error_line
 
 distributed = pytest.importorskip("dask.distributed")

@@ -2,7 +2,7 @@
 what its generator writes, and the files, keys and columns the pages name exist.
 
 After changing the scenario models or the generator, regenerate the reference with
-``python -m aerocomm_cli.schemas`` (``--check`` tells whether it is up to date).
+``python -m aerocomm_cli.io.schemas`` (``--check`` tells whether it is up to date).
 """
 
 from __future__ import annotations
@@ -20,11 +20,11 @@ import pytest
 from typer.testing import CliRunner
 
 import aerocomm_cli as ac
-from aerocomm_cli import schemas
+from aerocomm_cli.io import schemas
 from aerocomm_cli.cli import app
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import parse_yaml_mapping, scenario_json_schema
-from aerocomm_cli.sweep import RESULT_COLUMNS
+from aerocomm_cli.runs.sweep import RESULT_COLUMNS
 from conftest import ROOT, SCENARIOS
 
 DOCS = ROOT / "docs"
@@ -68,7 +68,7 @@ def test_pages_name_only_what_is_in_the_repository(page: str) -> None:
 def test_scenarios_md_is_what_the_generator_writes() -> None:
     written = (DOCS / "scenarios.md").read_text(encoding="utf-8")
     assert written == schemas.scenario_reference_markdown(), (
-        "docs/scenarios.md is out of date: regenerate it with `python -m aerocomm_cli.schemas`")
+        "docs/scenarios.md is out of date: regenerate it with `python -m aerocomm_cli.io.schemas`")
     assert schemas.main(["--check"]) == 0
 
 

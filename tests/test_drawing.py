@@ -1,4 +1,4 @@
-"""Figures drawn by processes (aerocomm_cli/drawing.py, plots.write_figures(workers=N)): the same
+"""Figures drawn by processes (aerocomm_cli/figures/drawing.py, plots.write_figures(workers=N)): the same
 files as one process draws, one error line for every failure, no process left behind, Ctrl-C.
 
 The processes are forked, on Linux only; elsewhere the figures are drawn in the process itself.
@@ -15,10 +15,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 import pytest
 
-from aerocomm_cli import drawing, plots
+from aerocomm_cli.figures import drawing, plots
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import OutputError, ScenarioError
-from aerocomm_cli.processes import FORKING, running
+from aerocomm_cli.core.processes import FORKING, running
 from conftest import PAPER_SINGLE, ROOT, one_error_line, the_result
 
 forking = pytest.mark.skipif(not FORKING, reason="figures are drawn in forked processes on Linux only")
@@ -98,7 +98,7 @@ def test_solve_loads_matplotlib_ahead_and_draws_in_one_process_per_cpu(runner, t
     assert started == [2]
     pids = (tmp_path / "pids").read_text().split()
     assert len(pids) == len(NODE_FIGURES) and str(os.getpid()) not in pids
-    from aerocomm_cli.hdf5 import load_result
+    from aerocomm_cli.io.hdf5 import load_result
 
     here = plots.write_figures(*load_result(the_result(tmp_path, "paper-single-node") / "solution.h5"), tmp_path / "here")
     for figure in here:
@@ -165,7 +165,7 @@ def test_an_error_while_drawing_comes_back_as_itself(mac_solution, tmp_path, mon
 DRIVER = """
 import os, signal, sys, time
 os.cpu_count = lambda: 2
-from aerocomm_cli import plots
+from aerocomm_cli.figures import plots
 from aerocomm_cli.cli import main
 write_figure = plots._write_figure
 def drawing(*task):

@@ -18,12 +18,12 @@ import numpy as np
 import pytest
 import yaml
 
-from aerocomm_cli import verify
+from aerocomm_cli.verification import verify
 from aerocomm_cli.errors import SolverError
 from aerocomm_cli.methods import dual, ferry, position, waterfill
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import scenario_from_dict
-from aerocomm_cli.units import BITS_PER_MB
+from aerocomm_cli.core.units import BITS_PER_MB
 from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aerocomm_cli import api, plots
+from aerocomm_cli import api
+from aerocomm_cli.figures import plots
 from conftest import SCENARIOS
 
 APART = """\
@@ -156,8 +157,8 @@ def test_the_energy_figure_names_the_kinetic_energy_change_only_where_there_is_o
 
 
 def test_the_comparison_figure_explains_hatching_only_where_a_policy_is_infeasible(solved):
-    from aerocomm_cli.compare import compare
-    from aerocomm_cli.overview_figures import comparison_figure
+    from aerocomm_cli.analysis.compare import compare
+    from aerocomm_cli.figures.overview import comparison_figure
 
     for case, infeasible in (("mac", False), ("single", True)):  # 75 MB: no cruise policy delivers it
         solution = solved[case]

@@ -10,8 +10,9 @@ import pytest
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from aerocomm_cli import api, figure_base, geometry_figures, plots
-from aerocomm_cli.units import BITS_PER_MBIT, S_PER_MIN
+from aerocomm_cli import api
+from aerocomm_cli.figures import base as figure_base, geometry as geometry_figures, plots
+from aerocomm_cli.core.units import BITS_PER_MBIT, S_PER_MIN
 from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
 
 FAST = ["solver.intervals=100"]

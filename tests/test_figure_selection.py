@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from aerocomm_cli import api, plots
+from aerocomm_cli import api
+from aerocomm_cli.figures import plots
 from aerocomm_cli.cli import app
 from conftest import MAC, PAPER_SINGLE, SCENARIOS, one_error_line, the_result
 
@@ -75,7 +76,7 @@ def test_dpi_sets_the_resolution_of_every_figure(runner, mac_result, tmp_path, c
 
 
 def test_without_dpi_the_figures_keep_their_resolution(mac_result, tmp_path):
-    from aerocomm_cli.hdf5 import load_result
+    from aerocomm_cli.io.hdf5 import load_result
 
     (written,) = plots.write_figures(*load_result(mac_result), tmp_path, families=("mac",))
     with Image.open(written) as image:

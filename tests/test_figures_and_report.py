@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 import reference as ref
-from aerocomm_cli import methods, report
+from aerocomm_cli import methods
+from aerocomm_cli.runs import reproduce as report
 from aerocomm_cli.cli import app
-from aerocomm_cli.hdf5 import read_solution, write_solution
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.io.hdf5 import read_solution, write_solution
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from conftest import PAPER_SINGLE, ROOT, SCENARIOS, the_result
 
@@ -195,8 +196,8 @@ def test_the_committed_report_is_current():
 
 
 def test_plot_draws_the_capacity_region_at_the_chosen_instants(solved, runner, tmp_path):
-    from aerocomm_cli.hdf5 import load_result
-    from aerocomm_cli.plots import capacity_region_figure
+    from aerocomm_cli.io.hdf5 import load_result
+    from aerocomm_cli.figures.plots import capacity_region_figure
 
     folder, _ = solved["two-node-mac"]
     result = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--at", "8",

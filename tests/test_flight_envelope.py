@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import aerocomm_cli as ac
-from aerocomm_cli.simulation import SHORT_FRACTION, simulate
-from aerocomm_cli.simulation.envelope import (cell_speed_range_mps, cells_time_range_s, flown_speed_mps,
+from aerocomm_cli.analysis.simulation import SHORT_FRACTION, simulate
+from aerocomm_cli.analysis.simulation.envelope import (cell_speed_range_mps, cells_time_range_s, flown_speed_mps,
                                               step_speed_range_mps, steps_distance_range_m)
-from aerocomm_cli.simulation.truth import draw
-from aerocomm_cli.simulation.world import POLICIES
+from aerocomm_cli.analysis.simulation.truth import draw
+from aerocomm_cli.analysis.simulation.world import POLICIES
 
 SPEED = "speed_error: {std: 0.5 m/s, correlation_time: 30 s}"
 CHANNEL = ("gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "

@@ -10,10 +10,11 @@ import h5py
 import numpy as np
 import pytest
 
-from aerocomm_cli import frames, hdf5, methods
+from aerocomm_cli.io import frames, hdf5
+from aerocomm_cli import methods
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 
 from conftest import MAC, SCENARIOS

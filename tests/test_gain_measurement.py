@@ -13,9 +13,9 @@ from typer.testing import CliRunner
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.simulation import simulate
-from aerocomm_cli.simulation.estimator import GainEstimator, corrected_offset_dB
-from aerocomm_cli.simulation.truth import draw
+from aerocomm_cli.analysis.simulation import simulate
+from aerocomm_cli.analysis.simulation.estimator import GainEstimator, corrected_offset_dB
+from aerocomm_cli.analysis.simulation.truth import draw
 from conftest import one_error_line
 
 CHANNEL = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "

@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 import yaml
 
-from aerocomm_cli import api, geometry, methods
+from aerocomm_cli import api, methods
+from aerocomm_cli.core import geometry
 from aerocomm_cli.cli import app
-from aerocomm_cli.hdf5 import load_result
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.io.hdf5 import load_result
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
-from aerocomm_cli.verify import verify
+from aerocomm_cli.verification.verify import verify
 from conftest import PAPER_SINGLE, SCENARIOS, problem_of, solve, the_result
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"

@@ -8,10 +8,10 @@ import textwrap
 import numpy as np
 import pytest
 
-from aerocomm_cli import figure_layout, geometry_figures, plots
+from aerocomm_cli.figures import layout as figure_layout, geometry as geometry_figures, plots
 from aerocomm_cli.cli import app
-from aerocomm_cli.hdf5 import load_result
-from aerocomm_cli.units import BITS_PER_MB, BITS_PER_MBIT
+from aerocomm_cli.io.hdf5 import load_result
+from aerocomm_cli.core.units import BITS_PER_MB, BITS_PER_MBIT
 
 COMMON = """\
 horizon: 20 min

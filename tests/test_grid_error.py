@@ -18,7 +18,7 @@ import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import AerocommError
 from aerocomm_cli.methods import METHODS, grid_error_rel
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from conftest import the_result
 
 DRIFTING = """

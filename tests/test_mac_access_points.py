@@ -190,7 +190,7 @@ def two_ap_raw(count: int, *, intervals: int = 60, links=None, method: str = "au
 
 
 def build(raw: dict):
-    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.model.problem import build_problem
     from aerocomm_cli.scenario import scenario_from_dict
 
     return build_problem(scenario_from_dict(raw))

@@ -16,7 +16,7 @@ import pytest
 
 from aerocomm_cli import api
 from aerocomm_cli.methods import mac
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 
 
 def parallel_tracks(count: int, data: str, intervals: int, **solver) -> dict:

@@ -1,4 +1,4 @@
-"""The exact capacity-region check (aerocomm_cli/polymatroid.py) against enumerating every face,
+"""The exact capacity-region check (aerocomm_cli/core/polymatroid.py) against enumerating every face,
 its use in the verification, and the guards that keep 17..64 nodes from enumerating 2^n faces."""
 
 from __future__ import annotations
@@ -10,12 +10,14 @@ import pytest
 import yaml
 
 import aerocomm_cli as ac
-from aerocomm_cli import limits, polymatroid, verify
+from aerocomm_cli import limits
+from aerocomm_cli.core import polymatroid
+from aerocomm_cli.verification import verify
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.methods import transcription
-from aerocomm_cli.physics import capacity_bps
-from aerocomm_cli.problem import build_problem
-from aerocomm_cli.solution import subset_masks
+from aerocomm_cli.core.physics import capacity_bps
+from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.model.solution import subset_masks
 from conftest import SCENARIOS
 
 BANDWIDTH_HZ = 1e5

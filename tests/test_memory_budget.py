@@ -17,10 +17,12 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-from aerocomm_cli import api, memory, swarms
+from aerocomm_cli import api
+from aerocomm_cli.methods import memory
+from aerocomm_cli.scenario import swarms
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from conftest import PAPER_SINGLE, ROOT, one_error_line
 
 runner = CliRunner()
@@ -185,7 +187,8 @@ def test_16_relaying_nodes_at_400_intervals_are_estimated_beyond_any_workstation
 
 _CHILD = """
 import json, sys
-from aerocomm_cli import api, swarms
+from aerocomm_cli import api
+from aerocomm_cli.scenario import swarms
 mapping = swarms.swarm(4, relaying=True, intervals=100)
 mapping["solver"]["method"] = "transcription"
 solution = api.solve(api.load(mapping))

@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 import yaml
 
-from aerocomm_cli import api, swarms
+from aerocomm_cli import api
+from aerocomm_cli.scenario import swarms
 from aerocomm_cli.methods import network, transcription
-from aerocomm_cli.polymatroid import membership
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.core.polymatroid import membership
+from aerocomm_cli.model.problem import build_problem
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
@@ -123,7 +124,7 @@ def test_network_refuses_free_speeds():
 @pytest.mark.parametrize("name", sorted(swarms.SHIPPED))
 def test_shipped_swarms_are_what_the_generator_writes_and_validate(name):
     text = (SCENARIOS / name).read_text(encoding="utf-8")
-    assert text == swarms.render(name), "run `make swarms` after changing aerocomm_cli/swarms.py"
+    assert text == swarms.render(name), "run `make swarms` after changing aerocomm_cli/scenario/swarms.py"
     scenario = api.load(SCENARIOS / name)
     problem = build_problem(scenario)
     expected = swarms.SHIPPED[name]

@@ -11,11 +11,11 @@ import yaml
 
 import reference as ref
 from aerocomm_cli import methods
-from aerocomm_cli.capacity import network_capacity, single_node_capacity
+from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError
-from aerocomm_cli.hdf5 import read_solution
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.io.hdf5 import read_solution
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import scenario_from_dict
 from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, problem_of, solve, the_result
 

@@ -16,8 +16,8 @@ import yaml
 import reference as ref
 from aerocomm_cli import __version__
 from aerocomm_cli.cli import app
-from aerocomm_cli.files import atomic_path
-from aerocomm_cli.hdf5 import read_solution
+from aerocomm_cli.io.files import atomic_path
+from aerocomm_cli.io.hdf5 import read_solution
 from conftest import PAPER_SINGLE, ROOT, the_result
 
 
@@ -124,7 +124,7 @@ def test_validate_prints_the_normalized_scenario_in_si(runner):
 
 def test_the_normalized_scenario_is_itself_a_valid_scenario_with_the_same_optimum(runner, tmp_path):
     from aerocomm_cli import methods
-    from aerocomm_cli.problem import build_problem
+    from aerocomm_cli.model.problem import build_problem
     from aerocomm_cli.scenario import load_scenario
 
     result = runner.invoke(app, ["validate", str(PAPER_SINGLE)])

@@ -16,10 +16,11 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from aerocomm_cli import cli, examples
+from aerocomm_cli import cli
+from aerocomm_cli.io import examples
 from aerocomm_cli.cli import app
 from aerocomm_cli.scenario import read_yaml_mapping
-from aerocomm_cli.sweep import load_sweep
+from aerocomm_cli.runs.sweep import load_sweep
 from conftest import ROOT, SCENARIOS, one_error_line
 
 SHIPPED = {path.stem: path for path in sorted(SCENARIOS.glob("*.yaml"))} | {

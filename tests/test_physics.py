@@ -8,8 +8,8 @@ import casadi
 import numpy as np
 import pytest
 
-from aerocomm_cli import physics
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.core import physics
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from conftest import PAPER_SINGLE
 

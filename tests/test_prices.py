@@ -17,11 +17,11 @@ import numpy as np
 import pytest
 
 import aerocomm_cli as ac
-from aerocomm_cli import prices
-from aerocomm_cli.tables import prices_line
-from aerocomm_cli.hdf5 import read_solution
-from aerocomm_cli.schemas import validate_summary
-from aerocomm_cli.units import BITS_PER_MB
+from aerocomm_cli.model import prices
+from aerocomm_cli.cli.tables import prices_line
+from aerocomm_cli.io.hdf5 import read_solution
+from aerocomm_cli.io.schemas import validate_summary
+from aerocomm_cli.core.units import BITS_PER_MB
 
 AGREEMENT_REL = 1e-2
 """A price against its finite difference, where the optimum is smooth there."""

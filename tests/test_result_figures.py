@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from aerocomm_cli.overview_figures import sweep_figure, sweep_savings_figure
-from aerocomm_cli.sweep.points import load_sweep
+from aerocomm_cli.figures.overview import sweep_figure, sweep_savings_figure
+from aerocomm_cli.runs.sweep.points import load_sweep
 from conftest import SCENARIOS
 
 POLICIES = ("cruise-waterfill", "cruise-constant-power", "cruise-full-power")
@@ -102,7 +102,7 @@ def test_infeasible_baselines_of_a_savings_sweep_are_marked_apart_from_the_savin
 def _flight(policy: str, plan, total_J: float, delivered: float, wobble: float = 0.0):
     """A flight of ``policy`` that follows ``plan`` (a one-node Solution) with its powers scaled by
     ``1 + wobble``, spends ``total_J`` and delivers the fraction ``delivered`` of the data."""
-    from aerocomm_cli.simulation.world import Flight
+    from aerocomm_cli.analysis.simulation.world import Flight
 
     node = plan.nodes[0]
     return Flight(policy=policy, time_s=plan.time_s, distance_m={node.id: node.distance_m},
@@ -123,7 +123,7 @@ def _simulation(plan, runs: list[dict]):
     """A SimulationResult of ``runs``: per run, per policy, (total energy [kJ], fraction delivered)."""
     from types import SimpleNamespace
 
-    from aerocomm_cli.simulation import RunResult, SimulationResult
+    from aerocomm_cli.analysis.simulation import RunResult, SimulationResult
 
     return SimulationResult(
         scenario_name="synthetic", simulation=SimpleNamespace(replan_every=10.0), nominal=plan,
@@ -143,7 +143,7 @@ def _runs(count: int, short_every: int) -> list[dict]:
 
 
 def test_runs_that_delivered_less_are_drawn_apart_not_among_the_cheap_ones(plan):
-    from aerocomm_cli.simulation.figures import energy_histogram
+    from aerocomm_cli.figures.simulation import energy_histogram
 
     figure = energy_histogram(_simulation(plan, _runs(12, short_every=3)))
     histogram, short = figure.axes
@@ -160,7 +160,7 @@ def test_runs_that_delivered_less_are_drawn_apart_not_among_the_cheap_ones(plan)
 
 
 def test_a_simulation_whose_runs_all_delivered_has_no_panel_of_short_runs(plan):
-    from aerocomm_cli.simulation.figures import energy_histogram
+    from aerocomm_cli.figures.simulation import energy_histogram
 
     figure = energy_histogram(_simulation(plan, _runs(6, short_every=0)))
     assert len(figure.axes) == 1 and "short" not in figure.axes[0].get_title()
@@ -185,7 +185,7 @@ def _over(rgba, background) -> np.ndarray:
 def test_the_fan_chart_bands_stand_out_from_the_page_from_each_other_and_from_the_median(plan):
     """Two nodes' colours at 5-95 % over 25-75 %: the outer band contrasts with white, the inner one with
     the outer, and the median with the inner band (at least 1.3:1, 1.3:1 and 2.5:1)."""
-    from aerocomm_cli.simulation.figures import fan_chart
+    from aerocomm_cli.figures.simulation import fan_chart
     from matplotlib.collections import PolyCollection
 
     figure = fan_chart(_simulation(plan, _runs(8, short_every=0)))
@@ -221,7 +221,7 @@ def test_a_combination_none_of_whose_points_solved_is_named_by_its_mark_in_the_s
 
 
 def test_a_simulation_where_no_run_delivered_everything_has_no_empty_histogram(plan):
-    from aerocomm_cli.simulation.figures import energy_histogram
+    from aerocomm_cli.figures.simulation import energy_histogram
 
     runs = [{"clairvoyant": (300.0, 0.9), "closed-loop": (295.0, 0.85), "open-loop": (280.0, 0.8)}] * 5
     (short,) = energy_histogram(_simulation(plan, runs)).axes
@@ -233,7 +233,7 @@ def test_the_fan_chart_shows_milliwatts_in_milliwatts(plan):
     """A plan of milliwatts (the paper's powers scaled down) gets a power axis in mW, not a line at zero."""
     import dataclasses
 
-    from aerocomm_cli.simulation.figures import fan_chart
+    from aerocomm_cli.figures.simulation import fan_chart
 
     node = plan.nodes[0]
     quiet = dataclasses.replace(plan, nodes=[dataclasses.replace(node, power_W=node.power_W * 1e-4)])

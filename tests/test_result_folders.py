@@ -8,7 +8,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from aerocomm_cli.result_folders import result_folder, safe_name
+from aerocomm_cli.io.result_folders import result_folder, safe_name
 from conftest import PAPER_FIXED, one_error_line
 
 runner = CliRunner()

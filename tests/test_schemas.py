@@ -4,7 +4,7 @@ Every shipped scenario validates against the scenario schema; files the tool rej
 structural reason (an unknown key, a wrong type) are rejected by the schema too, and files it
 accepts are accepted. Every summary a solve produces validates against the summary schema.
 
-Other tests can check a summary with :func:`aerocomm_cli.schemas.validate_summary`, or take the
+Other tests can check a summary with :func:`aerocomm_cli.io.schemas.validate_summary`, or take the
 ``summary_validator`` fixture below.
 """
 
@@ -24,7 +24,7 @@ import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.scenario import parse_yaml_mapping, read_yaml_mapping, scenario_json_schema
-from aerocomm_cli.schemas import (
+from aerocomm_cli.io.schemas import (
     METHOD_NAMES,
     SOLVER_FIELDS,
     VERIFICATION_METRICS,
@@ -32,7 +32,7 @@ from aerocomm_cli.schemas import (
     summary_json_schema,
     validate_summary,
 )
-from aerocomm_cli.solution import SolverStats
+from aerocomm_cli.model.solution import SolverStats
 from conftest import PAPER_SINGLE, ROOT, SCENARIOS, the_result
 
 SHIPPED = sorted(SCENARIOS.glob("*.yaml"))

@@ -169,7 +169,7 @@ def test_verify_names_the_kind_of_a_result_it_does_not_re_check(results, runner,
 def test_reading_a_simulation_as_a_solution_says_what_it_is(results):
     import aerocomm_cli as ac
     from aerocomm_cli.errors import ScenarioError
-    from aerocomm_cli.simulation.outputs import read_result
+    from aerocomm_cli.io.simulation_file import read_result
 
     path = results[0] / "closed-loop-single-node" / "simulation.h5"
     with pytest.raises(ScenarioError, match="expected a solution.h5, got a simulation.h5"):

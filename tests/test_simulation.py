@@ -16,8 +16,8 @@ from typer.testing import CliRunner
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.simulation import SHORT_FRACTION, simulate
-from aerocomm_cli.simulation.world import POLICIES
+from aerocomm_cli.analysis.simulation import SHORT_FRACTION, simulate
+from aerocomm_cli.analysis.simulation.world import POLICIES
 from conftest import result_folder
 
 CHANNEL_ERRORS = ("simulation.truth={gain_error: {std: 2 dB}, path_loss_exponent_error: {std: 0.03}, "

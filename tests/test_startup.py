@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from aerocomm_cli import units
+from aerocomm_cli.core import units
 from conftest import result_folder
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -48,7 +48,7 @@ def test_importing_the_cli_loads_no_solver_plotting_file_or_cluster_library():
 
 def test_importing_the_cli_loads_neither_numpy_pydantic_yaml_nor_rich():
     """``aerocomm --help`` pays for typer (and its rich help) only."""
-    loaded = _loaded_after("import aerocomm_cli.cli", SCENARIO_READING + TABLES + ("aerocomm_cli.sweep",))
+    loaded = _loaded_after("import aerocomm_cli.cli", SCENARIO_READING + TABLES + ("aerocomm_cli.runs.sweep",))
     assert not any(loaded.values()), [name for name, present in loaded.items() if present]
 
 
@@ -76,7 +76,7 @@ def test_a_json_solve_loads_no_rich_casadi_or_matplotlib(tmp_path):
 @pytest.mark.skipif(sys.platform != "linux", reason="figures are drawn in forked processes on Linux only")
 def test_a_solve_with_figures_leaves_matplotlib_to_the_processes_that_draw(tmp_path):
     """With a core to spare, the process that solves never loads matplotlib: the drawing process
-    it forked before reading the scenario did (``aerocomm_cli.drawing``)."""
+    it forked before reading the scenario did (``aerocomm_cli.figures.drawing``)."""
     two_cpus = "import os\nos.cpu_count = lambda: 2\n"
     loaded = _loaded_after(two_cpus + _invoking("solve", "scenarios/paper_single_node.yaml", "--set",
                                                 "solver.intervals=200", "-o", str(tmp_path)), ("matplotlib", "h5py"))
@@ -139,14 +139,15 @@ def test_the_methods_load_on_demand_and_stay_listed_in_order():
 
 def test_the_cli_imports_without_fcntl():
     """Windows has no fcntl: the sweep lock picks msvcrt or fcntl when it locks."""
-    code = "import sys\nsys.modules['fcntl'] = None\nimport aerocomm_cli.cli\nimport aerocomm_cli.sweep\nprint('ok')"
+    code = "import sys\nsys.modules['fcntl'] = None\nimport aerocomm_cli.cli\nimport aerocomm_cli.runs.sweep\nprint('ok')"
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
     assert done.returncode == 0, done.stderr
     assert done.stdout.strip() == "ok"
 
 
 def test_the_figure_formats_the_cli_offers_are_the_ones_plots_writes():
-    from aerocomm_cli import cli, plots
+    from aerocomm_cli import cli
+    from aerocomm_cli.figures import plots
 
     assert tuple(member.value for member in cli.FigureFormat) == plots.FORMATS
 

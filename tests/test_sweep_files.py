@@ -13,7 +13,7 @@ import yaml
 
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
-from aerocomm_cli.sweep import load_sweep, read_rows, run_sweep, sweep_json_schema
+from aerocomm_cli.runs.sweep import load_sweep, read_rows, run_sweep, sweep_json_schema
 from conftest import PAPER_SINGLE, SCENARIOS
 
 SHIPPED_SWEEPS = sorted((SCENARIOS / "sweeps").glob("*.yaml"))

@@ -15,8 +15,8 @@ import pytest
 
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import OutputError
-from aerocomm_cli.sweep import executors, load_sweep, read_rows, run_sweep
-from aerocomm_cli.sweep.store import _append
+from aerocomm_cli.runs.sweep import executors, load_sweep, read_rows, run_sweep
+from aerocomm_cli.runs.sweep.store import _append
 from conftest import PAPER_SINGLE, ROOT, one_error_line
 
 FAST = """\

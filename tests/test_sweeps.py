@@ -13,9 +13,9 @@ import pytest
 
 from aerocomm_cli import methods
 from aerocomm_cli.cli import app
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
-from aerocomm_cli.sweep import load_sweep, read_rows, run_sweep
+from aerocomm_cli.runs.sweep import load_sweep, read_rows, run_sweep
 from aerocomm_cli.errors import ScenarioError
 from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, ROOT, SCENARIOS
 
@@ -240,7 +240,7 @@ def test_switching_on_solution_files_writes_them_without_repeating_rows(tmp_path
 
 def test_an_unreachable_dask_scheduler_is_one_line_and_writes_nothing(runner, tmp_path, monkeypatch):
     pytest.importorskip("dask.distributed")
-    from aerocomm_cli.sweep import executors
+    from aerocomm_cli.runs.sweep import executors
 
     monkeypatch.setattr(executors, "_DASK_CONNECT_TIMEOUT_S", 1.0)  # nothing listens there: it waits it out
     result = runner.invoke(app, ["sweep", str(write(tmp_path, SMALL)), "--output", str(tmp_path / "out"),
@@ -251,7 +251,7 @@ def test_an_unreachable_dask_scheduler_is_one_line_and_writes_nothing(runner, tm
 
 
 def test_the_sweep_plot_has_one_line_per_combination_of_the_other_keys_in_file_order(tmp_path):
-    from aerocomm_cli.overview_figures import sweep_figure
+    from aerocomm_cli.figures.overview import sweep_figure
 
     text = SMALL + "  nodes.U1.altitude: [1000 m, 1200 m]\n"
     sweep = load_sweep(write(tmp_path, text))
@@ -402,7 +402,7 @@ def test_the_time_left_is_readable_from_the_start():
 
 
 def test_the_sweep_figures_name_their_axes_with_units_and_keep_the_legend_below(data_sweep, tmp_path):
-    from aerocomm_cli.overview_figures import sweep_figure
+    from aerocomm_cli.figures.overview import sweep_figure
 
     sweep, folder = data_sweep
     figure = sweep_figure(sweep, read_rows(folder / "sweep.csv"))

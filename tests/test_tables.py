@@ -9,7 +9,7 @@ import re
 import pytest
 
 from aerocomm_cli.cli import app
-from aerocomm_cli.units import energy_column, energy_unit, format_energy, readable
+from aerocomm_cli.core.units import energy_column, energy_unit, format_energy, readable
 from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 FERRY = SCENARIOS / "ground_sensors_ferry.yaml"

@@ -15,14 +15,16 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
-from aerocomm_cli import methods, physics, sweep
-from aerocomm_cli.capacity import network_capacity, single_node_capacity
+from aerocomm_cli import methods
+from aerocomm_cli.runs import sweep
+from aerocomm_cli.core import physics
+from aerocomm_cli.analysis.capacity import network_capacity, single_node_capacity
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError, SolverError
-from aerocomm_cli.hdf5 import load_result
-from aerocomm_cli.problem import build_problem
+from aerocomm_cli.io.hdf5 import load_result
+from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
-from aerocomm_cli.verify import verify
+from aerocomm_cli.verification.verify import verify
 from conftest import PAPER_SINGLE, SCENARIOS, the_result
 
 SHIPPED = sorted(path for path in SCENARIOS.glob("*.yaml") if not path.stem.startswith(("swarm_", "mac_64")))
