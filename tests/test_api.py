@@ -1,4 +1,4 @@
-"""The public API (issue 12): load, solve, read and the Solution's methods, on which the CLI is built."""
+"""The public API: load, solve, read and the Solution's methods, on which the CLI is built."""
 
 from __future__ import annotations
 
@@ -11,14 +11,12 @@ import yaml
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import InfeasibleError, ScenarioError
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
-
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE
 
 
-@pytest.fixture(scope="module")
-def mac():
-    return ac.solve(ac.load(MAC))
+@pytest.fixture
+def mac(mac_solution):
+    return mac_solution
 
 
 def test_load_takes_a_path_a_string_path_yaml_text_and_a_mapping():

@@ -13,9 +13,8 @@ from aerocomm_cli.analysis import compare
 from aerocomm_cli import pipeline
 from aerocomm_cli.cli import app
 from aerocomm_cli.io.hdf5 import read_solution
-from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, result_folder, the_result
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 PATH = "{start: -10833.333333333334, end: 10833.333333333334}"
 """The paper's default path written out, so that a change of horizon does not move it."""
 LENGTH_M = 21666.666666666668
@@ -31,8 +30,8 @@ def compared(path, *overrides) -> compare.Comparison:
 
 
 @pytest.fixture(scope="module")
-def mac():
-    return compared(MAC)
+def mac(mac_solution):
+    return compare.compare(mac_solution.problem, mac_solution)
 
 
 # --------------------------------------------------------------------------- the policies

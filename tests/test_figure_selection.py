@@ -12,9 +12,8 @@ from PIL import Image
 from aerocomm_cli import api
 from aerocomm_cli.figures import plots
 from aerocomm_cli.cli import app
-from conftest import PAPER_SINGLE, SCENARIOS, one_error_line, the_result
+from conftest import MAC, PAPER_SINGLE, SCENARIOS, one_error_line, the_result
 
-MAC = SCENARIOS / "paper_two_node_mac.yaml"
 FAST = ["--set", "solver.intervals=200"]
 FIGURE_FAMILIES = ("node", "nodes", "buffers", "geometry", "energy", "mac", "multiple_access", "capacity_region")
 """The names of ``--figures``, as docs/outputs.md gives them."""
@@ -146,12 +145,10 @@ def test_the_buffers_of_a_crowd_have_a_legend_of_kinds_of_line_not_of_nodes(swar
     assert axis.get_title() == "swarm-16-relaying: buffers of 16 nodes, colours by node"
 
 
-def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path):
-    """31 figures of this swarm took 24.8 s to draw against a 7.5 s solve; its default figures now cost
-    less than the solve, in processor time (of this process alone: drawn here, one after the other)."""
-    started = time.process_time()
-    solution = api.solve(api.load(SCENARIOS / "swarm_16_relaying.yaml"))
-    solving = time.process_time() - started
+def test_drawing_a_swarm_costs_less_than_solving_it(tmp_path, swarm_16_solved):
+    """A swarm's default figures (a few of all nodes, not 31 of one each) cost less than its solve, in
+    processor time (of this process alone: drawn here, one after the other)."""
+    solution, solving = swarm_16_solved
     started = time.process_time()
     written = plots.write_figures(solution, solution.problem, tmp_path, workers=1)
     drawing = time.process_time() - started
@@ -172,3 +169,12 @@ def test_plot_asked_for_figures_the_result_does_not_have_says_which_it_has(runne
                                 "--figures", "capacity_region,mac"])
     assert one_error_line(asked) == ("error: --figures: this result has no figure of mac, capacity_region "
                                      "(its figures: node_U1, buffers, geometry, energy)")
+
+
+def test_plot_at_on_a_result_without_a_capacity_region_is_bad_input_and_writes_nothing(runner, tmp_path,
+                                                                                         paper_solved_with_figures):
+    _, folder = paper_solved_with_figures
+    out = tmp_path / "figures"
+    plotted = runner.invoke(app, ["plot", str(folder / "solution.h5"), "-o", str(out), "--at", "5"])
+    assert plotted.exit_code == 1 and "no capacity-region figure" in plotted.stderr
+    assert not out.exists()
