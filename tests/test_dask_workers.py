@@ -124,9 +124,9 @@ def test_a_scheduler_file_names_the_scheduler(runner, sweep_path, tmp_path, clus
 def test_the_deadlines_are_the_ones_the_sweep_guide_states():
     """The tests that wait for a deadline shorten it; the deadlines themselves are docs/sweeps.md's."""
     guide = " ".join((ROOT / "docs" / "sweeps.md").read_text(encoding="utf-8").split())
-    assert (f"The scheduler has {executors._DASK_CONNECT_TIMEOUT_S:g} s to answer as one (whatever listens at "
-            f"the address), and {executors._DASK_WORKERS_TIMEOUT_S:g} s to have a worker") in guide
-    assert (executors._DASK_CONNECT_TIMEOUT_S, executors._DASK_WORKERS_TIMEOUT_S) == (10.0, 30.0)
+    assert (f"The scheduler has {dask_cluster.CONNECT_TIMEOUT_S:g} s to answer as one (whatever listens at "
+            f"the address), and {dask_cluster.WORKERS_TIMEOUT_S:g} s to have a worker") in guide
+    assert (dask_cluster.CONNECT_TIMEOUT_S, dask_cluster.WORKERS_TIMEOUT_S) == (10.0, 30.0)
 
 
 @pytest.mark.parametrize(("arguments", "content", "message"), [
@@ -145,7 +145,7 @@ def test_the_deadlines_are_the_ones_the_sweep_guide_states():
 ])
 def test_a_bad_scheduler_file_is_one_line_and_writes_nothing(runner, sweep_path, tmp_path, monkeypatch, arguments,
                                                              content, message):
-    monkeypatch.setattr(executors, "_DASK_CONNECT_TIMEOUT_S", 1.0)  # nothing listens there: it waits it out
+    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 1.0)  # nothing listens there: it waits it out
     scheduler_file = tmp_path / "scheduler.json"
     if content is not None:
         scheduler_file.write_text(content)
