@@ -28,7 +28,7 @@ from aerocomm_cli.runs.sweep import RESULT_COLUMNS
 from conftest import ROOT, SCENARIOS
 
 DOCS = ROOT / "docs"
-PAGES = ("README.md", "model.md", "methods.md", "scenarios.md", "outputs.md", "sweeps.md", "api.md")
+PAGES = ("README.md", "model.md", "methods.md", "scenarios.md", "outputs.md", "sweeps.md", "api.md", "architecture.md")
 
 
 def python_blocks(markdown: str) -> list[str]:
