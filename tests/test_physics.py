@@ -81,3 +81,43 @@ def test_numpy_and_casadi_give_the_same_numbers():
     ):
         evaluated = casadi.Function("f", [symbol], [function(symbol)])(args)
         np.testing.assert_allclose(np.asarray(evaluated).ravel(), function(args), rtol=1e-14)
+
+
+ROTOR = {"profile_power_W": 79.86, "induced_power_W": 88.63, "tip_speed_mps": 120.0, "induced_velocity_mps": 4.03,
+         "fuselage_drag_ratio": 0.6, "air_density_kgpm3": 1.225, "solidity": 0.05, "disc_area_m2": 0.503}
+"""The rotary-wing aircraft of Zeng, Xu and Zhang (IEEE TWC 2019), Table I."""
+
+
+def test_rotary_power_of_the_reference_aircraft_at_hover_and_at_its_best_speeds():
+    """Hover 168.49 W = P0 + Pi; least power about 126.0 W near 10.2 m/s (the maximum-endurance speed);
+    least energy per metre about 8.83 J/m near 18.3 m/s (the maximum-range speed): Zeng, Xu and Zhang
+    (TWC 2019), Fig. 2, found here on a 0.1 mm/s grid."""
+    speeds = np.linspace(0.0, 40.0, 400_001)
+    power = physics.rotary_power_W(speeds, **ROTOR)
+    assert power[0] == pytest.approx(168.49, abs=1e-9)
+    assert power.min() == pytest.approx(126.0, abs=0.05) and speeds[power.argmin()] == pytest.approx(10.2, abs=0.05)
+    per_metre = power[1:] / speeds[1:]
+    assert per_metre.min() == pytest.approx(8.83, abs=0.005)
+    assert speeds[1:][per_metre.argmin()] == pytest.approx(18.3, abs=0.05)
+
+
+def test_rotary_power_is_the_papers_formula_without_its_cancellation():
+    """The induced term in its stable form equals the paper's ``(sqrt(1 + V^4/(4 v0^4)) - V^2/(2 v0^2))^(1/2)``
+    where that is well conditioned, and keeps its asymptote ``v0 / V`` where the paper's form cancels."""
+    v0 = ROTOR["induced_velocity_mps"]
+    for speed in (0.0, 1.0, 5.0, 10.0, 20.0, 30.0):
+        written = (ROTOR["profile_power_W"] * (1 + 3 * speed**2 / ROTOR["tip_speed_mps"] ** 2)
+                   + ROTOR["induced_power_W"] * math.sqrt(math.sqrt(1 + speed**4 / (4 * v0**4)) - speed**2 / (2 * v0**2))
+                   + 0.5 * 0.6 * 1.225 * 0.05 * 0.503 * speed**3)
+        assert physics.rotary_power_W(speed, **ROTOR) == pytest.approx(written, rel=1e-12)
+    fast = 1e5  # m/s: the term tends to Pi v0 / V; the paper's form is rounding noise here
+    induced_only = {**ROTOR, "profile_power_W": 0.0, "fuselage_drag_ratio": 0.0}
+    paper_form = math.sqrt(math.sqrt(1 + fast**4 / (4 * v0**4)) - fast**2 / (2 * v0**2))
+    assert abs(paper_form - v0 / fast) > v0 / fast  # more than 100 % off
+    assert physics.rotary_power_W(fast, **induced_only) == pytest.approx(ROTOR["induced_power_W"] * v0 / fast, rel=1e-9)
+
+
+def test_rotary_power_takes_casadi_expressions():
+    speed = casadi.SX.sym("v")
+    expression = casadi.Function("p", [speed], [physics.rotary_power_W(speed, **ROTOR)])
+    assert float(expression(12.5)) == pytest.approx(float(physics.rotary_power_W(12.5, **ROTOR)), rel=1e-14)

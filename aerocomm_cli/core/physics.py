@@ -191,3 +191,48 @@ def induced_drag_coefficient(
     """``C2 = 2 (m g)^2 / (pi e0 AR rho S)`` [kg m^3/s^4]: lift equals weight in level flight."""
     weight_N = mass_kg * STANDARD_GRAVITY_MPS2
     return 2 * weight_N**2 / (math.pi * oswald_efficiency * aspect_ratio * air_density_kgpm3 * wing_area_m2)
+
+
+def rotary_power_W(speed_mps: Any, profile_power_W: float, induced_power_W: float, tip_speed_mps: float,
+                   induced_velocity_mps: float, fuselage_drag_ratio: float, air_density_kgpm3: float,
+                   solidity: float, disc_area_m2: float) -> Any:
+    """Propulsion power of a rotary-wing aircraft in level flight at speed ``V`` (Zeng, Xu and Zhang,
+    "Energy minimization for wireless communication with rotary-wing UAV", IEEE TWC 2019, eq. 12)::
+
+        P(V) = P0 (1 + 3 V^2 / U_tip^2)                                 blade profile
+             + Pi (sqrt(1 + V^4 / (4 v0^4)) - V^2 / (2 v0^2))^(1/2)     induced
+             + d0 rho s A V^3 / 2                                       parasite (fuselage)
+
+    The induced term is evaluated as ``(sqrt(1 + a^2) + a)^(-1/2)`` with ``a = V^2 / (2 v0^2)``, the
+    same value without the cancellation of two large terms at high speed. ``P(0) = P0 + Pi`` is the
+    hover power. ``P`` is not convex near hover (the induced term falls, then the others rise).
+
+    Parameters
+    ----------
+    speed_mps
+        ``V >= 0`` [m/s].
+    profile_power_W, induced_power_W
+        ``P0`` and ``Pi``, the blade profile and induced power in hover [W].
+    tip_speed_mps
+        Rotor blade tip speed ``U_tip`` [m/s].
+    induced_velocity_mps
+        Mean rotor induced velocity in hover ``v0`` [m/s].
+    fuselage_drag_ratio
+        ``d0`` [-].
+    air_density_kgpm3
+        ``rho`` [kg/m^3].
+    solidity
+        Rotor solidity ``s`` [-].
+    disc_area_m2
+        Rotor disc area ``A`` [m^2].
+
+    Returns
+    -------
+    Power [W].
+    """
+    backend = _backend(speed_mps)
+    ratio = speed_mps**2 / (2 * induced_velocity_mps**2)
+    induced = induced_power_W / backend.sqrt(backend.sqrt(1 + ratio**2) + ratio)
+    profile = profile_power_W * (1 + 3 * speed_mps**2 / tip_speed_mps**2)
+    parasite = 0.5 * fuselage_drag_ratio * air_density_kgpm3 * solidity * disc_area_m2 * speed_mps**3
+    return profile + induced + parasite
