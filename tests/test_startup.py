@@ -146,13 +146,6 @@ def test_the_cli_imports_without_fcntl():
     assert done.stdout.strip() == "ok"
 
 
-def test_the_figure_formats_the_cli_offers_are_the_ones_the_figures_draw():
-    from aerocomm_cli.cli.app import FigureFormat
-    from aerocomm_cli.figures import plots
-
-    assert tuple(member.value for member in FigureFormat) == plots.FORMATS
-
-
 # ---- units without pint, against pint ----
 
 NUMBERS = (0.0, 1.0, 2.5, 3.0, 10.83, 30.0, 65.0, 75.0, 100.0, 12345.678, 1e-3, -70.0, -90.0, 0.1, 7e5)

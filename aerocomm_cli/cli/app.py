@@ -23,13 +23,6 @@ from aerocomm_cli import api
 from aerocomm_cli.cli import console
 from aerocomm_cli.errors import AerocommError, ScenarioError
 
-FIGURE_FORMATS: tuple[str, ...] = tuple(api.FIGURE_FORMATS)
-FIGURE_NAMES: tuple[str, ...] = tuple(api.FIGURE_FAMILIES)
-DPI_RANGE: tuple[int, int] = api.DPI_RANGE
-DEFAULT_DPI: int = api.DEFAULT_DPI
-"""What the figure options offer, from the API: the formats, the figure families, the range and the
-default of the resolution [dots per inch]."""
-
 _UsageError = next(kind for kind in typer.BadParameter.__mro__ if kind.__name__ == "UsageError")
 """Click's UsageError, from whichever click typer uses (recent typers vendor their own)."""
 
@@ -62,14 +55,14 @@ app = typer.Typer(
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
-FigureFormat = Enum("FigureFormat", {name: name for name in FIGURE_FORMATS}, type=str)
+FigureFormat = Enum("FigureFormat", {name: name for name in api.FIGURE_FORMATS}, type=str)
 FormatOption = Annotated[FigureFormat, typer.Option("--format", help="Figure file format.")]
 FiguresOption = Annotated[list[str], typer.Option(
-    "--figures", metavar="NAME,...", help=f"Only these figures (repeatable): {', '.join(FIGURE_NAMES)} "
+    "--figures", metavar="NAME,...", help=f"Only these figures (repeatable): {', '.join(api.FIGURE_FAMILIES)} "
     "(default: those that suit the network; a swarm gets nodes and multiple_access instead of node and mac).")]
 DpiOption = Annotated[str | None, typer.Option(
     "--dpi", metavar="N",
-    help=f"Figure resolution, {DPI_RANGE[0]} to {DPI_RANGE[1]} dots per inch (default {DEFAULT_DPI}).",
+    help=f"Figure resolution, {api.DPI_RANGE[0]} to {api.DPI_RANGE[1]} dots per inch (default {api.DEFAULT_DPI}).",
     show_default=False)]
 Executor = Enum("Executor", {"local": "local", "dask": "dask"}, type=str)
 SchedulerFileOption = Annotated[Path | None, typer.Option(
