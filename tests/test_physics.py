@@ -121,3 +121,41 @@ def test_rotary_power_takes_casadi_expressions():
     speed = casadi.SX.sym("v")
     expression = casadi.Function("p", [speed], [physics.rotary_power_W(speed, **ROTOR)])
     assert float(expression(12.5)) == pytest.approx(float(physics.rotary_power_W(12.5, **ROTOR)), rel=1e-14)
+
+
+def test_the_rotary_hull_is_the_chord_from_hover_tangent_to_the_power_curve():
+    """From hover the hull is the chord to the knot where it touches ``P`` with ``P``'s own slope
+    (6.30 m/s, 135.77 W for the reference aircraft); above the knot the hull is ``P``; below ``P``
+    everywhere; and the hull is convex (checked on a 1 cm/s grid by its second differences)."""
+    knot = physics.rotary_hull_knot_mps(0.0, 30.0, **ROTOR)
+    hover_W, knot_W = physics.rotary_power_W(0.0, **ROTOR), physics.rotary_power_W(knot, **ROTOR)
+    assert (knot_W - hover_W) / knot == pytest.approx(physics.rotary_power_slope_W_per_mps(knot, **ROTOR), rel=1e-9)
+    assert knot == pytest.approx(6.3034, abs=1e-3)
+    speeds = np.linspace(0.0, 30.0, 3001)
+    hull = physics.rotary_hull_power_W(speeds, 0.0, knot, **ROTOR)
+    power = physics.rotary_power_W(speeds, **ROTOR)
+    assert np.all(hull <= power + 1e-9)
+    assert np.array_equal(hull[speeds >= knot], power[speeds >= knot])
+    assert np.all(np.diff(hull, 2) >= -1e-9)
+    assert np.any(np.diff(power, 2) < 0)  # P itself is not convex
+
+
+def test_the_rotary_hull_from_a_speed_above_the_inflection_is_the_power_itself():
+    assert physics.rotary_hull_knot_mps(5.0, 30.0, **ROTOR) == 5.0
+    speeds = np.linspace(5.0, 30.0, 11)
+    assert np.array_equal(physics.rotary_hull_power_W(speeds, 5.0, 5.0, **ROTOR), physics.rotary_power_W(speeds, **ROTOR))
+
+
+def test_the_rotary_power_slope_is_the_derivative_of_the_power():
+    for speed in (0.5, 3.0, 6.3, 10.2, 18.3, 40.0):
+        step = 1e-5
+        numeric = (physics.rotary_power_W(speed + step, **ROTOR) - physics.rotary_power_W(speed - step, **ROTOR)) / (2 * step)
+        assert physics.rotary_power_slope_W_per_mps(speed, **ROTOR) == pytest.approx(numeric, rel=1e-7)
+
+
+def test_the_rotary_hull_takes_casadi_expressions():
+    knot = physics.rotary_hull_knot_mps(0.0, 30.0, **ROTOR)
+    speed = casadi.SX.sym("v")
+    hull = casadi.Function("h", [speed], [physics.rotary_hull_power_W(speed, 0.0, knot, **ROTOR)])
+    for value in (0.0, 3.0, knot, 12.0):
+        assert float(hull(value)) == pytest.approx(float(physics.rotary_hull_power_W(value, 0.0, knot, **ROTOR)), rel=1e-14)

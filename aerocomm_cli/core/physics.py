@@ -236,3 +236,103 @@ def rotary_power_W(speed_mps: Any, profile_power_W: float, induced_power_W: floa
     profile = profile_power_W * (1 + 3 * speed_mps**2 / tip_speed_mps**2)
     parasite = 0.5 * fuselage_drag_ratio * air_density_kgpm3 * solidity * disc_area_m2 * speed_mps**3
     return profile + induced + parasite
+
+
+def rotary_power_slope_W_per_mps(speed_mps: Any, profile_power_W: float, induced_power_W: float,
+                                 tip_speed_mps: float, induced_velocity_mps: float, fuselage_drag_ratio: float,
+                                 air_density_kgpm3: float, solidity: float, disc_area_m2: float) -> Any:
+    """``dP/dV`` [W/(m/s)] of :func:`rotary_power_W` (same parameters), in closed form.
+
+    With ``a = V^2 / (2 v0^2)`` and ``w = sqrt(1 + a^2) + a`` the induced term is ``Pi w^(-1/2)``, and
+    ``dw/dV = w V / (v0^2 sqrt(1 + a^2))``, so its slope is ``-Pi V / (2 v0^2 sqrt(1 + a^2) sqrt(w))``.
+    """
+    backend = _backend(speed_mps)
+    ratio = speed_mps**2 / (2 * induced_velocity_mps**2)
+    root = backend.sqrt(1 + ratio**2)
+    induced = -induced_power_W * speed_mps / (2 * induced_velocity_mps**2 * root * backend.sqrt(root + ratio))
+    profile = 6 * profile_power_W * speed_mps / tip_speed_mps**2
+    parasite = 1.5 * fuselage_drag_ratio * air_density_kgpm3 * solidity * disc_area_m2 * speed_mps**2
+    return profile + induced + parasite
+
+
+_HULL_SAMPLES = 4001
+"""Speeds at which :func:`rotary_hull_knot_mps` looks for the tangent point before bisecting."""
+
+
+def rotary_hull_knot_mps(low_mps: float, high_mps: float, **rotor: float) -> float:
+    """Where the lower convex hull of the rotary power ``P`` on ``[low, high]`` meets ``P`` again [m/s].
+
+    ``P`` (:func:`rotary_power_W`, parameters ``rotor``) is concave from hover up to an inflection
+    speed and convex beyond. Its lower convex hull on ``[low, high]`` is therefore the chord from
+    ``(low, P(low))`` to the knot ``Vk``, where that chord is tangent to ``P``, and ``P`` itself beyond
+    ``Vk``: ``Vk`` is the root of ``h(V) = P(V) - P(low) - P'(V) (V - low)``, positive while ``P`` is
+    concave, then falling (``h' = -P'' (V - low)``). ``Vk = low`` where ``P`` is convex on the whole
+    range, ``Vk = high`` where the chord to ``high`` lies below ``P`` everywhere.
+
+    Raises
+    ------
+    ValueError
+        If ``P`` is not concave-then-convex on the range (its hull is then not of this form).
+    """
+    speeds = numpy.linspace(low_mps, high_mps, _HULL_SAMPLES)
+    power = rotary_power_W(speeds, **rotor)
+    slope = rotary_power_slope_W_per_mps(speeds, **rotor)
+    convex = numpy.diff(slope) > 0
+    if numpy.any(convex[:-1] & ~convex[1:]):  # convex, then concave again: more than one inflection
+        raise ValueError("the rotor's power is not concave, then convex, over the speed range")
+    tangent_gap = power - power[0] - slope * (speeds - low_mps)
+    # the chord from low reaches the curve where tangent_gap changes sign (above 0 while P is concave)
+    below = numpy.flatnonzero(tangent_gap[1:] < -1e-12 * numpy.abs(power[1:]))
+    if below.size == 0:
+        return float(high_mps)
+    last_above = below[0]  # index into speeds of the last sample at or above the tangent (speeds[last_above])
+    if last_above == 0:
+        return float(low_mps)
+    left, right = float(speeds[last_above]), float(speeds[last_above + 1])
+
+    def gap(speed: float) -> float:
+        return float(rotary_power_W(speed, **rotor) - power[0]
+                     - rotary_power_slope_W_per_mps(speed, **rotor) * (speed - low_mps))
+
+    for _ in range(200):
+        middle = 0.5 * (left + right)
+        if gap(middle) >= 0:
+            left = middle
+        else:
+            right = middle
+        if right - left <= 1e-13 * right:
+            break
+    return 0.5 * (left + right)
+
+
+def rotary_hull_power_W(mean_speed_mps: Any, low_mps: float, knot_mps: float, **rotor: float) -> Any:
+    """The least propulsion power [W] that covers a distance at mean speed ``V`` with speeds in ``[low, ...]``.
+
+    Time-sharing two speeds in an interval (``low``, hover where ``low = 0``, for a share of its time,
+    ``Vk`` for the rest) flies any mean speed between them at the power of the chord between them,
+    which lies below ``P``. So the least power is the lower convex hull of ``P``
+    (:func:`rotary_hull_knot_mps` gives ``Vk``): the chord below ``Vk``, ``P`` above.
+
+    Parameters
+    ----------
+    mean_speed_mps
+        Distance over duration, ``V`` in ``[low, high]`` [m/s] (numpy or CasADi).
+    low_mps, knot_mps
+        The slowest speed ``low`` and the knot ``Vk`` [m/s].
+    rotor
+        As in :func:`rotary_power_W`.
+
+    Returns
+    -------
+    Power [W]; convex in ``V``, so ``tau P_hull(dq / tau)`` is convex in the duration ``tau``.
+    """
+    backend = _backend(mean_speed_mps)
+    if knot_mps <= low_mps:
+        return rotary_power_W(mean_speed_mps, **rotor)
+    low_W = float(rotary_power_W(low_mps, **rotor))
+    chord_slope = (float(rotary_power_W(knot_mps, **rotor)) - low_W) / (knot_mps - low_mps)
+    chord = low_W + chord_slope * (mean_speed_mps - low_mps)
+    curve = rotary_power_W(backend.fmax(mean_speed_mps, knot_mps), **rotor)
+    if backend is numpy:
+        return numpy.where(mean_speed_mps < knot_mps, chord, curve)
+    return backend.if_else(mean_speed_mps < knot_mps, chord, curve)
