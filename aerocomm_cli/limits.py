@@ -106,7 +106,7 @@ def max_data_bits(problem: Problem, node: NodeSpec, speed_min_mps: float, speed_
         return float(np.sum(times_s * full_power_bps)), times_s
     cell_length_m = node.path_length_m / cells
     shortest_s = np.full(cells, cell_length_m / speed_max_mps)
-    longest_s = np.full(cells, cell_length_m / speed_min_mps)
+    longest_s = np.full(cells, min(cell_length_m / speed_min_mps if speed_min_mps > 0 else np.inf, problem.horizon_s))
     if node.final_speed_mps is not None:  # the last cell is flown at the final speed
         shortest_s[-1] = longest_s[-1] = cell_length_m / node.final_speed_mps
     times_s = shortest_s.copy()

@@ -48,6 +48,11 @@ BUFFER_CAPACITY_SHOWN = 1.5
 """The buffers figure draws a node's buffer capacity when it is below this multiple of the most data shown."""
 
 
+DRAWN_HOVER_SHARE = 1e-3
+"""A rotary node's interval is drawn as hover, then flight, where its hover share is at least this
+(below, the solver's tolerance on a mean speed at the knot shows as needles)."""
+
+
 def _link_style(index: int, received: bool = False) -> dict:
     """Line style of one link's curve in a node figure: its own colour; dash-dotted if received."""
     return {"color": LINK_COLORS[index % len(LINK_COLORS)], "linewidth": 1.1, "linestyle": "-." if received else "-"}
@@ -80,7 +85,15 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     top.set_ylabel(power.label, color="tab:blue")
     top.set_ylim(0, 1.05 * max(top.dataLim.y1, 0.0) or 1.0)
     force_axis = None
-    if not spec.static:
+    if spec.rotor is not None:  # no force balance along the path: its propulsion power
+        force_axis = top.twinx()
+        stairs(force_axis, spec.propulsion_power_W(node.speed_mps[1:]), minutes, color="tab:red",
+               label="propulsion power")
+        force_axis.axhline(spec.rotor.hover_power_W, color="tab:red", **{**BOUND, "linestyle": ":"},
+                           label="hover power")
+        force_axis.set_ylabel("propulsion power [W]", color="tab:red")
+        _share_height(top, force_axis)
+    elif not spec.static:
         force_axis = top.twinx()
         stairs(force_axis, node.thrust_N, minutes, color="tab:red", label="propulsion force")
         bounds = [bound for bound in (spec.thrust_min_N, spec.thrust_max_N) if np.isfinite(bound)]
@@ -90,7 +103,8 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
         force_axis.set_ylabel("propulsion force [N]", color="tab:red")
         _share_height(top, force_axis)
     what = " per link" if per_link else ""
-    top.set_title(f"(a) {node_id}: transmit power{what}" + ("" if spec.static else " and propulsion force"))
+    propulsion = "" if spec.static else " and propulsion power" if spec.rotor is not None else " and propulsion force"
+    top.set_title(f"(a) {node_id}: transmit power{what}{propulsion}")
     _merged_legend(top, force_axis)
 
     single = f" ({outgoing[0].name})" if len(every_outgoing) == 1 else ""
@@ -112,8 +126,12 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     speed_axis = None
     if not spec.static:
         speed_axis = bottom.twinx()
-        stairs(speed_axis, node.speed_mps[1:] * KMH_PER_MPS, minutes, color="tab:purple",
-               label="speed (fixed)" if spec.fixed_speed else "speed")
+        edges_min, flown_mps, hover_s = _flown_speeds(spec, solution.time_s, node.speed_mps[1:])
+        label = "speed (fixed)" if spec.fixed_speed else "speed"
+        if hover_s > 0:
+            slowest = "hover" if spec.speed_min_mps == 0 else f"at {spec.speed_min_mps * KMH_PER_MPS:.3g} km/h"
+            label = f"speed ({slowest} {hover_s / 60:.3g} min in all)"
+        stairs(speed_axis, flown_mps * KMH_PER_MPS, edges_min, color="tab:purple", label=label)
         if not spec.fixed_speed:
             speed_axis.axhline(spec.speed_min_mps * KMH_PER_MPS, color="tab:purple", **BOUND, label="speed bounds")
             speed_axis.axhline(spec.speed_max_mps * KMH_PER_MPS, color="tab:purple", **BOUND)
@@ -127,6 +145,32 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
                               f"{'certified global' if solution.certified_global else 'local'} optimum)")
     fit_column(figure, [top, bottom], [force_axis, speed_axis], heading)
     return figure
+
+
+def _flown_speeds(spec, time_s: np.ndarray, mean_mps: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """The speeds a node flies, as steps: ``(edges [min], speeds [m/s], time at its slowest speed [s])``.
+
+    A rotary node free to vary its speed flies an interval whose mean speed is below its hull's knot
+    first at its slowest speed (hover where that is 0), then at the knot
+    (:meth:`~aerocomm_cli.model.node.NodeSpec.hover_share`): two steps per interval. Every other node
+    flies each interval's speed.
+    """
+    share = spec.hover_share(mean_mps)
+    durations_s = np.diff(time_s)
+    hover_s = float(np.sum(share * durations_s))
+    share = np.where(share >= DRAWN_HOVER_SHARE, share, 0.0)
+    if spec.static or not np.any(share > 0):
+        return time_s / 60, mean_mps, hover_s
+    split = share > 0
+    steps = np.where(split, 2, 1)  # steps per interval: the slowest speed then the knot, or the mean speed
+    first = np.concatenate(([0], np.cumsum(steps)[:-1]))
+    edges_s = np.empty(int(np.sum(steps)) + 1)
+    speeds_mps = np.empty(int(np.sum(steps)))
+    edges_s[first], edges_s[-1] = time_s[:-1], time_s[-1]
+    speeds_mps[first] = np.where(split, spec.speed_min_mps, mean_mps)
+    edges_s[first[split] + 1] = time_s[:-1][split] + share[split] * durations_s[split]
+    speeds_mps[first[split] + 1] = spec.hover_knot_mps
+    return edges_s / 60, speeds_mps, hover_s
 
 
 def _share_height(axis, twin) -> None:
@@ -231,7 +275,9 @@ def energy_figure(solution: Solution, problem: Problem) -> Figure:
     totals = transmit + drag + kinetic
     smallest = ENERGY_SHOWN_REL * float(np.max(np.abs(totals), initial=0.0))
     left = np.zeros(len(ids))
-    for part, color, label in ((transmit, "tab:blue", "transmit"), (drag, "tab:red", "propulsion: drag work"),
+    rotary = any(problem.node(node.id).rotor is not None for node in solution.nodes)
+    drag_label = "propulsion: drag work" + (" (rotary nodes: rotor power)" if rotary else "")
+    for part, color, label in ((transmit, "tab:blue", "transmit"), (drag, "tab:red", drag_label),
                                (kinetic, "tab:orange", "propulsion: kinetic energy change")):
         if np.any(np.abs(part) > smallest):  # no bars, and no legend entry, of a part that is zero throughout
             axis.barh(ids, part, left=left, color=color, label=label)

@@ -101,9 +101,14 @@ _CHECKS = """\
 `aerocomm validate` (and every command that reads a scenario) checks the merged scenario further;
 each of these is bad input (exit 1, one line naming the key path):
 
-- every node has `data`, `max_power` and `buffer`; a flying node `speed`, `mass` and `drag`, and
-  `altitude` on an along-track path (`{start, end}` or the default path); a node with a path in
-  coordinates has no `altitude` or `lateral`;
+- every node has `data`, `max_power` and `buffer`; a flying node `speed`, and `altitude` on an
+  along-track path (`{start, end}` or the default path); a node with a path in coordinates has no
+  `altitude` or `lateral`;
+- a flying node is fixed-wing (`mass` and `drag`, optionally `thrust`) or rotary-wing (`rotor`, with
+  none of those: its weight is in its induced power); `node_defaults`' `drag`, `mass` and `thrust`
+  do not apply to a node that gives `rotor`, nor its `rotor` to one that gives `drag`; only a rotary
+  node may hover (`speed.min: 0`, `initial_speed: 0`), and its power must be concave, then convex,
+  over its speed range (true of every aircraft of that model we know);
 - every quantity has the right dimension and range (positive speeds, masses, powers ...;
   `speed.min <= speed.max`, `initial_speed` within the speed range, `data <= buffer`,
   `thrust.min < thrust.max`, `path_loss_exponent >= 1`);

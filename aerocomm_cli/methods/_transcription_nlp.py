@@ -49,15 +49,16 @@ def build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize_
             kinetic = physics.kinetic_energy_J(node.mass_kg, cruise) - physics.kinetic_energy_J(
                 node.mass_kg, node.initial_speed_mps
             )
-            propulsion_J.append(problem.horizon_s * float(node.drag_power_W(cruise)) + kinetic)
+            propulsion_J.append(node.cruise_propulsion_J(problem.horizon_s) + kinetic)
             continue
         v0 = node.initial_speed_mps
+        speed_scale = v0 if v0 > 0 else node.cruise_speed_mps(problem.horizon_s)  # a rotary node may start in hover
         guess_speed = guess.speeds_mps[node.id]
         speed_lower = np.full(K, node.speed_min_mps)
         speed_upper = np.full(K, node.speed_max_mps)
         if node.final_speed_mps is not None:  # v(T) is the last interval's speed
             speed_lower[-1] = speed_upper[-1] = node.final_speed_mps
-        speed = nlp.variable(f"speed:{node.id}", K, scale=v0, lower=speed_lower, upper=speed_upper,
+        speed = nlp.variable(f"speed:{node.id}", K, scale=speed_scale, lower=speed_lower, upper=speed_upper,
                              guess=np.clip(guess_speed, speed_lower, speed_upper))
         # The distance flown by the end of each interval: 0 at t = 0, the path's length at T.
         distance_lower = np.full(K, 0.0)
@@ -67,7 +68,7 @@ def build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize_
                                     lower=distance_lower, upper=distance_upper,
                                     guess=np.clip(dt_s * np.cumsum(guess_speed), 0.0, node.path_length_m))
         distance_start = casadi.vertcat(0.0, distance_end[: K - 1])
-        nlp.constrain(distance_end - distance_start - dt_s * speed, 0.0, 0.0, scale=v0 * dt_s)
+        nlp.constrain(distance_end - distance_start - dt_s * speed, 0.0, 0.0, scale=speed_scale * dt_s)
         midpoint[node.id] = distance_start + dt_s * speed / 2
         kinetic = physics.kinetic_energy_J(node.mass_kg, speed[K - 1]) - physics.kinetic_energy_J(node.mass_kg, v0)
         if node.thrust_bounded:
@@ -81,7 +82,7 @@ def build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize_
             nlp.constrain(thrust - balance_N, 0.0, 0.0, scale=thrust_scale)
             propulsion_J.append(dt_s * casadi.sum1(thrust * speed))
         else:
-            propulsion_J.append(dt_s * casadi.sum1(node.drag_power_W(speed)) + kinetic)
+            propulsion_J.append(dt_s * casadi.sum1(node.propulsion_power_W(speed)) + kinetic)
 
     largest_scale = min((node.buffer_bits / node.data_bits for node in problem.nodes if node.data_bits > 0),
                         default=np.inf)  # a load cannot exceed its buffer

@@ -62,6 +62,8 @@ def unsuitable(problem: Problem) -> str | None:
         return f"{node.id} flies at a fixed speed (water-filling is exact there)"
     if node.thrust_bounded:
         return f"{node.id} has thrust bounds (non-convex; use transcription)"
+    if node.rotor is not None:
+        return f"{node.id} is a rotary node: its power's hull is linear below its knot speed (use position)"
     if node.parasitic_drag == 0 and node.induced_drag == 0:
         return f"{node.id} has no drag: the slowness subproblem is linear (use position)"
     return None

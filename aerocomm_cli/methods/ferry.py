@@ -81,7 +81,11 @@ NAME = "ferry"
 
 
 def unsuitable(problem: Problem) -> str | None:
-    """Why this method cannot solve ``problem``, or None if it can: the same problems as ``position``."""
+    """Why this method cannot solve ``problem``, or None if it can: the same problems as ``position``,
+    with a fixed-wing mover (its barrier is built on the drag's two terms)."""
+    rotary = [node.id for node in problem.moving_nodes if node.rotor is not None]
+    if rotary:
+        return f"{rotary[0]} is a rotary node (use position)"
     return position.unsuitable(problem)
 
 

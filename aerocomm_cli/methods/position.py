@@ -123,7 +123,7 @@ class _PositionForm:
         time_scale_s = problem.horizon_s / cells
         bits_scale = problem.bandwidth_Hz * time_scale_s
         self.shortest_s = np.full(cells, cell_m / mover.speed_max_mps)
-        self.longest_s = np.full(cells, cell_m / mover.speed_min_mps)
+        self.longest_s = np.full(cells, min(mover.longest_time_s(cell_m), problem.horizon_s))  # a rotor may hover
         if mover.final_speed_mps is not None:
             self.shortest_s[-1] = self.longest_s[-1] = cell_m / mover.final_speed_mps
         tau_guess_s, energy_guess_J, bits_guess = _guess(problem, warm_start, gain, time_scale_s, self.shortest_s,
@@ -197,8 +197,8 @@ class _PositionForm:
         if maximize_load_scale:
             self.objective = -scale
         else:
-            drag_J = cell_m * physics.drag_energy_per_metre_J(tau_s / cell_m, mover.parasitic_drag,
-                                                              mover.induced_drag)
+            drag_J = (tau_s * mover.propulsion_power_W(cell_m / tau_s) if mover.rotor is not None else
+                      cell_m * physics.drag_energy_per_metre_J(tau_s / cell_m, mover.parasitic_drag, mover.induced_drag))
             kinetic_J = physics.kinetic_energy_J(mover.mass_kg, cell_m / tau_s[cells - 1]) - (
                 physics.kinetic_energy_J(mover.mass_kg, mover.initial_speed_mps))
             transmit_J = sum(casadi.sum1(energy) for energy in energy_J.values())

@@ -106,7 +106,7 @@ def horizon_price_J_per_s(problem: Problem, price_J_per_bit: dict[str, float], p
     """dE/dT [J/s] of a fixed-trajectory optimum, every path fixed and each fixed speed following it
     (``v = L/T``): by the envelope theorem, with the cells fixed in position and ``dt = T/K``,
     ``(1/K) sum_k (sum p_k - sum_n mu_n r_nk) + sum_n d(L_n Omega_n(L_n/T))/dT``, the last term
-    ``-v^2 Omega'(v)`` per moving node.
+    ``d(T P(L/T))/dT = P(v) - v P'(v)`` per moving node (``-v^2 Omega'(v)`` for the drag power ``v Omega(v)``).
 
     Parameters
     ----------
@@ -120,5 +120,5 @@ def horizon_price_J_per_s(problem: Problem, price_J_per_bit: dict[str, float], p
     propulsion_W = 0.0
     for node in problem.moving_nodes:
         v = node.cruise_speed_mps(problem.horizon_s)
-        propulsion_W -= v**2 * (2 * node.parasitic_drag * v - 2 * node.induced_drag / v**3)
+        propulsion_W += float(node.propulsion_power_W(v)) - v * node.propulsion_slope_W_per_mps(v)
     return float(np.mean(per_cell_W)) + propulsion_W

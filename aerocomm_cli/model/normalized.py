@@ -46,5 +46,6 @@ def normalized_scenario(scenario: Scenario, problem: Problem) -> dict[str, Any]:
                 node_data.pop(key, None)
             points = [list(point) for point in spec.path.waypoints]
             node_data["path"] = {"from": points[0], "to": points[1]} if len(points) == 2 else {"waypoints": points}
-        node_data["drag"] = {"parasitic": spec.parasitic_drag, "induced": spec.induced_drag}
+        if spec.rotor is None:  # a rotary node's rotor is in the dump already, every default resolved
+            node_data["drag"] = {"parasitic": spec.parasitic_drag, "induced": spec.induced_drag}
     return data

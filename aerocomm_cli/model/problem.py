@@ -14,6 +14,7 @@ import numpy as np
 from aerocomm_cli.core import geometry, physics
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.core.gain_map import GainMap, read_gain_map
+from aerocomm_cli.model.node import NodeSpec, Rotor
 from aerocomm_cli.scenario import (
     AUTO_INTERVALS,
     CRUISE,
@@ -31,97 +32,6 @@ _PATH_TOLERANCE = 1e-9
 _FIXED_SPEED_TOLERANCE = 1e-6
 """A fixed speed must fly its path in the horizon to this relative precision (a speed typed to 7
 significant digits); the node then flies the exact cruise speed."""
-
-
-@dataclass(frozen=True)
-class NodeSpec:
-    """One node in SI units: a UAV flying its path, or a static node (ground sensor, mast).
-
-    Attributes
-    ----------
-    id : str
-    path : geometry.Path
-        Where the node is after flying a distance ``s`` along it (:mod:`aerocomm_cli.core.geometry`);
-        a :class:`~aerocomm_cli.core.geometry.Static` point for a static node.
-    speed_min_mps, speed_max_mps, initial_speed_mps : float
-        Speed bounds along the path and the given initial speed ``v(0)`` [m/s]; 0 for a static node.
-    final_speed_mps : float or None
-        ``v(T)`` [m/s] if the scenario fixes it, None if it is free (the paper's convention).
-    data_bits, buffer_bits : float
-        Initial load ``D_n`` and buffer capacity ``M`` [bit].
-    mass_kg : float
-        0 for a static node.
-    max_power_W : float
-        Summed over the node's links [W].
-    parasitic_drag : float
-        ``C1`` [kg/m].
-    induced_drag : float
-        ``C2`` [kg m^3/s^4].
-    thrust_min_N, thrust_max_N : float
-        Bounds on the propulsion force [N]; infinite when the scenario sets none.
-    """
-
-    id: str
-    path: geometry.Path
-    speed_min_mps: float
-    speed_max_mps: float
-    initial_speed_mps: float
-    data_bits: float
-    buffer_bits: float
-    mass_kg: float
-    max_power_W: float
-    parasitic_drag: float
-    induced_drag: float
-    thrust_min_N: float = -np.inf
-    thrust_max_N: float = np.inf
-    final_speed_mps: float | None = None
-
-    @property
-    def static(self) -> bool:
-        """True for a node that does not move: no speed, no propulsion."""
-        return isinstance(self.path, geometry.Static)
-
-    @property
-    def thrust_bounded(self) -> bool:
-        return bool(np.isfinite(self.thrust_min_N) or np.isfinite(self.thrust_max_N))
-
-    @property
-    def fixed_speed(self) -> bool:
-        """True when the trajectory is given (a fixed speed, or a static node)."""
-        return self.speed_min_mps == self.speed_max_mps
-
-    @property
-    def path_length_m(self) -> float:
-        return self.path.length_m
-
-    def cell_midpoints_m(self, cells: int) -> np.ndarray:
-        """Distances along the path [m] of the midpoints of ``cells`` equal cells (0 for a static node)."""
-        return self.path_length_m * (np.arange(cells) + 0.5) / cells
-
-    def coordinates(self, distance_m: Any) -> tuple[Any, Any, Any]:
-        """``(x, y, z)`` [m] after flying ``distance_m`` [m] (numpy or CasADi)."""
-        return self.path.coordinates(distance_m)
-
-    def drag_power_W(self, speed_mps: Any) -> Any:
-        """``v Omega(v)`` [W] at speed ``speed_mps`` [m/s] (:func:`physics.drag_power_W`); 0 when static."""
-        if self.static:
-            return 0.0 * speed_mps
-        return physics.drag_power_W(speed_mps, self.parasitic_drag, self.induced_drag)
-
-    def thrust_N(self, speed_mps: Any, previous_speed_mps: Any, duration_s: Any) -> Any:
-        """The force balance over an interval [N] (:func:`physics.thrust_N`); 0 when static."""
-        if self.static:
-            return 0.0 * speed_mps
-        return physics.thrust_N(speed_mps, previous_speed_mps, duration_s, self.mass_kg, self.parasitic_drag,
-                                self.induced_drag)
-
-    def cruise_speed_mps(self, horizon_s: float) -> float:
-        """The one constant speed that flies the path in ``horizon_s`` [s] [m/s]; a fixed speed is this one."""
-        return self.path_length_m / horizon_s
-
-    def cruise_propulsion_J(self, horizon_s: float) -> float:
-        """Propulsion energy of flying the whole path at cruise speed [J] (0 for a static node)."""
-        return horizon_s * float(self.drag_power_W(self.cruise_speed_mps(horizon_s)))
 
 
 @dataclass(frozen=True)
@@ -348,7 +258,13 @@ def _node_spec(node: Node, horizon_s: float, default_center: geometry.Point) -> 
                             f"{format_speed(initial_speed)} differs from the cruise speed "
                             f"{format_speed(speed_min_mps)} ({speed_min_mps:.10g} m/s)")
     initial_speed = speed_min_mps if cruise else initial_speed
-    if isinstance(node.drag, DragPhysical):
+    rotor = None
+    if node.rotor is not None:  # no drag coefficients, and no kinetic term: its weight is in its induced power
+        parasitic = induced = 0.0
+        rotor = Rotor(node.rotor.profile_power, node.rotor.induced_power, node.rotor.tip_speed,
+                      node.rotor.induced_velocity, node.rotor.fuselage_drag_ratio, node.rotor.air_density,
+                      node.rotor.solidity, node.rotor.disc_area)
+    elif isinstance(node.drag, DragPhysical):
         drag = node.drag
         parasitic = physics.parasitic_drag_coefficient(drag.air_density, drag.zero_lift_drag, drag.wing_area)
         induced = physics.induced_drag_coefficient(
@@ -366,12 +282,13 @@ def _node_spec(node: Node, horizon_s: float, default_center: geometry.Point) -> 
         final_speed_mps=final,
         data_bits=node.data,
         buffer_bits=node.buffer,
-        mass_kg=node.mass,
+        mass_kg=0.0 if rotor is not None else node.mass,
         max_power_W=node.max_power,
         parasitic_drag=parasitic,
         induced_drag=induced,
         thrust_min_N=node.thrust.min if node.thrust else -np.inf,
         thrust_max_N=node.thrust.max if node.thrust else np.inf,
+        rotor=rotor,
     )
 
 
@@ -520,9 +437,17 @@ def _trimmed(value: float, decimals: int) -> str:
 def _check_path(node: NodeSpec, horizon_s: float) -> None:
     if node.static:
         return
+    try:
+        node.hover_knot_mps  # the hull of a rotor's power: concave, then convex over the range
+    except ValueError as error:
+        raise ScenarioError(f"nodes.{node.id}.rotor", f"{error} (no convex hull of the form this tool "
+                            "solves): check the rotor's parameters") from None
     length_km = node.path_length_m / 1e3
     minutes = horizon_s / 60
     if node.fixed_speed:
+        if node.speed_min_mps == 0:
+            raise ScenarioError(f"nodes.{node.id}.speed", "a fixed speed of 0 never flies the path: give a rotary "
+                                "node that hovers a speed range {min: 0 m/s, max: ...}")
         flown_s, cruise_mps = node.path_length_m / node.speed_min_mps, node.path_length_m / horizon_s
         if not abs(flown_s - horizon_s) <= _FIXED_SPEED_TOLERANCE * horizon_s:
             time_digits = distinct_significant_digits(flown_s / 60, minutes, least=6)
@@ -546,7 +471,7 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
                             f"{format_speed(node.final_speed_mps)} is outside speed "
                             f"{format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}")
     shortest_s = node.path_length_m / node.speed_max_mps
-    longest_s = node.path_length_m / node.speed_min_mps
+    longest_s = node.path_length_m / node.speed_min_mps if node.speed_min_mps > 0 else np.inf  # a rotor may hover
     if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
         decimals = distinct_decimals(shortest_s / 60, minutes)
         raise ScenarioError(
@@ -559,6 +484,6 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
         raise ScenarioError(
             f"nodes.{node.id}.path",
             f"the {length_km:.3f} km path takes at most {longest_s / 60:.{decimals}f} min at "
-            f"{node.speed_min_mps * KMH_PER_MPS:g} km/h, shorter than the {_trimmed(minutes, decimals)} min horizon "
-            "(fixed-wing nodes cannot hover)"
+            f"{node.speed_min_mps * KMH_PER_MPS:g} km/h, shorter than the {_trimmed(minutes, decimals)} min horizon"
+            + (" (fixed-wing nodes cannot hover)" if node.rotor is None else "")
         )

@@ -35,6 +35,7 @@ from aerocomm_cli.scenario.nodes import (
     DragCoefficients,
     DragPhysical,
     Node,
+    RotorPower,
     SpeedRange,
     ThrustRange,
 )
@@ -73,6 +74,7 @@ __all__ = [
     "Node",
     "PathSpec",
     "Radio",
+    "RotorPower",
     "Scenario",
     "SolverOptions",
     "SpeedRange",
@@ -184,7 +186,7 @@ def _check_node_kind(node: Node, source: str) -> None:
     """A static node has a position and none of a flying node's keys; a flying node needs them."""
     given = node.model_fields_set
     if node.static:
-        flying = [key for key in FLIGHT_KEYS if key in given and key not in ("speed", "mass", "drag", "thrust")]
+        flying = [key for key in FLIGHT_KEYS if key in given and key not in ("speed", "mass", "drag", "rotor", "thrust")]
         if flying:
             raise ScenarioError(f"nodes.{node.id}.position", f"a node with {flying[0]!r} flies: it has no position "
                                 "(give a path instead; a static node has only position, data, max_power and buffer)",
@@ -194,9 +196,7 @@ def _check_node_kind(node: Node, source: str) -> None:
             raise ScenarioError(f"nodes.{node.id}.{extra[0]}", f"a static node (it has a position) has no "
                                 f"{extra[0]}: it does not fly", source)
         return
-    for key in ("speed", "mass", "drag"):
-        if getattr(node, key) is None:
-            raise ScenarioError(f"nodes.{node.id}.{key}", "required key is missing", source)
+    _check_airframe(node, source)
     along_track = node.path is None or isinstance(node.path, AlongTrackPath)
     if along_track and node.altitude is None:
         raise ScenarioError(f"nodes.{node.id}.altitude", "required key is missing", source)
@@ -205,3 +205,28 @@ def _check_node_kind(node: Node, source: str) -> None:
             if key in given:
                 raise ScenarioError(f"nodes.{node.id}.{key}", f"the path gives the coordinates: {key} applies only "
                                     "to the along-track forms ({start, end} or the default path)", source)
+
+
+def _check_airframe(node: Node, source: str) -> None:
+    """A flying node is fixed-wing (``drag`` and ``mass``) or rotary-wing (``rotor``, which has its
+    weight in its induced power), never both; only a rotary node may hover (``speed.min: 0``)."""
+    key = f"nodes.{node.id}"
+    if node.rotor is not None:
+        for other, why in (("drag", "a node is fixed-wing (drag) or rotary-wing (rotor), not both"),
+                           ("mass", "a rotary node's weight is in its rotor.induced_power"),
+                           ("thrust", "thrust bounds apply to fixed-wing nodes")):
+            if getattr(node, other) is not None:
+                raise ScenarioError(f"{key}.{other}", f"{why}; this node has rotor", source)
+        if node.speed is None:
+            raise ScenarioError(f"{key}.speed", "required key is missing", source)
+        return
+    for required in ("speed", "mass", "drag"):
+        if getattr(node, required) is None:
+            missing = "required key is missing" + (" (or rotor, for a rotary-wing node)" if required == "drag" else "")
+            raise ScenarioError(f"{key}.{required}", missing, source)
+    if isinstance(node.speed, SpeedRange) and node.speed.min == 0:
+        raise ScenarioError(f"{key}.speed.min", "expected a positive speed: a fixed-wing node cannot hover (a "
+                            "rotary-wing node, with rotor, may)", source)
+    if node.initial_speed == 0:
+        raise ScenarioError(f"{key}.initial_speed", "expected a positive speed: a fixed-wing node cannot hover",
+                            source)

@@ -23,6 +23,7 @@ from aerocomm_cli.scenario.fields import (
     PositiveNumber,
     PositivePower,
     PositiveSpeed,
+    NonNegativeSpeed,
     SafeId,
     _Model,
     quantity_json_schema,
@@ -47,6 +48,21 @@ class DragPhysical(_Model):
     aspect_ratio: PositiveNumber = Field(description="AR [-]")
 
 
+class RotorPower(_Model):
+    """A rotary-wing aircraft's power in level flight (Zeng, Xu and Zhang, IEEE TWC 2019, eq. 12):
+    ``P(V) = P0 (1 + 3 V^2/U_tip^2) + Pi (sqrt(1 + V^4/(4 v0^4)) - V^2/(2 v0^2))^(1/2) + d0 rho s A V^3/2``.
+    The defaults are that paper's aircraft (its Table I), so ``rotor: {}`` is it."""
+
+    profile_power: PositivePower = Field(79.86, description="P0, blade profile power in hover [W]")
+    induced_power: PositivePower = Field(88.63, description="Pi, induced power in hover [W]")
+    tip_speed: PositiveSpeed = Field(120.0, description="U_tip, rotor blade tip speed [m/s]")
+    induced_velocity: PositiveSpeed = Field(4.03, description="v0, mean rotor induced velocity in hover [m/s]")
+    fuselage_drag_ratio: PositiveNumber = Field(0.6, description="d0, fuselage drag ratio [-]")
+    air_density: PositiveDensity = Field(1.225, description="rho [kg/m^3]")
+    solidity: PositiveNumber = Field(0.05, description="s, rotor solidity [-]")
+    disc_area: PositiveArea = Field(0.503, description="A, rotor disc area [m^2]")
+
+
 CRUISE = "cruise"
 """``speed: cruise``: the one fixed speed that flies the node's path in the horizon."""
 
@@ -54,7 +70,7 @@ CRUISE = "cruise"
 class SpeedRange(_Model):
     """Admissible speeds; ``min == max`` is a fixed speed."""
 
-    min: PositiveSpeed = Field(description="lowest speed along the path [m/s]")
+    min: NonNegativeSpeed = Field(description="lowest speed along the path [m/s]; 0 (hover) only for a rotary node")
     max: PositiveSpeed = Field(description="highest speed along the path [m/s]")
 
     @model_validator(mode="after")
@@ -112,7 +128,7 @@ TAG_MODELS = {**PATH_TAG_MODELS, "coefficients": DragCoefficients, "physical": D
 STATIC_NODE_KEYS = ("id", "position", "data", "max_power", "buffer")
 """The keys a static node has: ``node_defaults`` supplies only these to it."""
 
-FLIGHT_KEYS = ("altitude", "lateral", "speed", "initial_speed", "final_speed", "path", "mass", "drag", "thrust")
+FLIGHT_KEYS = ("altitude", "lateral", "speed", "initial_speed", "final_speed", "path", "mass", "drag", "rotor", "thrust")
 """Keys of a flying node only."""
 
 
@@ -144,8 +160,8 @@ class Node(_Model):
         None, description="{min, max} along the path, a single value for a fixed speed [m/s], or cruise: the fixed "
         "speed that flies the path in the horizon"
     )
-    initial_speed: PositiveSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range "
-                                                "(with speed cruise, the cruise speed)")
+    initial_speed: NonNegativeSpeed | None = Field(None, description="v(0) [m/s]; default: midpoint of the range "
+                                                   "(with speed cruise, the cruise speed)")
     final_speed: FinalSpeed = Field("free", description="v(T): free (the paper), initial (v(T) = v(0)), or a speed")
     path: PathSpec | None = Field(
         None, description="{start, end} along x, {from, to}, {waypoints} or {circle}; default: along x, symmetric "
@@ -154,12 +170,16 @@ class Node(_Model):
     mass: PositiveMass | None = Field(None, description="m_n [kg] (flying nodes)")
     max_power: PositivePower = Field(description="P_max, summed over the node's links [W]")
     buffer: PositiveData = Field(description="M, buffer capacity [bit]")
-    drag: Drag | None = Field(None, description="coefficients {parasitic, induced} or airframe parameters (flying nodes)")
+    drag: Drag | None = Field(None, description="coefficients {parasitic, induced} or airframe parameters: a "
+                              "fixed-wing node")
+    rotor: RotorPower | None = Field(None, description="the rotor's power parameters: a rotary-wing node, which may "
+                                     "hover (speed.min 0); {} is the reference aircraft")
     thrust: ThrustRange | None = Field(None, description="optional bounds on the propulsion force [N]")
 
     @model_validator(mode="after")
     def _consistent(self) -> Node:
-        if isinstance(self.speed, SpeedRange) and self.initial_speed is not None and not (
+        hover_start = self.initial_speed == 0 and self.rotor is None  # refused by the airframe check, by key
+        if isinstance(self.speed, SpeedRange) and self.initial_speed is not None and not hover_start and not (
             self.speed.min * (1 - 1e-12) <= self.initial_speed <= self.speed.max * (1 + 1e-12)
         ):
             speeds_kmh = (self.initial_speed * KMH_PER_MPS, self.speed.min * KMH_PER_MPS, self.speed.max * KMH_PER_MPS)

@@ -169,5 +169,9 @@ def _with_defaults(node: dict[str, Any], defaults: dict[str, Any]) -> dict[str, 
     path = node.get("path", applicable.get("path"))
     if isinstance(path, dict) and {"from", "to", "waypoints", "circle"} & set(path):
         applicable = {key: value for key, value in applicable.items() if key not in ("altitude", "lateral")}
+    if "rotor" in node:  # a rotary node: the defaults' fixed-wing airframe is not its own
+        applicable = {key: value for key, value in applicable.items() if key not in ("drag", "mass", "thrust")}
+    elif "drag" in node:
+        applicable.pop("rotor", None)
     # A copy of the defaults per node: an override of one node's nested key changes that node only.
     return {**copy.deepcopy(applicable), **node}

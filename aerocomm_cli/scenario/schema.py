@@ -211,7 +211,7 @@ SCENARIO_SCHEMA_FORM = (
 )
 """Which form :func:`scenario_json_schema` describes (its ``description``, and docs/scenarios.md)."""
 
-_FLYING_REQUIRED = ("speed", "mass", "drag")
+_FLYING_REQUIRED = ("speed",)
 _NUMBER_TEXT = r"^\s*[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?\s*$"
 
 
@@ -234,6 +234,9 @@ def scenario_json_schema() -> dict[str, Any]:
     for key in _FLYING_REQUIRED:
         properties[key]["description"] = (f"required for a flying node (here or in node_defaults): "
                                           f"{properties[key]['description']}")
+    for key in ("mass", "drag"):
+        properties[key]["description"] = (f"required for a fixed-wing node (here or in node_defaults), refused "
+                                          f"with rotor: {properties[key]['description']}")
     properties["altitude"]["description"] = ("required for an along-track path ({start, end} or the default "
                                              f"path): {properties['altitude']['description']}")
     # A speed is a range {min, max} or one value (a fixed speed).
