@@ -1,0 +1,170 @@
+"""Rotary-wing nodes: the rotor's power model in scenarios, hover, the convex hull that keeps a given
+path convex, and what a rotary node may not be given."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from aerocomm_cli import pipeline
+from aerocomm_cli.cli import app
+from aerocomm_cli.core import physics
+from aerocomm_cli.model.problem import build_problem
+from aerocomm_cli.scenario import scenario_from_dict
+from aerocomm_cli.verification.verify import verify
+from conftest import SCENARIOS, one_error_line
+
+from test_physics import ROTOR
+
+HOVER = SCENARIOS / "quadrotor_sensor_hover.yaml"
+
+
+def rotary_scenario(path_m: float = 6000.0, horizon_s: float = 900.0, data: str = "20 MB", **node) -> dict:
+    """One rotary node of the reference aircraft on a straight path centred over the AP at 100 m."""
+    return {
+        "name": "rotary-single-node",
+        "horizon": horizon_s,
+        "radio": {"noise_power": "1e-10 W", "bandwidth": "100 kHz", "antenna_gain": 1, "path_loss_exponent": 1.5},
+        "access_point": {"position": [0, 0, 0]},
+        "nodes": [{"id": "Q", "path": {"start": -path_m / 2, "end": path_m / 2}, "altitude": "100 m",
+                   "speed": {"min": "0 m/s", "max": "30 m/s"}, "rotor": {}, "data": data, "max_power": "100 W",
+                   "buffer": "1 GB", **node}],
+        "solver": {"intervals": 200},
+    }
+
+
+def problem_from(raw: dict):
+    return build_problem(scenario_from_dict(raw))
+
+
+def brute_force_least_power_W(mean_speed_mps: float, high_mps: float) -> float:
+    """The least power of any two speeds (time-shared) whose mean is ``mean_speed_mps``, on a 5 cm/s grid:
+    the lower convex hull of ``P`` found without its knot."""
+    speeds = np.arange(0.0, high_mps + 1e-9, 0.05)
+    power = physics.rotary_power_W(speeds, **ROTOR)
+    slow, fast = speeds[speeds <= mean_speed_mps], speeds[speeds >= mean_speed_mps]
+    low_W, high_W = physics.rotary_power_W(slow, **ROTOR)[:, None], physics.rotary_power_W(fast, **ROTOR)[None, :]
+    width = fast[None, :] - slow[:, None]
+    share = np.divide(fast[None, :] - mean_speed_mps, width, out=np.ones_like(width), where=width > 0)
+    return float(min(np.min(share * low_W + (1 - share) * high_W), power[np.argmin(np.abs(speeds - mean_speed_mps))]))
+
+
+def test_rotor_defaults_are_the_reference_aircraft():
+    """``rotor: {}`` is Zeng, Xu and Zhang's aircraft (IEEE TWC 2019, Table I), with no mass and no drag."""
+    (node,) = problem_from(rotary_scenario()).nodes
+    assert node.rotor.parameters == ROTOR
+    assert node.rotor.hover_power_W == pytest.approx(168.49, abs=1e-9)
+    assert node.mass_kg == 0 and node.parasitic_drag == 0 and node.induced_drag == 0
+
+
+@pytest.mark.parametrize("path_m", [2000.0, 6000.0, 12000.0], ids=["hull-chord", "near-knot", "fast"])
+def test_without_data_the_least_propulsion_is_the_horizon_times_the_hull_at_the_mean_speed(path_m):
+    """With nothing to send, the least propulsion of flying L in T is ``T P_hull(L/T)`` (Jensen's inequality
+    on the convex hull, attained by flying every cell at the mean speed): 2.22 m/s is on the hull's chord
+    (hover and 6.30 m/s), 6.67 and 13.3 m/s on ``P``. The hull here is a brute-force search over pairs of
+    speeds, independent of the tool's knot."""
+    problem = problem_from(rotary_scenario(path_m, data="0 MB"))
+    solution = pipeline.solve(problem)
+    mean_mps = path_m / problem.horizon_s
+    expected_J = problem.horizon_s * brute_force_least_power_W(mean_mps, 30.0)
+    assert solution.method == "position" and solution.certified_global
+    assert solution.nodes[0].propulsion_J == pytest.approx(expected_J, rel=2e-5)  # the 5 cm/s grid of the search
+    assert solution.nodes[0].transmit_J == pytest.approx(0.0, abs=1e-3)  # Ipopt: interior to 1e-8 of the total
+
+
+def test_a_rotary_node_hovers_where_its_channel_pays_and_is_certified_global():
+    """The shipped quadrotor hovers (5 min in all) near each sensor while it collects and near the AP while it
+    forwards; its optimum is certified (position, convex with the hull) and verifies on a finer grid."""
+    problem = build_problem(scenario_from_dict_file(HOVER))
+    solution = pipeline.solve(problem)
+    assert solution.method == "position" and solution.certified_global
+    assert verify(problem, solution).passed
+    spec, node = problem.node("Q"), solution.node("Q")
+    durations_s = np.diff(solution.time_s)
+    share = spec.hover_share(node.speed_mps[1:])
+    assert float(np.sum(share * durations_s)) == pytest.approx(300.4, abs=2.0)
+    hover_x = node.position_m[:-1, :2][share > 0.5]
+    anchors = np.array([[1500.0, 0.0], [3000.0, 500.0], [0.0, 0.0]])  # S1, S2, AP
+    nearest_m = np.min(np.linalg.norm(hover_x[:, None, :] - anchors[None], axis=2), axis=1)
+    assert hover_x.size and np.max(nearest_m) < 150.0
+    assert {int(np.argmin(np.linalg.norm(hover_x[:, None, :] - anchors[None], axis=2), axis=1)[i])
+            for i in range(len(hover_x))} == {0, 1, 2}
+
+
+def scenario_from_dict_file(path):
+    from aerocomm_cli.scenario import load_scenario
+
+    return load_scenario(path)[0]
+
+
+def test_the_time_domain_transcription_never_beats_the_certified_position_optimum():
+    """A second method on the same rotary node: the transcription (Ipopt in time, a local optimum) on the
+    same grid ends at or above the position-domain optimum, and within 1 % of it."""
+    raw = rotary_scenario(2000.0, data="40 MB")
+    raw["solver"] = {"intervals": 100}
+    certified = pipeline.solve(problem_from(raw))
+    raw["solver"]["method"] = "transcription"
+    local = pipeline.solve(problem_from(raw))
+    assert certified.certified_global and not local.certified_global
+    assert local.total_J >= certified.total_J * (1 - 1e-6)
+    assert local.total_J == pytest.approx(certified.total_J, rel=1e-2)
+
+
+def test_rotary_nodes_at_fixed_speeds_fly_the_power_curve_itself():
+    """At a fixed speed a rotary node flies ``P(v)`` throughout (no time-sharing): its propulsion is exactly
+    ``T P(v)``; two of them on one access point solve by the MAC method."""
+    raw = rotary_scenario(9000.0)
+    second = {**raw["nodes"][0], "id": "Q2", "lateral": 200.0, "data": "10 MB"}
+    raw["nodes"] = [{**raw["nodes"][0], "speed": "cruise"}, {**second, "speed": "cruise"}]
+    solution = pipeline.solve(problem_from(raw))
+    assert solution.method == "mac" and solution.certified_global
+    for node in solution.nodes:
+        assert node.propulsion_J == pytest.approx(900.0 * float(physics.rotary_power_W(10.0, **ROTOR)), rel=1e-12)
+
+
+@pytest.mark.parametrize(("change", "key_path", "expected"), [
+    ({"drag": {"parasitic": 9.26e-4, "induced": 2250}}, "nodes.Q.drag", "not both"),
+    ({"mass": "3 kg"}, "nodes.Q.mass", "weight is in its rotor.induced_power"),
+    ({"thrust": {"min": "0 N", "max": "10 N"}}, "nodes.Q.thrust", "fixed-wing"),
+    ({"rotor": {"profile_power": "-5 W"}}, "nodes.Q.rotor.profile_power", "expected a positive power"),
+    ({"rotor": {"blade_count": 4}}, "nodes.Q.rotor.blade_count", "blade_count"),
+], ids=["drag-and-rotor", "mass", "thrust", "negative-power", "unknown-key"])
+def test_bad_rotor_input_is_one_line_naming_the_key(tmp_path, change, key_path, expected):
+    raw = rotary_scenario()
+    raw["nodes"][0] = {**raw["nodes"][0], **change}
+    line = _solve_fails(tmp_path, raw)
+    assert f": {key_path}: " in line and expected in line, line
+
+
+@pytest.mark.parametrize(("change", "key_path"), [
+    ({"speed": {"min": "0 m/s", "max": "30 m/s"}}, "nodes.U.speed.min"),
+    ({"initial_speed": "0 m/s"}, "nodes.U.initial_speed"),
+], ids=["speed-min", "initial-speed"])
+def test_a_fixed_wing_node_cannot_hover(tmp_path, change, key_path):
+    raw = rotary_scenario()
+    fixed_wing = {key: value for key, value in raw["nodes"][0].items() if key != "rotor"}
+    raw["nodes"] = [{**fixed_wing, "id": "U", "mass": "3 kg", "drag": {"parasitic": 9.26e-4, "induced": 2250},
+                     "speed": {"min": "5 m/s", "max": "30 m/s"}, **change}]
+    line = _solve_fails(tmp_path, raw)
+    assert f": {key_path}: " in line and "cannot hover" in line, line
+
+
+def test_node_defaults_drag_and_mass_do_not_apply_to_a_rotary_node():
+    """A fleet's fixed-wing defaults beside one rotary node: the rotary node takes none of them."""
+    raw = rotary_scenario()
+    raw["node_defaults"] = {"mass": "3 kg", "drag": {"parasitic": 9.26e-4, "induced": 2250}}
+    (node,) = problem_from(raw).nodes
+    assert node.rotor is not None and node.mass_kg == 0 and node.parasitic_drag == 0
+
+
+def _solve_fails(tmp_path, raw: dict) -> str:
+    from aerocomm_cli.scenario import dump_yaml
+
+    path = tmp_path / "rotary.yaml"
+    path.write_text(dump_yaml(raw), encoding="utf-8")
+    out = tmp_path / "out"
+    result = CliRunner().invoke(app, ["solve", str(path), "--output", str(out)])
+    line = one_error_line(result)
+    assert not out.exists()
+    return line
