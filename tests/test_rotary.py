@@ -98,6 +98,15 @@ def scenario_from_dict_file(path):
     return load_scenario(path)[0]
 
 
+def test_a_hover_over_the_access_point_delivers_the_data_exactly_and_verifies():
+    """Hovering over the AP the last bits cost 0.2 J/MB: the optimum still delivers its 40 MB to 1e-9 (not the
+    1e-5 too much Ipopt's tolerance leaves), so that its buffer ends empty and it verifies."""
+    problem = problem_from(rotary_scenario(2000.0, data="40 MB"))
+    solution = pipeline.solve(problem)
+    assert solution.nodes[0].delivered_bits == pytest.approx(problem.nodes[0].data_bits, rel=1e-9)
+    assert verify(problem, solution).passed
+
+
 def test_the_time_domain_transcription_never_beats_the_certified_position_optimum():
     """A second method on the same rotary node: the transcription (Ipopt in time, a local optimum) on the
     same grid ends at or above the position-domain optimum, and within 1 % of it."""

@@ -46,6 +46,8 @@ from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 
 NAME = "position"
 _ENERGY_SCALE_J = 1e3
+_DELIVERED_REL = 1e-12
+"""A node that sends alone and delivers more than its data by this fraction has its powers scaled down."""
 _MAX_TRANSMITTERS = 6
 """A receiver with more transmitters has too many capacity-region faces for this form."""
 
@@ -228,7 +230,35 @@ class _PositionForm:
                                                           self.problem.bandwidth_Hz)
             else:
                 rate_bps[link] = np.maximum(self.nlp.value(result, f"bits:{link}"), 0.0) / tau_s
+        for node in self.problem.nodes:
+            links = [link for link in self.problem.outgoing(node.id) if link in self.implicit]
+            if links:
+                self._deliver_exactly(node.data_bits, links, tau_s, power_W, rate_bps)
         return tau_s, power_W, rate_bps
+
+    def _deliver_exactly(self, data_bits: float, links: list, tau_s: np.ndarray, power_W: dict, rate_bps: dict) -> None:
+        """Scale the powers of a node that sends alone so that it delivers its data exactly.
+
+        Its data row is ``sum b >= D`` (the bits are the concave capacity itself); sending more costs
+        energy, but where the last bits are cheap (a hover over the receiver: a data price of 0.2 J/MB)
+        Ipopt's tolerance leaves ``1e-5`` of the data too much. The powers times one factor in (0, 1],
+        found by bisection, deliver ``D`` with less transmit energy: still feasible, no worse.
+        """
+        def delivered(factor: float) -> float:
+            return float(sum(np.sum(tau_s * physics.shannon_rate_bps(factor * power_W[link], self.gain[link],
+                                                                      self.problem.noise_power_W,
+                                                                      self.problem.bandwidth_Hz)) for link in links))
+
+        if not delivered(1.0) > data_bits * (1 + _DELIVERED_REL):
+            return
+        low, high = 0.0, 1.0
+        for _ in range(100):
+            middle = 0.5 * (low + high)
+            low, high = (middle, high) if delivered(middle) < data_bits else (low, middle)
+        for link in links:
+            power_W[link] = high * power_W[link]
+            rate_bps[link] = physics.shannon_rate_bps(power_W[link], self.gain[link], self.problem.noise_power_W,
+                                                      self.problem.bandwidth_Hz)
 
 
 def _sends_alone(problem: Problem, node_id: str) -> bool:
