@@ -11,7 +11,7 @@ from aerocomm_cli import pipeline
 from aerocomm_cli.cli import app
 from aerocomm_cli.core import physics
 from aerocomm_cli.model.problem import build_problem
-from aerocomm_cli.scenario import scenario_from_dict
+from aerocomm_cli.scenario import dump_yaml, load_scenario, scenario_from_dict
 from aerocomm_cli.verification.verify import verify
 from conftest import SCENARIOS, one_error_line
 
@@ -76,7 +76,7 @@ def test_without_data_the_least_propulsion_is_the_horizon_times_the_hull_at_the_
 def test_a_rotary_node_hovers_where_its_channel_pays_and_is_certified_global():
     """The shipped quadrotor hovers (5 min in all) near each sensor while it collects and near the AP while it
     forwards; its optimum is certified (position, convex with the hull) and verifies on a finer grid."""
-    problem = build_problem(scenario_from_dict_file(HOVER))
+    problem = build_problem(load_scenario(HOVER)[0])
     solution = pipeline.solve(problem)
     assert solution.method == "position" and solution.certified_global
     assert verify(problem, solution).passed
@@ -90,12 +90,6 @@ def test_a_rotary_node_hovers_where_its_channel_pays_and_is_certified_global():
     assert hover_x.size and np.max(nearest_m) < 150.0
     assert {int(np.argmin(np.linalg.norm(hover_x[:, None, :] - anchors[None], axis=2), axis=1)[i])
             for i in range(len(hover_x))} == {0, 1, 2}
-
-
-def scenario_from_dict_file(path):
-    from aerocomm_cli.scenario import load_scenario
-
-    return load_scenario(path)[0]
 
 
 def test_a_hover_over_the_access_point_delivers_the_data_exactly_and_verifies():
@@ -168,8 +162,6 @@ def test_node_defaults_drag_and_mass_do_not_apply_to_a_rotary_node():
 
 
 def _solve_fails(tmp_path, raw: dict) -> str:
-    from aerocomm_cli.scenario import dump_yaml
-
     path = tmp_path / "rotary.yaml"
     path.write_text(dump_yaml(raw), encoding="utf-8")
     out = tmp_path / "out"
