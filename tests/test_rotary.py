@@ -101,17 +101,18 @@ def test_a_hover_over_the_access_point_delivers_the_data_exactly_and_verifies():
     assert verify(problem, solution).passed
 
 
-def test_the_time_domain_transcription_never_beats_the_certified_position_optimum():
-    """A second method on the same rotary node: the transcription (Ipopt in time, a local optimum) on the
-    same grid ends at or above the position-domain optimum, and within 1 % of it."""
+def test_the_time_domain_transcription_agrees_with_the_certified_position_optimum():
+    """A second method on the same rotary node: the transcription (Ipopt in time, equal time steps, a local
+    optimum) ends within 1e-5 of the position-domain optimum (equal cells, certified), 141.262 kJ; the two
+    grids differ, so neither bounds the other exactly (measured: 1.9e-7 apart at 100 intervals)."""
     raw = rotary_scenario(2000.0, data="40 MB")
     raw["solver"] = {"intervals": 100}
     certified = pipeline.solve(problem_from(raw))
     raw["solver"]["method"] = "transcription"
     local = pipeline.solve(problem_from(raw))
     assert certified.certified_global and not local.certified_global
-    assert local.total_J >= certified.total_J * (1 - 1e-6)
-    assert local.total_J == pytest.approx(certified.total_J, rel=1e-2)
+    assert certified.total_J == pytest.approx(141262.14, rel=1e-6)
+    assert local.total_J == pytest.approx(certified.total_J, rel=1e-5)
 
 
 def test_rotary_nodes_at_fixed_speeds_fly_the_power_curve_itself():
