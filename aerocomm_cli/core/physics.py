@@ -336,3 +336,32 @@ def rotary_hull_power_W(mean_speed_mps: Any, low_mps: float, knot_mps: float, **
     if backend is numpy:
         return numpy.where(mean_speed_mps < knot_mps, chord, curve)
     return backend.if_else(mean_speed_mps < knot_mps, chord, curve)
+
+
+def rotary_max_range_speed_mps(low_mps: float, high_mps: float, **rotor: float) -> float:
+    """The maximum-range speed of a rotary-wing aircraft on ``[low, high]`` [m/s]: the speed of least
+    energy per metre ``P(V) / V`` (:func:`rotary_power_W`, parameters ``rotor``).
+
+    ``d(P/V)/dV = -g(V) / V^2`` with ``g(V) = P(V) - V P'(V)``, and ``g' = -V P''``: ``g`` starts at the
+    hover power ``P(0) > 0``, rises while ``P`` is concave and falls once it is convex, so it crosses
+    zero once, where ``P(V) = V P'(V)`` (the tangent to ``P`` through the origin). ``P/V`` falls below
+    that speed and rises above it: the speed is that root, or ``high`` where ``P/V`` still falls there
+    (``low`` where it already rises). Found by bisection to ``1e-13`` of itself.
+    """
+    def gap(speed: float) -> float:
+        return float(rotary_power_W(speed, **rotor) - speed * rotary_power_slope_W_per_mps(speed, **rotor))
+
+    if gap(high_mps) >= 0:
+        return float(high_mps)
+    if low_mps > 0 and gap(low_mps) <= 0:
+        return float(low_mps)
+    left, right = float(low_mps), float(high_mps)  # gap(left) > 0 > gap(right)
+    for _ in range(200):
+        middle = 0.5 * (left + right)
+        if gap(middle) > 0:
+            left = middle
+        else:
+            right = middle
+        if right - left <= 1e-13 * right:
+            break
+    return 0.5 * (left + right)

@@ -57,6 +57,11 @@ class Rotor:
         """Where the hull of ``P`` on ``[low, high]`` [m/s] leaves its chord from ``low`` (:func:`_hull_knot_mps`)."""
         return _hull_knot_mps(astuple(self), low_mps, high_mps)
 
+    def max_range_speed_mps(self, low_mps: float, high_mps: float) -> float:
+        """The speed in ``[low, high]`` [m/s] of least energy per metre ``P(V) / V``, where ``P = V P'``
+        (:func:`physics.rotary_max_range_speed_mps`)."""
+        return physics.rotary_max_range_speed_mps(low_mps, high_mps, **self.parameters)
+
     def least_power_W(self, mean_speed_mps: Any, low_mps: float, high_mps: float) -> Any:
         """The least power [W] that covers an interval at mean speed ``mean_speed_mps`` [m/s] with speeds in
         ``[low, high]``: the lower convex hull of ``P`` (:func:`physics.rotary_hull_power_W`)."""
