@@ -9,7 +9,8 @@ from typing import Any
 
 from aerocomm_cli.model.solution import Solution
 
-POLICIES = ("optimal", "cruise-waterfill", "cruise-constant-power", "cruise-full-power", "orthogonal", "no-relaying")
+POLICIES = ("optimal", "cruise-waterfill", "cruise-constant-power", "cruise-full-power", "fly-hover-communicate",
+            "orthogonal", "no-relaying")
 """Every policy, in the order of the table (those that do not apply are left out)."""
 
 
