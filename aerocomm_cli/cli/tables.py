@@ -147,13 +147,13 @@ def comparison_table(comparison: Mapping[str, Any]) -> RichTable:
     policies = comparison["policies"]
     caption = [f"optimal: method {optimum['method']} "
                f"({optimality(optimum['certified_global'], optimum.get('duality_gap_J'))}), {optimum['intervals']} "
-               "intervals; the cruise policies on the same grid. ok: delivers every node's data; data: delivered to "
+               "intervals; the baselines on the same grid. ok: delivers every node's data; data: delivered to "
                "access points; tx: transmit; prop: propulsion; saves: what the optimum saves, of the policy's energy",
                prices_line(comparison["prices"])]
     if optimum.get("above_baselines"):
         caption.append(f"the (local) optimum spends more than {', '.join(optimum['above_baselines'])}")
     caption += [f"{name}: {note}" for name, note in comparison.get("notes", {}).items()
-                if note and name in ("orthogonal", "no-relaying")]
+                if note and name in ("fly-hover-communicate", "orthogonal", "no-relaying")]
     table = Table(title=escape(f"{comparison['scenario']}: the optimum against today's policies"),
                   caption=escape("\n".join(caption)), show_edge=False, pad_edge=False)
     several = any(len(entry["nodes"]) > 1 for entry in policies.values())
