@@ -42,8 +42,10 @@ holds numbers, with its unit in the header as ``name [unit]``; a point that has 
 empty (``NaN`` for ``pandas.read_csv``), and ``message`` says why."""
 
 
-COMPARED_POLICIES = ("cruise-waterfill", "cruise-constant-power", "cruise-full-power", "orthogonal", "no-relaying")
-"""The baselines of :mod:`aerocomm_cli.analysis.compare`, in its order."""
+COMPARED_POLICIES = ("cruise-waterfill", "cruise-constant-power", "cruise-full-power", "orthogonal", "no-relaying",
+                     "fly-hover-communicate")
+"""The baselines of :mod:`aerocomm_cli.analysis.compare`, in its order but for ``fly-hover-communicate``, which
+came later and is last, so that the columns before it keep their places."""
 COMPARE_COLUMNS = tuple(f"{policy}_{what}" for policy in COMPARED_POLICIES
                         for what in ("feasible", "saves_transmit", "saves_total"))
 """Columns after :data:`RESULT_COLUMNS` with ``outputs: {compare: true}``: per baseline, whether it delivers
