@@ -343,6 +343,7 @@ def test_a_sweep_row_carries_the_comparison(tmp_path):
         assert rows[50.0][f"{name}_feasible"] == "True"
         assert rows[70.0][f"{name}_feasible"] == "False" and rows[70.0][f"{name}_saves_total"] == ""
     assert rows[30.0]["orthogonal_feasible"] == "" and rows[30.0]["no-relaying_saves_total"] == ""  # one node
+    assert rows[30.0]["fly-hover-communicate_feasible"] == ""  # fixed-wing: it does not apply
 
 
 def test_the_shipped_savings_sweep_loads():
