@@ -288,12 +288,20 @@ def rotary_hull_knot_mps(low_mps: float, high_mps: float, **rotor: float) -> flo
     last_above = below[0]  # index into speeds of the last sample at or above the tangent (speeds[last_above])
     if last_above == 0:
         return float(low_mps)
-    left, right = float(speeds[last_above]), float(speeds[last_above + 1])
+    return _rotary_tangent_point_mps(low_mps, float(power[0]), float(speeds[last_above]),
+                                     float(speeds[last_above + 1]), rotor)
 
+
+def _rotary_tangent_point_mps(from_mps: float, from_W: float, left_mps: float, right_mps: float,
+                              rotor: dict[str, float]) -> float:
+    """Where the tangent to ``P`` passes through ``(from_mps, from_W)``: the root of
+    ``P(V) - from_W - P'(V) (V - from_mps)`` in ``[left, right]``, where it is ``>= 0`` at ``left`` and
+    ``< 0`` at ``right`` [m/s], by bisection to ``1e-13`` of itself."""
     def gap(speed: float) -> float:
-        return float(rotary_power_W(speed, **rotor) - power[0]
-                     - rotary_power_slope_W_per_mps(speed, **rotor) * (speed - low_mps))
+        return float(rotary_power_W(speed, **rotor) - from_W
+                     - rotary_power_slope_W_per_mps(speed, **rotor) * (speed - from_mps))
 
+    left, right = left_mps, right_mps
     for _ in range(200):
         middle = 0.5 * (left + right)
         if gap(middle) >= 0:
@@ -355,13 +363,4 @@ def rotary_max_range_speed_mps(low_mps: float, high_mps: float, **rotor: float) 
         return float(high_mps)
     if low_mps > 0 and gap(low_mps) <= 0:
         return float(low_mps)
-    left, right = float(low_mps), float(high_mps)  # gap(left) > 0 > gap(right)
-    for _ in range(200):
-        middle = 0.5 * (left + right)
-        if gap(middle) > 0:
-            left = middle
-        else:
-            right = middle
-        if right - left <= 1e-13 * right:
-            break
-    return 0.5 * (left + right)
+    return _rotary_tangent_point_mps(0.0, 0.0, float(low_mps), float(high_mps), rotor)  # through the origin
