@@ -170,3 +170,22 @@ def _solve_fails(tmp_path, raw: dict) -> str:
     line = one_error_line(result)
     assert not out.exists()
     return line
+
+
+def test_the_most_a_hovering_node_delivers_is_the_linear_program_of_its_cell_times():
+    """A node that may hover can spend all the time it does not need to fly on in its best cell: the most data
+    is the optimum of the linear program max sum t_k r_k, sum t_k = T, dq / v_max <= t_k <= T, here solved by
+    scipy's HiGHS, against the tool's closed form."""
+    from scipy.optimize import linprog
+
+    from aerocomm_cli import limits
+
+    problem = problem_from(rotary_scenario(2000.0))
+    (node,) = problem.nodes
+    bits, _ = limits.max_data_bits(problem, node, node.speed_min_mps, node.speed_max_mps)
+    rate_bps = limits.full_power_rate_bps(problem, node, node.cell_midpoints_m(problem.intervals))
+    shortest_s = node.path_length_m / problem.intervals / node.speed_max_mps
+    program = linprog(-rate_bps, A_eq=np.ones((1, rate_bps.size)), b_eq=[problem.horizon_s],
+                      bounds=[(shortest_s, problem.horizon_s)] * rate_bps.size, method="highs")
+    assert program.status == 0
+    assert bits == pytest.approx(-program.fun, rel=1e-9)
