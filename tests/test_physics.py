@@ -64,7 +64,7 @@ def test_midpoint_gains_are_the_path_loss_between_the_ends_at_the_middle_of_each
             receiver_xyz = problem.receiver_coordinates(receiver, 0.0 if problem.is_access_point(receiver)
                                                         else problem.node(receiver).path_length_m * (k + 0.5) / 4)
             squared_m2 = sum((a - b) ** 2 for a, b in zip(source_xyz, receiver_xyz, strict=True))
-            assert gains[row, k] == pytest.approx(problem.antenna_gain * squared_m2 ** -problem.path_loss_exponent,
+            assert gains[row, k] == pytest.approx(problem.channel.antenna_gain * squared_m2 ** -problem.channel.path_loss_exponent,
                                                   rel=1e-12)
 
 

@@ -20,9 +20,10 @@ def midpoint_gains(problem: Problem, links: Sequence[tuple[str, str]]) -> np.nda
     a static node at its place): a node at constant speed on the time grid, or the cells of the
     position-domain methods.
 
-    ``eta = G d^(-2 alpha)``, with ``G`` the antenna gain [-], ``d`` the distance between the link's
-    ends [m] and ``alpha`` the path-loss exponent [-] (:func:`aerocomm_cli.core.physics.channel_gain`),
-    or the gain of the link's gain map where it has one (:meth:`Problem.link_gain`).
+    ``eta`` is the problem's channel between the link's ends (:class:`~aerocomm_cli.model.channel.Channel`:
+    free space ``G d^(-2 alpha)``, with ``G`` the antenna gain [-], ``d`` the distance between the ends
+    [m] and ``alpha`` the path-loss exponent [-], or the probabilistic LoS model, times the outage factor
+    under fading), or the gain of the link's gain map where it has one (:meth:`Problem.link_gain`).
 
     Parameters
     ----------

@@ -14,6 +14,7 @@ import numpy as np
 from aerocomm_cli.core import geometry, physics
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.core.gain_map import GainMap, read_gain_map
+from aerocomm_cli.model.channel import Channel, channel_of
 from aerocomm_cli.scenario import (
     AUTO_INTERVALS,
     CRUISE,
@@ -133,8 +134,10 @@ class Problem:
     name : str
     horizon_s : float
         ``T`` [s].
-    noise_power_W, bandwidth_Hz, antenna_gain, path_loss_exponent : float
-        Radio: ``sigma^2`` [W], ``B`` [Hz] of every receiver, ``G`` [-], ``alpha`` [-].
+    noise_power_W, bandwidth_Hz : float
+        Radio: ``sigma^2`` [W] and ``B`` [Hz] of every receiver.
+    channel : Channel
+        The gain of every link as a function of where its ends are (:mod:`aerocomm_cli.model.channel`).
     access_points : tuple[tuple[str, Point], ...]
         Id and ``(x, y, z)`` [m] of every access point; data counts as delivered when it
         reaches any of them.
@@ -169,8 +172,7 @@ class Problem:
     horizon_s: float
     noise_power_W: float
     bandwidth_Hz: float
-    antenna_gain: float
-    path_loss_exponent: float
+    channel: Channel
     access_points: tuple[tuple[str, geometry.Point], ...]
     nodes: tuple[NodeSpec, ...]
     links: tuple[tuple[str, str], ...]
@@ -227,7 +229,8 @@ class Problem:
         return self.node(receiver).coordinates(distance_m)
 
     def link_gain(self, source: str, receiver: str, source_distance_m: Any, receiver_distance_m: Any = 0.0) -> Any:
-        """Channel gain of link ``source -> receiver`` [-] with both at the given distances along their paths [m].
+        """Channel gain of link ``source -> receiver`` [-] with both at the given distances along their paths [m]:
+        :meth:`Channel.gain <aerocomm_cli.model.channel.Channel.gain>` of the two ends' positions.
 
         ``receiver_distance_m`` is ignored for an access point (and a static node). A link with a
         gain map (:attr:`gain_maps`) has the map's gain, evaluated where its moving end is.
@@ -235,11 +238,11 @@ class Problem:
         sender = self.node(source)
         source_xyz = sender.coordinates(source_distance_m)
         receiver_xyz = self.receiver_coordinates(receiver, receiver_distance_m)
-        squared = geometry.squared_distance_m2(source_xyz, receiver_xyz)
-        gain = physics.channel_gain(squared, self.antenna_gain, self.path_loss_exponent)
+        gain = self.channel.gain(source_xyz, receiver_xyz)
         gain_map = dict(self.gain_maps).get((source, receiver))
         if gain_map is None:
             return gain
+        squared = geometry.squared_distance_m2(source_xyz, receiver_xyz)
         if sender.static and not self.is_access_point(receiver) and not self.node(receiver).static:
             along_m = geometry.base_distance_m(self.node(receiver).path, receiver_distance_m)
             return gain_map.gain(gain, squared, along_m + 0.0 * source_distance_m, receiver_xyz)
@@ -294,8 +297,7 @@ def build_problem(scenario: Scenario) -> Problem:
         horizon_s=scenario.horizon,
         noise_power_W=scenario.radio.noise_power,
         bandwidth_Hz=scenario.radio.bandwidth,
-        antenna_gain=scenario.radio.antenna_gain,
-        path_loss_exponent=scenario.radio.path_loss_exponent,
+        channel=channel_of(scenario.radio),
         access_points=access_points,
         nodes=nodes,
         links=links,

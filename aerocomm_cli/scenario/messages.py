@@ -13,6 +13,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from aerocomm_cli.errors import ScenarioError
+from aerocomm_cli.scenario.channels import CHANNEL_MODELS, CHANNEL_TAG_MODELS
 from aerocomm_cli.scenario.fields import _SAFE_ID
 from aerocomm_cli.scenario.nodes import TAG_MODELS
 from aerocomm_cli.scenario.schema import MAX_NODES, Scenario
@@ -36,6 +37,12 @@ def validation_error(error: ValidationError, raw: dict[str, Any], source: str) -
         return ScenarioError(key_path, _unknown_key_message(str(loc[-1]), allowed), source)
     if kind == "missing":
         return ScenarioError(key_path, "required key is missing", source)
+    if kind == "union_tag_invalid":  # the one union told apart by a value: radio.channel's model
+        expected = " or ".join(CHANNEL_MODELS)
+        return ScenarioError(f"{key_path}.model", f"expected {expected}, got {first['ctx']['tag']}", source)
+    if kind == "union_tag_not_found":
+        return ScenarioError(key_path, f"expected a mapping such as {{model: {CHANNEL_MODELS[0]}}}, got "
+                             f"{_short(first.get('input'))}", source)
     message = first["msg"]
     for prefix in ("Value error, ", "Assertion failed, "):
         message = message.removeprefix(prefix)
@@ -69,7 +76,8 @@ def _most_relevant(errors: list[dict[str, Any]]) -> dict[str, Any]:
     return min(errors, key=lambda err: _ERROR_PRIORITY.get(err["type"], 1))
 
 
-_LOCATION_TAGS = {"float", "none", "str", *TAG_MODELS}
+_TAG_MODELS = {**TAG_MODELS, **CHANNEL_TAG_MODELS}
+_LOCATION_TAGS = {"float", "none", "str", *_TAG_MODELS}
 
 
 def _field_parts(loc: list[Any]) -> list[Any]:
@@ -99,8 +107,8 @@ def _model_at(loc: list[Any], raw: dict[str, Any]) -> type[BaseModel] | None:
     """The pydantic model class describing the mapping at ``loc``."""
     model: Any = Scenario
     for part in loc:
-        if part in TAG_MODELS:
-            model = TAG_MODELS[part]
+        if part in _TAG_MODELS:
+            model = _TAG_MODELS[part]
             continue
         if not isinstance(part, str) or part in _LOCATION_TAGS or "[" in part:
             continue

@@ -4,7 +4,7 @@ points, solver options) and the JSON Schema of scenario files (:func:`scenario_j
 Every quantity is stored in SI (see :mod:`aerocomm_cli.core.units`), parsed from a
 number or a string with units; unknown keys are errors. The field types are in
 :mod:`.fields`, a node and its path in :mod:`.nodes` and :mod:`.paths`, the ``simulation``
-section in :mod:`.simulation_schema`.
+section in :mod:`.simulation_schema`, the radio's channel and fading in :mod:`.channels`.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import copy
 from typing import Annotated, Any, Literal
 
-from pydantic import BeforeValidator, Field, PrivateAttr, WithJsonSchema, field_validator
+from pydantic import BeforeValidator, Field, PrivateAttr, ValidationInfo, WithJsonSchema, field_validator
 from pydantic.json_schema import SkipJsonSchema
 
 from aerocomm_cli.core import units
@@ -28,6 +28,7 @@ from aerocomm_cli.scenario.fields import (
     _Model,
     quantity_json_schema,
 )
+from aerocomm_cli.scenario.channels import ChannelSpec, Fading, ProbabilisticLosChannel
 from aerocomm_cli.scenario.nodes import CRUISE, FLIGHT_KEYS, Node
 from aerocomm_cli.scenario.nodes import STATIC_NODE_KEYS  # noqa: F401 (re-exported: the CLI imports it from here)
 from aerocomm_cli.scenario.simulation_schema import Simulation
@@ -51,14 +52,32 @@ class Radio(_Model):
     noise_power: PositivePower = Field(description="receiver noise power sigma^2 [W]")
     bandwidth: PositiveFrequency = Field(description="band B of each receiver [Hz]")
     antenna_gain: PositiveNumber = Field(1.0, description="combined antenna gain G [-]")
-    path_loss_exponent: Number = Field(description="alpha >= 1; the gain falls as d^(-2 alpha) [-]")
+    channel: ChannelSpec | None = Field(None, description=(
+        "the model of every link's gain: {model: free-space} (the default: G / d^(2 alpha)) or "
+        "{model: probabilistic-los, environment or a, b, los_loss, nlos_loss, carrier_frequency} "
+        "(Al-Hourani et al. 2014; docs/model.md, Channels)"))
+    path_loss_exponent: Number | None = Field(None, validate_default=True, description=(
+        "alpha >= 1; the gain falls as d^(-2 alpha) [-]: required with the free-space channel (the default), "
+        "refused with probabilistic-los"))
+    fading: Fading | None = Field(None, description=(
+        "block Rician fading: every link is planned for the rate it carries with probability 1 - outage; "
+        "default: none"))
     gain_map: str | None = Field(None, min_length=1, description=(
         "a CSV or HDF5 file (relative to the scenario file) of gains or dB corrections along a path or on an "
         "x-y grid, per link or for every link, in place of the model's gain where it applies"))
 
     @field_validator("path_loss_exponent")
     @classmethod
-    def _alpha_at_least_one(cls, alpha: float) -> float:
+    def _alpha_with_free_space(cls, alpha: float | None, info: ValidationInfo) -> float | None:
+        if "channel" not in info.data:  # the channel is wrong: its own error says how
+            return alpha
+        if isinstance(info.data["channel"], ProbabilisticLosChannel):
+            if alpha is not None:
+                raise ValueError("belongs to free space, not to the probabilistic-los channel (whose path loss is "
+                                 "the free-space loss at its carrier_frequency plus its excess losses): leave it out")
+            return alpha
+        if alpha is None:
+            raise ValueError("required key is missing: the free-space channel (the default) needs it")
         if alpha < 1:
             raise ValueError(f"expected a path loss exponent alpha >= 1, got {alpha:g}")
         return alpha
