@@ -92,15 +92,10 @@ class Channel:
         gain = self.mean_gain(source_xyz, receiver_xyz)
         return gain * self.outage_factor if self.faded else gain
 
-    def excess_loss_dB(self, elevation_deg: Any, line_of_sight: Any = None) -> Any:
-        """The probabilistic LoS model's excess loss over free space [dB] at ``elevation_deg`` [deg]: its mean, or
-        with ``line_of_sight`` (booleans) ``eta_LoS`` where it holds and ``eta_NLoS`` elsewhere."""
-        if line_of_sight is None:
-            return formulas.mean_excess_loss_dB(elevation_deg, self.los_a, self.los_b, self.los_loss_dB,
-                                                self.nlos_loss_dB)
-        import numpy as np
-
-        return np.where(line_of_sight, self.los_loss_dB, self.nlos_loss_dB) + 0.0 * elevation_deg
+    def mean_excess_loss_dB(self, elevation_deg: Any) -> Any:
+        """The probabilistic LoS model's mean excess loss over free space at ``elevation_deg`` [deg]:
+        ``eta_LoS P_LoS + eta_NLoS (1 - P_LoS)`` [dB]."""
+        return formulas.mean_excess_loss_dB(elevation_deg, self.los_a, self.los_b, self.los_loss_dB, self.nlos_loss_dB)
 
     def los_probability(self, elevation_deg: Any) -> Any:
         """``P_LoS`` at ``elevation_deg`` [deg] (probabilistic LoS only)."""

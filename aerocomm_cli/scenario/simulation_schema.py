@@ -1,6 +1,7 @@
 """The ``simulation`` section of a scenario (``aerocomm simulate``): how often the controller
 re-plans, how the real world differs from the planning model (gain [dB], path-loss exponent [-],
-shadowing [dB], speed [m/s]), and how the controller estimates the gain from what it measures."""
+shadowing [dB], speed [m/s], the line of sight of a probabilistic-LoS channel), and how the
+controller estimates the gain from what it measures."""
 
 from __future__ import annotations
 
@@ -60,6 +61,10 @@ class Truth(_Model):
     speed_error: SpeedError = Field(SpeedError(), description="flown minus commanded speed, before the flight is "
                                     "clipped to the node's speed range and to reaching its path's end at T (a fixed "
                                     "speed is the whole range: no effect)")
+    los_correlation_distance: PositiveLength = Field(
+        50.0, description="with radio.channel probabilistic-los: each link's line of sight is a state along the "
+        "path, there with the probability P_LoS of the link's elevation, from a Gaussian process thresholded at "
+        "P_LoS's quantile whose correlation falls to 1/e over this distance (docs/simulation.md) [m]")
 
 
 class Simulation(_Model):

@@ -12,10 +12,21 @@ whichever process computes it):
   process with correlation ``exp(-t / correlation_time)``, ``speed_error.std`` [m/s];
 * per link and step of the world, the noise of the controller's measurement of the link's
   gain: independent ``N(0, measurement_noise)`` [dB], from a stream of its own (seeded by
-  ``(seed, run, 1)``), so the world is the same whatever the measurement noise.
+  ``(seed, run, 1)``), so the world is the same whatever the measurement noise;
+* with a ``probabilistic-los`` channel, per link, its line of sight along the path of its moving
+  end: LoS where a stationary unit Gauss-Markov sequence (correlation
+  ``exp(-d / los_correlation_distance)``) lies below the ``P_LoS`` quantile of the standard normal,
+  ``P_LoS`` that of the link's elevation there, so that each point is LoS with probability
+  ``P_LoS``; the true excess loss is ``eta_LoS`` or ``eta_NLoS``, not their mean (stream
+  ``(seed, run, 2)``);
+* with ``radio.fading``, per link and interval, block Rician fading: one unit-mean power
+  ``|h|^2`` with the scenario's K per K-th of the moving end's path (the interval of a node at
+  cruise speed, the cell of the position-domain world), in place of the ``outage``-quantile the
+  plan assumed (stream ``(seed, run, 3)``).
 
-The true channel is the model's gain (or the scenario's radio map) corrected by these, as
-one :class:`~aerocomm_cli.core.gain_map.GainMap` per link, so every method solves it exactly.
+The new draws come from streams of their own, so a scenario without them has the worlds it had.
+The true channel is the model's gain (or the scenario's radio map) corrected by these, as a chain
+of :class:`~aerocomm_cli.core.gain_map.GainMap` per link, so every method solves it exactly.
 """
 
 from __future__ import annotations
@@ -25,7 +36,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from aerocomm_cli.core.gain_map import GainMap
+from aerocomm_cli.core import geometry
+from aerocomm_cli.core.channel import elevation_angle_deg
+from aerocomm_cli.core.gain_map import GainMap, ratio_to_db
+from aerocomm_cli.model.channel import PROBABILISTIC_LOS
 from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.scenario.schema import Truth
 
@@ -36,6 +50,14 @@ _SPEED_STEPS_PER_CORRELATION = 20
 """Steps of the speed error per correlation time (or per step of the world, if those are shorter)."""
 _MEASUREMENT_STREAM = 1
 """The measurement noise is drawn from the generator seeded by ``(seed, run, this)``."""
+_LOS_STREAM = 2
+"""The line-of-sight states are drawn from the generator seeded by ``(seed, run, this)``."""
+_FADING_STREAM = 3
+"""The Rician fading is drawn from the generator seeded by ``(seed, run, this)``."""
+_LOS_POINTS_PER_CORRELATION = 10
+"""Table points of the line of sight per correlation distance: a state changes over a tenth of it."""
+_BLOCK_EDGE_REL = 1e-6
+"""A fading block's table ends this fraction of a block before the next begins (a step, linear in between)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -83,6 +105,7 @@ def draw(problem: Problem, truth: Truth, seed: int, run: int, measurement_noise_
     measurements of the gains whose noise has the standard deviation ``measurement_noise_dB`` [dB]."""
     generator = np.random.default_rng([seed, run])
     scenario_maps = dict(problem.gain_maps)
+    under = {link: _channel_truth(problem, link, truth, seed, run, scenario_maps.get(link)) for link in problem.links}
     maps = []
     for link in problem.links:
         offset_dB = generator.normal(0.0, truth.gain_error.std) if truth.gain_error.std else 0.0
@@ -91,7 +114,7 @@ def draw(problem: Problem, truth: Truth, seed: int, run: int, measurement_noise_
         distance_m, shadow_dB = _shadowing(generator, _moving_end_length_m(problem, link), truth.shadowing.std,
                                            truth.shadowing.correlation_distance)
         maps.append((link, GainMap(distance_m=distance_m, table_dB=shadow_dB, offset_dB=float(offset_dB),
-                                   exponent_offset=float(exponent), under=scenario_maps.get(link))))
+                                   exponent_offset=float(exponent), under=under[link])))
     error = truth.speed_error
     step_s = min(error.correlation_time / _SPEED_STEPS_PER_CORRELATION, problem.horizon_s / problem.intervals)
     steps = math.ceil(problem.horizon_s / step_s) + 1  # up to T: every flight ends there
@@ -101,6 +124,83 @@ def draw(problem: Problem, truth: Truth, seed: int, run: int, measurement_noise_
     measurement = {link: noise.normal(0.0, measurement_noise_dB, problem.intervals)
                    for link in problem.links} if measurement_noise_dB else {}
     return Realization(run, tuple(maps), step_s, speeds, measurement)
+
+
+def _channel_truth(problem: Problem, link: tuple[str, str], truth: Truth, seed: int, run: int,
+                   under: GainMap | None) -> GainMap | None:
+    """The channel models' truth of ``link`` over the scenario's map ``under``: its line of sight (a
+    probabilistic-LoS channel) and its block fading (``radio.fading``); ``under`` itself without either.
+
+    Each link's draws come from its own generator, seeded by ``(seed, run, stream, link index)``."""
+    channel = problem.channel
+    index = problem.links.index(link)
+    if channel.model == PROBABILISTIC_LOS:
+        los = np.random.default_rng([seed, run, _LOS_STREAM, index])
+        distance_m, state_dB = _line_of_sight(los, problem, link, truth.los_correlation_distance)
+        under = GainMap(distance_m=distance_m, table_dB=state_dB, under=under)
+    if channel.faded:
+        fading = np.random.default_rng([seed, run, _FADING_STREAM, index])
+        distance_m, fading_dB = _rician_blocks(fading, _moving_end_length_m(problem, link), problem.intervals,
+                                               channel.rician_k)
+        # the plan's gain is the mean times the outage factor; the truth is the mean times the draw
+        under = GainMap(distance_m=distance_m, table_dB=fading_dB, offset_dB=-float(ratio_to_db(channel.outage_factor)),
+                        under=under)
+    return under
+
+
+def line_of_sight_positions(problem: Problem, link: tuple[str, str], along_m: np.ndarray
+                            ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """Where a link's two ends are when its moving end is ``along_m`` [m] along its whole path: the other end at
+    its place, or, moving too, at the same fraction of its own path (as at cruise speeds) [m]."""
+    source, receiver = link
+    moving = source if not problem.node(source).static or problem.is_access_point(receiver) else receiver
+    length_m = problem.node(moving).path_length_m
+    fraction = along_m / length_m if length_m > 0 else 0.0 * along_m
+
+    def where(end: str) -> tuple[np.ndarray, ...]:
+        if problem.is_access_point(end):
+            point = dict(problem.access_points)[end]
+            return tuple(np.full_like(along_m, coordinate) for coordinate in point)
+        node = problem.node(end)
+        at_m = along_m if end == moving else fraction * node.path_length_m
+        return tuple(np.asarray(coordinate, dtype=float) + 0.0 * along_m
+                     for coordinate in geometry.points(node.path, at_m).T)
+
+    return where(source), where(receiver)
+
+
+def _line_of_sight(generator: np.random.Generator, problem: Problem, link: tuple[str, str], correlation_m: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Distances [m] along the link's moving end's path and the true excess loss there over the model's mean
+    [dB]: ``mean - eta_LoS`` where the link has a line of sight, ``mean - eta_NLoS`` where not."""
+    from scipy.special import ndtri
+
+    length_m = _moving_end_length_m(problem, link)
+    points = 2 if length_m <= 0 else max(2, min(_MAX_SHADOWING_POINTS, math.ceil(
+        _LOS_POINTS_PER_CORRELATION * length_m / correlation_m) + 1))
+    distance_m = np.linspace(0.0, max(length_m, 1.0), points)
+    step_m = distance_m[1] - distance_m[0]
+    process = (_gauss_markov(generator, points, 1.0, math.exp(-step_m / correlation_m)) if length_m > 0
+               else np.full(points, generator.normal()))
+    channel = problem.channel
+    elevation_deg = elevation_angle_deg(*line_of_sight_positions(problem, link, np.minimum(distance_m, length_m)))
+    line_of_sight = process < ndtri(channel.los_probability(elevation_deg))
+    state_dB = np.where(line_of_sight, channel.los_loss_dB, channel.nlos_loss_dB)
+    return distance_m, channel.mean_excess_loss_dB(elevation_deg) - state_dB
+
+
+def _rician_blocks(generator: np.random.Generator, length_m: float, blocks: int, rician_k: float
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Distances [m] and block Rician fading [dB]: one unit-mean power ``|h|^2`` per ``length_m / blocks`` of
+    path, constant over each block (one draw for the whole run on a link of two static ends)."""
+    blocks = blocks if length_m > 0 else 1
+    line = math.sqrt(rician_k / (rician_k + 1.0))
+    scattered = generator.normal(0.0, math.sqrt(0.5 / (rician_k + 1.0)), (2, blocks))
+    power_dB = ratio_to_db((line + scattered[0]) ** 2 + scattered[1] ** 2)
+    block_m = max(length_m, 1.0) / blocks
+    starts_m = block_m * np.arange(blocks)
+    distance_m = np.stack((starts_m, starts_m + block_m * (1.0 - _BLOCK_EDGE_REL)), axis=1).ravel()
+    return distance_m, np.repeat(power_dB, 2)
 
 
 def _moving_end_length_m(problem: Problem, link: tuple[str, str]) -> float:
