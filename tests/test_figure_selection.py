@@ -15,7 +15,8 @@ from aerocomm_cli.cli import app
 from conftest import MAC, PAPER_SINGLE, SCENARIOS, one_error_line, the_result
 
 FAST = ["--set", "solver.intervals=200"]
-FIGURE_FAMILIES = ("node", "nodes", "buffers", "geometry", "energy", "mac", "multiple_access", "capacity_region")
+FIGURE_FAMILIES = ("node", "nodes", "buffers", "geometry", "energy", "mac", "multiple_access", "capacity_region",
+                   "channel")
 """The names of ``--figures``, as docs/outputs.md gives them."""
 DEFAULT_DPI = 110
 SIZES = {"mac": (7.5, 8.0), "node": (7.5, 7.0)}

@@ -39,7 +39,7 @@ STYLE = {
 }
 SIZES = {
     "node": (7.5, 7.0), "buffers": (7.5, 3.8), "geometry": (8.5, 8.0), "energy": (6.5, 2.4), "mac": (7.5, 8.0),
-    "capacity_region": (7.8, 5.4), "sweep": (8.5, 8.0),
+    "capacity_region": (7.8, 5.4), "sweep": (8.5, 8.0), "channel": (8.5, 6.5),
 }
 """Figure sizes [inch] by figure; the geometry figure's height is its largest, the energy
 figure's its smallest (both grow with what they show)."""

@@ -25,13 +25,14 @@ DEFAULT_DPI = 110
 """The resolution of figures when ``--dpi`` is not given [dots per inch]."""
 
 
-def default_families(nodes: int, receivers: int) -> tuple[str, ...]:
+def default_families(nodes: int, receivers: int, channel: bool = False) -> tuple[str, ...]:
     """The families written when none are asked for, for ``nodes`` nodes and ``receivers`` receivers
     of two or more transmitters: a figure per node and per receiver while there are few
-    (:data:`PER_NODE_MOST`, :data:`PER_RECEIVER_MOST`), figures of all of them beyond."""
+    (:data:`PER_NODE_MOST`, :data:`PER_RECEIVER_MOST`), figures of all of them beyond; with ``channel``
+    (a channel other than the paper's free space, or fading) the channel figure too."""
     per_node = ("node",) if nodes <= PER_NODE_MOST else ("nodes",)
     per_receiver = ("mac", "capacity_region") if receivers <= PER_RECEIVER_MOST else ("multiple_access",)
-    return (*per_node, "buffers", "geometry", "energy", *per_receiver)
+    return (*per_node, "buffers", "geometry", "energy", *per_receiver, *(("channel",) if channel else ()))
 
 
 def parse_families(texts: Iterable[str]) -> tuple[str, ...] | None:

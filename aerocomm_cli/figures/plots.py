@@ -25,6 +25,7 @@ from aerocomm_cli.figures.processes import died, start_drawing_process
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.figures.base import FORMATS, save_figure, style
 from aerocomm_cli.io.files import figure_files  # noqa: F401 - re-exported
+from aerocomm_cli.figures.channel import channel_figure
 from aerocomm_cli.figures.geometry import geometry_figure
 from aerocomm_cli.figures.names import DEFAULT_DPI, FIGURE_FAMILIES, PER_NODE_MOST, PER_RECEIVER_MOST, default_families
 from aerocomm_cli.figures.mac import capacity_region_figure, capacity_region_receivers, mac_figure, multiple_access
@@ -34,7 +35,7 @@ from aerocomm_cli.model.problem import Problem
 from aerocomm_cli.core.processes import FORKING
 from aerocomm_cli.model.solution import Solution
 
-__all__ = ["FORMATS", "PER_NODE_MOST", "PER_RECEIVER_MOST", "buffers_figure", "capacity_region_figure",
+__all__ = ["FORMATS", "PER_NODE_MOST", "PER_RECEIVER_MOST", "buffers_figure", "capacity_region_figure", "channel_figure",
            "capacity_region_receivers", "draw", "energy_figure", "figure_makers", "geometry_figure", "mac_figure",
            "multiple_access", "multiple_access_figure", "node_figure", "nodes_figure", "require_figures", "save_figure",
            "write_figures"]
@@ -57,7 +58,7 @@ def figure_makers(solution: Solution, problem: Problem, region_minutes: tuple[fl
     """
     receivers = multiple_access(solution)
     if families is None:
-        families = default_families(len(solution.nodes), len(receivers))
+        families = default_families(len(solution.nodes), len(receivers), channel=not problem.channel.default)
     with_region = capacity_region_receivers(solution)
     figures: dict[str, Callable[[], Figure]] = {}
     for family in FIGURE_FAMILIES:  # in this order, whatever the order asked
@@ -96,7 +97,8 @@ def require_figures(solution: Solution, problem: Problem, families: tuple[str, .
                             f"(its figures: {', '.join(figure_makers(solution, problem))})")
 
 
-_WHOLE = {"nodes": nodes_figure, "buffers": buffers_figure, "geometry": geometry_figure, "energy": energy_figure}
+_WHOLE = {"nodes": nodes_figure, "buffers": buffers_figure, "geometry": geometry_figure, "energy": energy_figure,
+          "channel": channel_figure}
 """The families of one figure for the whole solution, by the function that draws it."""
 
 

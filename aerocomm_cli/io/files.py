@@ -302,6 +302,8 @@ FIGURE_FAMILIES = {
     "mac": "the paper's Fig. 4 for each receiver of two or more transmitters (mac_<receiver>)",
     "multiple_access": "every receiver of two or more transmitters at a glance",
     "capacity_region": "the capacity region of each receiver of two transmitters (capacity_region_<receiver>)",
+    "channel": "every link's planned gain along the flight, with the channel model (by default where radio.channel "
+               "or radio.fading is set)",
 }
 """The figure families a solution may have, named as their files are: the name of ``--figures`` and
 what it draws. A family whose description names ``<id>`` or ``<receiver>`` has one figure per node
