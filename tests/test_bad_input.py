@@ -15,7 +15,7 @@ import pytest
 from typer.testing import CliRunner
 
 from aerocomm_cli.cli import app
-from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, one_error_line
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, SCENARIOS, one_error_line
 
 GOOD = PAPER_SINGLE.read_text(encoding="utf-8")
 FIXED = PAPER_FIXED.read_text(encoding="utf-8")
@@ -368,6 +368,65 @@ def test_values_out_of_range(tmp_path, override, key_path, expected):
     line = bad_override(tmp_path, override)
     assert names_key(line, key_path), line
     assert expected in line
+
+
+URBAN = SCENARIOS / "urban_single_node.yaml"
+_LOS = "radio.channel={model: probabilistic-los, "
+
+
+@pytest.mark.parametrize(
+    ("scenario", "overrides", "key_path", "expected"),
+    [
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 10 dB, outage: 0}",), "radio.fading.outage",
+                     "expected an outage probability in (0, 1), got 0", id="outage-zero"),
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 10 dB, outage: 1}",), "radio.fading.outage",
+                     "expected an outage probability in (0, 1), got 1", id="outage-one"),
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 10 dB, outage: 1.5}",), "radio.fading.outage",
+                     "in (0, 1), got 1.5", id="outage-above-one"),
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 10 dB, outage: -0.01}",), "radio.fading.outage",
+                     "in (0, 1), got -0.01", id="outage-negative"),
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 10 dB}",), "radio.fading.outage",
+                     "required key is missing", id="outage-missing"),
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 50 dB, outage: 0.01}",), "radio.fading.rician_k",
+                     "at most 40 dB", id="rician-k-too-large"),
+        pytest.param(PAPER_FIXED, ("radio.fading={rician_k: 10 W, outage: 0.01}",), "radio.fading.rician_k",
+                     "expected a level in decibels", id="rician-k-in-watts"),
+        pytest.param(URBAN, ("radio.channel.environment=rural",), "radio.channel.environment",
+                     "input should be 'suburban', 'urban', 'dense-urban' or 'highrise-urban', got 'rural'",
+                     id="unknown-environment"),
+        pytest.param(URBAN, ("radio.path_loss_exponent=1.5",), "radio.path_loss_exponent",
+                     "belongs to free space, not to the probabilistic-los channel", id="exponent-with-los"),
+        pytest.param(PAPER_FIXED, ("radio.path_loss_exponent=null",), "radio.path_loss_exponent",
+                     "required key is missing: the free-space channel (the default) needs it",
+                     id="exponent-missing-with-free-space"),
+        pytest.param(URBAN, ("radio.channel.model=free-space",), "radio.channel.environment",
+                     "unknown key (expected one of: model)", id="free-space-with-environment"),
+        pytest.param(URBAN, ("radio.channel.model=two-ray",), "radio.channel.model",
+                     "expected free-space or probabilistic-los, got two-ray", id="unknown-model"),
+        pytest.param(URBAN, ("radio.channel.a=9.61",), "radio.channel",
+                     "give environment or the four numbers a, b, los_loss and nlos_loss, not both", id="both"),
+        pytest.param(URBAN, (_LOS + "a: 9.61, b: 0.16, carrier_frequency: 2 GHz}",), "radio.channel",
+                     "(los_loss, nlos_loss missing)", id="numbers-missing"),
+        pytest.param(URBAN, (_LOS + "environment: urban}",), "radio.channel.carrier_frequency",
+                     "required key is missing", id="carrier-missing"),
+        pytest.param(URBAN, ("radio.channel.carrier_frequency=2 km",), "radio.channel.carrier_frequency",
+                     "expected a frequency", id="carrier-in-km"),
+        pytest.param(URBAN, ("radio.channel.carrier_frequency=0",), "radio.channel.carrier_frequency",
+                     "expected a positive frequency", id="carrier-zero"),
+        pytest.param(URBAN, ("radio.channel.colour=red",), "radio.channel.colour",
+                     "unknown key (expected one of: model, environment, a, b, los_loss, nlos_loss, carrier_frequency)",
+                     id="channel-unknown-key"),
+        pytest.param(URBAN, ("radio.channel=3",), "radio.channel", "expected a mapping such as {model: free-space}",
+                     id="channel-not-a-mapping"),
+        pytest.param(URBAN, ("simulation={replan_every: 60 s, truth: {los_correlation_distance: 0 m}}",),
+                     "simulation.truth.los_correlation_distance", "expected a positive length", id="los-correlation-zero"),
+    ],
+)
+def test_bad_channels_and_fading(tmp_path, scenario, overrides, key_path, expected):
+    """radio.channel and radio.fading: one line naming the key, exit 1, nothing written."""
+    line = bad_override(tmp_path, *overrides, scenario=scenario)
+    assert names_key(line, key_path), line
+    assert expected in line, line
 
 
 def test_a_negative_fixed_speed(tmp_path):

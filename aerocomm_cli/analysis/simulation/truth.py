@@ -54,10 +54,12 @@ _LOS_STREAM = 2
 """The line-of-sight states are drawn from the generator seeded by ``(seed, run, this)``."""
 _FADING_STREAM = 3
 """The Rician fading is drawn from the generator seeded by ``(seed, run, this)``."""
-_LOS_POINTS_PER_CORRELATION = 10
-"""Table points of the line of sight per correlation distance: a state changes over a tenth of it."""
+_LOS_CELLS_PER_CORRELATION = 10
+"""Cells of one line-of-sight state per correlation distance."""
+_MAX_LOS_CELLS = 10_000
 _BLOCK_EDGE_REL = 1e-6
-"""A fading block's table ends this fraction of a block before the next begins (a step, linear in between)."""
+"""A cell of a line-of-sight state or a fading block ends in its table this fraction of it before the next
+begins: a step (linear across that sliver)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -172,21 +174,32 @@ def line_of_sight_positions(problem: Problem, link: tuple[str, str], along_m: np
 def _line_of_sight(generator: np.random.Generator, problem: Problem, link: tuple[str, str], correlation_m: float
                    ) -> tuple[np.ndarray, np.ndarray]:
     """Distances [m] along the link's moving end's path and the true excess loss there over the model's mean
-    [dB]: ``mean - eta_LoS`` where the link has a line of sight, ``mean - eta_NLoS`` where not."""
+    [dB]: ``mean - eta_LoS`` where the link has a line of sight, ``mean - eta_NLoS`` where not.
+
+    The path is cut into cells of a tenth of the correlation distance (at most :data:`_MAX_LOS_CELLS`), each
+    in one state, drawn with ``P_LoS`` at its middle; the mean is the model's at both ends of each cell, so that
+    between them the table is the model's mean to second order and the state a step."""
+    from scipy.signal import lfilter
     from scipy.special import ndtri
 
     length_m = _moving_end_length_m(problem, link)
-    points = 2 if length_m <= 0 else max(2, min(_MAX_SHADOWING_POINTS, math.ceil(
-        _LOS_POINTS_PER_CORRELATION * length_m / correlation_m) + 1))
-    distance_m = np.linspace(0.0, max(length_m, 1.0), points)
-    step_m = distance_m[1] - distance_m[0]
-    process = (_gauss_markov(generator, points, 1.0, math.exp(-step_m / correlation_m)) if length_m > 0
-               else np.full(points, generator.normal()))
+    cells = 1 if length_m <= 0 else max(1, min(_MAX_LOS_CELLS, math.ceil(
+        _LOS_CELLS_PER_CORRELATION * length_m / correlation_m)))
+    cell_m = max(length_m, 1.0) / cells
+    starts_m = cell_m * np.arange(cells)
+    correlation = math.exp(-cell_m / correlation_m) if length_m > 0 else 1.0
+    noise = generator.normal(0.0, 1.0, cells)
+    noise[1:] *= math.sqrt(1.0 - correlation**2)  # the stationary Gauss-Markov sequence of _gauss_markov, by a filter
+    process = lfilter([1.0], [1.0, -correlation], noise)
     channel = problem.channel
-    elevation_deg = elevation_angle_deg(*line_of_sight_positions(problem, link, np.minimum(distance_m, length_m)))
-    line_of_sight = process < ndtri(channel.los_probability(elevation_deg))
-    state_dB = np.where(line_of_sight, channel.los_loss_dB, channel.nlos_loss_dB)
-    return distance_m, channel.mean_excess_loss_dB(elevation_deg) - state_dB
+
+    def elevation_deg(along_m: np.ndarray) -> np.ndarray:
+        return elevation_angle_deg(*line_of_sight_positions(problem, link, np.minimum(along_m, length_m)))
+
+    line_of_sight = process < ndtri(channel.los_probability(elevation_deg(starts_m + 0.5 * cell_m)))
+    state_dB = np.repeat(np.where(line_of_sight, channel.los_loss_dB, channel.nlos_loss_dB), 2)
+    distance_m = np.stack((starts_m, starts_m + cell_m * (1.0 - _BLOCK_EDGE_REL)), axis=1).ravel()
+    return distance_m, channel.mean_excess_loss_dB(elevation_deg(distance_m)) - state_dB
 
 
 def _rician_blocks(generator: np.random.Generator, length_m: float, blocks: int, rician_k: float
