@@ -106,7 +106,10 @@ each of these is bad input (exit 1, one line naming the key path):
   coordinates has no `altitude` or `lateral`;
 - every quantity has the right dimension and range (positive speeds, masses, powers ...;
   `speed.min <= speed.max`, `initial_speed` within the speed range, `data <= buffer`,
-  `thrust.min < thrust.max`, `path_loss_exponent >= 1`);
+  `thrust.min < thrust.max`, `path_loss_exponent >= 1`, `radio.fading.outage` in (0, 1));
+- `radio.path_loss_exponent` is required with the free-space channel (the default) and refused with
+  `probabilistic-los`, which takes an `environment` or all four of `a`, `b`, `los_loss` and
+  `nlos_loss`, not both;
 - ids are unique across nodes and access points (the one-AP form's id is `AP`); links join known ids,
   start at a node, and are not given twice or from a node to itself; every node with data has a route
   to an access point;

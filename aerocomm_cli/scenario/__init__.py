@@ -6,7 +6,8 @@ addressed by id (``nodes.U1.speed.min``).
 
 This module loads and validates a scenario; the work is split over
 :mod:`.schema` (the models: a node in :mod:`.nodes`, its path in :mod:`.paths`, the field
-types in :mod:`.fields`, the ``simulation`` section in :mod:`.simulation_schema`),
+types in :mod:`.fields`, the ``simulation`` section in :mod:`.simulation_schema`, the radio's
+channel and fading in :mod:`.channels`),
 :mod:`.yaml_io` (safe YAML),
 :mod:`.overrides` (``--set`` and ``node_defaults``) and :mod:`.messages`
 (pydantic errors as one-line messages). Their public names are re-exported here.
