@@ -57,7 +57,9 @@ QUANTITY_NAMES = {
     "drag.parasitic": "parasitic drag C1", "drag.induced": "induced drag C2", "thrust.min": "minimum thrust",
     "thrust.max": "maximum thrust", "horizon": "horizon", "radio.noise_power": "noise power",
     "radio.bandwidth": "bandwidth", "radio.antenna_gain": "antenna gain",
-    "radio.path_loss_exponent": "path-loss exponent", "solver.intervals": "intervals", "solver.method": "method",
+    "radio.path_loss_exponent": "path-loss exponent", "radio.channel.carrier_frequency": "carrier frequency",
+    "radio.channel.environment": "environment", "radio.fading.rician_k": "Rician K", "radio.fading.outage": "outage",
+    "solver.intervals": "intervals", "solver.method": "method",
 }
 """What a swept key is, in words, by its key path below ``nodes.<id>`` (or from the top); any other key
 is named by its last parts."""
