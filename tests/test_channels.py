@@ -158,6 +158,15 @@ def test_the_outage_factor_of_the_rician_mac_is_minus_6_18_db():
     assert 10 * math.log10(problem.channel.outage_factor) == pytest.approx(-6.18, abs=0.005)
 
 
+def test_a_bare_rician_k_is_decibels_as_every_level_in_a_scenario():
+    from aerocomm_cli.scenario.bare_numbers import bare_number_notes
+
+    bare = _problem(PAPER_FIXED, "radio.fading={rician_k: 10, outage: 0.01}").channel
+    assert bare == _problem(PAPER_FIXED, "radio.fading={rician_k: 10 dB, outage: 0.01}").channel
+    assert bare.rician_k == pytest.approx(10.0, rel=1e-15)
+    assert bare_number_notes(["radio.fading.rician_k=10"]) == ["note: radio.fading.rician_k=10 read as 10 dB"]
+
+
 @pytest.mark.parametrize("outage", [0.0, 1.0, -0.1])
 def test_the_outage_factor_refuses_a_probability_outside_zero_one(outage):
     with pytest.raises(ValueError, match="outage probability in"):

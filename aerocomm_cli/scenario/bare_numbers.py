@@ -24,7 +24,7 @@ from aerocomm_cli.core.units import _COMMON, split_number_unit
 SI_UNITS = frozenset({"m", "s", "m/s", "bit", "kg", "W", "N", "Hz", "kg/m^3", "m^2", "kg/m", "kg*m^3/s^4", "radian"})
 """The units a bare number is read in that are SI (a memory size is in bytes, a level in dB)."""
 UNIT_NAMES = {"km": "kilometres", "min": "minutes", "km/h": "kilometres per hour", "MB": "megabytes",
-              "GB": "gigabytes", "kHz": "kilohertz", "deg": "degrees"}
+              "GB": "gigabytes", "kHz": "kilohertz", "GHz": "gigahertz", "deg": "degrees"}
 """The units the notes suggest, in words."""
 _NUMBER_IN_UNIT = re.compile(r"^(?P<what>.+) in (?P<unit>\S+)$")
 """The description of a quantity's number in the schema: ``data amount in bit``."""
