@@ -14,17 +14,27 @@ Two worlds (see :mod:`.world`): equal cells of path, each taking ``cell length /
 
 from __future__ import annotations
 
+import math
+
 
 def cells_time_range_s(cell_m: float, cells: int, speed_min_mps: float, speed_max_mps: float,
                        final_speed_mps: float | None = None) -> tuple[float, float]:
     """The shortest and longest times [s] to fly ``cells`` cells of ``cell_m`` [m] within the envelope
-    [m/s], the last at ``final_speed_mps`` when one is given (0, 0 for no cells)."""
+    [m/s], the last at ``final_speed_mps`` when one is given (0, 0 for no cells). The longest is inf where
+    ``speed_min_mps`` is 0 (a rotary node that may hover)."""
     if cells <= 0:
         return 0.0, 0.0
     if final_speed_mps is None:
-        return cells * cell_m / speed_max_mps, cells * cell_m / speed_min_mps
+        return cells * cell_m / speed_max_mps, _longest_time_s(cells * cell_m, speed_min_mps)
     last_s = cell_m / final_speed_mps
-    return (cells - 1) * cell_m / speed_max_mps + last_s, (cells - 1) * cell_m / speed_min_mps + last_s
+    return (cells - 1) * cell_m / speed_max_mps + last_s, _longest_time_s((cells - 1) * cell_m, speed_min_mps) + last_s
+
+
+def _longest_time_s(distance_m: float, speed_min_mps: float) -> float:
+    """The longest time [s] ``distance_m`` [m] takes at the slowest speed: unbounded (inf) for a node that
+    may hover (``speed_min_mps`` 0, :meth:`~aerocomm_cli.model.node.NodeSpec.longest_time_s`), which can
+    always wait; ``distance_m / speed_min_mps`` otherwise, to the same float."""
+    return distance_m / speed_min_mps if speed_min_mps > 0 else math.inf
 
 
 def steps_distance_range_m(step_s: float, steps: int, speed_min_mps: float, speed_max_mps: float,

@@ -371,7 +371,8 @@ class _World:
                 continue
             length = node.path_length_m - along
             if self.in_cells:
-                horizon_s = float(np.clip(horizon_s, length / node.speed_max_mps, length / node.speed_min_mps))
+                # a node that may hover (speed.min 0) has no longest time: it can always wait
+                horizon_s = float(np.clip(horizon_s, length / node.speed_max_mps, node.longest_time_s(length)))
             else:
                 length = float(np.clip(length, node.speed_min_mps * horizon_s, node.speed_max_mps * horizon_s))
             nodes.append(replace(node, path=geometry.subpath(node.path, along, length), data_bits=data,
