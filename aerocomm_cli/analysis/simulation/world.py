@@ -301,7 +301,7 @@ class _World:
                                                       node.path_length_m - along_m, node.speed_min_mps,
                                                       node.speed_max_mps, node.final_speed_mps)
         error = 0.0 if knows_speed_error else self.realization.speed_error(node.id, now_s)
-        return envelope.flown_speed_mps(commanded_mps, error, low, high)
+        return envelope.flown_speed_mps(commanded_mps, _flying_error_mps(node, commanded_mps, error), low, high)
 
     def _carry(self, planned_power: dict[str, float], planned_rate: dict[str, float], middle_m: dict[str, float],
                duration_s: float, held_bits: dict[str, float]) -> tuple[dict, dict, dict]:
@@ -417,6 +417,20 @@ class _World:
             if where > distance_m[node.id]:
                 reserve[node.id] = where
         return reserve
+
+
+def _flying_error_mps(node: NodeSpec, commanded_mps: float, error_mps: float) -> float:
+    """The speed error [m/s] on a step's mean speed: all of it, but for a rotary node that hovers
+    (``speed.min`` 0) below its hull's knot, only the share of the step it flies at the knot.
+
+    Such a node flies a mean ``v`` by hovering for :meth:`~aerocomm_cli.model.node.NodeSpec.hover_share`
+    ``h`` of the step and flying the knot for the rest; it holds its position while it hovers, so
+    the error moves it on ``1 - h`` of the step only: ``v + (1 - h) e``. A node that hovers the
+    whole step (``v`` 0) stays put.
+    """
+    if error_mps == 0.0 or node.hover_knot_mps is None or node.speed_min_mps > 0:
+        return error_mps
+    return float((1.0 - node.hover_share(commanded_mps)) * error_mps)
 
 
 _RESERVED_DB = -300.0
