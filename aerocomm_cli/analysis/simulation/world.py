@@ -13,7 +13,9 @@ On each step a node flies the commanded speed plus the run's speed error, clippe
 envelope ``[v_min, v_max]`` narrowed to the speeds from which the end of its path can still be
 reached at T (:mod:`.envelope`): every flight ends at the end of its path at T, its last step
 flown at the one speed that gets there. A fixed-speed node's envelope is its one speed, so it
-flies its trajectory exactly. Every link carries what the true channel gives the commanded
+flies its trajectory exactly. A rotary node that may hover flies a step's mean speed (hover, then
+its hull's knot), paid at the plans' hull; it holds its position while it hovers, so the speed
+error errs only its flight at the knot (:func:`_hovering_with_error`). Every link carries what the true channel gives the commanded
 powers: at a receiver the planned rates are scaled by the largest factor that keeps them
 inside the true capacity region (one link alone: exactly the Shannon rate of its power on the
 true gain). A node never sends more than its buffer holds: when it empties, it stops sending
@@ -301,7 +303,8 @@ class _World:
                                                       node.path_length_m - along_m, node.speed_min_mps,
                                                       node.speed_max_mps, node.final_speed_mps)
         error = 0.0 if knows_speed_error else self.realization.speed_error(node.id, now_s)
-        return envelope.flown_speed_mps(commanded_mps, _flying_error_mps(node, commanded_mps, error), low, high)
+        commanded_mps, error = _hovering_with_error(node, commanded_mps, error, self.in_cells)
+        return envelope.flown_speed_mps(commanded_mps, error, low, high)
 
     def _carry(self, planned_power: dict[str, float], planned_rate: dict[str, float], middle_m: dict[str, float],
                duration_s: float, held_bits: dict[str, float]) -> tuple[dict, dict, dict]:
@@ -419,18 +422,27 @@ class _World:
         return reserve
 
 
-def _flying_error_mps(node: NodeSpec, commanded_mps: float, error_mps: float) -> float:
-    """The speed error [m/s] on a step's mean speed: all of it, but for a rotary node that hovers
-    (``speed.min`` 0) below its hull's knot, only the share of the step it flies at the knot.
+def _hovering_with_error(node: NodeSpec, commanded_mps: float, error_mps: float, in_cells: bool) -> tuple[float, float]:
+    """The step's mean speed with the speed error in it and the error still to add [m/s]: ``commanded_mps``
+    and ``error_mps`` as they are, but for a rotary node that may hover (``speed.min`` 0) commanded below
+    its hull's knot, the mean speed it flies (and 0).
 
     Such a node flies a mean ``v`` by hovering for :meth:`~aerocomm_cli.model.node.NodeSpec.hover_share`
-    ``h`` of the step and flying the knot for the rest; it holds its position while it hovers, so
-    the error moves it on ``1 - h`` of the step only: ``v + (1 - h) e``. A node that hovers the
-    whole step (``v`` 0) stays put.
+    ``h`` of the step and flying the knot ``v*`` for the rest. It holds its position while it hovers, so
+    the error ``e`` errs its flight at the knot only: a step of time covers ``(1 - h) (v* + e)`` per
+    second (the mean ``v + (1 - h) e``); a cell of path ``c`` hovers its planned ``h c / v`` and flies
+    ``c / (v* + e)`` (the mean ``1 / (1 / v - 1 / v* + 1 / (v* + e))``). A node that hovers a whole step
+    stays put; one whose error stops its flight (``v* + e <= 0``) flies 0, which the envelope lifts.
     """
-    if error_mps == 0.0 or node.hover_knot_mps is None or node.speed_min_mps > 0:
-        return error_mps
-    return float((1.0 - node.hover_share(commanded_mps)) * error_mps)
+    knot_mps = node.hover_knot_mps
+    if error_mps == 0.0 or knot_mps is None or node.speed_min_mps > 0 or commanded_mps >= knot_mps:
+        return commanded_mps, error_mps
+    flying_mps = knot_mps + error_mps
+    if not in_cells:
+        return max(commanded_mps + float(1.0 - node.hover_share(commanded_mps)) * error_mps, 0.0), 0.0
+    if flying_mps <= 0 or commanded_mps <= 0:
+        return 0.0, 0.0
+    return 1.0 / (1.0 / commanded_mps - 1.0 / knot_mps + 1.0 / flying_mps), 0.0
 
 
 _RESERVED_DB = -300.0
