@@ -17,6 +17,7 @@ import aerocomm_cli as ac
 from aerocomm_cli.cli import app
 from aerocomm_cli.errors import ScenarioError
 from aerocomm_cli.analysis.simulation import SHORT_FRACTION, simulate
+from aerocomm_cli.analysis.simulation.plans import exact_capacity
 from aerocomm_cli.analysis.simulation.world import POLICIES
 from conftest import result_folder
 
@@ -35,7 +36,7 @@ def _load(name: str, *settings: str):
 
 @pytest.mark.parametrize("name, intervals", [("closed_loop_single_node", 100), ("closed_loop_two_node_mac", 120),
                                              ("paper_single_node_fixed_speed", 80), ("relay_chain", 40),
-                                             ("ground_sensors_ferry", 60)])
+                                             ("ground_sensors_ferry", 60), ("quadrotor_sensor_hover", 40)])
 def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
     settings = [f"solver.intervals={intervals}", "solver.tolerance=0.05", *NO_ERRORS, "simulation.runs=2"]
     if not name.startswith("closed_loop"):  # a scenario without a simulation section
@@ -48,9 +49,11 @@ def test_a_world_equal_to_the_model_flies_every_policy_alike(name, intervals):
             assert flight.total_J == pytest.approx(nominal_J, rel=1e-6), policy
             assert flight.delivered_bits == pytest.approx(flight.data_bits, rel=1e-7), policy  # the plans: 1e-8
             assert flight.infeasible_replans == 0
-        # a replan at each step boundary k that passes a multiple of replan_every (the first: k = 1)
+        # a replan at each step boundary k that passes a multiple of replan_every (the first: k = 1), but
+        # the last step of a network whose capacity is an NLP (the quadrotor's last cell is its hover at the AP)
         marks = np.floor(run.flights["closed-loop"].time_s[:-1] / result.simulation.replan_every * (1 + 1e-12))
-        assert run.flights["closed-loop"].replans == np.count_nonzero(np.diff(marks)) > 5
+        last = None if exact_capacity(result.problem) else -1
+        assert run.flights["closed-loop"].replans == np.count_nonzero(np.diff(marks)[:last]) > 5
 
 
 def test_replanning_at_every_boundary_of_a_nominal_world_flies_the_plan():
