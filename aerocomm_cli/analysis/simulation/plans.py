@@ -25,9 +25,6 @@ from aerocomm_cli.model.solution import Solution, SolverStats, build_solution
 _CAPACITY_MARGIN = 1e-3
 """A network's rest beyond its capacity is planned at this fraction below it (at the capacity itself
 the data prices are infinite)."""
-_NOTHING_BITS = 1.0
-"""Less than this [bit] left in every buffer is nothing left to make up: the residue of sending exactly what
-a buffer held (1e-9 bit) would ask a load scale of 1e14, which Ipopt does not find."""
 _TAIL_WARM_STARTS = ("dual", "mac")
 """Methods that start from a longer plan whose last cells are the rest (the others need the same grid)."""
 
@@ -76,9 +73,8 @@ def make_up_plan(problem: Problem) -> tuple[Solution, bool]:
     With nothing left to send there is nothing to make up: the rest's optimum (the least propulsion),
     not the speeds that would carry the most data (a rotary node would dash at its top speed to hover
     where the channel is best, with an empty buffer)."""
-    if all(node.data_bits < _NOTHING_BITS for node in problem.nodes):
-        return plan_or_capacity(replace(problem, nodes=tuple(replace(node, data_bits=0.0) for node in problem.nodes)),
-                                None)
+    if all(node.data_bits <= 0 for node in problem.nodes):
+        return plan_or_capacity(problem, None)
     scale = capacity_scale(problem)
     if exact_capacity(problem):
         return capacity_plan(problem, 0.0), scale >= 1.0
