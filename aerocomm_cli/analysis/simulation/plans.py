@@ -68,13 +68,7 @@ def exact_capacity(problem: Problem) -> bool:
 
 def make_up_plan(problem: Problem) -> tuple[Solution, bool]:
     """The last replan period: what is left at full power where a full-power plan exists
-    (:func:`exact_capacity`), else the optimum of the rest; and whether the rest was feasible.
-
-    With nothing left to send there is nothing to make up: the rest's optimum (the least propulsion),
-    not the speeds that would carry the most data (a rotary node would dash at its top speed to hover
-    where the channel is best, with an empty buffer)."""
-    if all(node.data_bits <= 0 for node in problem.nodes):
-        return plan_or_capacity(problem, None)
+    (:func:`exact_capacity`), else the optimum of the rest; and whether the rest was feasible."""
     scale = capacity_scale(problem)
     if exact_capacity(problem):
         return capacity_plan(problem, 0.0), scale >= 1.0
