@@ -189,3 +189,18 @@ def test_the_most_a_hovering_node_delivers_is_the_linear_program_of_its_cell_tim
                       bounds=[(shortest_s, problem.horizon_s)] * rate_bps.size, method="highs")
     assert program.status == 0
     assert bits == pytest.approx(-program.fun, rel=1e-9)
+
+
+def test_a_final_speed_equal_to_a_hovering_start_is_refused(tmp_path):
+    """``final_speed: initial`` after ``initial_speed: 0`` would fly the last interval at 0 m/s."""
+    raw = rotary_scenario()
+    raw["nodes"][0] = {**raw["nodes"][0], "initial_speed": "0 m/s", "final_speed": "initial"}
+    line = _solve_fails(tmp_path, raw)
+    assert ": nodes.Q.final_speed: " in line and "positive speed" in line, line
+
+
+def test_a_rotary_thrust_is_the_power_over_the_mean_speed_and_zero_in_a_whole_hover():
+    (node,) = problem_from(rotary_scenario()).nodes
+    thrust_N = node.thrust_N(np.array([0.0, 3.0, 12.0]), np.zeros(3), np.ones(3))
+    assert thrust_N[0] == 0.0
+    assert thrust_N[1:] == pytest.approx(node.propulsion_power_W(np.array([3.0, 12.0])) / [3.0, 12.0], rel=1e-15)

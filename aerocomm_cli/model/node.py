@@ -201,11 +201,13 @@ class NodeSpec:
     def thrust_N(self, speed_mps: Any, previous_speed_mps: Any, duration_s: Any) -> Any:
         """The force whose work over an interval is its propulsion energy [N]: the force balance of a
         fixed-wing node (:func:`physics.thrust_N`), the propulsion power over the mean speed of a rotary
-        one; 0 when static."""
+        one (0 in an interval it hovers throughout); 0 when static."""
         if self.static:
             return 0.0 * speed_mps
-        if self.rotor is not None:
-            return self.propulsion_power_W(speed_mps) / speed_mps
+        if self.rotor is not None:  # no force does work in a whole interval of hover: 0 there
+            speed_mps = np.asarray(speed_mps, dtype=float)
+            power_W = np.asarray(self.propulsion_power_W(speed_mps), dtype=float)
+            return np.divide(power_W, speed_mps, out=np.zeros_like(power_W), where=speed_mps > 0)
         return physics.thrust_N(speed_mps, previous_speed_mps, duration_s, self.mass_kg, self.parasitic_drag,
                                 self.induced_drag)
 

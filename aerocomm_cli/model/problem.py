@@ -467,6 +467,9 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
                                 f"{format_speed(node.final_speed_mps)} differs from the fixed speed "
                                 f"{format_speed(node.speed_min_mps)}")
         return
+    if node.final_speed_mps == 0:  # final_speed: initial after initial_speed 0
+        raise ScenarioError(f"nodes.{node.id}.final_speed", "the last interval is flown at the final speed, which "
+                            "is 0 m/s here (initial_speed 0): expected a positive speed, or free")
     if node.final_speed_mps is not None and not (
             node.speed_min_mps * (1 - 1e-12) <= node.final_speed_mps <= node.speed_max_mps * (1 + 1e-12)):
         raise ScenarioError(f"nodes.{node.id}.final_speed",
