@@ -159,3 +159,25 @@ def test_the_rotary_hull_takes_casadi_expressions():
     hull = casadi.Function("h", [speed], [physics.rotary_hull_power_W(speed, 0.0, knot, **ROTOR)])
     for value in (0.0, 3.0, knot, 12.0):
         assert float(hull(value)) == pytest.approx(float(physics.rotary_hull_power_W(value, 0.0, knot, **ROTOR)), rel=1e-14)
+
+
+def test_turning_flight_power_is_the_level_model_on_a_straight_path():
+    """Acceleration along the velocity: drag power plus the rate of change of kinetic energy m a.v."""
+    speed, acceleration = 20.0, 1.5
+    heading = np.array([0.6, 0.8])
+    power = physics.turning_flight_power_W(tuple(speed * heading), tuple(acceleration * heading), 9.26e-4, 2250.0, 10.0)
+    assert power == pytest.approx(physics.drag_power_W(speed, 9.26e-4, 2250.0) + 10.0 * acceleration * speed, rel=1e-14)
+
+
+def test_a_level_turn_multiplies_the_induced_power_by_the_load_factor_squared():
+    """A coordinated level turn of radius R at speed V: centripetal acceleration V^2/R across the velocity, no
+    change of speed, induced power times n^2 = 1 + (V^2 / (g R))^2 (Zeng and Zhang, TWC 2017, eq. 8)."""
+    speed, radius = 25.0, 100.0
+    centripetal = speed**2 / radius
+    power = physics.turning_flight_power_W((speed, 0.0), (0.0, centripetal), 9.26e-4, 2250.0, 10.0)
+    load_factor_squared = 1 + (speed**2 / (physics.STANDARD_GRAVITY_MPS2 * radius)) ** 2
+    assert power == pytest.approx(9.26e-4 * speed**3 + 2250.0 / speed * load_factor_squared, rel=1e-14)
+    vx, vy, ax, ay = (casadi.SX.sym(name) for name in ("vx", "vy", "ax", "ay"))
+    symbolic = casadi.Function("p", [vx, vy, ax, ay],
+                               [physics.turning_flight_power_W((vx, vy), (ax, ay), 9.26e-4, 2250.0, 10.0)])
+    assert float(symbolic(speed, 0.0, 0.0, centripetal)) == pytest.approx(power, rel=1e-14)

@@ -160,6 +160,40 @@ def drag_power_W(speed_mps: Any, parasitic: float, induced: float) -> Any:
     return speed_mps * drag_force_N(speed_mps, parasitic, induced)
 
 
+def turning_flight_power_W(velocity_mps: tuple[Any, ...], acceleration_mps2: tuple[Any, ...], parasitic: float,
+                           induced: float, mass_kg: float) -> Any:
+    """Propulsion power of a fixed-wing aircraft with velocity ``v`` and acceleration ``a`` (Zeng and Zhang,
+    "Energy-efficient UAV communication with trajectory optimization", IEEE TWC 2017, eq. 8)::
+
+        P = C1 V^3 + (C2 / V) (1 + (|a|^2 - (a.v)^2 / V^2) / g^2) + m a.v,      V = |v|
+
+    Lift balances the weight and the centripetal force ``|a_perp|``, so the induced drag grows with the
+    square of the load factor ``n^2 = 1 + |a_perp|^2 / g^2``; ``m a.v`` is the rate of change of kinetic
+    energy. On a straight path (``a`` along ``v``) it is :func:`drag_power_W` plus ``m a.v``.
+
+    Parameters
+    ----------
+    velocity_mps, acceleration_mps2
+        Components ``(x, y)`` or ``(x, y, z)`` of ``v`` [m/s] and ``a`` [m/s^2] (numpy or CasADi each).
+    parasitic, induced
+        ``C1`` [kg/m] and ``C2`` [kg m^3/s^4], as in :func:`drag_force_N`.
+    mass_kg
+        ``m`` [kg].
+
+    Returns
+    -------
+    Power [W].
+    """
+    backend = _backend(*velocity_mps, *acceleration_mps2)
+    squared_speed = sum(component**2 for component in velocity_mps)
+    speed = backend.sqrt(squared_speed)
+    along = sum(a * v for a, v in zip(acceleration_mps2, velocity_mps, strict=True))  # a.v [m^2/s^3]
+    squared_acceleration = sum(component**2 for component in acceleration_mps2)
+    lateral_squared = squared_acceleration - along**2 / squared_speed  # |a_perp|^2
+    load_factor_squared = 1 + lateral_squared / STANDARD_GRAVITY_MPS2**2
+    return parasitic * speed**3 + induced / speed * load_factor_squared + mass_kg * along
+
+
 def drag_energy_per_metre_J(slowness_spm: Any, parasitic: float, induced: float) -> Any:
     """Drag work per metre flown, ``Omega(1/u) = C1/u^2 + C2 u^2``, in terms of slowness.
 
