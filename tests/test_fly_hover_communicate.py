@@ -67,7 +67,7 @@ def max_range_speed_mps() -> float:
 
 @pytest.fixture(scope="module")
 def quadrotor():
-    optimum = ac.solve(ac.load(QUADROTOR))
+    optimum = ac.solve(ac.load(QUADROTOR, ["solver.intervals=400"]))  # one grid: the policy is defined on any
     return compare.compare(optimum.problem, optimum)
 
 
@@ -254,7 +254,8 @@ def test_the_quadrotor_s_comparison_lists_it_after_the_cruise_policies(quadrotor
 
 
 def test_aerocomm_compare_shows_the_row(runner, tmp_path):
-    result = runner.invoke(app, ["compare", str(QUADROTOR), "--output", str(tmp_path)])
+    result = runner.invoke(app, ["compare", str(QUADROTOR), "--set", "solver.intervals=200", "--set", "solver.tolerance=0.01",
+                                   "--output", str(tmp_path)])
     assert result.exit_code == 0, result.output
     row = next(line for line in result.stdout.splitlines() if line.startswith(NAME))
     assert "yes" in row and "60.00" in row
