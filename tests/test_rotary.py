@@ -204,3 +204,22 @@ def test_a_rotary_thrust_is_the_power_over_the_mean_speed_and_zero_in_a_whole_ho
     thrust_N = node.thrust_N(np.array([0.0, 3.0, 12.0]), np.zeros(3), np.ones(3))
     assert thrust_N[0] == 0.0
     assert thrust_N[1:] == pytest.approx(node.propulsion_power_W(np.array([3.0, 12.0])) / [3.0, 12.0], rel=1e-15)
+
+
+@pytest.mark.parametrize(("key", "text", "parameter", "si_value"), [
+    ("profile_power", "0.1 kW", "profile_power_W", 100.0),
+    ("induced_power", "90 W", "induced_power_W", 90.0),
+    ("tip_speed", "432 km/h", "tip_speed_mps", 120.0),
+    ("induced_velocity", "5 m/s", "induced_velocity_mps", 5.0),
+    ("fuselage_drag_ratio", 0.5, "fuselage_drag_ratio", 0.5),
+    ("air_density", "1.1 kg/m^3", "air_density_kgpm3", 1.1),
+    ("solidity", 0.06, "solidity", 0.06),
+    ("disc_area", "0.6 m^2", "disc_area_m2", 0.6),
+])
+def test_each_rotor_key_sets_its_parameter_in_si_and_the_rest_keep_the_reference(key, text, parameter, si_value):
+    raw = rotary_scenario()
+    raw["nodes"][0]["rotor"] = {key: text}
+    (node,) = problem_from(raw).nodes
+    assert node.rotor.parameters == {**ROTOR, parameter: pytest.approx(si_value, rel=1e-12)}
+    expected_W = physics.rotary_power_W(12.0, **{**ROTOR, parameter: si_value})
+    assert node.rotor.power_W(12.0) == pytest.approx(expected_W, rel=1e-12)
