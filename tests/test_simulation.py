@@ -88,7 +88,7 @@ def _check_clairvoyant_bound_and_delivery(result):
 
 
 def test_with_channel_errors_the_clairvoyant_bounds_the_closed_loop_and_slack_is_delivered():
-    result = simulate(_load("closed_loop_single_node", "solver.intervals=100", CHANNEL_ERRORS,
+    result = simulate(_load("closed_loop_single_node", "solver.intervals=60", CHANNEL_ERRORS,
                             "simulation.runs=8", "simulation.seed=3"))
     assert _check_clairvoyant_bound_and_delivery(result) >= 3
     slack = [run for run in result.runs if run.flights["clairvoyant"].demand_over_capacity <= 0.95]
