@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e .
 	touch $(STAMP)
 
-# What testing adds (pytest, pytest-xdist, hypothesis, dask, xarray, h5netcdf, pandas, jsonschema): after a runtime
-# (re)install, so `make run` then `make test` adds the extras and `make test` then `make run` installs nothing.
+# What testing adds (pytest, pytest-xdist, filelock, hypothesis, dask, xarray, h5netcdf, pandas, jsonschema): after a
+# runtime (re)install, so `make run` then `make test` adds the extras and `make test` then `make run` installs nothing.
 $(TEST_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(TEST_STAMP)

@@ -1,13 +1,17 @@
 """Shared helpers and fixtures: the shipped scenarios, a CLI runner, and the solves many modules read.
 
-The session-scoped solutions and result folders are solved once per test process (once per xdist
-worker) and only read: a test that changes one works on a copy (``dataclasses.replace``, or a file
-copied to its own ``tmp_path``).
+The session-scoped solutions and result folders are solved once per run (:func:`once_per_run`: by
+the first xdist worker that needs one, for all) and only read: a test that changes one works on a
+copy (``dataclasses.replace``, or a file copied to its own ``tmp_path``).
 """
 
 from __future__ import annotations
 
+import copy
+import pickle
+from collections.abc import Callable
 from pathlib import Path
+from typing import TypeVar
 
 import pytest
 from typer.testing import CliRunner
@@ -67,61 +71,98 @@ def runner() -> CliRunner:
     return CliRunner()
 
 
+T = TypeVar("T")
+
+
+def once_per_run(tmp_path_factory, worker_id: str, name: str, compute: Callable[[], T]) -> T:
+    """``compute()``, once for the whole run: each xdist worker is a session of its own, so the first
+    worker that asks computes it and pickles it beside the workers' temporary folders, under a file
+    lock that the others wait on, and they read it from there (``name``: the file's, unique in the run)."""
+    if worker_id == "master":  # not distributed: the session fixture's own cache is the run's
+        return compute()
+    from filelock import FileLock
+
+    path = tmp_path_factory.getbasetemp().parent / f"{name}.pickle"
+    with FileLock(f"{path}.lock"):
+        if path.is_file():
+            return pickle.loads(path.read_bytes())
+        value = compute()
+        path.write_bytes(pickle.dumps(value))
+    return value
+
+
+def picklable(result):
+    """A copy of a CliRunner ``result`` without its traceback (which cannot be pickled), for
+    :func:`once_per_run`."""
+    shared = copy.copy(result)
+    shared.exc_info = None
+    return shared
+
+
 # --------------------------------------------------------------------------- solves many modules read
 
 @pytest.fixture(scope="session")
-def paper_solution():
+def paper_solution(tmp_path_factory, worker_id):
     """The paper's single-node case as shipped, solved through the API (it carries its problem)."""
     import aerocomm_cli as ac
 
-    return ac.solve(ac.load(PAPER_SINGLE))
+    return once_per_run(tmp_path_factory, worker_id, "paper-solution", lambda: ac.solve(ac.load(PAPER_SINGLE)))
 
 
 @pytest.fixture(scope="session")
-def mac_solution():
+def mac_solution(tmp_path_factory, worker_id):
     """The paper's two-node MAC case as shipped, solved through the API (it carries its problem)."""
     import aerocomm_cli as ac
 
-    return ac.solve(ac.load(MAC))
+    return once_per_run(tmp_path_factory, worker_id, "mac-solution", lambda: ac.solve(ac.load(MAC)))
 
 
 @pytest.fixture(scope="session")
-def swarm_16_solved():
+def swarm_16_solved(tmp_path_factory, worker_id):
     """The shipped 16-node relaying swarm as shipped, solved through the API, and the processor time
-    that solve took in this process [s]."""
+    that solve took in the process that solved it [s]."""
     import time
 
     import aerocomm_cli as ac
 
-    started = time.process_time()
-    solution = ac.solve(ac.load(SCENARIOS / "swarm_16_relaying.yaml"))
-    return solution, time.process_time() - started
+    def solved():
+        started = time.process_time()
+        solution = ac.solve(ac.load(SCENARIOS / "swarm_16_relaying.yaml"))
+        return solution, time.process_time() - started
+
+    return once_per_run(tmp_path_factory, worker_id, "swarm-16", solved)
 
 
 @pytest.fixture(scope="session")
-def mac_coarse_h5(tmp_path_factory) -> Path:
+def mac_coarse_h5(tmp_path_factory, worker_id) -> Path:
     """``solution.h5`` of the two-node MAC case that ``aerocomm solve`` writes on 20 intervals, without
     figures (it has links and decoding orders). Read only: copy it to change it."""
     from aerocomm_cli.cli import app
 
-    out = tmp_path_factory.mktemp("mac-coarse")
-    result = CliRunner().invoke(app, ["solve", str(MAC), "--set", "solver.intervals=20", "--no-plots",
-                                      "-o", str(out)])
-    assert result.exit_code in (0, 3), result.output
-    (path,) = out.glob("*/solution.h5")
-    return path
+    def written() -> Path:
+        out = tmp_path_factory.mktemp("mac-coarse")
+        result = CliRunner().invoke(app, ["solve", str(MAC), "--set", "solver.intervals=20", "--no-plots",
+                                          "-o", str(out)])
+        assert result.exit_code in (0, 3), result.output
+        (path,) = out.glob("*/solution.h5")
+        return path
+
+    return once_per_run(tmp_path_factory, worker_id, "mac-coarse-h5", written)
 
 
 @pytest.fixture(scope="session")
-def paper_solved_with_figures(tmp_path_factory):
+def paper_solved_with_figures(tmp_path_factory, worker_id):
     """``aerocomm solve`` of the paper's single-node case, figures included: its result and the folder
     it wrote. Read only."""
     from aerocomm_cli.cli import app
 
-    out = tmp_path_factory.mktemp("paper-with-figures")
-    result = CliRunner().invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(out)])
-    assert result.exit_code == 0, result.output
-    return result, the_result(out, "paper-single-node")
+    def solved():
+        out = tmp_path_factory.mktemp("paper-with-figures")
+        result = CliRunner().invoke(app, ["solve", str(PAPER_SINGLE), "--output", str(out)])
+        assert result.exit_code == 0, result.output
+        return picklable(result), the_result(out, "paper-single-node")
+
+    return once_per_run(tmp_path_factory, worker_id, "paper-with-figures", solved)
 
 
 def one_error_line(result, exit_code: int = 1) -> str:
