@@ -8,6 +8,7 @@ copy (``dataclasses.replace``, or a file copied to its own ``tmp_path``).
 from __future__ import annotations
 
 import copy
+import os
 import pickle
 from collections.abc import Callable
 from pathlib import Path
@@ -15,6 +16,13 @@ from typing import TypeVar
 
 import pytest
 from typer.testing import CliRunner
+
+# One BLAS thread per test process, as aerocomm_cli.cli.main gives an aerocomm process (the tests call
+# the app in-process, past main), set before numpy loads OpenBLAS (this file is imported before any
+# test module): xdist gives every core a worker, so more threads in a worker only compete with the
+# others, and OpenBLAS's idle threads spin (the 16-node swarm: 11.4 s of processor time with a
+# thread per core, 6.5 s with one, in the same wall time).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
