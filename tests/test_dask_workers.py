@@ -137,7 +137,7 @@ def test_the_deadlines_are_the_ones_the_sweep_guide_states():
     (["--executor", "dask", "--scheduler-file", "{file}"], '{"type": "Scheduler"}',
      "error: --scheduler-file: {file} is not a Dask scheduler file (it has no address)"),
     (["--executor", "dask", "--scheduler-file", "{file}"], '{"address": "tcp://127.0.0.1:9"}',
-     "error: --scheduler-file: cannot reach a Dask scheduler at tcp://127.0.0.1:9 within 1 s"),
+     "error: --scheduler-file: cannot reach a Dask scheduler at tcp://127.0.0.1:9 within 0.25 s"),
     (["--scheduler-file", "{file}"], '{"address": "tcp://127.0.0.1:9"}',
      "error: --scheduler-file: names a Dask scheduler: give --executor dask with it"),
     (["--executor", "dask", "--scheduler-file", "{file}", "--address", "tcp://127.0.0.1:9"], "{{}}",
@@ -145,7 +145,7 @@ def test_the_deadlines_are_the_ones_the_sweep_guide_states():
 ])
 def test_a_bad_scheduler_file_is_one_line_and_writes_nothing(runner, sweep_path, tmp_path, monkeypatch, arguments,
                                                              content, message):
-    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 1.0)  # nothing listens there: it waits it out
+    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 0.25)  # nothing listens there: it waits it out
     scheduler_file = tmp_path / "scheduler.json"
     if content is not None:
         scheduler_file.write_text(content)

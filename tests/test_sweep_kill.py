@@ -155,27 +155,27 @@ def dask_sweep(tmp_path: Path, runner, address: str) -> tuple[object, float]:
 
 def test_a_listener_that_is_not_dask_fails_within_the_stated_deadline(tmp_path, runner, monkeypatch):
     pytest.importorskip("dask.distributed")
-    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 2.0)
+    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 0.5)
     with socket.socket() as listener:  # accepts connections (the kernel does) and never answers
         listener.bind(("127.0.0.1", 0))
         listener.listen()
         address = f"tcp://127.0.0.1:{listener.getsockname()[1]}"
         result, elapsed_s = dask_sweep(tmp_path, runner, address)
-    assert one_error_line(result) == (f"error: --address: cannot reach a Dask scheduler at {address} within 2 s "
+    assert one_error_line(result) == (f"error: --address: cannot reach a Dask scheduler at {address} within 0.5 s "
                                       "(nothing answered there as a Dask scheduler)")
-    assert elapsed_s < 2 + 3  # the deadline, and loading the sweep (on shared cores)
+    assert elapsed_s < 0.5 + 3  # the deadline, and loading the sweep (on shared cores)
     assert not (tmp_path / "out").exists()
 
 
 def test_a_scheduler_without_workers_fails_after_the_stated_wait(tmp_path, runner, monkeypatch):
     distributed = pytest.importorskip("dask.distributed")
-    monkeypatch.setattr(dask_cluster, "WORKERS_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(dask_cluster, "WORKERS_TIMEOUT_S", 0.5)
     with distributed.LocalCluster(n_workers=0, processes=False, protocol="tcp://", dashboard_address=None) as cluster:
         address = cluster.scheduler_address
         result, elapsed_s = dask_sweep(tmp_path, runner, address)
     assert one_error_line(result) == (f"error: --address: the Dask scheduler at {address} has no workers: none "
-                                      f"joined within 1 s (start one: dask worker {address})")
-    assert elapsed_s < 1 + 4  # the wait, connecting and loading the sweep (on shared cores)
+                                      f"joined within 0.5 s (start one: dask worker {address})")
+    assert elapsed_s < 0.5 + 4  # the wait, connecting and loading the sweep (on shared cores)
 
 
 def test_a_lost_dask_worker_is_reported_and_its_points_still_arrive(tmp_path):

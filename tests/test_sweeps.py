@@ -242,7 +242,7 @@ def test_an_unreachable_dask_scheduler_is_one_line_and_writes_nothing(runner, tm
     pytest.importorskip("dask.distributed")
     from aerocomm_cli.core import dask_cluster
 
-    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 1.0)  # nothing listens there: it waits it out
+    monkeypatch.setattr(dask_cluster, "CONNECT_TIMEOUT_S", 0.25)  # nothing listens there: it waits it out
     result = runner.invoke(app, ["sweep", str(write(tmp_path, SMALL)), "--output", str(tmp_path / "out"),
                                  "--executor", "dask", "--address", "tcp://127.0.0.1:9"])
     assert result.exit_code == 1, result.output
