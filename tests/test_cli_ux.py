@@ -86,7 +86,7 @@ def test_plot_at_takes_units(tmp_path):
     result_file = the_result(tmp_path, "paper-two-node-mac") / "solution.h5"
     figures = tmp_path / "figures"
     result = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "8 min", "--at", "600 s",
-                                 "--at", "12"])
+                                 "--at", "12", "--figures", "capacity_region"])
     assert result.exit_code == 0, result.output
     assert (figures / "capacity_region_AP.png").exists()
     outside = runner.invoke(app, ["plot", str(result_file), "-o", str(figures), "--at", "0.5 h"])

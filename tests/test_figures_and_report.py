@@ -90,7 +90,8 @@ def test_plotting_runs_headless_without_a_display(solved, tmp_path):
     folder, _ = solved["one-node"]
     environment = {key: value for key, value in os.environ.items() if key not in ("DISPLAY", "MPLBACKEND")}
     result = subprocess.run([sys.executable, "-m", "aerocomm_cli", "plot", str(folder / "solution.h5"), "-o",
-                             str(tmp_path)], capture_output=True, text=True, env=environment, cwd=ROOT, check=False)
+                             str(tmp_path), "--figures", "node"], capture_output=True, text=True, env=environment,
+                            cwd=ROOT, check=False)
     assert result.returncode == 0, result.stderr
     assert (tmp_path / "node_U1.png").stat().st_size > 15_000
 
@@ -201,7 +202,7 @@ def test_plot_draws_the_capacity_region_at_the_chosen_instants(solved, runner, t
 
     folder, _ = solved["two-node-mac"]
     result = runner.invoke(app, ["plot", str(folder / "solution.h5"), "--output", str(tmp_path), "--at", "8",
-                                 "--at", "10"])
+                                 "--at", "10", "--figures", "capacity_region"])
     assert result.exit_code == 0, result.output
     assert (tmp_path / "capacity_region_AP.png").stat().st_size > 15_000
     solution, problem = load_result(folder / "solution.h5")

@@ -43,7 +43,8 @@ def swarm_problem(nodes: int, intervals: int, relaying: bool = True, **solver: o
 
 
 def solve(path: Path, out: Path, *overrides: str):
-    args = ["solve", str(path), "--output", str(out)]
+    """``aerocomm solve`` of ``path`` into ``out`` with ``overrides``, without figures (the budget is the solve's)."""
+    args = ["solve", str(path), "--output", str(out), "--no-plots"]
     for override in overrides:
         args += ["--set", override]
     return runner.invoke(app, args)

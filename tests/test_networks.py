@@ -292,7 +292,7 @@ def test_capacity_cli_for_networks(runner):
 
 
 def test_hdf5_holds_links_and_the_decoding_order(runner, tmp_path):
-    result = runner.invoke(app, ["solve", str(RELAY), "--output", str(tmp_path)])
+    result = runner.invoke(app, ["solve", str(RELAY), "--output", str(tmp_path), "--no-plots"])
     assert result.exit_code == 0, result.output
     assert "relayed" in result.stdout
     solution, text = read_solution(the_result(tmp_path, "relay-far-node") / "solution.h5")

@@ -98,7 +98,7 @@ def test_json_flag_prints_only_the_summary(runner, tmp_path):
 
 
 def test_overrides_reach_the_solver(runner, tmp_path):
-    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--json", "--output", str(tmp_path),
+    result = runner.invoke(app, ["solve", str(PAPER_SINGLE), "--json", "--output", str(tmp_path), "--no-plots",
                                  "--set", "solver.method=transcription", "--set", "solver.intervals=200"])
     assert result.exit_code == 0
     summary = json.loads(result.stdout)
