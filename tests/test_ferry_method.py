@@ -48,9 +48,11 @@ def certified_gap_rel(solution) -> float:
     return float(found.group(2))
 
 
-def assert_agrees_with_position(problem):
-    solution = ferry.solve(problem)
-    reference = position.solve(problem)
+def assert_agrees_with_position(problem, solution=None, reference=None):
+    """``ferry``'s ``solution`` of ``problem`` against ``position``'s ``reference`` (each solved here if
+    not given)."""
+    solution = ferry.solve(problem) if solution is None else solution
+    reference = position.solve(problem) if reference is None else reference
     assert solution.method == "ferry" and solution.certified_global
     assert solution.total_J == pytest.approx(reference.total_J, rel=AGREEMENT_REL)
     assert 0.0 <= certified_gap_rel(solution) <= GAP_REL
@@ -58,18 +60,32 @@ def assert_agrees_with_position(problem):
     return solution, reference
 
 
+@pytest.fixture(scope="module")
+def shipped():
+    """The shipped ferry, and its relay at a fixed 16 m/s, each solved once in this module:
+    overrides -> (problem, ``ferry``'s solution, ``position``'s)."""
+    solved = {}
+    for overrides in ((), FIXED_16):
+        problem = problem_of(FERRY, *overrides)
+        solved[overrides] = problem, ferry.solve(problem), position.solve(problem)
+    return solved
+
+
 # --------------------------------------------------------------------------- the shipped ferry
 
 
 @pytest.mark.parametrize("overrides", [
     (),
-    ("nodes.R.speed.min=16 m/s", "nodes.R.speed.max=16 m/s"),  # the path in the horizon at 16 m/s
+    FIXED_16,
     ("nodes.R.final_speed=20 m/s",),
     ("nodes.R.final_speed=initial",),
 ], ids=["shipped", "fixed-16-mps", "final-20-mps", "final-initial"])
-def test_the_shipped_ferry_agrees_with_position(overrides):
-    problem = problem_of(FERRY, *overrides)
-    solution, _ = assert_agrees_with_position(problem)
+def test_the_shipped_ferry_agrees_with_position(shipped, overrides):
+    if overrides in shipped:
+        problem, solution, reference = shipped[overrides]
+    else:
+        problem, solution, reference = problem_of(FERRY, *overrides), None, None
+    solution, _ = assert_agrees_with_position(problem, solution, reference)
     relay = solution.node("R")
     if problem.node("R").final_speed_mps is not None:
         assert relay.speed_mps[-1] == pytest.approx(problem.node("R").final_speed_mps, rel=1e-12)
@@ -77,8 +93,8 @@ def test_the_shipped_ferry_agrees_with_position(overrides):
         assert np.allclose(relay.speed_mps, 16.0, rtol=1e-12)
 
 
-def test_the_ferry_buffer_binds_and_empties():
-    solution = ferry.solve(problem_of(FERRY))
+def test_the_ferry_buffer_binds_and_empties(shipped):
+    _, solution, _ = shipped[()]
     held = solution.node("R").buffer_bits
     assert np.max(held) == pytest.approx(15 * BITS_PER_MB, rel=1e-6)  # full for a while: the 15 MB bind
     assert np.min(held) >= -1e-6 * 15 * BITS_PER_MB
@@ -96,13 +112,13 @@ def test_the_ferry_agrees_with_position_on_other_grids(intervals):
 
 
 @pytest.mark.parametrize("overrides", [(), FIXED_16], ids=["free-speed", "fixed-16-mps"])
-def test_the_ferry_prices_are_position_s(overrides):
+def test_the_ferry_prices_are_position_s(shipped, overrides):
     """Every node that sends (the sensors' data, the relay's buffer) and the horizon, same keys,
     units and signs. At a fixed speed ``position`` has no horizon price (Ipopt removes the fixed
     cell times, and with them the time row's multiplier): there only the data prices are
     compared, the horizon price is checked against its finite difference below."""
-    problem = problem_of(FERRY, *overrides)
-    prices, reference = ferry.solve(problem).prices, position.solve(problem).prices
+    problem, solution, reference_solution = shipped[overrides]
+    prices, reference = solution.prices, reference_solution.prices
     assert prices.keys() == reference.keys() and prices["source"] == "multipliers"
     assert prices["data_J_per_MB"].keys() == reference["data_J_per_MB"].keys() == {"S1", "S2", "R"}
     for node_id, price in reference["data_J_per_MB"].items():
@@ -120,13 +136,13 @@ def _ferry_energy_J(*overrides) -> float:
 
 
 @pytest.mark.parametrize("fixed", [False, True], ids=["free-speed", "fixed-16-mps"])
-def test_the_ferry_prices_are_the_derivatives_of_the_energy(fixed):
+def test_the_ferry_prices_are_the_derivatives_of_the_energy(shipped, fixed):
     """``(E(D + dD) - E(D - dD)) / 2 dD`` for each sensor's 10 MB; the relay holds none, so its price
     is the one-sided ``(4 E(dD) - E(2 dD) - 3 E(0)) / 2 dD`` (the energy is curved there: a plain forward
     difference is 1% off). The horizon: ``(E(T + dT) - E(T - dT)) / 2 dT`` with the path fixed; at a
     fixed speed the speed (and v(0), which must lie in the speed range) follows ``L / T``."""
     speed = FIXED_16 if fixed else ()
-    prices = ferry.solve(problem_of(FERRY, *speed)).prices
+    prices = shipped[speed][1].prices
     step_MB = 0.25
     for sensor in ("S1", "S2"):
         up = _ferry_energy_J(*speed, f"nodes.{sensor}.data={10 + step_MB} MB")
@@ -186,22 +202,29 @@ def random_ferry(seed: int, intervals: int = 200) -> dict:
     return raw
 
 
+@pytest.fixture(scope="module")
+def random_ferries():
+    """The random ferries of seeds 0 to 7, each solved once by ``ferry`` in this module: (problem, solution)."""
+    problems = [build_problem(scenario_from_dict(random_ferry(seed))) for seed in range(8)]
+    return [(problem, ferry.solve(problem)) for problem in problems]
+
+
 @pytest.mark.parametrize("seed", range(8))
-def test_random_ferries_agree_with_position(seed):
-    assert_agrees_with_position(build_problem(scenario_from_dict(random_ferry(seed))))
+def test_random_ferries_agree_with_position(random_ferries, seed):
+    assert_agrees_with_position(*random_ferries[seed])
 
 
-def test_the_random_ferries_cover_the_cases():
+def test_the_random_ferries_cover_the_cases(random_ferries):
     """Among the seeds above: binding and slack relay buffers, two APs, a sensor with its own AP
     link, three sensors, a static relay."""
-    problems = [build_problem(scenario_from_dict(random_ferry(seed))) for seed in range(8)]
+    problems = [problem for problem, _ in random_ferries]
     assert any(len(p.access_points) == 2 for p in problems) and any(len(p.access_points) == 1 for p in problems)
     assert any(("S1", "AP") in p.links for p in problems)
     assert any(len([n for n in p.nodes if n.id.startswith("S")]) == 3 for p in problems)
     assert any(any(n.id == "Q" for n in p.nodes) for p in problems)
     full = []
-    for p in problems:
-        held = ferry.solve(p).node("R").buffer_bits
+    for p, solution in random_ferries:
+        held = solution.node("R").buffer_bits
         full.append(np.max(held) >= (1 - 1e-6) * p.node("R").buffer_bits)
     assert any(full) and not all(full)
 
@@ -247,15 +270,14 @@ def test_the_moving_node_alone_at_a_fixed_speed_equals_waterfill():
 # --------------------------------------------------------------------------- the certificate
 
 
-def test_the_certificate_bounds_the_optimum():
+def test_the_certificate_bounds_the_optimum(shipped):
     """energy - gap is a lower bound: it is below what Ipopt finds (to Ipopt's own tolerance),
     and the gap is a small positive number."""
-    problem = problem_of(FERRY)
-    solution = ferry.solve(problem)
+    _, solution, reference = shipped[()]
     gap_rel = certified_gap_rel(solution)
     assert 0.0 < gap_rel <= GAP_REL
     lower_J = solution.total_J * (1 - gap_rel)
-    assert lower_J <= position.solve(problem).total_J * (1 + 1e-7)
+    assert lower_J <= reference.total_J * (1 + 1e-7)
 
 
 def test_the_gap_of_a_suboptimal_point_is_large():
