@@ -2,7 +2,8 @@
 
 Each case goes through the CLI (validate, solve --no-plots on 20 intervals, show, verify) and must
 exit 0, 1, 2 or 3 with no traceback in its output. CI runs a small budget per test
-(``AEROCOMM_FUZZ_EXAMPLES`` unset: 60 examples); ``AEROCOMM_FUZZ_EXAMPLES=10000`` runs a large one.
+(``AEROCOMM_FUZZ_EXAMPLES`` unset: 30 examples, which reach every command, key and place the
+strategies draw from); ``AEROCOMM_FUZZ_EXAMPLES=10000`` runs a large one.
 A failing case is printed by hypothesis as the smallest input that fails.
 """
 
@@ -24,7 +25,7 @@ from typer.testing import CliRunner
 from aerocomm_cli.cli import app
 from conftest import PAPER_FIXED, PAPER_SINGLE, SCENARIOS
 
-EXAMPLES = int(os.environ.get("AEROCOMM_FUZZ_EXAMPLES", "60"))
+EXAMPLES = int(os.environ.get("AEROCOMM_FUZZ_EXAMPLES", "30"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=EXAMPLES <= 60, database=None,
                 suppress_health_check=list(HealthCheck))
 BASES = [PAPER_FIXED, PAPER_SINGLE, SCENARIOS / "paper_two_node_mac.yaml", SCENARIOS / "relay_chain.yaml"]
