@@ -63,8 +63,8 @@ def test_figures_drawn_by_several_processes_are_byte_for_byte_the_ones_drawn_her
 @pytest.mark.parametrize("workers", [1, 3])
 def test_a_figure_that_cannot_be_written_is_one_output_error_however_many_draw(mac_solution, tmp_path, workers):
     (tmp_path / "mac_AP.png").mkdir()  # a folder where the figure goes
-    with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):
-        plots.write_figures(mac_solution, mac_solution.problem, tmp_path, workers=workers)
+    with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):  # among 3 figures
+        plots.write_figures(mac_solution, mac_solution.problem, tmp_path, workers=workers, families=("node", "mac"))
 
 
 def _recording_pid(*task):
