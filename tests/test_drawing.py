@@ -127,8 +127,8 @@ def test_a_dying_drawing_process_is_one_error_line_and_leaves_the_result_as_it_w
 def test_a_figure_process_reports_the_error_of_a_figure_and_stops_when_never_asked(mac_solution, tmp_path):
     (tmp_path / "mac_AP.png").mkdir()
     with drawing.FigureProcess(workers=2) as ahead:
-        with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):
-            ahead.write_figures(mac_solution, mac_solution.problem, tmp_path)
+        with pytest.raises(OutputError, match=r"^cannot write .*mac_AP\.png: Is a directory$"):  # among 3 figures
+            ahead.write_figures(mac_solution, mac_solution.problem, tmp_path, families=("node", "mac"))
         with pytest.raises(RuntimeError, match="draws one set of figures"):
             ahead.write_figures(mac_solution, mac_solution.problem, tmp_path)
     with drawing.FigureProcess(workers=2) as unused:
