@@ -11,7 +11,7 @@ import h5py
 import numpy as np
 import pytest
 import yaml
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
 
@@ -242,34 +242,12 @@ def test_random_single_nodes_solve_and_verify_or_are_infeasible(altitude, latera
     assert solution.certified_global
 
 
-SMALL_NETWORKS = [
-    # count, relaying, free speeds, data of U1 [MB], spread [m]: every kind of small network, with loads it can offload
-    (2, False, False, 20.0, 800.0), (3, False, False, 25.0, 500.0), (2, True, False, 20.0, 800.0),
-    (3, True, False, 25.0, 500.0), (2, False, True, 20.0, 800.0), (3, False, True, 25.0, 500.0),
-    (2, True, True, 20.0, 800.0), (3, True, True, 10.0, 800.0),
-    # loads beyond capacity: proven before solving at fixed and at free speeds, and found by the solve (relaying)
-    (2, False, False, 110.0, 500.0), (2, False, True, 90.0, 1200.0), (3, True, False, 130.0, 300.0),
-]
-
-
-def _explicit_examples(cases):
-    """``cases`` of (count, relaying, free, data, spread) as hypothesis' explicit examples, in order."""
-    def decorate(test):
-        for count, relaying, free, data, spread in reversed(cases):
-            test = example(count=count, relaying=relaying, free=free, data=data, spread=spread)(test)
-        return test
-    return decorate
-
-
-@settings(PROPERTY_SETTINGS, max_examples=4)
-@_explicit_examples(SMALL_NETWORKS)
-@given(
-    count=st.integers(2, 3), relaying=st.booleans(), free=st.booleans(), data=st.floats(1, 30),
-    spread=st.floats(300, 1500),
-)
-def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relaying, free, data, spread):
-    """Every kind of small network is an explicit example (:data:`SMALL_NETWORKS`), within and beyond
-    its capacity; hypothesis varies the kind, the loads and the spacing around them."""
+def _small_network_solves_and_verifies_or_is_infeasible(count: int, relaying: bool, free: bool, data: float,
+                                                        spread: float) -> bool:
+    """The paper's MAC with ``count`` nodes ``spread`` [m] apart, U1 with ``data`` [MB] and node i with
+    1/i of it, at 65 km/h or (``free``) 40..90 km/h, solved on a grid refined from 60 intervals: it
+    verifies (certified at fixed speeds), or it is infeasible and its capacity says so; returns
+    whether it was infeasible."""
     raw = yaml.safe_load((SCENARIOS / "paper_two_node_mac.yaml").read_text())
     raw["nodes"] = [{"id": f"U{i + 1}", "lateral": f"{spread * i} m", "data": f"{data / (i + 1)} MB"}
                     for i in range(count)]
@@ -283,9 +261,40 @@ def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relayin
     except InfeasibleError as error:
         assert "at most" in str(error)
         assert network_capacity(problem).variable_speed_scale < 1 + 1e-3
-        return
+        return True
     assert solution.failures == (), solution.failures
     assert solution.certified_global == (not free)
+    return False
+
+
+SMALL_NETWORKS = [
+    # count, relaying, free speeds, data of U1 [MB], spread [m], infeasible: every kind of small network with
+    # loads it can offload, and loads beyond capacity, proven before solving at fixed and at free speeds and
+    # found by the solve (relaying)
+    (2, False, False, 20.0, 800.0, False), (3, False, False, 25.0, 500.0, False), (2, True, False, 20.0, 800.0, False),
+    (3, True, False, 25.0, 500.0, False), (2, False, True, 20.0, 800.0, False), (3, False, True, 25.0, 500.0, False),
+    (2, True, True, 20.0, 800.0, False), (3, True, True, 10.0, 800.0, False),
+    (2, False, False, 110.0, 500.0, True), (2, False, True, 90.0, 1200.0, True), (3, True, False, 130.0, 300.0, True),
+]
+
+
+@pytest.mark.parametrize(("count", "relaying", "free", "data", "spread", "infeasible"), SMALL_NETWORKS,
+                         ids=[f"{count}-nodes-{'relaying' if relaying else 'direct'}-{'free' if free else 'fixed'}-"
+                              f"{data:g}MB{'-beyond' if infeasible else ''}"
+                              for count, relaying, free, data, _, infeasible in SMALL_NETWORKS])
+def test_small_networks_of_every_kind_solve_and_verify_or_are_infeasible(count, relaying, free, data, spread,
+                                                                         infeasible):
+    assert _small_network_solves_and_verifies_or_is_infeasible(count, relaying, free, data, spread) == infeasible
+
+
+@settings(PROPERTY_SETTINGS, max_examples=4)
+@given(
+    count=st.integers(2, 3), relaying=st.booleans(), free=st.booleans(), data=st.floats(1, 30),
+    spread=st.floats(300, 1500),
+)
+def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relaying, free, data, spread):
+    """Around the kinds of :data:`SMALL_NETWORKS`, hypothesis varies the kind, the loads and the spacing."""
+    _small_network_solves_and_verifies_or_is_infeasible(count, relaying, free, data, spread)
 
 
 GOOD_TEXT = PAPER_SINGLE.read_text()
