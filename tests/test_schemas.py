@@ -33,7 +33,7 @@ from aerocomm_cli.io.schemas import (
     validate_summary,
 )
 from aerocomm_cli.model.solution import SolverStats
-from conftest import PAPER_SINGLE, ROOT, SCENARIOS, the_result
+from conftest import PAPER_SINGLE, ROOT, SCENARIOS, once_per_run, the_result
 
 SHIPPED = sorted(SCENARIOS.glob("*.yaml"))
 """The scenario files (not the sweeps in scenarios/sweeps/)."""
@@ -205,11 +205,11 @@ INTERVALS = 60
 
 
 @pytest.fixture(scope="module")
-def summaries() -> dict[str, dict[str, Any]]:
+def summaries(tmp_path_factory, worker_id) -> dict[str, dict[str, Any]]:
     """The summary of every shipped scenario, solved at 60 intervals (some fail verification there:
-    a failed summary is a summary too)."""
-    return {path.stem: ac.solve(ac.load(path), intervals=INTERVALS).summary()
-            for path in SHIPPED if path.stem not in SLOW}
+    a failed summary is a summary too), once per run."""
+    return once_per_run(tmp_path_factory, worker_id, "test_schemas-summaries", lambda: {
+        path.stem: ac.solve(ac.load(path), intervals=INTERVALS).summary() for path in SHIPPED if path.stem not in SLOW})
 
 
 def test_the_summary_schema_is_draft_2020_12() -> None:

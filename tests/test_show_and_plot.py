@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 import aerocomm_cli as ac
 from aerocomm_cli.cli import app
-from conftest import MAC, PAPER_SINGLE, SCENARIOS, one_error_line, written_with
+from conftest import MAC, PAPER_SINGLE, SCENARIOS, once_per_run, one_error_line, picklable, written_with
 
 CLOSED_LOOP = SCENARIOS / "closed_loop_single_node.yaml"
 
@@ -22,20 +22,23 @@ def _table(output: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    """A solve, a comparison and a simulation, written by the commands, with what each printed."""
-    out = tmp_path_factory.mktemp("results")
-    runner = CliRunner()
-    printed = {
-        "solve": runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(out), "--no-plots"]),
-        "compare": runner.invoke(app, ["compare", str(MAC), "-o", str(out)]),
-        "simulate": runner.invoke(app, ["simulate", str(written_with(out.parent / "in", CLOSED_LOOP,
-                                                                      "solver.intervals=100")),
-                                        "--runs", "2", "--jobs", "1", "-o", str(out)]),
-    }
-    for name, result in printed.items():
-        assert result.exit_code == 0, (name, result.output)
-    return out, printed
+def results(tmp_path_factory, worker_id):
+    """A solve, a comparison and a simulation, written by the commands, with what each printed (once per run)."""
+    def written():
+        out = tmp_path_factory.mktemp("results")
+        runner = CliRunner()
+        printed = {
+            "solve": runner.invoke(app, ["solve", str(PAPER_SINGLE), "-o", str(out), "--no-plots"]),
+            "compare": runner.invoke(app, ["compare", str(MAC), "-o", str(out)]),
+            "simulate": runner.invoke(app, ["simulate", str(written_with(out.parent / "in", CLOSED_LOOP,
+                                                                          "solver.intervals=100")),
+                                            "--runs", "2", "--jobs", "1", "-o", str(out)]),
+        }
+        for name, result in printed.items():
+            assert result.exit_code == 0, (name, result.output)
+        return out, {name: picklable(result) for name, result in printed.items()}
+
+    return once_per_run(tmp_path_factory, worker_id, "test_show_and_plot-results", written)
 
 
 def test_show_prints_a_solves_table_from_its_solution_h5_and_summary_json(results, runner):

@@ -25,20 +25,24 @@ from aerocomm_cli.io.hdf5 import load_result
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verification.verify import verify
-from conftest import PAPER_SINGLE, SCENARIOS, the_result
+from conftest import PAPER_SINGLE, SCENARIOS, once_per_run, the_result
 
 SHIPPED = sorted(path for path in SCENARIOS.glob("*.yaml") if not path.stem.startswith(("swarm_", "mac_64")))
 """The shipped scenarios but the swarms (tests/test_network_method.py; make bench-swarms)."""
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    out = tmp_path_factory.mktemp("results")
-    runner = CliRunner()
-    for path in SHIPPED:
-        result = runner.invoke(app, ["solve", str(path), "--output", str(out), "--no-plots"])
-        assert result.exit_code == 0, (path, result.output)
-    return out
+def results(tmp_path_factory, worker_id):
+    """The folder where ``aerocomm solve`` wrote every scenario of :data:`SHIPPED` (once per run)."""
+    def written():
+        out = tmp_path_factory.mktemp("results")
+        runner = CliRunner()
+        for path in SHIPPED:
+            result = runner.invoke(app, ["solve", str(path), "--output", str(out), "--no-plots"])
+            assert result.exit_code == 0, (path, result.output)
+        return out
+
+    return once_per_run(tmp_path_factory, worker_id, "test_trust-results", written)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
