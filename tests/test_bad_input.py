@@ -9,6 +9,7 @@ one line, and nothing written either.
 from __future__ import annotations
 
 import re
+import shutil
 from pathlib import Path
 
 import pytest
@@ -678,11 +679,10 @@ def test_20_nodes_validate_and_the_transcription_refuses_their_2_to_the_20_faces
         pytest.param(["solver.method=waterfill"], 1, id="unsuitable-method"),
     ],
 )
-def test_a_failing_run_leaves_an_existing_result_untouched(tmp_path, overrides, exit_code):
+def test_a_failing_run_leaves_an_existing_result_untouched(tmp_path, paper_solved_with_figures, overrides,
+                                                           exit_code):
     out = tmp_path / "out"
-    good = invoke("solve", PAPER_SINGLE, "--output", out)
-    assert good.exit_code == 0, good.output
-    folder = out / FOLDER
+    folder = Path(shutil.copytree(paper_solved_with_figures[1], out / FOLDER))  # what `solve` wrote there
     before = {path.name: (path.stat().st_mtime_ns, path.read_bytes()) for path in folder.iterdir()}
     assert {"solution.h5", "summary.json", "node_U1.png"} <= set(before)
 
