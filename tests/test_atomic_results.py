@@ -50,15 +50,14 @@ def _snapshot(folder: Path) -> dict[str, bytes | None]:
             for path in sorted(folder.rglob("*"))}
 
 
-def _aerocomm(output: Path, *settings: str, plots: bool = False, hook: bool = False,
+def _aerocomm(output: Path, plots: bool = False, hook: bool = False,
               file_size_limit: int | None = None) -> subprocess.CompletedProcess:
-    """Run ``aerocomm solve`` on the paper's scenario at 50 intervals in a fresh process, ``settings``
-    written into the file (so that every variant goes to the folder of the paper's name)."""
+    """Run ``aerocomm solve`` on the paper's scenario at 50 intervals (written into the file, so that it
+    goes to the folder of the paper's name) in a fresh process."""
     limit = (lambda: resource.setrlimit(resource.RLIMIT_FSIZE, (file_size_limit, file_size_limit))
              if file_size_limit else None)
     command = ["-c", HOOK] if hook else ["-m", "aerocomm_cli"]
-    variant = written_with(output.parent / f".{output.name}.scenarios" / "-".join(("paper", *settings)).replace(
-        " ", "_"), PAPER_SINGLE, *FAST, *settings)
+    variant = written_with(output.parent / f".{output.name}.scenarios", PAPER_SINGLE, *FAST)
     arguments = ["solve", str(variant), "-o", str(output)]
     return subprocess.run([sys.executable, *command, *arguments, *([] if plots else ["--no-plots"])],
                           capture_output=True, text=True, cwd=ROOT, preexec_fn=limit, check=False,
@@ -95,6 +94,13 @@ def results(tmp_path_factory):
     (template / "notes.txt").write_bytes(NOTES)
     assert files.figure_files(template)
     return template, ac.solve(ac.load(PAPER_SINGLE, list(FAST)))
+
+
+def _old_result(results, output: Path) -> Path:
+    """A copy of the old result (:func:`results`' template, figures and notes included) in ``output``,
+    where ``aerocomm solve -o output`` writes the paper's."""
+    template, _ = results
+    return Path(shutil.copytree(template, output / NAME))
 
 
 def _fails(*_):
@@ -165,11 +171,8 @@ def test_kill_9_at_any_step_of_a_save_leaves_the_whole_old_or_the_whole_new_resu
 
 
 def test_kill_9_of_aerocomm_solve_after_writing_solution_h5_keeps_the_old_result_and_the_next_run_cleans_up(
-        tmp_path):
-    first = _aerocomm(tmp_path, "nodes.U1.data=60 MB", plots=True)
-    assert first.returncode == 0, first.stderr
-    folder = tmp_path / NAME
-    (folder / "notes.txt").write_bytes(NOTES)
+        results, tmp_path):
+    folder = _old_result(results, tmp_path)
     old = _snapshot(folder)
     killed = _aerocomm(tmp_path, hook=True)
     assert killed.returncode == -signal.SIGKILL, killed.stderr
@@ -180,13 +183,10 @@ def test_kill_9_of_aerocomm_solve_after_writing_solution_h5_keeps_the_old_result
     assert [path.name for path in tmp_path.iterdir()] == [NAME]
 
 
-def test_the_leftovers_of_dead_runs_are_removed_and_those_of_live_ones_kept(tmp_path):
+def test_the_leftovers_of_dead_runs_are_removed_and_those_of_live_ones_kept(results, tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", ""])
     dead.wait()
-    folder = tmp_path / NAME
-    first = _aerocomm(tmp_path, "nodes.U1.data=60 MB")
-    assert first.returncode == 0, first.stderr
-    (folder / "notes.txt").write_bytes(NOTES)
+    folder = _old_result(results, tmp_path)
     leftovers = [tmp_path / f".{NAME}.{dead.pid}.k2j3h4g5.tmp", tmp_path / f".{NAME}.{dead.pid}.a1b2c3d4.old"]
     for leftover in leftovers:
         leftover.mkdir()
@@ -203,23 +203,19 @@ def test_the_leftovers_of_dead_runs_are_removed_and_those_of_live_ones_kept(tmp_
     assert _state(folder, {}) == "new"
 
 
-def test_an_old_result_set_aside_by_a_killed_swap_is_put_back(tmp_path):
+def test_an_old_result_set_aside_by_a_killed_swap_is_put_back(results, tmp_path):
     dead = subprocess.Popen([sys.executable, "-c", ""])
     dead.wait()
-    first = _aerocomm(tmp_path, "nodes.U1.data=60 MB")
-    assert first.returncode == 0, first.stderr
-    (tmp_path / NAME / "notes.txt").write_bytes(NOTES)
-    (tmp_path / NAME).rename(tmp_path / f".{NAME}.{dead.pid}.a1b2c3d4.old")  # killed between the two renames
+    old = _old_result(results, tmp_path)
+    old.rename(tmp_path / f".{NAME}.{dead.pid}.a1b2c3d4.old")  # killed between the two renames
     again = _aerocomm(tmp_path)
     assert again.returncode == 0, again.stderr
     assert _state(tmp_path / NAME, {}) == "new"  # with the notes of the old folder
     assert [path.name for path in tmp_path.iterdir()] == [NAME]
 
 
-def test_a_folder_in_the_place_of_summary_json_fails_in_one_line_and_replaces_nothing(tmp_path):
-    first = _aerocomm(tmp_path, "nodes.U1.data=60 MB")
-    assert first.returncode == 0, first.stderr
-    folder = tmp_path / NAME
+def test_a_folder_in_the_place_of_summary_json_fails_in_one_line_and_replaces_nothing(results, tmp_path):
+    folder = _old_result(results, tmp_path)
     (folder / "summary.json").unlink()
     (folder / "summary.json").mkdir()
     (folder / "summary.json" / "mine.txt").write_bytes(NOTES)
@@ -233,10 +229,8 @@ def test_a_folder_in_the_place_of_summary_json_fails_in_one_line_and_replaces_no
 
 
 @pytest.mark.parametrize(("limit", "plots", "failing"), [(10 * 1024, False, "solution.h5"), (40 * 1024, True, ".png")])
-def test_a_file_size_limit_is_one_line_exit_1_and_the_old_result_intact(tmp_path, limit, plots, failing):
-    first = _aerocomm(tmp_path, "nodes.U1.data=60 MB", plots=True)
-    assert first.returncode == 0, first.stderr
-    folder = tmp_path / NAME
+def test_a_file_size_limit_is_one_line_exit_1_and_the_old_result_intact(results, tmp_path, limit, plots, failing):
+    folder = _old_result(results, tmp_path)
     old = _snapshot(folder)
     again = _aerocomm(tmp_path, plots=plots, file_size_limit=limit)  # what a full disk (ENOSPC) does too
     assert again.returncode == 1, again.stderr
