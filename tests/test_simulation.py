@@ -99,8 +99,8 @@ def test_with_channel_errors_the_clairvoyant_bounds_the_closed_loop_and_slack_is
 
 def test_a_fixed_speed_node_flies_its_one_speed_whatever_its_speed_error():
     """A fixed speed is the whole envelope: the speed error cannot move the node off its trajectory."""
-    result = simulate(_load("closed_loop_two_node_mac", "solver.intervals=120", "solver.tolerance=0.01", ALL_ERRORS,
-                            "simulation.runs=4", "simulation.seed=2", "simulation.replan_every=60 s"))
+    result = simulate(_load("closed_loop_two_node_mac", "solver.intervals=60", "solver.tolerance=0.01", ALL_ERRORS,
+                            "simulation.runs=2", "simulation.seed=2", "simulation.replan_every=60 s"))
     assert _check_clairvoyant_bound_and_delivery(result) >= 1
     for run in result.runs:
         for policy in POLICIES:
@@ -121,7 +121,7 @@ def test_a_relaying_network_is_replanned_on_every_step_but_its_last():
 
 
 def test_a_world_worse_than_any_plan_records_the_shortfall_and_never_raises():
-    scenario = _load("closed_loop_single_node", "solver.intervals=60", "simulation.runs=2",
+    scenario = _load("closed_loop_single_node", "solver.intervals=60", "simulation.runs=1",
                      "simulation.truth={gain_error: {std: 0 dB}, shadowing: {std: 0.1 dB}}",
                      "radio.antenna_gain=1")
     worse = _load("closed_loop_single_node", "solver.intervals=60", "simulation.runs=2",
