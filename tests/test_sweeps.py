@@ -17,7 +17,7 @@ from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario
 from aerocomm_cli.runs.sweep import load_sweep, read_rows, run_sweep
 from aerocomm_cli.errors import ScenarioError
-from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, ROOT, SCENARIOS
+from conftest import MAC, PAPER_FIXED, PAPER_SINGLE, ROOT, SCENARIOS, once_per_run
 
 SMALL = """\
 name: small
@@ -283,10 +283,13 @@ def readme_header() -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def data_sweep(tmp_path_factory):
-    """The shipped data sweep (scenarios/sweeps/data_load.yaml) run in two processes: (sweep, folder)."""
-    sweep = load_sweep(SCENARIOS / "sweeps" / "data_load.yaml")
-    return sweep, run_sweep(sweep, tmp_path_factory.mktemp("data_sweep"), jobs=2)
+def data_sweep(tmp_path_factory, worker_id):
+    """The shipped data sweep (scenarios/sweeps/data_load.yaml) run in two processes, once per run: (sweep, folder)."""
+    def run():
+        sweep = load_sweep(SCENARIOS / "sweeps" / "data_load.yaml")
+        return sweep, run_sweep(sweep, tmp_path_factory.mktemp("data_sweep"), jobs=2)
+
+    return once_per_run(tmp_path_factory, worker_id, "test_sweeps-data-sweep", run)
 
 
 def test_the_data_sweeps_table_has_the_readmes_columns_in_point_order_and_numbers(data_sweep):
