@@ -25,20 +25,24 @@ from aerocomm_cli.io.hdf5 import load_result
 from aerocomm_cli.model.problem import build_problem
 from aerocomm_cli.scenario import load_scenario, scenario_from_dict
 from aerocomm_cli.verification.verify import verify
-from conftest import PAPER_SINGLE, SCENARIOS, the_result
+from conftest import PAPER_SINGLE, SCENARIOS, once_per_run, the_result
 
 SHIPPED = sorted(path for path in SCENARIOS.glob("*.yaml") if not path.stem.startswith(("swarm_", "mac_64")))
 """The shipped scenarios but the swarms (tests/test_network_method.py; make bench-swarms)."""
 
 
 @pytest.fixture(scope="module")
-def results(tmp_path_factory):
-    out = tmp_path_factory.mktemp("results")
-    runner = CliRunner()
-    for path in SHIPPED:
-        result = runner.invoke(app, ["solve", str(path), "--output", str(out), "--no-plots"])
-        assert result.exit_code == 0, (path, result.output)
-    return out
+def results(tmp_path_factory, worker_id):
+    """The folder where ``aerocomm solve`` wrote every scenario of :data:`SHIPPED` (once per run)."""
+    def written():
+        out = tmp_path_factory.mktemp("results")
+        runner = CliRunner()
+        for path in SHIPPED:
+            result = runner.invoke(app, ["solve", str(path), "--output", str(out), "--no-plots"])
+            assert result.exit_code == 0, (path, result.output)
+        return out
+
+    return once_per_run(tmp_path_factory, worker_id, "test_trust-results", written)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
@@ -242,12 +246,12 @@ def test_random_single_nodes_solve_and_verify_or_are_infeasible(altitude, latera
     assert solution.certified_global
 
 
-@PROPERTY_SETTINGS
-@given(
-    count=st.integers(2, 3), relaying=st.booleans(), free=st.booleans(), data=st.floats(1, 30),
-    spread=st.floats(300, 1500),
-)
-def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relaying, free, data, spread):
+def _small_network_solves_and_verifies_or_is_infeasible(count: int, relaying: bool, free: bool, data: float,
+                                                        spread: float) -> bool:
+    """The paper's MAC with ``count`` nodes ``spread`` [m] apart, U1 with ``data`` [MB] and node i with
+    1/i of it, at 65 km/h or (``free``) 40..90 km/h, solved on a grid refined from 60 intervals: it
+    verifies (certified at fixed speeds), or it is infeasible and its capacity says so; returns
+    whether it was infeasible."""
     raw = yaml.safe_load((SCENARIOS / "paper_two_node_mac.yaml").read_text())
     raw["nodes"] = [{"id": f"U{i + 1}", "lateral": f"{spread * i} m", "data": f"{data / (i + 1)} MB"}
                     for i in range(count)]
@@ -261,9 +265,40 @@ def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relayin
     except InfeasibleError as error:
         assert "at most" in str(error)
         assert network_capacity(problem).variable_speed_scale < 1 + 1e-3
-        return
+        return True
     assert solution.failures == (), solution.failures
     assert solution.certified_global == (not free)
+    return False
+
+
+SMALL_NETWORKS = [
+    # count, relaying, free speeds, data of U1 [MB], spread [m], infeasible: every kind of small network with
+    # loads it can offload, and loads beyond capacity, proven before solving at fixed and at free speeds and
+    # found by the solve (relaying)
+    (2, False, False, 20.0, 800.0, False), (3, False, False, 25.0, 500.0, False), (2, True, False, 20.0, 800.0, False),
+    (3, True, False, 25.0, 500.0, False), (2, False, True, 20.0, 800.0, False), (3, False, True, 25.0, 500.0, False),
+    (2, True, True, 20.0, 800.0, False), (3, True, True, 10.0, 800.0, False),
+    (2, False, False, 110.0, 500.0, True), (2, False, True, 90.0, 1200.0, True), (3, True, False, 130.0, 300.0, True),
+]
+
+
+@pytest.mark.parametrize(("count", "relaying", "free", "data", "spread", "infeasible"), SMALL_NETWORKS,
+                         ids=[f"{count}-nodes-{'relaying' if relaying else 'direct'}-{'free' if free else 'fixed'}-"
+                              f"{data:g}MB{'-beyond' if infeasible else ''}"
+                              for count, relaying, free, data, _, infeasible in SMALL_NETWORKS])
+def test_small_networks_of_every_kind_solve_and_verify_or_are_infeasible(count, relaying, free, data, spread,
+                                                                         infeasible):
+    assert _small_network_solves_and_verifies_or_is_infeasible(count, relaying, free, data, spread) == infeasible
+
+
+@settings(PROPERTY_SETTINGS, max_examples=4)
+@given(
+    count=st.integers(2, 3), relaying=st.booleans(), free=st.booleans(), data=st.floats(1, 30),
+    spread=st.floats(300, 1500),
+)
+def test_random_small_networks_solve_and_verify_or_are_infeasible(count, relaying, free, data, spread):
+    """Around the kinds of :data:`SMALL_NETWORKS`, hypothesis varies the kind, the loads and the spacing."""
+    _small_network_solves_and_verifies_or_is_infeasible(count, relaying, free, data, spread)
 
 
 GOOD_TEXT = PAPER_SINGLE.read_text()
