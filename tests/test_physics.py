@@ -181,3 +181,31 @@ def test_a_level_turn_multiplies_the_induced_power_by_the_load_factor_squared():
     symbolic = casadi.Function("p", [vx, vy, ax, ay],
                                [physics.turning_flight_power_W((vx, vy), (ax, ay), 9.26e-4, 2250.0, 10.0)])
     assert float(symbolic(speed, 0.0, 0.0, centripetal)) == pytest.approx(power, rel=1e-14)
+
+
+@pytest.mark.parametrize(("changes", "low_mps", "high_mps"), [
+    ({}, 0.0, 30.0), ({}, 2.0, 30.0), ({}, 0.0, 5.0), ({}, 4.0, 30.0), ({"induced_velocity_mps": 0.01}, 0.0, 200.0),
+    ({"induced_velocity_mps": 12.0, "induced_power_W": 400.0}, 0.0, 40.0),
+], ids=["hover", "from-2-m-per-s", "below-the-knot", "near-the-inflection", "tiny-induced-velocity", "heavy"])
+def test_the_rotary_hull_is_the_brute_force_lower_hull(changes, low_mps, high_mps):
+    """The hull against the lower convex envelope of ``P`` through 22002 sampled speeds, for rotors whose
+    concave region is wide, narrow or tiny."""
+    rotor = {**ROTOR, **changes}
+    # 20001 speeds over the range, and 2001 more over its first thousandth (a concave region can be that narrow)
+    speeds = np.unique(np.concatenate((np.linspace(low_mps, high_mps, 20001),
+                                       np.linspace(low_mps, low_mps + 1e-3 * (high_mps - low_mps), 2001))))
+    power = physics.rotary_power_W(speeds, **rotor)  # the lower hull through the samples (monotone chain):
+    hull_points: list[int] = []
+    for index in range(len(speeds)):
+        while len(hull_points) >= 2:
+            first, second = hull_points[-2], hull_points[-1]
+            cross = ((speeds[second] - speeds[first]) * (power[index] - power[first])
+                     - (power[second] - power[first]) * (speeds[index] - speeds[first]))
+            if cross > 0:
+                break
+            hull_points.pop()
+        hull_points.append(index)
+    envelope = np.interp(speeds, speeds[hull_points], power[hull_points])
+    knot = physics.rotary_hull_knot_mps(low_mps, high_mps, **rotor)
+    hull = physics.rotary_hull_power_W(speeds, low_mps, knot, **rotor)
+    assert np.max(np.abs(hull - envelope)) <= 1e-6 * np.max(power)

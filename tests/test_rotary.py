@@ -223,3 +223,31 @@ def test_each_rotor_key_sets_its_parameter_in_si_and_the_rest_keep_the_reference
     assert node.rotor.parameters == {**ROTOR, parameter: pytest.approx(si_value, rel=1e-12)}
     expected_W = physics.rotary_power_W(12.0, **{**ROTOR, parameter: si_value})
     assert node.rotor.power_W(12.0) == pytest.approx(expected_W, rel=1e-12)
+
+
+def test_a_given_final_speed_flies_the_last_interval_at_that_speed_on_the_power_curve():
+    """``final_speed: 3 m/s`` (below the 6.30 m/s knot): the last interval is flown at 3 m/s throughout and costs
+    P(3 m/s) = 157.56 W, not the hull's 152.92 W; the verification charges it the same."""
+    raw = rotary_scenario(2000.0, final_speed="3 m/s")
+    problem = problem_from(raw)
+    solution = pipeline.solve(problem)
+    (node,), (spec,) = solution.nodes, problem.nodes
+    assert node.speed_mps[-1] == pytest.approx(3.0, rel=1e-12)
+    last_W = float(physics.rotary_power_W(3.0, **ROTOR))
+    assert last_W == pytest.approx(157.56, abs=0.01)
+    assert spec.interval_power_W(node.speed_mps[1:])[-1] == last_W
+    assert spec.interval_hover_share(node.speed_mps[1:])[-1] == 0.0
+    assert verify(problem, solution).passed
+
+
+def test_the_cruise_baselines_fly_a_rotary_node_at_its_cruise_speed_on_the_power_curve():
+    """The quadrotor's cruise speed, 5.10 m/s, is below its knot: flying it costs T P(5.10 m/s) = 171.52 kJ, more
+    than the time-shared hull (170.41 kJ) that only the optimum may use."""
+    from aerocomm_cli.analysis.compare import cruise_propulsion_J
+
+    problem = build_problem(load_scenario(HOVER)[0])
+    node = problem.node("Q")
+    cruise_mps = node.cruise_speed_mps(problem.horizon_s)
+    expected_J = problem.horizon_s * float(physics.rotary_power_W(cruise_mps, **ROTOR))
+    assert cruise_propulsion_J(problem)["Q"] == pytest.approx(expected_J, rel=1e-12)
+    assert expected_J == pytest.approx(171.52e3, rel=1e-4)

@@ -6,8 +6,9 @@
   excess loss that is ``eta_LoS`` with the probability ``P_LoS(theta)`` of a line of sight and
   ``eta_NLoS`` otherwise (:func:`probabilistic_los_gain`).
 * Block Rician fading: the rate a link is planned for is the one it carries with probability
-  ``1 - outage``, its mean gain times the ``outage``-quantile of the unit-mean Rician power
-  (:func:`rician_outage_factor`).
+  ``1 - outage`` over the fading about its model gain, that gain times the ``outage``-quantile of
+  the unit-mean Rician power (:func:`rician_outage_factor`); under the probabilistic LoS model the
+  model gain is the mean over the line-of-sight state, so the guarantee is conditional on it.
 
 Two unit traps, both of which an open-source implementation of this model fell into: the fit
 ``P_LoS(theta)`` takes ``theta`` in *degrees* (not radians), and the excess losses are dB, turned

@@ -289,41 +289,45 @@ def rotary_power_slope_W_per_mps(speed_mps: Any, profile_power_W: float, induced
     return profile + induced + parasite
 
 
-_HULL_SAMPLES = 4001
-"""Speeds at which :func:`rotary_hull_knot_mps` looks for the tangent point before bisecting."""
+def rotary_inflection_mps(low_mps: float, high_mps: float, **rotor: float) -> float:
+    """Where ``P`` (:func:`rotary_power_W`) turns from concave to convex on ``[low, high]`` [m/s]: the
+    minimum of its slope ``P'``, which falls while ``P`` is concave and rises once it is convex.
+
+    ``P'' = 6 P0 / U_tip^2 + 3 d0 rho s A V + (Pi / v0^2) f''(V / v0)``, where the induced term's
+    ``f''`` rises from -1/2 at hover to 0 near ``V = 1.075 v0`` and stays there: one inflection (or
+    none, ``low``), so ``P'`` is unimodal and a golden-section search finds it (to ``1e-12`` of ``high``).
+    """
+    ratio = (math.sqrt(5) - 1) / 2
+    left, right = float(low_mps), float(high_mps)
+    while right - left > 1e-12 * max(high_mps, 1.0):
+        inner_left, inner_right = right - ratio * (right - left), left + ratio * (right - left)
+        if rotary_power_slope_W_per_mps(inner_left, **rotor) <= rotary_power_slope_W_per_mps(inner_right, **rotor):
+            right = inner_right
+        else:
+            left = inner_left
+    return 0.5 * (left + right)
 
 
 def rotary_hull_knot_mps(low_mps: float, high_mps: float, **rotor: float) -> float:
     """Where the lower convex hull of the rotary power ``P`` on ``[low, high]`` meets ``P`` again [m/s].
 
-    ``P`` (:func:`rotary_power_W`, parameters ``rotor``) is concave from hover up to an inflection
-    speed and convex beyond. Its lower convex hull on ``[low, high]`` is therefore the chord from
-    ``(low, P(low))`` to the knot ``Vk``, where that chord is tangent to ``P``, and ``P`` itself beyond
-    ``Vk``: ``Vk`` is the root of ``h(V) = P(V) - P(low) - P'(V) (V - low)``, positive while ``P`` is
-    concave, then falling (``h' = -P'' (V - low)``). ``Vk = low`` where ``P`` is convex on the whole
-    range, ``Vk = high`` where the chord to ``high`` lies below ``P`` everywhere.
-
-    Raises
-    ------
-    ValueError
-        If ``P`` is not concave-then-convex on the range (its hull is then not of this form).
+    ``P`` (:func:`rotary_power_W`, parameters ``rotor``) is concave from hover up to its inflection
+    (:func:`rotary_inflection_mps`) and convex beyond. Its lower convex hull on ``[low, high]`` is
+    therefore the chord from ``(low, P(low))`` to the knot ``Vk``, where that chord is tangent to ``P``,
+    and ``P`` itself beyond ``Vk``: ``Vk`` is the root of ``h(V) = P(V) - P(low) - P'(V) (V - low)``,
+    positive up to the inflection and falling beyond it (``h' = -P'' (V - low)``), so the root is
+    bracketed by the inflection and ``high``. ``Vk = low`` where ``P`` is convex on the whole range,
+    ``Vk = high`` where the chord to ``high`` lies below ``P`` everywhere.
     """
-    speeds = numpy.linspace(low_mps, high_mps, _HULL_SAMPLES)
-    power = rotary_power_W(speeds, **rotor)
-    slope = rotary_power_slope_W_per_mps(speeds, **rotor)
-    convex = numpy.diff(slope) > 0
-    if numpy.any(convex[:-1] & ~convex[1:]):  # convex, then concave again: more than one inflection
-        raise ValueError("the rotor's power is not concave, then convex, over the speed range")
-    tangent_gap = power - power[0] - slope * (speeds - low_mps)
-    # the chord from low reaches the curve where tangent_gap changes sign (above 0 while P is concave)
-    below = numpy.flatnonzero(tangent_gap[1:] < -1e-12 * numpy.abs(power[1:]))
-    if below.size == 0:
-        return float(high_mps)
-    last_above = below[0]  # index into speeds of the last sample at or above the tangent (speeds[last_above])
-    if last_above == 0:
+    inflection_mps = rotary_inflection_mps(low_mps, high_mps, **rotor)
+    if inflection_mps - low_mps <= 1e-6 * (high_mps - low_mps):  # convex on the range (to the search's precision)
         return float(low_mps)
-    return _rotary_tangent_point_mps(low_mps, float(power[0]), float(speeds[last_above]),
-                                     float(speeds[last_above + 1]), rotor)
+    low_W = float(rotary_power_W(low_mps, **rotor))
+    tangent_gap_W = float(rotary_power_W(high_mps, **rotor) - low_W
+                          - rotary_power_slope_W_per_mps(high_mps, **rotor) * (high_mps - low_mps))
+    if tangent_gap_W >= 0:
+        return float(high_mps)
+    return _rotary_tangent_point_mps(low_mps, low_W, inflection_mps, float(high_mps), rotor)
 
 
 def _rotary_tangent_point_mps(from_mps: float, from_W: float, left_mps: float, right_mps: float,
@@ -374,7 +378,7 @@ def rotary_hull_power_W(mean_speed_mps: Any, low_mps: float, knot_mps: float, **
     low_W = float(rotary_power_W(low_mps, **rotor))
     chord_slope = (float(rotary_power_W(knot_mps, **rotor)) - low_W) / (knot_mps - low_mps)
     chord = low_W + chord_slope * (mean_speed_mps - low_mps)
-    curve = rotary_power_W(backend.fmax(mean_speed_mps, knot_mps), **rotor)
+    curve = rotary_power_W(mean_speed_mps, **rotor)  # finite at every speed >= 0: no clamp (its slope would halve at Vk)
     if backend is numpy:
         return numpy.where(mean_speed_mps < knot_mps, chord, curve)
     return backend.if_else(mean_speed_mps < knot_mps, chord, curve)

@@ -87,7 +87,7 @@ def node_figure(solution: Solution, problem: Problem, node_id: str) -> Figure:
     force_axis = None
     if spec.rotor is not None:  # no force balance along the path: its propulsion power
         force_axis = top.twinx()
-        stairs(force_axis, spec.propulsion_power_W(node.speed_mps[1:]), minutes, color="tab:red",
+        stairs(force_axis, spec.interval_power_W(node.speed_mps[1:]), minutes, color="tab:red",
                label="propulsion power")
         force_axis.axhline(spec.rotor.hover_power_W, color="tab:red", **{**BOUND, "linestyle": ":"},
                            label="hover power")
@@ -152,10 +152,10 @@ def _flown_speeds(spec, time_s: np.ndarray, mean_mps: np.ndarray) -> tuple[np.nd
 
     A rotary node free to vary its speed flies an interval whose mean speed is below its hull's knot
     first at its slowest speed (hover where that is 0), then at the knot
-    (:meth:`~aerocomm_cli.model.node.NodeSpec.hover_share`): two steps per interval. Every other node
+    (:meth:`~aerocomm_cli.model.node.NodeSpec.interval_hover_share`): two steps per interval. Every other node
     flies each interval's speed.
     """
-    share = spec.hover_share(mean_mps)
+    share = spec.interval_hover_share(mean_mps)
     durations_s = np.diff(time_s)
     hover_s = float(np.sum(share * durations_s))
     share = np.where(share >= DRAWN_HOVER_SHARE, share, 0.0)

@@ -107,8 +107,7 @@ each of these is bad input (exit 1, one line naming the key path):
 - a flying node is fixed-wing (`mass` and `drag`, optionally `thrust`) or rotary-wing (`rotor`, with
   none of those: its weight is in its induced power); `node_defaults`' `drag`, `mass` and `thrust`
   do not apply to a node that gives `rotor`, nor its `rotor` to one that gives `drag`; only a rotary
-  node may hover (`speed.min: 0`, `initial_speed: 0`), and its power must be concave, then convex,
-  over its speed range (true of every aircraft of that model we know);
+  node may hover (`speed.min: 0`, `initial_speed: 0`);
 - every quantity has the right dimension and range (positive speeds, masses, powers ...;
   `speed.min <= speed.max`, `initial_speed` within the speed range, `data <= buffer`,
   `thrust.min < thrust.max`, `path_loss_exponent >= 1`, `radio.fading.outage` in (0, 1));

@@ -82,7 +82,7 @@ def build(problem: Problem, faces, free_speed: bool, guess: Decisions, maximize_
             nlp.constrain(thrust - balance_N, 0.0, 0.0, scale=thrust_scale)
             propulsion_J.append(dt_s * casadi.sum1(thrust * speed))
         else:
-            propulsion_J.append(dt_s * casadi.sum1(node.propulsion_power_W(speed)) + kinetic)
+            propulsion_J.append(dt_s * casadi.sum1(node.interval_power_W(speed)) + kinetic)
 
     largest_scale = min((node.buffer_bits / node.data_bits for node in problem.nodes if node.data_bits > 0),
                         default=np.inf)  # a load cannot exceed its buffer

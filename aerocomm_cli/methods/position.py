@@ -199,7 +199,7 @@ class _PositionForm:
         if maximize_load_scale:
             self.objective = -scale
         else:
-            drag_J = (tau_s * mover.propulsion_power_W(cell_m / tau_s) if mover.rotor is not None else
+            drag_J = (tau_s * mover.interval_power_W(cell_m / tau_s) if mover.rotor is not None else
                       cell_m * physics.drag_energy_per_metre_J(tau_s / cell_m, mover.parasitic_drag, mover.induced_drag))
             kinetic_J = physics.kinetic_energy_J(mover.mass_kg, cell_m / tau_s[cells - 1]) - (
                 physics.kinetic_energy_J(mover.mass_kg, mover.initial_speed_mps))

@@ -172,6 +172,22 @@ class NodeSpec:
             return self.rotor.power_W(mean_speed_mps)
         return self.rotor.least_power_W(mean_speed_mps, self.speed_min_mps, self.speed_max_mps)
 
+    def interval_power_W(self, mean_speed_mps: Any) -> Any:
+        """:meth:`propulsion_power_W` of each interval of a flight, ``mean_speed_mps`` one mean speed per
+        interval [m/s] (a numpy or CasADi vector): a given ``final_speed`` is the last interval's speed,
+        flown at that speed throughout, so a rotary node's last interval costs ``P(v(T))``, not the hull."""
+        power_W = self.propulsion_power_W(mean_speed_mps)
+        if self.rotor is None or self.final_speed_mps is None or self.fixed_speed:
+            return power_W
+        last_W = float(self.rotor.power_W(self.final_speed_mps))
+        if isinstance(power_W, np.ndarray):
+            power_W = power_W.copy()
+            power_W[-1] = last_W
+            return power_W
+        import casadi
+
+        return casadi.vertcat(power_W[0:power_W.shape[0] - 1], last_W)
+
     def propulsion_slope_W_per_mps(self, speed_mps: float) -> float:
         """``dP/dv`` [W/(m/s)] of :meth:`propulsion_power_W` at a constant ``speed_mps`` [m/s] > 0 (0 when static)."""
         if self.static:
@@ -197,6 +213,14 @@ class NodeSpec:
         if knot_mps is None or knot_mps <= self.speed_min_mps:
             return np.zeros_like(mean_speed_mps)
         return np.clip((knot_mps - mean_speed_mps) / (knot_mps - self.speed_min_mps), 0.0, 1.0)
+
+    def interval_hover_share(self, mean_speed_mps: np.ndarray) -> np.ndarray:
+        """:meth:`hover_share` of each interval of a flight (one mean speed per interval [m/s]): none in the
+        last where a given ``final_speed`` flies it (:meth:`interval_power_W`)."""
+        share = self.hover_share(mean_speed_mps)
+        if self.rotor is not None and self.final_speed_mps is not None and share.size:
+            share[-1] = 0.0
+        return share
 
     def thrust_N(self, speed_mps: Any, previous_speed_mps: Any, duration_s: Any) -> Any:
         """The force whose work over an interval is its propulsion energy [N]: the force balance of a

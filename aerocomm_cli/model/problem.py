@@ -439,11 +439,6 @@ def _trimmed(value: float, decimals: int) -> str:
 def _check_path(node: NodeSpec, horizon_s: float) -> None:
     if node.static:
         return
-    try:
-        node.hover_knot_mps  # the hull of a rotor's power: concave, then convex over the range
-    except ValueError as error:
-        raise ScenarioError(f"nodes.{node.id}.rotor", f"{error} (no convex hull of the form this tool "
-                            "solves): check the rotor's parameters") from None
     length_km = node.path_length_m / 1e3
     minutes = horizon_s / 60
     if node.fixed_speed:

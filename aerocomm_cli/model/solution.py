@@ -309,7 +309,7 @@ def propulsion_J(node: NodeSpec, durations_s: np.ndarray, speed_mps: np.ndarray)
     kinetic_step_J = physics.kinetic_energy_J(node.mass_kg, flown_mps) - physics.kinetic_energy_J(
         node.mass_kg, speed_mps[:-1]
     )
-    return float(np.sum(node.propulsion_power_W(flown_mps) * durations_s) + np.sum(kinetic_step_J))
+    return float(np.sum(node.interval_power_W(flown_mps) * durations_s) + np.sum(kinetic_step_J))
 
 
 def _node_trajectory(

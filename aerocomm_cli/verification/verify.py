@@ -224,7 +224,7 @@ def _flight(problem: Problem, spec: NodeSpec, node: NodeTrajectory, links: tuple
         (link.rate_bps for link in outgoing), np.zeros_like(durations))
     kinetic = physics.kinetic_energy_J(spec.mass_kg, flown) - physics.kinetic_energy_J(
         spec.mass_kg, node.speed_mps[:-1])
-    drag_work_J = float(np.sum(spec.propulsion_power_W(flown) * durations))
+    drag_work_J = float(np.sum(spec.interval_power_W(flown) * durations))
     return _Flight(
         spec=spec, node=node, outgoing=outgoing, flown=flown, ends=ends,
         coarse_along=ends[:-1] + flown * durations / 2,

@@ -176,13 +176,15 @@ def cruise_propulsion_J(problem: Problem) -> dict[str, float]:
     """Per node, the propulsion of flying the path at cruise speed after the initial speed [J] (module docstring)."""
     K = problem.intervals
     durations_s = np.full(K, problem.horizon_s / K)
+    cruising = problem.at_cruise_speeds()  # flown at that one speed throughout (a rotor time-shares nothing)
     energy = {}
     for node in problem.nodes:
         if node.static:
             energy[node.id] = 0.0
             continue
         cruise = node.cruise_speed_mps(problem.horizon_s)
-        energy[node.id] = propulsion_J(node, durations_s, np.concatenate(([node.initial_speed_mps], np.full(K, cruise))))
+        energy[node.id] = propulsion_J(cruising.node(node.id), durations_s,
+                                       np.concatenate(([node.initial_speed_mps], np.full(K, cruise))))
         if node.final_speed_mps is not None:
             energy[node.id] += 0.5 * node.mass_kg * (node.final_speed_mps**2 - cruise**2)
     return energy
