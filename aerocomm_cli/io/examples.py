@@ -16,6 +16,7 @@ import posixpath
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from functools import lru_cache
 from importlib import resources
 from importlib.abc import Traversable
 from pathlib import Path
@@ -95,11 +96,18 @@ def _files(folder: Traversable, prefix: str = "") -> list[str]:
 
 def examples() -> list[Example]:
     """Every shipped example: the scenarios by name, then the sweeps."""
+    return list(_shipped())
+
+
+@lru_cache(maxsize=1)
+def _shipped() -> tuple[Example, ...]:
+    """The examples, read once: the package's files do not change while it runs (parsing the 18 of them,
+    the 64-node swarms among them, takes 0.2 s)."""
     root = _root()
     files = _files(root)
     if root.joinpath(SWEEPS).is_dir():
         files += _files(root.joinpath(SWEEPS), SWEEPS + "/")
-    return [_example(file) for file in files]
+    return tuple(_example(file) for file in files)
 
 
 def find(name: str) -> Example:
