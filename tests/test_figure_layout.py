@@ -235,7 +235,16 @@ def test_every_figure_fits_its_canvas(solved, case):
 
 @pytest.fixture(scope="module")
 def swarm_64():
-    return api.solve(api.load(SCENARIOS / "mac_64.yaml", ["solver.intervals=40"]))
+    """The 64-node MAC on 40 intervals, solved by its method alone: these tests read its figures, and the
+    pipeline's verification and grid-error bound (four fifths of a full solve here) tell them nothing."""
+    from aerocomm_cli.methods import METHODS
+    from aerocomm_cli.model.problem import build_problem
+    from aerocomm_cli.model.solution import decoding_orders
+    from aerocomm_cli.runs.solution import Solution
+
+    problem = build_problem(api.load(SCENARIOS / "mac_64.yaml", ["solver.intervals=40"]))
+    solved = METHODS["mac"].solve(problem)
+    return Solution.of(solved, problem=problem, decoding=decoding_orders(problem, solved))
 
 
 def test_a_mac_of_64_names_no_transmitter_in_legends_and_counts_them_instead(swarm_64, recwarn):
