@@ -219,3 +219,16 @@ def test_summary_and_verify_report_the_estimate_and_its_skip(tmp_path):
     relay = runner.invoke(app, ["solve", "scenarios/relay_chain.yaml", "--set", "solver.intervals=40",
                                 "--set", "solver.tolerance=0.05", "--no-plots", "--json", "-o", str(tmp_path)])
     assert json.loads(relay.output)["verification"]["grid_error_rel"] is None  # Ipopt: skipped
+
+
+def test_a_method_whose_warm_start_reads_only_prices_gives_the_grid_error_grids_the_same_optimum(mac_solution):
+    """The grid-error bound starts ``mac``'s solves on other grids from the solution (``warm_start_any_grid``):
+    on a coarser and a finer grid the energy is the cold start's to 1e-9 (the price search's tolerance, far
+    below the bound's floor)."""
+    assert SPECS["mac"].warm_start_any_grid
+    problem = mac_solution.problem
+    for cells in (problem.intervals // 2, 2 * problem.intervals):
+        grid = replace(problem, intervals=cells)
+        warm = METHODS["mac"].solve(grid, warm_start=mac_solution)
+        cold = METHODS["mac"].solve(grid)
+        assert warm.total_J == pytest.approx(cold.total_J, rel=1e-9)

@@ -24,7 +24,7 @@ SPECS: Mapping[str, MethodSpec] = MappingProxyType({spec.name: spec for spec in 
     MethodSpec("dual", certifies="always", grid_error=True),
     # fallbacks: a safety net for mac's price search and network's Ipopt (neither is known to fail where
     # the other succeeds); ferry cannot prove infeasibility, position's Ipopt reports it
-    MethodSpec("mac", certifies="may", fallback="transcription", grid_error=True),
+    MethodSpec("mac", certifies="may", fallback="transcription", grid_error=True, warm_start_any_grid=True),
     MethodSpec("ferry", certifies="always", fallback="position", grid_error=True),
     MethodSpec("network", certifies="may", fallback="transcription", memory=memory.network_estimate),
     MethodSpec("position", certifies="may"),

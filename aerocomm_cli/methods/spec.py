@@ -29,6 +29,10 @@ class MethodSpec:
     grid_error : bool
         Whether a solve is repeated on other grids to bound its grid error (the methods without
         Ipopt, cheap enough; :func:`aerocomm_cli.verification.grid_error.grid_error_rel`).
+    warm_start_any_grid : bool
+        Whether a solution on another grid is a warm start for it (its start reads only the data prices):
+        the grid-error bound's solves on other grids then start from the solution (the optimum does not
+        depend on the start; they take a third of the time on the 64-node MAC).
     memory : callable or None
         Its peak memory estimate (:data:`MemoryEstimate`), checked against the budget before it solves
         (:func:`aerocomm_cli.methods.memory.check`); None: never refused.
@@ -40,6 +44,7 @@ class MethodSpec:
     certifies: Literal["always", "may", "fixed speeds"]
     fallback: str | None = None
     grid_error: bool = False
+    warm_start_any_grid: bool = False
     memory: MemoryEstimate | None = None
     module: str = ""
 

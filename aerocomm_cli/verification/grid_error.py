@@ -86,6 +86,7 @@ def grid_error_rel(problem: Problem, solution: Solution) -> float:
     if solution.method not in SPECS or not SPECS[solution.method].grid_error:
         return float("nan")
     method, intervals = METHODS[solution.method], problem.intervals
+    start = solution if SPECS[solution.method].warm_start_any_grid else None
     limit = end_speed_limit(problem)
     limit_problem, kinetic_J = limit if limit is not None else (problem, 0.0)
     energies_J: dict[int, float | None] = {intervals: solution.total_J} if limit is None else {}
@@ -97,7 +98,8 @@ def grid_error_rel(problem: Problem, solution: Solution) -> float:
         if cells not in energies_J:
             try:
                 with prices.multipliers_only():  # only its energy is used
-                    energies_J[cells] = method.solve(replace(limit_problem, intervals=cells)).total_J + kinetic_J
+                    energies_J[cells] = method.solve(replace(limit_problem, intervals=cells),
+                                                     warm_start=start).total_J + kinetic_J
             except AerocommError:
                 energies_J[cells] = None
         return energies_J[cells]
