@@ -164,13 +164,18 @@ class NodeSpec:
         mean, the convex hull of ``P`` (hover or the slowest speed for part of the interval, the hull's
         knot speed for the rest: :meth:`Rotor.least_power_W`).
         """
+        if self.rotor is not None and not self.fixed_speed and not self.static:
+            return self.rotor.least_power_W(mean_speed_mps, self.speed_min_mps, self.speed_max_mps)
+        return self.constant_speed_power_W(mean_speed_mps)
+
+    def constant_speed_power_W(self, speed_mps: Any) -> Any:
+        """The power [W] of flying at ``speed_mps`` [m/s] throughout (numpy or CasADi), besides the change of
+        kinetic energy: the drag power, or a rotor's ``P(v)``; 0 when static."""
         if self.static:
-            return 0.0 * mean_speed_mps
+            return 0.0 * speed_mps
         if self.rotor is None:
-            return physics.drag_power_W(mean_speed_mps, self.parasitic_drag, self.induced_drag)
-        if self.fixed_speed:
-            return self.rotor.power_W(mean_speed_mps)
-        return self.rotor.least_power_W(mean_speed_mps, self.speed_min_mps, self.speed_max_mps)
+            return physics.drag_power_W(speed_mps, self.parasitic_drag, self.induced_drag)
+        return self.rotor.power_W(speed_mps)
 
     def interval_power_W(self, mean_speed_mps: Any) -> Any:
         """:meth:`propulsion_power_W` of each interval of a flight, ``mean_speed_mps`` one mean speed per
@@ -179,7 +184,7 @@ class NodeSpec:
         power_W = self.propulsion_power_W(mean_speed_mps)
         if self.rotor is None or self.final_speed_mps is None or self.fixed_speed:
             return power_W
-        last_W = float(self.rotor.power_W(self.final_speed_mps))
+        last_W = float(self.constant_speed_power_W(self.final_speed_mps))
         if isinstance(power_W, np.ndarray):
             power_W = power_W.copy()
             power_W[-1] = last_W
@@ -241,8 +246,6 @@ class NodeSpec:
 
     def cruise_propulsion_J(self, horizon_s: float) -> float:
         """Propulsion energy of flying the whole path at cruise speed [J] (0 for a static node)."""
-        cruise_mps = self.cruise_speed_mps(horizon_s)
-        power_W = self.rotor.power_W(cruise_mps) if self.rotor is not None else self.propulsion_power_W(cruise_mps)
-        return horizon_s * float(power_W)
+        return horizon_s * float(self.constant_speed_power_W(self.cruise_speed_mps(horizon_s)))
 
 

@@ -471,7 +471,7 @@ def _check_path(node: NodeSpec, horizon_s: float) -> None:
                             f"{format_speed(node.final_speed_mps)} is outside speed "
                             f"{format_speed(node.speed_min_mps)}..{format_speed(node.speed_max_mps)}")
     shortest_s = node.path_length_m / node.speed_max_mps
-    longest_s = node.path_length_m / node.speed_min_mps if node.speed_min_mps > 0 else np.inf  # a rotor may hover
+    longest_s = node.longest_time_s(node.path_length_m)  # inf for a rotor that may hover
     if shortest_s > horizon_s * (1 + _PATH_TOLERANCE):
         decimals = distinct_decimals(shortest_s / 60, minutes)
         raise ScenarioError(
